@@ -461,6 +461,42 @@ fn adis16405_real_log() {
     }
 }
 
+/// The ADIS16405 figure (report issue): the accelerometer panel is
+/// labelled where its minima lie (220–440 µg), and the bias-instability
+/// line is labelled with the level it is drawn at (the Allan minimum
+/// 29.13 °/h of gz, = 0.664 B) beside B = 43.85 °/h.
+#[test]
+fn adis16405_plot_labels_minima_and_bias_instability_line() {
+    let Some(log) = external("smac_imudata_adis16405/adis_16405_imu1.csv.gz") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let svg = dir.path().join("adis.svg");
+    let out = strapcal()
+        .args(["allan", log.to_str().unwrap(), "--gyro-unit", "deg/s"])
+        .args(["--accel-unit", "g", "--rate-hz", "100", "--plot"])
+        .arg(&svg)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr_of(&out));
+    let text = std::fs::read_to_string(&svg).unwrap();
+    // Tick labels are SVG <text> elements holding just the number.
+    let labels: Vec<f64> = text
+        .split("<text")
+        .filter_map(|t| t.split_once('>').map(|(_, r)| r))
+        .filter_map(|r| r.split('<').next())
+        .filter_map(|v| v.trim().parse::<f64>().ok())
+        .collect();
+    assert!(
+        labels.iter().any(|v| (200.0..=500.0).contains(v)),
+        "no tick label within 200–500 µg: {labels:?}"
+    );
+    assert!(
+        text.contains("gz flat at 29.13") && text.contains("B = 43.85"),
+        "bias-instability label must give the drawn level and B"
+    );
+}
+
 /// WHU course static data: header-less whitespace file, time in column 1,
 /// increments in rad and m/s at 200 Hz (70 s).
 #[test]

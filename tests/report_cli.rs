@@ -315,8 +315,9 @@ fn specification_gives_pass_fail_with_margins() {
     let report = json(&d.path().join("r/report.json"));
     let sp = &report["specification"];
     let lines = sp["lines"].as_array().unwrap();
-    // 3 + 3 + 6 per triad, and the latitude line.
-    assert_eq!(lines.len(), 2 * 12 + 1);
+    // 3 + 3 + 6 per triad, one per noise limit (no --allan: not
+    // determined), and the latitude line.
+    assert_eq!(lines.len(), 2 * 12 + 4 + 1);
     for l in lines {
         if let (Some(v), Some(m)) = (l["abs_value"].as_f64(), l["margin"].as_f64()) {
             let limit = l["limit"].as_f64().unwrap();
@@ -372,4 +373,132 @@ fn user_strings_are_escaped() {
     assert!(html.contains("&lt;script&gt;x&lt;/script&gt; &amp; |pipe|"));
     let md = std::fs::read_to_string(d.path().join("r/report.md")).unwrap();
     assert!(md.contains("&lt;script&gt;") && md.contains("\\|pipe\\|"));
+}
+
+/// Sections 6 and 7: the noise part is exactly `strapcal allan --json` of
+/// the same log (analysed by the report, or read back from that JSON), the
+/// qualification part exactly `strapcal qualify --json` with the same
+/// noise model, procedure, site latitude and dwell; the summary quotes the
+/// qualification verdict; the figures are embedded and beside report.md.
+#[test]
+fn noise_and_qualification_sections_equal_allan_and_qualify_json() {
+    let d = tempfile::tempdir().unwrap();
+    let step = sweep_ds().join("steps/step-01.csv.gz");
+    let instance = root().join("data/sim/kyiv-rlg/paper-rlg-unit11.toml");
+    let allan = stdout_json(strapcal(d.path()).arg("allan").arg(&step).arg("--json"));
+    std::fs::write(
+        d.path().join("allan.json"),
+        serde_json::to_string(&allan).unwrap(),
+    )
+    .unwrap();
+    strapcal(d.path())
+        .arg("report")
+        .arg("--sweep")
+        .arg(sweep_ds())
+        .arg("--calibration")
+        .arg(shipped_cal())
+        .arg("--allan")
+        .arg(&step)
+        .arg("allan.json")
+        .args(["--target-arcmin", "1", "--dwell-s", "2400", "--imu"])
+        .arg(&instance)
+        .args(["--out", "r"])
+        .assert()
+        .success();
+    let report = json(&d.path().join("r/report.json"));
+    let noise = report["noise"].as_array().unwrap();
+    assert_eq!(noise.len(), 2);
+    assert_eq!(noise[0]["kind"], "log");
+    assert_eq!(noise[1]["kind"], "allan-json");
+    assert_eq!(first_difference(&noise[0]["allan"], &allan, ""), None);
+    assert_eq!(first_difference(&noise[1]["allan"], &allan, ""), None);
+    let lat = report["provenance"]["site_latitude_deg"].as_f64().unwrap();
+    let q = stdout_json(
+        strapcal(d.path())
+            .args(["qualify", "--imu"])
+            .arg(&instance)
+            .args(["--procedure", "heading-sweep-30", "--target-arcmin", "1"])
+            .args([
+                "--dwell-s",
+                "2400",
+                "--latitude-deg",
+                &format!("{lat:?}"),
+                "--json",
+            ]),
+    );
+    let section = &report["qualification"]["qualify"];
+    assert_eq!(section, &q);
+    let nominal = q["qualification"]["variants"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|v| v["estimator"] == "nominal" && v["flipped"] == false)
+        .unwrap();
+    assert_eq!(
+        report["summary"]["qualification_verdict"],
+        nominal["verdict"]
+    );
+    assert_eq!(report["summary"]["qualification_reason"], nominal["reason"]);
+    let html = std::fs::read_to_string(d.path().join("r/report.html")).unwrap();
+    for id in [
+        "id=\"noise\"",
+        "id=\"qualification\"",
+        "6. Noise",
+        "7. Qualification",
+    ] {
+        assert!(html.contains(id), "{id} missing from report.html");
+    }
+    for f in ["allan-1.svg", "allan-2.svg", "qualification.svg"] {
+        assert!(d.path().join("r").join(f).is_file(), "{f} not written");
+    }
+    assert!(report["not_included"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|s| !s.as_str().unwrap().contains("Noise")));
+}
+
+/// The JSON path and values of the first difference between two documents.
+fn first_difference(a: &Value, b: &Value, path: &str) -> Option<String> {
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            for k in x.keys().chain(y.keys()) {
+                let (u, v) = (
+                    x.get(k).unwrap_or(&Value::Null),
+                    y.get(k).unwrap_or(&Value::Null),
+                );
+                if let Some(d) = first_difference(u, v, &format!("{path}.{k}")) {
+                    return Some(d);
+                }
+            }
+            None
+        }
+        (Value::Array(x), Value::Array(y)) if x.len() == y.len() => x
+            .iter()
+            .zip(y)
+            .enumerate()
+            .find_map(|(i, (u, v))| first_difference(u, v, &format!("{path}[{i}]"))),
+        _ => (a != b).then(|| format!("{path}: {a} vs {b}")),
+    }
+}
+
+/// A qualification without a noise model is bad input naming the flag,
+/// and nothing is written.
+#[test]
+fn qualification_without_noise_model_names_the_flag() {
+    let d = tempfile::tempdir().unwrap();
+    let out = strapcal(d.path())
+        .arg("report")
+        .arg("--sweep")
+        .arg(sweep_ds())
+        .args(["--target-arcmin", "1", "--out", "r"])
+        .assert()
+        .code(2)
+        .get_output()
+        .stderr
+        .clone();
+    let err = String::from_utf8(out).unwrap();
+    assert!(err.contains("--target-arcmin"), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(!d.path().join("r").exists());
 }

@@ -23,9 +23,9 @@ use super::{
     InputKind, Sensor, TauGrid,
 };
 use crate::error::{Error, Location, Result};
-use crate::geo::units::{AccelUnit, RateUnit, RAD_PER_ARCSEC, RAD_PER_DEG};
+use crate::geo::units::{angle_increment_to_rad, velocity_increment_to_m_s, AccelUnit, RateUnit};
 use crate::io::text::{self, ColumnSpec, TimeColumn};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// One of the six IMU channels.
@@ -91,14 +91,7 @@ impl std::str::FromStr for Axis {
 pub fn gyro_unit_factor(text: &str, kind: InputKind) -> std::result::Result<f64, String> {
     match kind {
         InputKind::Rate => text.parse::<RateUnit>().map(|u| u.to_rad_s()),
-        InputKind::Increment => match text.trim().to_ascii_lowercase().as_str() {
-            "rad" => Ok(1.0),
-            "deg" | "°" => Ok(RAD_PER_DEG),
-            "arcsec" => Ok(RAD_PER_ARCSEC),
-            other => Err(format!(
-                "'{other}' is not an angle-increment unit: with --input increment expected rad, deg or arcsec"
-            )),
-        },
+        InputKind::Increment => angle_increment_to_rad(text),
     }
 }
 
@@ -107,12 +100,7 @@ pub fn gyro_unit_factor(text: &str, kind: InputKind) -> std::result::Result<f64,
 pub fn accel_unit_factor(text: &str, kind: InputKind) -> std::result::Result<f64, String> {
     match kind {
         InputKind::Rate => text.parse::<AccelUnit>().map(|u| u.to_m_s2()),
-        InputKind::Increment => match text.trim().to_ascii_lowercase().as_str() {
-            "m/s" | "m_s" => Ok(1.0),
-            other => Err(format!(
-                "'{other}' is not a velocity-increment unit: with --input increment expected m/s"
-            )),
-        },
+        InputKind::Increment => velocity_increment_to_m_s(text),
     }
 }
 
@@ -143,35 +131,35 @@ pub struct Options {
 }
 
 /// A gap in the time stamps.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Gap {
+    /// Interval across the gap, s.
+    pub interval_s: f64,
     /// Line of the sample after the gap.
     pub line: u64,
     /// Time stamp before the gap (file unit, s).
     pub t_before_s: f64,
-    /// Interval across the gap, s.
-    pub interval_s: f64,
 }
 
 /// What the time column showed.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TimeStats {
     /// The column's name.
     pub column: String,
-    /// Median of the first (up to) 1000 intervals, s.
-    pub nominal_interval_s: f64,
-    /// Mean of the regular intervals, s.
-    pub mean_interval_s: f64,
-    /// Largest |interval − nominal| / nominal among regular intervals.
-    pub max_jitter_rel: f64,
-    /// Number of gaps (interval > 1.5 nominal).
-    pub n_gaps: u64,
-    /// The first gaps (at most 10).
-    pub gaps: Vec<Gap>,
-    /// Number of intervals shorter than half the nominal.
-    pub n_short: u64,
     /// Line of the first short interval.
     pub first_short_line: Option<u64>,
+    /// The first gaps (at most 10).
+    pub gaps: Vec<Gap>,
+    /// Largest |interval − nominal| / nominal among regular intervals.
+    pub max_jitter_rel: f64,
+    /// Mean of the regular intervals, s.
+    pub mean_interval_s: f64,
+    /// Number of gaps (interval > 1.5 nominal).
+    pub n_gaps: u64,
+    /// Number of intervals shorter than half the nominal.
+    pub n_short: u64,
+    /// Median of the first (up to) 1000 intervals, s.
+    pub nominal_interval_s: f64,
 }
 
 /// Streaming time-stamp checker.
@@ -428,7 +416,7 @@ pub fn analyse_log(
             return Err(Error::input(
                 Location::argument("rate_hz"),
                 format!(
-                    "{} has no time column: give the sample rate with --rate-hz (or name the time column with --time-column)",
+                    "{} has no time column: give the sample rate (or name the time column)",
                     path.display()
                 ),
             ))

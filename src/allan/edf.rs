@@ -24,11 +24,11 @@
 //! edf ≤ 10⁴; the Wilson–Hilferty cube-root approximation above (relative
 //! error below 1e-6 there; Johnson, Kotz & Balakrishnan 1994, §18.5).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
 /// Power-law noise type assumed for the EDF of one point.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum NoiseType {
     /// White phase noise (IMU: quantisation), ADEV slope −1.

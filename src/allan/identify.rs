@@ -74,6 +74,17 @@ impl TermKind {
         TermKind::Ramp,
     ];
 
+    /// The term's key in JSON (`white_noise`, `bias_instability`, …).
+    pub fn key(self) -> &'static str {
+        match self {
+            TermKind::Quantization => "quantization",
+            TermKind::WhiteNoise => "white_noise",
+            TermKind::BiasInstability => "bias_instability",
+            TermKind::RandomWalk => "random_walk",
+            TermKind::Ramp => "ramp",
+        }
+    }
+
     /// Log–log slope of σ(τ).
     pub fn slope(self) -> f64 {
         match self {

@@ -34,13 +34,14 @@ pub mod analysis;
 pub mod edf;
 pub mod identify;
 pub mod kalibr;
+pub mod report;
 
 use crate::error::{Error, Result};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// What a sensor channel outputs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum InputKind {
     /// A rate (angular rate or specific force) per sample.
@@ -51,7 +52,7 @@ pub enum InputKind {
 }
 
 /// The physical quantity of a channel.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Sensor {
     /// Gyroscope: SI deviation in rad/s.

@@ -19,6 +19,7 @@
 //! the corrected outputs right for this procedure — but are also marked
 //! `observable: false`, because only the combination is determined.
 
+pub mod correct;
 pub mod file;
 pub mod model;
 pub mod observability;

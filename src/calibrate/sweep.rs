@@ -20,6 +20,7 @@
 //! Units: headings in degrees clockwise from the table zero, errors in
 //! arc-minutes in reports; SI inside.
 
+use crate::calibrate::correct::corrected;
 use crate::dataset::procedure::{Procedure, Step};
 use crate::error::{Error, Location, Result};
 use crate::geo::earth::{Site, EARTH_RATE_RAD_S};
@@ -27,7 +28,7 @@ use crate::geo::units::RAD_PER_ARCMIN;
 use crate::latitude::estimate::{estimate, sensitivity, Estimator, Gravity, LatitudeOptions};
 use crate::sensor::average::StepAverage;
 use crate::sensor::errors::SensorErrors;
-use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
 /// Where the "after" curve's calibration came from.
@@ -141,34 +142,6 @@ pub fn position_latitude(avg: &StepAverage, opts: &LatitudeOptions) -> Result<(f
         _ => None,
     };
     Ok((e.latitude_rad, sigma))
-}
-
-/// Correct a step's averages with sensor errors (SEMs are mapped through
-/// `(I + M)⁻¹`, to first order).
-pub fn corrected(avg: &StepAverage, errors: &SensorErrors) -> Result<StepAverage> {
-    let (w, f) = errors
-        .correct(&avg.omega_rad_s, &avg.f_m_s2)
-        .ok_or_else(|| {
-            Error::Computation("the calibration's scale matrix I + M is singular".into())
-        })?;
-    let mut out = avg.clone();
-    out.omega_rad_s = w;
-    out.f_m_s2 = f;
-    let map = |m: &Matrix3<f64>, s: Option<Vector3<f64>>| -> Option<Vector3<f64>> {
-        let inv = (Matrix3::identity() + m).try_inverse()?;
-        s.map(|s| {
-            let a = inv.abs();
-            Vector3::from_fn(|i, _| {
-                (0..3)
-                    .map(|j| (a[(i, j)] * s[j]).powi(2))
-                    .sum::<f64>()
-                    .sqrt()
-            })
-        })
-    };
-    out.omega_sem_rad_s = map(&errors.gyro.m, avg.omega_sem_rad_s);
-    out.f_sem_m_s2 = map(&errors.accel.m, avg.f_sem_m_s2);
-    Ok(out)
 }
 
 /// Weighted first-harmonic fit of `errors_rad` at `headings_rad` with 1σ

@@ -3,9 +3,12 @@
 //! the library's option names to this program's flags
 //! ([`crate::error::Location::argument`] `rate_hz` → `--rate-hz`).
 
+use crate::allan::analysis::{accel_unit_factor, gyro_unit_factor, Axis, Options};
+use crate::allan::{default_threads, InputKind, TauGrid};
 use crate::dataset::Dataset;
 use crate::error::{Error, Location, Result};
 use crate::geo::units::parse_angle_deg;
+use crate::io::text::TimeColumn;
 
 /// An angle in decimal degrees or D:M:S (`50.45`, `50:27:00`, `50°27'00"`).
 pub fn angle_deg(text: &str) -> std::result::Result<f64, String> {
@@ -26,7 +29,10 @@ pub fn latitude_deg(text: &str) -> std::result::Result<f64, String> {
 /// `_` written as `-` (every command names its options after the library's
 /// fields).
 pub fn flag_for(name: &str) -> String {
-    format!("--{}", name.replace('_', "-"))
+    name.split('/')
+        .map(|n| format!("--{}", n.replace('_', "-")))
+        .collect::<Vec<_>>()
+        .join("/")
 }
 
 /// Refuse, in this program's words, a dataset without a site latitude when
@@ -41,6 +47,115 @@ pub fn require_site_latitude(ds: &Dataset, given: bool, need_known: bool) -> Res
     Ok(())
 }
 
+/// Input kind on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum InputArg {
+    /// Rates (angular rate, specific force).
+    Rate,
+    /// Increments per sample (angle, velocity).
+    Increment,
+}
+
+/// How to read and analyse a static log for the Allan deviation (shared
+/// by `allan` and `report --allan`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct LogArgs {
+    /// Value columns (header names or 1-based indices), in the order
+    /// gx,gy,gz,ax,ay,az; default: every non-time column in file order.
+    #[arg(long, value_delimiter = ',')]
+    pub columns: Option<Vec<String>>,
+    /// Time column (header name or 1-based index), or `none`; default:
+    /// a header column named t/time/timestamp/…, or an increasing first
+    /// column in a header-less file with one extra column.
+    #[arg(long)]
+    pub time_column: Option<String>,
+    /// Gyro unit: deg/h, deg/s, rad/s for rates; rad, deg, arcsec for increments.
+    #[arg(long)]
+    pub gyro_unit: Option<String>,
+    /// Accelerometer unit: m/s2, g, mg for rates; m/s for increments.
+    #[arg(long)]
+    pub accel_unit: Option<String>,
+    /// Sample rate, Hz (required without a time column; overrides it otherwise).
+    #[arg(long)]
+    pub rate_hz: Option<f64>,
+    /// Whether the columns hold rates or per-sample increments.
+    #[arg(long, value_enum, default_value = "rate")]
+    pub input: InputArg,
+    /// Axes to analyse (subset of gx,gy,gz,ax,ay,az); default: all columns read.
+    #[arg(long, value_delimiter = ',')]
+    pub axes: Option<Vec<String>>,
+    /// τ grid: octave, decade (1,2,4×10^k) or N-per-decade.
+    #[arg(long, default_value = "octave")]
+    pub taus: String,
+    /// Confidence level of the intervals.
+    #[arg(long, default_value_t = 0.683)]
+    pub confidence: f64,
+    /// Worker threads (default: the machine's cores, at most 6).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+impl LogArgs {
+    /// The analysis options; errors name the option (mapped to its flag).
+    ///
+    /// # Errors
+    /// An unknown unit, τ grid or axis; a confidence outside (0, 1).
+    pub fn options(&self) -> Result<Options> {
+        let kind = match self.input {
+            InputArg::Rate => InputKind::Rate,
+            InputArg::Increment => InputKind::Increment,
+        };
+        let (gdef, adef) = match kind {
+            InputKind::Rate => ("rad/s", "m/s2"),
+            InputKind::Increment => ("rad", "m/s"),
+        };
+        let gname = self.gyro_unit.clone().unwrap_or_else(|| gdef.into());
+        let aname = self.accel_unit.clone().unwrap_or_else(|| adef.into());
+        let g = gyro_unit_factor(&gname, kind)
+            .map_err(|m| Error::input(Location::argument("gyro_unit"), m))?;
+        let acc = accel_unit_factor(&aname, kind)
+            .map_err(|m| Error::input(Location::argument("accel_unit"), m))?;
+        let grid: TauGrid = self
+            .taus
+            .parse()
+            .map_err(|m: String| Error::input(Location::argument("taus"), m))?;
+        let axes = match &self.axes {
+            Some(list) => list
+                .iter()
+                .map(|s| s.parse::<Axis>())
+                .collect::<std::result::Result<Vec<_>, _>>()
+                .map_err(|m| Error::input(Location::argument("axes"), m))?,
+            None => Vec::new(),
+        };
+        if !(self.confidence > 0.0 && self.confidence < 1.0) {
+            return Err(Error::input(
+                Location::argument("confidence"),
+                format!(
+                    "{}: expected a level strictly between 0 and 1 (e.g. 0.683)",
+                    self.confidence
+                ),
+            ));
+        }
+        let time = match self.time_column.as_deref() {
+            None => TimeColumn::Auto,
+            Some(s) if s.eq_ignore_ascii_case("none") => TimeColumn::Absent,
+            Some(s) => TimeColumn::Named(s.to_string()),
+        };
+        Ok(Options {
+            columns: self.columns.clone(),
+            time,
+            gyro_unit: (g, gname),
+            accel_unit: (acc, aname),
+            kind,
+            rate_hz: self.rate_hz,
+            axes,
+            grid,
+            confidence: self.confidence,
+            threads: self.threads.unwrap_or_else(|| default_threads(6)).max(1),
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -49,6 +164,7 @@ mod tests {
     fn flags_follow_option_names() {
         assert_eq!(flag_for("rate_hz"), "--rate-hz");
         assert_eq!(flag_for("gravity_m_s2"), "--gravity-m-s2");
+        assert_eq!(flag_for("gyro/accel"), "--gyro/--accel");
     }
 
     #[test]

@@ -1,22 +1,19 @@
 //! `strapcal latitude`: latitude and coarse alignment from averaged outputs,
-//! either one measurement from flags or every row of an averages CSV.
+//! either one measurement from flags or every row of an averages CSV
+//! (the computation is [`crate::latitude::assess`]).
 
+use crate::dataset::averages_csv::read_averages_path;
 use crate::error::{Error, Location, Result};
 use crate::geo::frames::Face;
-use crate::geo::units::{
-    format_dms, parse_angle_deg, parse_triple, AccelUnit, RateUnit, RAD_S_PER_DEG_H,
-};
+use crate::geo::units::{format_dms, parse_triple, AccelUnit, RateUnit};
 use crate::io::json::to_json;
-use crate::latitude::alignment::align;
+use crate::latitude::assess::{assess, LatitudeReport, ARCSEC_PER_RAD};
 use crate::latitude::estimate::{
-    estimate, magnitude_warnings, sensitivity, Estimator, Grade, Gravity, LatitudeOptions,
+    published_warnings, sensitivity, Estimator, Grade, Gravity, LatitudeOptions,
 };
 use nalgebra::Vector3;
 use serde::Serialize;
-use std::path::PathBuf;
-
-/// Arc-seconds per radian.
-const ARCSEC_PER_RAD: f64 = 180.0 * 3600.0 / std::f64::consts::PI;
+use std::path::{Path, PathBuf};
 
 /// Arguments of `strapcal latitude`.
 #[derive(Debug, clap::Args)]
@@ -31,7 +28,7 @@ pub struct Args {
     pub gyro: Option<String>,
     /// Unit of --gyro (deg/h, deg/s, rad/s).
     #[arg(long, default_value = "deg/h")]
-    pub gyro_unit: String,
+    pub gyro_unit: RateUnit,
     /// Mean accelerometer output (specific force) X,Y,Z (body frame).
     #[arg(
         long,
@@ -42,13 +39,13 @@ pub struct Args {
     pub accel: Option<String>,
     /// Unit of --accel (m/s2, g, mg).
     #[arg(long, default_value = "m/s2")]
-    pub accel_unit: String,
+    pub accel_unit: AccelUnit,
     /// A per-position averages CSV (see README, "Averages CSV").
     #[arg(long)]
     pub averages: Option<PathBuf>,
     /// Estimator: nominal (paper eq. 1.4) or normalized (angle between the vectors).
     #[arg(long, default_value = "nominal")]
-    pub estimator: String,
+    pub estimator: Estimator,
     /// Gravity of the nominal estimator: a number in m/s2 (9.81 = the paper) or `normal` (Somigliana at the estimated latitude).
     #[arg(long, default_value = "normal", allow_hyphen_values = true)]
     pub gravity: String,
@@ -56,14 +53,14 @@ pub struct Args {
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     pub height_m: f64,
     /// Reference latitude (degrees or D:M:S) for the error.
-    #[arg(long, allow_hyphen_values = true)]
-    pub reference_deg: Option<String>,
+    #[arg(long, allow_hyphen_values = true, value_parser = crate::cli::args::latitude_deg)]
+    pub reference_deg: Option<f64>,
     /// Which body axis is up, for roll/pitch/heading (+x..-z); default: the one closest to measured up.
     #[arg(long, allow_hyphen_values = true)]
-    pub up_axis: Option<String>,
+    pub up_axis: Option<Face>,
     /// Sensor grade for the magnitude checks: navigation, tactical, industrial, consumer.
     #[arg(long, default_value = "tactical")]
-    pub grade: String,
+    pub grade: Grade,
     /// Error model (eq. 4.3): per-axis gyro errors X,Y,Z in --gyro-unit; prints the latitude error they cause.
     #[arg(long, allow_hyphen_values = true)]
     pub gyro_error: Option<String>,
@@ -81,159 +78,19 @@ pub struct Args {
     pub json: bool,
 }
 
-/// One latitude result, as printed in JSON.
-#[derive(Debug, Clone, Serialize)]
-pub struct LatitudeReport {
-    /// Row label (averages mode) or `cli`.
-    pub label: String,
-    /// Latitude, degrees.
-    pub latitude_deg: f64,
-    /// Latitude as D°M'S".
-    pub latitude_dms: String,
-    /// `nominal` or `normalized`.
-    pub estimator: Estimator,
-    /// Gravity in the denominator (nominal) or measured |f| (normalized), m/s².
-    pub gravity_m_s2: f64,
-    /// Roll γ of the mounting face's platform frame, degrees.
-    pub roll_deg: Option<f64>,
-    /// Pitch θ, degrees.
-    pub pitch_deg: Option<f64>,
-    /// Heading (true, clockwise) of the platform y axis, degrees.
-    pub heading_deg: Option<f64>,
-    /// The face the angles refer to.
-    pub up_axis: Option<String>,
-    /// |ω|, deg/h.
-    pub omega_norm_deg_h: f64,
-    /// |f|, m/s².
-    pub f_norm_m_s2: f64,
-    /// Reference latitude, degrees.
-    pub reference_deg: Option<f64>,
-    /// Estimate − reference, arc-minutes.
-    pub error_arcmin: Option<f64>,
-    /// Estimate − reference, arc-seconds.
-    pub error_arcsec: Option<f64>,
-    /// Table heading from the averages file, degrees.
-    pub table_heading_deg: Option<f64>,
-    /// First-order sensitivity ∂φ/∂ω per body axis (eq. 4.3), arc-seconds per deg/h.
-    pub sensitivity_arcsec_per_deg_h: Option<[f64; 3]>,
-    /// First-order sensitivity ∂φ/∂f per body axis, arc-seconds per m/s².
-    pub sensitivity_arcsec_per_m_s2: Option<[f64; 3]>,
-    /// Latitude error from `--gyro-error`/`--accel-error` by the first-order model, arc-seconds.
-    pub model_error_arcsec: Option<f64>,
-    /// Latitude 1σ from `--gyro-sigma`/`--accel-sigma` by the first-order model, arc-seconds.
-    pub model_sigma_arcsec: Option<f64>,
-    /// Warnings (consistency checks, clamping, alignment).
-    pub warnings: Vec<String>,
-}
-
-pub(crate) fn parse_options(a: &Args) -> Result<(LatitudeOptions, Grade, Option<Face>)> {
-    let estimator: Estimator = a
-        .estimator
-        .parse()
-        .map_err(|m: String| Error::input(Location::field("--estimator"), m))?;
+fn parse_options(a: &Args) -> Result<LatitudeOptions> {
     if !a.height_m.is_finite() {
         return Err(Error::input(
-            Location::field("--height-m"),
+            Location::argument("height_m"),
             "height must be finite",
         ));
     }
     let gravity = Gravity::parse(&a.gravity, a.height_m)
-        .map_err(|m| Error::input(Location::field("--gravity"), m))?;
-    let grade: Grade = a
-        .grade
-        .parse()
-        .map_err(|m: String| Error::input(Location::field("--grade"), m))?;
-    let face = match &a.up_axis {
-        Some(s) => Some(
-            s.parse::<Face>()
-                .map_err(|m| Error::input(Location::field("--up-axis"), m))?,
-        ),
-        None => None,
-    };
-    Ok((
-        LatitudeOptions {
-            estimator,
-            gravity,
-            ..LatitudeOptions::default()
-        },
-        grade,
-        face,
-    ))
-}
-
-/// Compute one report from SI vectors.
-pub fn report_one(
-    label: &str,
-    omega_rad_s: &Vector3<f64>,
-    f_m_s2: &Vector3<f64>,
-    opts: &LatitudeOptions,
-    grade: Grade,
-    face: Option<Face>,
-    reference_deg: Option<f64>,
-) -> Result<LatitudeReport> {
-    let est = estimate(omega_rad_s, f_m_s2, opts)?;
-    let mut warnings = Vec::new();
-    if est.clamped {
-        warnings.push(format!(
-            "asin argument {:.6} is outside [-1, 1] and was clamped: the inputs are inconsistent (a unit mistake, motion, or wrong gravity)",
-            est.sin_argument
-        ));
-    }
-    let g_check = match opts.gravity {
-        Gravity::Fixed(g) => g,
-        Gravity::Normal { height_m } => {
-            crate::geo::earth::normal_gravity_m_s2(est.latitude_rad, height_m)
-        }
-    };
-    warnings.extend(magnitude_warnings(omega_rad_s, f_m_s2, g_check, grade));
-    let (roll, pitch, heading, up) = match align(omega_rad_s, f_m_s2, face) {
-        Ok(al) => (
-            Some(al.roll_rad.to_degrees()),
-            Some(al.pitch_rad.to_degrees()),
-            Some(al.heading_rad.to_degrees()),
-            Some(al.face.to_string()),
-        ),
-        Err(e) => {
-            warnings.push(format!("alignment: {e}"));
-            (None, None, None, None)
-        }
-    };
-    let sens = match sensitivity(omega_rad_s, f_m_s2, opts) {
-        Ok(s) => Some(s),
-        Err(e) => {
-            warnings.push(format!("error model: {e}"));
-            None
-        }
-    };
-    let lat_deg = est.latitude_rad.to_degrees();
-    let err_deg = reference_deg.map(|r| lat_deg - r);
-    Ok(LatitudeReport {
-        label: label.to_string(),
-        latitude_deg: lat_deg,
-        latitude_dms: format_dms(lat_deg, 1),
-        estimator: est.estimator,
-        gravity_m_s2: est.gravity_m_s2,
-        roll_deg: roll,
-        pitch_deg: pitch,
-        heading_deg: heading,
-        up_axis: up,
-        omega_norm_deg_h: omega_rad_s.norm() / RAD_S_PER_DEG_H,
-        f_norm_m_s2: f_m_s2.norm(),
-        reference_deg,
-        error_arcmin: err_deg.map(|e| e * 60.0),
-        error_arcsec: err_deg.map(|e| e * 3600.0),
-        table_heading_deg: None,
-        sensitivity_arcsec_per_deg_h: sens.map(|s| {
-            let v = s.d_lat_d_omega * (RAD_S_PER_DEG_H * ARCSEC_PER_RAD);
-            [v[0], v[1], v[2]]
-        }),
-        sensitivity_arcsec_per_m_s2: sens.map(|s| {
-            let v = s.d_lat_d_f * ARCSEC_PER_RAD;
-            [v[0], v[1], v[2]]
-        }),
-        model_error_arcsec: None,
-        model_sigma_arcsec: None,
-        warnings,
+        .map_err(|m| Error::input(Location::argument("gravity"), m))?;
+    Ok(LatitudeOptions {
+        estimator: a.estimator,
+        gravity,
+        ..LatitudeOptions::default()
     })
 }
 
@@ -291,52 +148,39 @@ pub fn print_report(r: &LatitudeReport) {
 
 /// Run `strapcal latitude`.
 pub fn run(a: &Args) -> Result<()> {
-    let (opts, grade, face) = parse_options(a)?;
-    let reference = match &a.reference_deg {
-        Some(s) => Some(
-            parse_angle_deg(s).map_err(|m| Error::input(Location::field("--reference-deg"), m))?,
-        ),
-        None => None,
-    };
+    let opts = parse_options(a)?;
+    let (grade, face, reference) = (a.grade, a.up_axis, a.reference_deg);
     if let Some(path) = &a.averages {
-        return super::latitude_averages::run(path, a, &opts, grade, face, reference);
+        return run_averages(path, a, &opts, grade, face, reference);
     }
-    let gu: RateUnit = a
-        .gyro_unit
-        .parse()
-        .map_err(|m: String| Error::input(Location::field("--gyro-unit"), m))?;
-    let au: AccelUnit = a
-        .accel_unit
-        .parse()
-        .map_err(|m: String| Error::input(Location::field("--accel-unit"), m))?;
-    let w = parse_triple(a.gyro.as_deref().unwrap_or(""), &Location::field("--gyro"))?;
+    let (gu, au) = (a.gyro_unit, a.accel_unit);
+    let w = parse_triple(a.gyro.as_deref().unwrap_or(""), &Location::argument("gyro"))?;
     let f = parse_triple(
         a.accel.as_deref().unwrap_or(""),
-        &Location::field("--accel"),
+        &Location::argument("accel"),
     )?;
     let w = Vector3::from(w) * gu.to_rad_s();
     let f = Vector3::from(f) * au.to_m_s2();
-    let mut rep =
-        report_one("cli", &w, &f, &opts, grade, face, reference).map_err(|e| match e {
-            Error::Input { location, message } => {
-                let flag = match location.field.as_deref() {
-                    Some("gyro") => "--gyro",
-                    Some("accel") => "--accel",
-                    _ => "--gyro/--accel",
-                };
-                Error::input(Location::field(flag), message)
-            }
-            other => other,
-        })?;
-    let triple = |v: &Option<String>, flag: &str, k: f64| -> Result<Option<Vector3<f64>>> {
+    let mut rep = assess("cli", &w, &f, &opts, grade, face, reference).map_err(|e| match e {
+        Error::Input { location, message } => {
+            let name = match location.field.as_deref() {
+                Some("gyro") => "gyro",
+                Some("accel") => "accel",
+                _ => "gyro/accel",
+            };
+            Error::input(Location::argument(name), message)
+        }
+        other => other,
+    })?;
+    let triple = |v: &Option<String>, name: &str, k: f64| -> Result<Option<Vector3<f64>>> {
         v.as_deref()
-            .map(|t| parse_triple(t, &Location::field(flag)).map(|x| Vector3::from(x) * k))
+            .map(|t| parse_triple(t, &Location::argument(name)).map(|x| Vector3::from(x) * k))
             .transpose()
     };
-    let ge = triple(&a.gyro_error, "--gyro-error", gu.to_rad_s())?;
-    let ae = triple(&a.accel_error, "--accel-error", au.to_m_s2())?;
-    let gs = triple(&a.gyro_sigma, "--gyro-sigma", gu.to_rad_s())?;
-    let as_ = triple(&a.accel_sigma, "--accel-sigma", au.to_m_s2())?;
+    let ge = triple(&a.gyro_error, "gyro_error", gu.to_rad_s())?;
+    let ae = triple(&a.accel_error, "accel_error", au.to_m_s2())?;
+    let gs = triple(&a.gyro_sigma, "gyro_sigma", gu.to_rad_s())?;
+    let as_ = triple(&a.accel_sigma, "accel_sigma", au.to_m_s2())?;
     if ge.is_some() || ae.is_some() || gs.is_some() || as_.is_some() {
         let s = sensitivity(&w, &f, &opts)?;
         if ge.is_some() || ae.is_some() {
@@ -350,7 +194,7 @@ pub fn run(a: &Args) -> Result<()> {
                 .any(|v| v.iter().any(|x| *x < 0.0))
             {
                 return Err(Error::input(
-                    Location::field("--gyro-sigma/--accel-sigma"),
+                    Location::argument("gyro_sigma/accel_sigma"),
                     "standard deviations must not be negative",
                 ));
             }
@@ -362,6 +206,74 @@ pub fn run(a: &Args) -> Result<()> {
         print!("{}", to_json(&rep)?);
     } else {
         print_report(&rep);
+    }
+    Ok(())
+}
+
+#[derive(Serialize)]
+struct RowReport {
+    #[serde(flatten)]
+    report: LatitudeReport,
+    /// 1σ latitude from the rows' standard errors, arc-seconds.
+    latitude_sigma_arcsec: Option<f64>,
+    /// 1-based line in the file.
+    line: u64,
+}
+
+/// The averages mode: one latitude per row of an averages CSV.
+fn run_averages(
+    path: &Path,
+    a: &Args,
+    opts: &LatitudeOptions,
+    grade: Grade,
+    face: Option<Face>,
+    reference_override: Option<f64>,
+) -> Result<()> {
+    // Flags give units only to unsuffixed column names.
+    let rows = read_averages_path(path, Some(a.gyro_unit), Some(a.accel_unit))?;
+    let mut out = Vec::new();
+    for row in &rows {
+        let reference = reference_override.or(row.reference_latitude_rad.map(f64::to_degrees));
+        let mut rep = assess(
+            &row.step.label,
+            &row.step.omega_rad_s,
+            &row.step.f_m_s2,
+            opts,
+            grade,
+            face,
+            reference,
+        )
+        .map_err(|e| match e {
+            Error::Input { message, .. } => {
+                Error::input(Location::file(path).line(row.line), message)
+            }
+            o => o,
+        })?;
+        rep.table_heading_deg = row.table_heading_rad.map(f64::to_degrees);
+        rep.warnings.extend(published_warnings(row));
+        let sigma = match (row.step.omega_sem_rad_s, row.step.f_sem_m_s2) {
+            (Some(ws), Some(fs)) => sensitivity(&row.step.omega_rad_s, &row.step.f_m_s2, opts)
+                .ok()
+                .map(|s| s.sigma_rad(&ws, &fs).to_degrees() * 3600.0),
+            _ => None,
+        };
+        out.push(RowReport {
+            report: rep,
+            latitude_sigma_arcsec: sigma,
+            line: row.line,
+        });
+    }
+    if a.json {
+        let doc = serde_json::json!({ "file": path.display().to_string(), "rows": out });
+        print!("{}", to_json(&doc)?);
+    } else {
+        for r in &out {
+            print_report(&r.report);
+            if let Some(s) = r.latitude_sigma_arcsec {
+                println!("  1σ (noise)    {s:>12.2}\"");
+            }
+            println!();
+        }
     }
     Ok(())
 }

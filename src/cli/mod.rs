@@ -13,7 +13,6 @@ pub mod budget;
 pub mod calibrate;
 pub mod inspect;
 pub mod latitude;
-pub mod latitude_averages;
 pub mod output;
 pub mod plan;
 pub mod procedure;

@@ -1,13 +1,15 @@
 //! `strapcal qualify`: can this IMU find latitude with this procedure, and
 //! how long must it dwell? (see `crate::latitude::qualify` for the model).
 
+use crate::allan::report::AllanDoc;
 use crate::dataset::procedure::resolve;
 use crate::error::{Error, Location, Result};
 use crate::geo::units::{parse_angle_deg, RAD_PER_ARCMIN, RAD_PER_DEG};
 use crate::io::json::to_json;
-use crate::latitude::qualify::{qualify, Qualification};
+use crate::latitude::qualify::{qualify, Qualification, LINEAR_LIMIT_RAD};
+use crate::report::documents::QualifyDoc;
 use crate::sensor::imu::{
-    accel_noise_si, gyro_noise_si, resolve_imu, ImuSource, NoiseModel, TriadNoise, DEFAULT_GM_TAU_S,
+    accel_noise_si, gyro_noise_si, resolve_imu, ImuSource, NoiseModel, DEFAULT_GM_TAU_S,
 };
 use std::path::{Path, PathBuf};
 
@@ -114,118 +116,18 @@ pub fn noise_from_args(a: &Args) -> Result<(String, NoiseModel)> {
 
 /// `true` when a JSON file is an IMU instance file rather than `strapcal allan --json` output.
 fn looks_like_instance(path: &str) -> bool {
-    std::fs::read_to_string(path)
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .is_some_and(|v| v.get("axes").is_none())
+    std::fs::read_to_string(path).is_ok_and(|t| !AllanDoc::is_allan_json(&t))
 }
 
-/// Noise terms from `strapcal allan --json` output: per triad the worst
-/// (largest) identified white noise, bias instability and random walk over
-/// its axes. Where bias instability was not identified, `B` is taken from
-/// the Allan minimum as `σ_min/0.664` (an upper bound: the minimum is never
-/// below the flat level) and a note says so on stderr.
+/// Noise terms from `strapcal allan --json` output ([`AllanDoc::noise_model`]),
+/// its notes on stderr.
 fn noise_from_allan_json(path: &Path) -> Result<(String, NoiseModel)> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
-        Error::input(
-            Location::file(path).at(e.line() as u64, e.column() as u64),
-            e.to_string(),
-        )
-    })?;
-    let axes = v.get("axes").and_then(|a| a.as_array()).ok_or_else(|| {
-        Error::input(
-            Location::file(path).with_field("axes"),
-            "expected the output of `strapcal allan --json`",
-        )
-    })?;
-    let term = |axis: &serde_json::Value, name: &str| -> Option<f64> {
-        let t = axis.get("terms")?.get(name)?;
-        if t.get("identified")?.as_bool()? {
-            t.get("value_si")?
-                .as_f64()
-                .filter(|x| x.is_finite() && *x >= 0.0)
-        } else {
-            None
-        }
-    };
-    let mut triads = Vec::new();
-    for sensor in ["gyro", "accel"] {
-        let mine: Vec<&serde_json::Value> = axes
-            .iter()
-            .filter(|a| a.get("sensor").and_then(|s| s.as_str()) == Some(sensor))
-            .collect();
-        if mine.is_empty() {
-            triads.push(None);
-            continue;
-        }
-        let mut white: Option<f64> = None;
-        let mut bi = 0.0f64;
-        let mut rw = 0.0f64;
-        for a in &mine {
-            if let Some(n) = term(a, "white_noise") {
-                white = Some(white.map_or(n, |w| w.max(n)));
-            }
-            match term(a, "bias_instability") {
-                Some(b) => bi = bi.max(b),
-                None => {
-                    if let Some(m) = a
-                        .get("allan_minimum")
-                        .and_then(|m| m.get("adev"))
-                        .and_then(|x| x.as_f64())
-                    {
-                        eprintln!(
-                            "strapcal: note: {} {}: bias instability not identified; using the Allan minimum / 0.664 as B (an upper bound)",
-                            sensor,
-                            a.get("name").and_then(|n| n.as_str()).unwrap_or("?")
-                        );
-                        bi = bi.max(m / crate::sensor::noise::FLICKER_FACTOR);
-                    }
-                }
-            }
-            if let Some(k) = term(a, "random_walk") {
-                rw = rw.max(k);
-            }
-        }
-        let white = white.ok_or_else(|| {
-            Error::input(
-                Location::file(path).with_field(format!("{sensor} white_noise")),
-                format!("no {sensor} axis has an identified white-noise term: the latitude σ cannot be predicted"),
-            )
-        })?;
-        triads.push(Some(TriadNoise {
-            white,
-            bias_instability: bi,
-            random_walk: rw,
-            quantization: 0.0,
-        }));
+    let (noise, notes) = AllanDoc::from_json_str(&text, path)?.noise_model(path)?;
+    for n in notes {
+        eprintln!("strapcal: note: {n}");
     }
-    let gyro = triads[0].ok_or_else(|| {
-        Error::input(
-            Location::file(path).with_field("axes"),
-            "no gyro axis: latitude needs the gyros",
-        )
-    })?;
-    let accel = triads[1].unwrap_or(TriadNoise {
-        white: 0.0,
-        bias_instability: 0.0,
-        random_walk: 0.0,
-        quantization: 0.0,
-    });
-    if triads[1].is_none() {
-        eprintln!(
-            "strapcal: note: no accelerometer axis in {}: accelerometer noise taken as zero",
-            path.display()
-        );
-    }
-    Ok((
-        format!("allan:{}", path.display()),
-        NoiseModel {
-            gyro,
-            accel,
-            bias_instability_tau_s: DEFAULT_GM_TAU_S.to_vec(),
-        },
-    ))
+    Ok((format!("allan:{}", path.display()), noise))
 }
 
 /// Run `strapcal qualify`.
@@ -287,14 +189,15 @@ pub fn run(a: &Args) -> Result<()> {
         a.transition_s,
     )?;
     if let Some(p) = &a.plot {
-        crate::latitude::qualify::write_plot(&q, &imu_name, &procedure.name, p)?;
+        let bytes = crate::plot::qualify::render(&q, &imu_name, &procedure.name, p)?;
+        crate::io::atomic::write_atomic(p, &bytes)?;
     }
     if a.json {
-        let doc = serde_json::json!({
-            "imu": imu_name,
-            "procedure": procedure.name,
-            "qualification": q,
-        });
+        let doc = QualifyDoc {
+            imu: imu_name,
+            procedure: procedure.name.clone(),
+            qualification: q,
+        };
         print!("{}", to_json(&doc)?);
     } else {
         print_table(&q, &imu_name, &procedure.name);
@@ -303,37 +206,65 @@ pub fn run(a: &Args) -> Result<()> {
 }
 
 fn print_table(q: &Qualification, imu: &str, procedure: &str) {
+    // σ beyond the first-order model's range mean nothing: print the bound.
+    let limit = LINEAR_LIMIT_RAD / RAD_PER_ARCMIN;
+    let cell = |v: f64| {
+        if v <= limit {
+            format!("{v:.3}")
+        } else {
+            format!(">{limit:.0}")
+        }
+    };
     println!(
         "Qualification of {imu} with {procedure} at φ = {:.4}°: target 1σ = {:.3}′, dwell {:.0} s per position (+{:.0} s between positions)",
         q.latitude_deg, q.target_arcmin, q.dwell_s, q.transition_s
     );
     println!(
-        "Classical one-position limits: white gyro {:.3}′ (nominal) / {:.3}′ (normalized); Allan-minimum floor 0.664B/(Ω cos φ) = {:.3}′",
-        q.classical.white_nominal_arcmin, q.classical.white_normalized_arcmin, q.classical.floor_nominal_arcmin
+        "Classical one-position limits: white gyro {}′ (nominal) / {}′ (normalized); Allan-minimum floor 0.664B/(Ω cos φ) = {}′",
+        cell(q.classical.white_nominal_arcmin), cell(q.classical.white_normalized_arcmin), cell(q.classical.floor_nominal_arcmin)
     );
     println!(
-        "{:<11} {:<6} {:>4} | {:>9} {:>9} {:>9} {:>9} | {:>9} {:>12} | verdict",
-        "estimator", "flips", "pos", "σ′", "gyro wn", "gyro bi", "accel", "best σ′", "dwell needed"
+        "{:<11} {:<6} {:>4} | {:>9} = RSS of {:>9} {:>9} {:>9} {:>9} | {:>9} {:>12} | verdict",
+        "estimator",
+        "flips",
+        "pos",
+        "σ′",
+        "gyro wn",
+        "gyro bi",
+        "gyro rw",
+        "accel",
+        "best σ′",
+        "dwell needed"
     );
+    let mut beyond = false;
     for v in &q.variants {
         let p = v.parts_at_dwell_arcmin;
         let accel = (p.accel_white.powi(2)
             + p.accel_bias_instability.powi(2)
             + p.accel_random_walk.powi(2))
         .sqrt();
+        beyond |= v.sigma_at_dwell_arcmin > limit || v.best_sigma_arcmin > limit;
         println!(
-            "{:<11} {:<6} {:>4} | {:>9.3} {:>9.3} {:>9.3} {:>9.3} | {:>9.3} {:>12} | {}",
+            "{:<11} {:<6} {:>4} | {:>9}         {:>9} {:>9} {:>9} {:>9} | {:>9} {:>12} | {}",
             v.estimator.to_string(),
             if v.flipped { "yes" } else { "no" },
             v.positions,
-            v.sigma_at_dwell_arcmin,
-            p.gyro_white,
-            p.gyro_bias_instability,
-            accel,
-            v.best_sigma_arcmin,
+            cell(v.sigma_at_dwell_arcmin),
+            cell(p.gyro_white),
+            cell(p.gyro_bias_instability),
+            cell(p.gyro_random_walk),
+            cell(accel),
+            cell(v.best_sigma_arcmin),
             v.dwell_needed_s
                 .map_or("none".to_string(), |t| format!("{t:.0} s")),
             v.verdict
+        );
+    }
+    println!("  (accel = RSS of its white, bias-instability and random-walk parts)");
+    if beyond {
+        println!(
+            "  >{limit:.0}: beyond the first-order model ({:.0}°), where the predicted σ has no meaning",
+            LINEAR_LIMIT_RAD.to_degrees()
         );
     }
     for v in &q.variants {

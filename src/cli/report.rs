@@ -4,17 +4,22 @@
 //! [`crate::report`]; this module loads the inputs and names the flags.
 //! Sections and JSON fields in `docs/report.md`.
 
+use crate::allan::analysis::analyse_log;
+use crate::allan::report::AllanDoc;
 use crate::calibrate::file::CalibrationFile;
 use crate::calibrate::model::{LatitudeMode, ModelKind, ModelOptions};
 use crate::calibrate::session::{combine_sessions, site_for};
 use crate::calibrate::{calibrate, CalibrationOptions};
-use crate::cli::args;
+use crate::cli::args::{self, LogArgs};
 use crate::cli::output::LazyBar;
 use crate::dataset::{load, LoadOptions};
 use crate::error::{Error, Location, Result};
 use crate::latitude::estimate::Estimator;
 use crate::report::spec::Spec;
-use crate::report::{build, CalibrationInput, Inputs, Session};
+use crate::report::{
+    build, bytes_fingerprint, CalibrationInput, Inputs, NoiseInput, QualificationInput, Session,
+};
+use crate::sensor::imu::{resolve_imu, ImuSource};
 use std::path::{Path, PathBuf};
 
 /// Arguments of `strapcal report`.
@@ -42,6 +47,27 @@ pub struct Args {
     /// A specification of limits (TOML, see docs/report.md): PASS/FAIL per line.
     #[arg(long)]
     pub spec: Option<PathBuf>,
+    /// Noise section: static logs (analysed here with the log flags below)
+    /// or `strapcal allan --json` files.
+    #[arg(long, num_args = 1..)]
+    pub allan: Vec<PathBuf>,
+    /// How to read the --allan logs (as for `strapcal allan`).
+    #[command(flatten)]
+    pub log_options: LogArgs,
+    /// Qualification section: the target latitude 1σ, arc-minutes.
+    #[arg(long)]
+    pub target_arcmin: Option<f64>,
+    /// Noise model of the qualification: a preset, an IMU file or a
+    /// `strapcal allan --json` file (default: the first --allan analysis).
+    #[arg(long)]
+    pub imu: Option<String>,
+    /// Dwell per position of the qualification, s (default: the dataset's
+    /// mean static step, else the procedure's).
+    #[arg(long)]
+    pub dwell_s: Option<f64>,
+    /// Time between positions of the qualification, s.
+    #[arg(long, default_value_t = 30.0)]
+    pub transition_s: f64,
     /// Also print the HTML to report.pdf with headless Chromium.
     #[arg(long)]
     pub pdf: bool,
@@ -91,6 +117,96 @@ fn command_line() -> String {
         })
         .collect::<Vec<_>>()
         .join(" ")
+}
+
+/// The `--allan` inputs: an `allan --json` file is read back, anything
+/// else is analysed as a static log with the log options.
+fn noise_inputs(a: &Args) -> Result<Vec<NoiseInput>> {
+    let mut out = Vec::new();
+    for p in &a.allan {
+        let bytes = std::fs::read(p).map_err(|e| Error::io(p, e))?;
+        let fingerprint = bytes_fingerprint(&bytes);
+        let text = std::str::from_utf8(&bytes).ok();
+        let (kind, doc) = match text.filter(|t| AllanDoc::is_allan_json(t)) {
+            Some(t) => ("allan-json", AllanDoc::from_json_str(t, p)?),
+            None => {
+                drop(bytes);
+                let opts = a.log_options.options()?;
+                let analysis = analyse_log(p, &opts, &|_, _, _| {})?;
+                ("log", AllanDoc::new(&analysis, opts.confidence))
+            }
+        };
+        out.push(NoiseInput {
+            path: p.clone(),
+            fingerprint,
+            kind,
+            doc,
+        });
+    }
+    Ok(out)
+}
+
+/// The qualification's noise model: `--imu`, else the first `--allan` analysis.
+fn qualification_input(a: &Args, noise: &[NoiseInput]) -> Result<Option<QualificationInput>> {
+    let Some(target) = a.target_arcmin else {
+        return Ok(None);
+    };
+    if !(target.is_finite() && target > 0.0) {
+        return Err(Error::input(
+            Location::argument("target_arcmin"),
+            format!("{target}: expected a positive number of arc-minutes"),
+        ));
+    }
+    if let Some(d) = a.dwell_s {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(Error::input(
+                Location::argument("dwell_s"),
+                format!("{d}: expected a positive number of seconds"),
+            ));
+        }
+    }
+    if !(a.transition_s.is_finite() && a.transition_s >= 0.0) {
+        return Err(Error::input(
+            Location::argument("transition_s"),
+            format!("{}: expected a number of seconds >= 0", a.transition_s),
+        ));
+    }
+    let (source, model, notes) = match (&a.imu, noise.first()) {
+        (Some(name), _) => {
+            let path = Path::new(name);
+            let allan_json = std::fs::read_to_string(path)
+                .ok()
+                .filter(|t| AllanDoc::is_allan_json(t));
+            match allan_json {
+                Some(t) => {
+                    let (m, notes) = AllanDoc::from_json_str(&t, path)?.noise_model(path)?;
+                    (format!("allan:{name}"), m, notes)
+                }
+                None => match resolve_imu(name, Path::new("."))? {
+                    ImuSource::Preset(p) => (p.name.clone(), p.noise(), Vec::new()),
+                    ImuSource::Instance(i) => (i.name.clone(), i.noise.clone(), Vec::new()),
+                },
+            }
+        }
+        (None, Some(n)) => {
+            let (m, notes) = n.doc.noise_model(&n.path)?;
+            (format!("allan:{}", n.path.display()), m, notes)
+        }
+        (None, None) => {
+            return Err(Error::input(
+                Location::argument("target_arcmin"),
+                "the qualification needs a noise model: give --allan (a static log or allan --json) or --imu",
+            ))
+        }
+    };
+    Ok(Some(QualificationInput {
+        noise_source: source,
+        noise: model,
+        target_arcmin: target,
+        dwell_s: a.dwell_s,
+        transition_s: a.transition_s,
+        notes,
+    }))
 }
 
 /// Run `strapcal report`.
@@ -192,7 +308,11 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         }),
         _ => None,
     };
+    let noise = noise_inputs(a)?;
+    let qualification = qualification_input(a, &noise)?;
     let report = build(Inputs {
+        noise,
+        qualification,
         sweep: a
             .sweep
             .as_deref()
@@ -215,11 +335,17 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     }
     inputs.extend(a.calibration.as_deref());
     inputs.extend(a.spec.as_deref());
+    inputs.extend(a.allan.iter().map(PathBuf::as_path));
     let extra: Vec<(&str, &[u8])> = fitted
         .as_ref()
         .map(|(_, _, json)| vec![("calibration.json", json.as_bytes())])
         .unwrap_or_default();
     crate::report::publish::write_report(&report, &extra, &a.out, &inputs, a.force, a.pdf)?;
+    if let Some(q) = &report.qualification {
+        for n in &q.notes {
+            eprintln!("strapcal: note: {n}");
+        }
+    }
     println!(
         "wrote {}: report.html, report.md, report.json{}{}",
         a.out.display(),

@@ -10,7 +10,7 @@ use super::accumulate::CHANNELS;
 use super::manifest::{ChannelSpec, Manifest, OutputKind};
 use super::{manifest_loc, ManifestText};
 use crate::error::{Error, Location, Result};
-use crate::geo::units::{AccelUnit, RateUnit, RAD_PER_ARCSEC, RAD_PER_DEG};
+use crate::geo::units::{angle_increment_to_rad, velocity_increment_to_m_s, AccelUnit, RateUnit};
 use crate::io::text::{self, Block, Delimiter, Selection};
 use std::path::Path;
 
@@ -35,28 +35,20 @@ pub(super) fn decode_spec(
     let loc = || manifest_loc(mt, table, "unit");
     let u = spec.unit.trim();
     let unit_factor = match (gyro, spec.output) {
-        (true, OutputKind::Rate) => u.parse::<RateUnit>().map_err(|m| Error::input(loc(), m))?.to_rad_s(),
-        (true, OutputKind::Increment) => match u.to_ascii_lowercase().as_str() {
-            "rad" => 1.0,
-            "deg" | "°" => RAD_PER_DEG,
-            "arcsec" | "\"" => RAD_PER_ARCSEC,
-            other => {
-                return Err(Error::input(
-                    loc(),
-                    format!("unknown angle-increment unit '{other}': expected rad, deg or arcsec (per sample)"),
-                ))
-            }
-        },
-        (false, OutputKind::Rate) => u.parse::<AccelUnit>().map_err(|m| Error::input(loc(), m))?.to_m_s2(),
-        (false, OutputKind::Increment) => match u.to_ascii_lowercase().as_str() {
-            "m/s" | "m_s" | "mps" => 1.0,
-            other => {
-                return Err(Error::input(
-                    loc(),
-                    format!("unknown velocity-increment unit '{other}': expected m/s (per sample)"),
-                ))
-            }
-        },
+        (true, OutputKind::Rate) => u
+            .parse::<RateUnit>()
+            .map_err(|m| Error::input(loc(), m))?
+            .to_rad_s(),
+        (true, OutputKind::Increment) => {
+            angle_increment_to_rad(u).map_err(|m| Error::input(loc(), m))?
+        }
+        (false, OutputKind::Rate) => u
+            .parse::<AccelUnit>()
+            .map_err(|m| Error::input(loc(), m))?
+            .to_m_s2(),
+        (false, OutputKind::Increment) => {
+            velocity_increment_to_m_s(u).map_err(|m| Error::input(loc(), m))?
+        }
     };
     let scale = match spec.counts_scale {
         Some(s) if !(s.is_finite() && s != 0.0) => {

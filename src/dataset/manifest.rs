@@ -212,44 +212,10 @@ pub struct StepSpec {
     pub time_s: Option<[f64; 2]>,
 }
 
-/// The dotted key (`samples.rate_hz`) defined on 1-based `line` of a TOML
-/// text, for error messages.
-fn key_at_line(text: &str, line: u64) -> Option<String> {
-    let mut table = String::new();
-    for (i, l) in text.lines().enumerate() {
-        let t = l.trim();
-        if t.starts_with('[') {
-            table = t.trim_matches(|c| c == '[' || c == ']').trim().to_string();
-        }
-        if i as u64 + 1 == line {
-            let key = t.split('=').next()?.trim();
-            if t.starts_with('[') || key.is_empty() || !t.contains('=') {
-                return (!table.is_empty()).then_some(table);
-            }
-            return Some(if table.is_empty() {
-                key.to_string()
-            } else {
-                format!("{table}.{key}")
-            });
-        }
-    }
-    None
-}
-
 impl Manifest {
     /// Parse manifest TOML; `origin` names the file in errors.
     pub fn from_toml_str(text: &str, origin: &Path) -> Result<Manifest> {
-        let m: Manifest = toml::from_str(text).map_err(|e| {
-            let mut loc = Location::file(origin);
-            if let Some(span) = e.span() {
-                let (line, col) = crate::dataset::procedure::line_col(text, span.start);
-                loc = loc.at(line, col);
-                if let Some(field) = key_at_line(text, line) {
-                    loc = loc.with_field(field);
-                }
-            }
-            Error::input(loc, e.message().trim().to_string())
-        })?;
+        let m: Manifest = crate::io::toml::parse(text, origin)?;
         if m.format_version > FORMAT_VERSION {
             return Err(Error::input(
                 Location::file(origin).with_field("format_version"),

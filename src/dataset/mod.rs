@@ -25,6 +25,7 @@ mod decode;
 pub mod detect;
 pub mod manifest;
 pub mod procedure;
+pub mod write;
 
 use crate::dataset::procedure::{Procedure, Step};
 use crate::error::{Error, Location, Result};

@@ -116,14 +116,7 @@ impl Step {
 impl Procedure {
     /// Parse a procedure from TOML text; `origin` names the source in errors.
     pub fn from_toml_str(text: &str, origin: &Path) -> Result<Procedure> {
-        let p: Procedure = toml::from_str(text).map_err(|e| {
-            let mut loc = Location::file(origin);
-            if let Some(span) = e.span() {
-                let (line, col) = line_col(text, span.start);
-                loc = loc.at(line, col);
-            }
-            Error::input(loc, e.message().to_string())
-        })?;
+        let p: Procedure = crate::io::toml::parse(text, origin)?;
         p.validate(origin)?;
         Ok(p)
     }
@@ -268,14 +261,6 @@ impl Procedure {
         p.validate(Path::new(&format!("procedures/{}.toml", self.name)))?;
         Ok(p)
     }
-}
-
-/// 1-based line and column of a byte offset.
-pub(crate) fn line_col(text: &str, offset: usize) -> (u64, u64) {
-    let before = &text[..offset.min(text.len())];
-    let line = before.matches('\n').count() as u64 + 1;
-    let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) as u64 + 1;
-    (line, col)
 }
 
 /// Procedures shipped in `procedures/`, embedded in the binary so that

@@ -303,6 +303,37 @@ pub fn format_dms(deg: f64, decimals: usize) -> String {
     )
 }
 
+/// The factor to rad of a per-sample angle-increment unit: `rad`, `deg`
+/// (or `°`), `arcsec` (or `"`), case-insensitive. The one parser of these
+/// units (datasets and `allan`).
+///
+/// # Errors
+/// Any other spelling, with the accepted ones.
+pub fn angle_increment_to_rad(text: &str) -> std::result::Result<f64, String> {
+    match text.trim().to_ascii_lowercase().as_str() {
+        "rad" => Ok(1.0),
+        "deg" | "°" => Ok(RAD_PER_DEG),
+        "arcsec" | "\"" => Ok(RAD_PER_ARCSEC),
+        other => Err(format!(
+            "unknown angle-increment unit '{other}': expected rad, deg or arcsec (per sample)"
+        )),
+    }
+}
+
+/// The factor to m/s of a per-sample velocity-increment unit: `m/s` (or
+/// `m_s`, `mps`), case-insensitive.
+///
+/// # Errors
+/// Any other spelling.
+pub fn velocity_increment_to_m_s(text: &str) -> std::result::Result<f64, String> {
+    match text.trim().to_ascii_lowercase().as_str() {
+        "m/s" | "m_s" | "mps" => Ok(1.0),
+        other => Err(format!(
+            "unknown velocity-increment unit '{other}': expected m/s (per sample)"
+        )),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

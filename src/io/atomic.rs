@@ -1,6 +1,10 @@
-//! Publishing outputs: atomic file writes (temporary file in the same
-//! directory + rename, nothing left behind on failure) and the refusal to
-//! overwrite an input of the command.
+//! Publishing outputs — the one place that does it: atomic file writes
+//! (temporary file in the same directory + rename, nothing left behind on
+//! failure), folders staged beside their target and published by one
+//! rename ([`StagedDir`]: reports, datasets written by `simulate` and
+//! `apply`), and the refusal to overwrite an input of the command.
+//! Temporaries are named `.NAME.tmp-PID` / `.NAME.old-PID`; those of killed
+//! runs are recovered or removed by the next run on the same target.
 
 use crate::error::{Error, Location, Result};
 use std::io::Write;
@@ -51,4 +55,175 @@ pub fn ensure_not_input(output: &Path, inputs: &[&Path], option: &str) -> Result
         }
     }
     Ok(())
+}
+
+/// A folder being filled, published by [`StagedDir::publish`]; removed on
+/// drop when not published.
+#[derive(Debug)]
+pub struct StagedDir {
+    dir: PathBuf,
+    target: PathBuf,
+    published: bool,
+}
+
+fn sibling(target: &Path, tag: &str) -> PathBuf {
+    let parent = match target.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = target
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "output".into());
+    parent.join(format!(".{name}.{tag}-{}", std::process::id()))
+}
+
+fn is_nonempty_dir(p: &Path) -> bool {
+    std::fs::read_dir(p).is_ok_and(|mut d| d.next().is_some())
+}
+
+impl StagedDir {
+    /// Check that `target` may be (re)placed and create the staging folder.
+    ///
+    /// # Errors
+    /// `target` is a file, a non-empty folder without `force`, or is/holds
+    /// one of `inputs` (input error naming the option `out`); the staging
+    /// folder cannot be created (I/O).
+    pub fn new(target: &Path, inputs: &[&Path], force: bool) -> Result<StagedDir> {
+        if target.exists() && !target.is_dir() {
+            return Err(Error::input(
+                Location::argument("out"),
+                format!("'{}' exists and is not a folder", target.display()),
+            ));
+        }
+        if let Ok(t) = std::fs::canonicalize(target) {
+            for i in inputs {
+                if let Ok(c) = std::fs::canonicalize(i) {
+                    if c.starts_with(&t) {
+                        return Err(Error::input(
+                            Location::argument("out"),
+                            format!(
+                                "'{}' is inside the output directory '{}'; refusing to replace it",
+                                i.display(),
+                                target.display()
+                            ),
+                        ));
+                    }
+                }
+            }
+        }
+        if is_nonempty_dir(target) && !force {
+            return Err(Error::input(
+                Location::argument("out/force"),
+                format!(
+                    "'{}' exists and is not empty; choose another folder (replacing it must be forced)",
+                    target.display()
+                ),
+            ));
+        }
+        recover_stale(target);
+        if let Some(p) = target.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(p).map_err(|e| Error::io(p, e))?;
+        }
+        let dir = sibling(target, "tmp");
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+        Ok(StagedDir {
+            dir,
+            target: target.to_path_buf(),
+            published: false,
+        })
+    }
+
+    /// The staging folder (write the files here).
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Write one file into the staging folder.
+    ///
+    /// # Errors
+    /// I/O.
+    pub fn write(&self, name: &str, bytes: &[u8]) -> Result<()> {
+        let p = self.dir.join(name);
+        if let Some(d) = p.parent() {
+            std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
+        }
+        std::fs::write(&p, bytes).map_err(|e| Error::io(&p, e))
+    }
+
+    /// Rename the staging folder to the target (replacing an old one).
+    ///
+    /// # Errors
+    /// I/O; the old folder is restored when the final rename fails.
+    pub fn publish(mut self) -> Result<()> {
+        let io = |p: &Path, e| Error::io(p, e);
+        let mut old = None;
+        if self.target.exists() {
+            if is_nonempty_dir(&self.target) {
+                let o = sibling(&self.target, "old");
+                let _ = std::fs::remove_dir_all(&o);
+                std::fs::rename(&self.target, &o).map_err(|e| io(&self.target, e))?;
+                old = Some(o);
+            } else {
+                std::fs::remove_dir(&self.target).map_err(|e| io(&self.target, e))?;
+            }
+        }
+        if let Err(e) = std::fs::rename(&self.dir, &self.target) {
+            if let Some(o) = &old {
+                let _ = std::fs::rename(o, &self.target);
+            }
+            return Err(io(&self.target, e));
+        }
+        self.published = true;
+        if let Some(o) = old {
+            std::fs::remove_dir_all(&o).map_err(|e| io(&o, e))?;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for StagedDir {
+    fn drop(&mut self) {
+        if !self.published {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
+    }
+}
+
+/// Temporaries of killed runs beside `target` (`.NAME.tmp-PID`,
+/// `.NAME.old-PID` of a process that no longer runs): a stale `old` is
+/// renamed back when the target is missing (the run died between its two
+/// renames), everything else is removed. Best effort: failures are ignored.
+fn recover_stale(target: &Path) {
+    let parent = match target.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let Some(name) = target.file_name().map(|n| n.to_string_lossy().into_owned()) else {
+        return;
+    };
+    let Ok(entries) = std::fs::read_dir(&parent) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let f = e.file_name().to_string_lossy().into_owned();
+        for tag in ["tmp", "old"] {
+            let prefix = format!(".{name}.{tag}-");
+            let Some(pid) = f.strip_prefix(&prefix).and_then(|p| p.parse::<u32>().ok()) else {
+                continue;
+            };
+            if pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists() {
+                continue;
+            }
+            let p = e.path();
+            if tag == "old" && !target.exists() {
+                let _ = std::fs::rename(&p, target);
+            } else if p.is_dir() {
+                let _ = std::fs::remove_dir_all(&p);
+            } else {
+                let _ = std::fs::remove_file(&p);
+            }
+        }
+    }
 }

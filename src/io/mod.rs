@@ -1,7 +1,7 @@
 //! Files in and out: opening inputs with gzip recognised by its magic
 //! bytes ([`open`]), the one number parser ([`number`]) and the one
 //! delimited-text reader ([`text`]) of every text input, content
-//! fingerprints ([`fingerprint`]), atomic publication of outputs that never
+//! fingerprints ([`fingerprint`]), TOML with one error rule ([`toml`]), atomic publication of outputs that never
 //! overwrites an input ([`atomic`]) and JSON serialization that never
 //! writes NaN ([`json`]). No domain knowledge lives here.
 
@@ -11,3 +11,4 @@ pub mod json;
 pub mod number;
 pub mod open;
 pub mod text;
+pub mod toml;

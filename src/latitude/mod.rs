@@ -2,9 +2,12 @@
 //! the estimators of eq. 1.4 ([`estimate`]), coarse alignment
 //! ([`alignment`]), the requirements table of §4 ([`budget`]) and the
 //! prediction of the accuracy an IMU can reach from its noise
-//! ([`qualify`]). ENU navigation frame, body = accelerometer axes, SI inside.
+//! ([`qualify`]); one assessment of a pair of mean outputs with all of
+//! these ([`assess`]). ENU navigation frame, body = accelerometer axes, SI
+//! inside.
 
 pub mod alignment;
+pub mod assess;
 pub mod budget;
 pub mod estimate;
 pub mod qualify;

@@ -4,11 +4,12 @@
 //! axes (µg) get separate panels side by side. SVG or PNG by extension,
 //! text in the embedded DejaVu Sans font ([`crate::plot`]).
 
-use crate::allan::analysis::{Analysis, AxisResult};
 use crate::allan::identify::{fmt_g, TermKind};
+use crate::allan::report::{AllanDoc, AxisDoc};
 use crate::allan::Sensor;
-use crate::error::{Error, Result};
-use crate::plot::{format_of, register_fonts, PlotFormat, FONT};
+use crate::error::Result;
+use crate::plot::{format_of, log_ticks, tick_label, Figure, FONT};
+use plotters::coord::combinators::BindKeyPoints;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -39,30 +40,21 @@ fn display(sensor: Sensor) -> (&'static str, f64) {
     }
 }
 
-/// A tick label: 4 significant digits, trailing zeros removed.
-fn tick(v: f64) -> String {
-    let s = fmt_g(v);
-    if s.contains('e') || !s.contains('.') {
-        return s;
-    }
-    s.trim_end_matches('0').trim_end_matches('.').to_string()
-}
-
-fn perr(e: impl std::fmt::Display) -> Error {
-    Error::Computation(format!("cannot draw the plot: {e}"))
+fn perr(e: impl std::fmt::Display) -> String {
+    e.to_string()
 }
 
 fn panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
-    axes: &[&AxisResult],
+    axes: &[&AxisDoc],
     sensor: Sensor,
     title: &str,
-) -> Result<()>
+) -> std::result::Result<(), String>
 where
     DB::ErrorType: 'static,
 {
     let (ylabel, f) = display(sensor);
-    let pts = axes.iter().flat_map(|x| x.curve.points.iter());
+    let pts = axes.iter().flat_map(|x| x.points.iter());
     let (mut tmin, mut tmax, mut ymin, mut ymax) = (f64::MAX, 0.0f64, f64::MAX, 0.0f64);
     for p in pts {
         tmin = tmin.min(p.tau_s);
@@ -84,7 +76,10 @@ where
         .margin(12)
         .x_label_area_size(45)
         .y_label_area_size(70)
-        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+        .build_cartesian_2d(
+            (x0..x1).log_scale().with_key_points(log_ticks(x0, x1)),
+            (y0..y1).log_scale().with_key_points(log_ticks(y0, y1)),
+        )
         .map_err(perr)?;
     chart
         .configure_mesh()
@@ -92,22 +87,17 @@ where
         .y_desc(ylabel)
         .label_style((FONT, 14))
         .axis_desc_style((FONT, 16))
-        .x_label_formatter(&|v| tick(*v))
-        .y_label_formatter(&|v| tick(*v))
+        .x_label_formatter(&|v| tick_label(*v))
+        .y_label_formatter(&|v| tick_label(*v))
         .draw()
         .map_err(perr)?;
     for (i, x) in axes.iter().enumerate() {
         let c = colour(i);
-        let line: Vec<(f64, f64)> = x
-            .curve
-            .points
-            .iter()
-            .map(|p| (p.tau_s, p.adev * f))
-            .collect();
+        let line: Vec<(f64, f64)> = x.points.iter().map(|p| (p.tau_s, p.adev * f)).collect();
         chart
             .draw_series(LineSeries::new(line.clone(), c.stroke_width(2)))
             .map_err(perr)?
-            .label(x.axis.as_str())
+            .label(x.name.as_str())
             .legend(move |(lx, ly)| {
                 PathElement::new(vec![(lx, ly), (lx + 20, ly)], c.stroke_width(2))
             });
@@ -119,7 +109,7 @@ where
             .map_err(perr)?;
         // Error bars: vertical segments with short caps (±4 % in τ).
         chart
-            .draw_series(x.curve.points.iter().flat_map(|p| {
+            .draw_series(x.points.iter().flat_map(|p| {
                 let lo = (p.ci_low * f).max(y0);
                 let hi = (p.ci_high * f).min(y1);
                 let (ta, tb) = (p.tau_s / 1.04, p.tau_s * 1.04);
@@ -132,9 +122,15 @@ where
             .map_err(perr)?;
         // Fitted asymptotes of identified terms.
         for k in TermKind::ALL {
-            let Some(id) = x.terms.get(k).identified() else {
+            let Some(t) = x.terms.get(k.key()).filter(|t| t.identified) else {
                 continue;
             };
+            let (Some(value), Some(tau_min_s), Some(tau_max_s)) =
+                (t.value_si, t.tau_min_s, t.tau_max_s)
+            else {
+                continue;
+            };
+            let line_c = k.line_from_coefficient(value);
             let (u, uf) = k.units(x.sensor)[0];
             let unit = u
                 .replace("sqrt(h)", "√h")
@@ -142,19 +138,30 @@ where
                 .replace("deg", "°")
                 .replace("ug", "µg")
                 .replace("h2", "h²");
-            let label = format!(
-                "{} {}: {} {unit}",
-                x.axis.as_str(),
-                k.short(x.sensor),
-                fmt_g(id.value * uf)
-            );
+            // The bias-instability line is the flat Allan minimum
+            // σ_min = 0.664 B: say both, so the label matches the line.
+            let label = if k == TermKind::BiasInstability {
+                format!(
+                    "{} flat at {} {unit} = 0.664 B, B = {} {unit}",
+                    x.name,
+                    fmt_g(line_c * uf),
+                    fmt_g(value * uf)
+                )
+            } else {
+                format!(
+                    "{} {}: {} {unit}",
+                    x.name,
+                    k.short(x.sensor),
+                    fmt_g(value * uf)
+                )
+            };
             let s = k.slope();
-            let (a, b) = ((id.tau_min_s / 4.0).max(x0), (id.tau_max_s * 4.0).min(x1));
+            let (a, b) = ((tau_min_s / 4.0).max(x0), (tau_max_s * 4.0).min(x1));
             let n = 24;
             let seg: Vec<(f64, f64)> = (0..=n)
                 .map(|j| {
                     let t = a * (b / a).powf(j as f64 / n as f64);
-                    (t, id.line_c * t.powf(s) * f)
+                    (t, line_c * t.powf(s) * f)
                 })
                 .filter(|&(_, y)| y >= y0 && y <= y1)
                 .collect();
@@ -180,90 +187,79 @@ where
     Ok(())
 }
 
-fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, a: &Analysis) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    root.fill(&WHITE).map_err(perr)?;
-    let name = a
-        .path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let gyro: Vec<&AxisResult> = a
-        .axes
-        .iter()
-        .filter(|x| x.sensor == Sensor::Gyro && !x.curve.points.is_empty())
-        .collect();
-    let acc: Vec<&AxisResult> = a
-        .axes
-        .iter()
-        .filter(|x| x.sensor == Sensor::Accel && !x.curve.points.is_empty())
-        .collect();
-    let panels: Vec<(&[&AxisResult], Sensor, String)> = [
-        (gyro.as_slice(), Sensor::Gyro, format!("{name}: gyro")),
-        (
-            acc.as_slice(),
-            Sensor::Accel,
-            format!("{name}: accelerometer"),
-        ),
-    ]
-    .into_iter()
-    .filter(|p| !p.0.is_empty())
-    .collect();
-    if panels.is_empty() {
-        return Err(Error::Computation(
-            "nothing to plot: every analysed channel is constant".into(),
-        ));
+/// The Allan figure of one analysis.
+pub struct AllanFigure<'a>(pub &'a AllanDoc);
+
+impl Figure for AllanFigure<'_> {
+    fn size(&self) -> (u32, u32) {
+        let n_panels = [Sensor::Gyro, Sensor::Accel]
+            .iter()
+            .filter(|s| {
+                self.0
+                    .axes
+                    .iter()
+                    .any(|x| x.sensor == **s && !x.points.is_empty())
+            })
+            .count()
+            .max(1) as u32;
+        (800 * n_panels, 640)
     }
-    let areas = root.split_evenly((1, panels.len()));
-    for (area, (axes, sensor, title)) in areas.iter().zip(panels) {
-        panel(area, axes, sensor, &title)?;
+
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: DrawingArea<DB, Shift>,
+    ) -> std::result::Result<(), String>
+    where
+        DB::ErrorType: 'static,
+    {
+        let a = self.0;
+        root.fill(&WHITE).map_err(perr)?;
+        let name = Path::new(&a.file)
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let of = |s: Sensor| -> Vec<&AxisDoc> {
+            a.axes
+                .iter()
+                .filter(|x| x.sensor == s && !x.points.is_empty())
+                .collect()
+        };
+        let (gyro, acc) = (of(Sensor::Gyro), of(Sensor::Accel));
+        let panels: Vec<(&[&AxisDoc], Sensor, String)> = [
+            (gyro.as_slice(), Sensor::Gyro, format!("{name}: gyro")),
+            (
+                acc.as_slice(),
+                Sensor::Accel,
+                format!("{name}: accelerometer"),
+            ),
+        ]
+        .into_iter()
+        .filter(|p| !p.0.is_empty())
+        .collect();
+        if panels.is_empty() {
+            return Err("nothing to plot: every analysed channel is constant".into());
+        }
+        let areas = root.split_evenly((1, panels.len()));
+        for (area, (axes, sensor, title)) in areas.iter().zip(panels) {
+            panel(area, axes, sensor, &title)?;
+        }
+        root.present().map_err(perr)?;
+        Ok(())
     }
-    root.present().map_err(perr)?;
-    Ok(())
 }
 
 /// Render the figure for `path`'s format into bytes (written by the caller).
-pub fn render(a: &Analysis, path: &Path) -> Result<Vec<u8>> {
-    register_fonts();
-    let n_panels = [Sensor::Gyro, Sensor::Accel]
-        .iter()
-        .filter(|s| {
-            a.axes
-                .iter()
-                .any(|x| x.sensor == **s && !x.curve.points.is_empty())
-        })
-        .count()
-        .max(1) as u32;
-    let size = (800 * n_panels, 640);
-    match format_of(path, "plot")? {
-        PlotFormat::Svg => {
-            let mut s = String::new();
-            {
-                let root = SVGBackend::with_string(&mut s, size).into_drawing_area();
-                draw(root, a)?;
-            }
-            Ok(s.into_bytes())
-        }
-        PlotFormat::Png => {
-            let tmp = std::env::temp_dir().join(format!(
-                "strapcal-allan-{}-{}.png",
-                std::process::id(),
-                std::time::SystemTime::now()
-                    .duration_since(std::time::UNIX_EPOCH)
-                    .map(|d| d.as_nanos())
-                    .unwrap_or(0)
-            ));
-            let result = (|| {
-                {
-                    let root = BitMapBackend::new(&tmp, size).into_drawing_area();
-                    draw(root, a)?;
-                }
-                std::fs::read(&tmp).map_err(|e| Error::io(&tmp, e))
-            })();
-            let _ = std::fs::remove_file(&tmp);
-            result
-        }
-    }
+///
+/// # Errors
+/// An extension other than .svg/.png (field `plot`); a drawing failure.
+pub fn render(a: &AllanDoc, path: &Path) -> Result<Vec<u8>> {
+    crate::plot::render(&AllanFigure(a), format_of(path, "plot")?)
+}
+
+/// The figure as SVG (for the report).
+///
+/// # Errors
+/// A drawing failure.
+pub fn svg(a: &AllanDoc) -> Result<String> {
+    crate::plot::render_svg(&AllanFigure(a))
 }

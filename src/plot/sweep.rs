@@ -6,12 +6,13 @@
 //! without `.0`); the legend gives the RMS before/after and says that the
 //! error bars are ±1σ. SVG or PNG by extension, text in the
 //! embedded DejaVu Sans ([`crate::plot::register_fonts`]) so it renders on a
-//! machine without system fonts. The image is written atomically.
+//! machine without system fonts. The image is written atomically
+//! ([`crate::io::atomic`]).
 
 use crate::calibrate::sweep::{Harmonic, SweepReport};
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::io::atomic::write_atomic;
-use crate::plot::{format_of, register_fonts, PlotFormat, FONT};
+use crate::plot::{format_of, Figure, FONT};
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -258,19 +259,36 @@ where
     Ok(())
 }
 
+/// The sweep figure of one report, with its title.
+pub struct SweepFigure<'a> {
+    /// The sweep.
+    pub report: &'a SweepReport,
+    /// Title (site and IMU).
+    pub title: &'a str,
+}
+
+impl Figure for SweepFigure<'_> {
+    fn size(&self) -> (u32, u32) {
+        (W, H)
+    }
+
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: DrawingArea<DB, plotters::coord::Shift>,
+    ) -> std::result::Result<(), String>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw(root, self.report, self.title)
+    }
+}
+
 /// The sweep figure as an SVG document (for embedding in a report).
 ///
 /// # Errors
 /// A drawing failure.
 pub fn svg(r: &SweepReport, title: &str) -> Result<String> {
-    register_fonts();
-    let mut buf = String::new();
-    {
-        let root = SVGBackend::with_string(&mut buf, (W, H)).into_drawing_area();
-        draw(root, r, title)
-            .map_err(|m| Error::Computation(format!("cannot draw the sweep figure: {m}")))?;
-    }
-    Ok(buf)
+    crate::plot::render_svg(&SweepFigure { report: r, title })
 }
 
 /// Draw the sweep figure to `path` (`.svg` or `.png`); `title` names the
@@ -279,41 +297,6 @@ pub fn svg(r: &SweepReport, title: &str) -> Result<String> {
 /// # Errors
 /// An extension other than .svg/.png; a drawing or write failure.
 pub fn plot(r: &SweepReport, path: &Path, title: &str) -> Result<()> {
-    let fmt = format_of(path, "plot")?;
-    register_fonts();
-    let fail = |m: String| Error::Computation(format!("cannot draw {}: {m}", path.display()));
-    match fmt {
-        PlotFormat::Svg => {
-            let mut buf = String::new();
-            {
-                let root = SVGBackend::with_string(&mut buf, (W, H)).into_drawing_area();
-                draw(root, r, title).map_err(fail)?;
-            }
-            write_atomic(path, buf.as_bytes())
-        }
-        PlotFormat::Png => {
-            // plotters writes PNGs itself: draw into a temporary file next
-            // to the target, then rename it into place.
-            let dir = match path.parent() {
-                Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-                _ => std::path::PathBuf::from("."),
-            };
-            let name = path
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            let tmp = dir.join(format!(".{name}.tmp-{}.png", std::process::id()));
-            let drawn = {
-                let root = BitMapBackend::new(&tmp, (W, H)).into_drawing_area();
-                draw(root, r, title)
-            };
-            let result = drawn
-                .map_err(fail)
-                .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
-            if result.is_err() {
-                let _ = std::fs::remove_file(&tmp);
-            }
-            result
-        }
-    }
+    let bytes = crate::plot::render(&SweepFigure { report: r, title }, format_of(path, "plot")?)?;
+    write_atomic(path, &bytes)
 }

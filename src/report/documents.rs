@@ -130,3 +130,14 @@ impl CalibrateDoc {
         }
     }
 }
+
+/// The document of `strapcal qualify --json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct QualifyDoc {
+    /// The IMU or noise source (`allan:FILE` for an Allan analysis).
+    pub imu: String,
+    /// The procedure.
+    pub procedure: String,
+    /// The prediction.
+    pub qualification: crate::latitude::qualify::Qualification,
+}

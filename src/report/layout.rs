@@ -191,6 +191,18 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
     } else {
         k.push(kv("Calibration", "none"));
     }
+    if let Some(v) = &s.qualification_verdict {
+        k.push(kv(
+            &format!(
+                "Qualification against {}′ (1σ)",
+                num(s.qualification_target_arcmin, 3)
+            ),
+            format!(
+                "{v}: {}",
+                s.qualification_reason.clone().unwrap_or_default()
+            ),
+        ));
+    }
     k.push(kv(
         "Specification verdict",
         s.specification_verdict
@@ -574,7 +586,239 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
         blocks: b,
     });
 
-    // 6. Specification.
+    // 6. Noise.
+    if !r.noise.is_empty() {
+        let mut b = vec![Block::Para(
+            "Overlapping Allan deviation per axis with its χ² confidence intervals (IEEE Std 952, NIST SP 1065), and the noise terms identified where the curve shows their slope over at least two octaves. The bias-instability line is drawn at the flat Allan minimum, 0.664 B.".into(),
+        )];
+        for (i, n) in r.noise.iter().enumerate() {
+            let d = &n.allan;
+            b.push(Block::Heading(format!(
+                "{} ({}, fingerprint {})",
+                n.path.display(),
+                if n.kind == "log" {
+                    "analysed by this report"
+                } else {
+                    "JSON of strapcal allan"
+                },
+                n.fingerprint
+            )));
+            b.push(Block::KeyValues(vec![
+                kv("Samples per channel", d.samples.to_string()),
+                kv("Sample rate", format!("{} Hz", sig_plain(Some(d.rate_hz)))),
+                kv(
+                    "Duration",
+                    format!("{} h", num(Some(d.duration_s / 3600.0), 3)),
+                ),
+                kv("Confidence of the intervals", num(Some(d.confidence), 3)),
+            ]));
+            b.push(Block::Figure {
+                file: format!("allan-{}.svg", i + 1),
+                svg: crate::plot::allan::svg(d)?,
+                caption: format!(
+                    "Allan deviation of {} (gyro °/h, accelerometer µg), error bars at {} confidence; dashed: the identified terms.",
+                    n.path.display(),
+                    num(Some(d.confidence), 3)
+                ),
+            });
+            let mut rows = Vec::new();
+            for ax in &d.axes {
+                for k in crate::allan::identify::TermKind::ALL {
+                    let Some(t) = ax.terms.get(k.key()) else {
+                        continue;
+                    };
+                    let (value, interval, unit, range) = match (&t.values, t.identified) {
+                        (Some(v), true) if !v.is_empty() => {
+                            let u = &v[0];
+                            (
+                                sig_plain(Some(u.value)),
+                                format!(
+                                    "{} … {}",
+                                    sig_plain(Some(u.ci_low)),
+                                    sig_plain(Some(u.ci_high))
+                                ),
+                                u.unit.clone(),
+                                format!(
+                                    "{} … {} s",
+                                    sig_plain(t.tau_min_s),
+                                    sig_plain(t.tau_max_s)
+                                ),
+                            )
+                        }
+                        _ => (
+                            "not identified".into(),
+                            t.reason.clone().unwrap_or_default(),
+                            String::new(),
+                            String::new(),
+                        ),
+                    };
+                    rows.push(vec![
+                        ax.name.clone(),
+                        t.name.clone(),
+                        value,
+                        interval,
+                        unit,
+                        range,
+                    ]);
+                }
+                if let Some(m) = &ax.allan_minimum {
+                    rows.push(vec![
+                        ax.name.clone(),
+                        "Allan minimum (not B)".into(),
+                        sig_plain(Some(m.adev_display)),
+                        format!(
+                            "{} … {}",
+                            sig_plain(Some(m.ci_low_display)),
+                            sig_plain(Some(m.ci_high_display))
+                        ),
+                        m.display_unit.clone(),
+                        format!(
+                            "τ = {} s{}",
+                            sig_plain(Some(m.tau_s)),
+                            if m.at_longest_tau {
+                                " (last point: still falling)"
+                            } else {
+                                ""
+                            }
+                        ),
+                    ]);
+                }
+            }
+            b.push(table(
+                &[
+                    "axis",
+                    "term",
+                    "value",
+                    "interval / reason",
+                    "unit",
+                    "τ range",
+                ],
+                &[false, false, true, false, false, false],
+                rows,
+            ));
+            if !d.warnings.is_empty() {
+                b.push(Block::Para("Warnings of the analysis:".into()));
+                b.push(Block::List(d.warnings.clone()));
+            }
+        }
+        out.push(Section {
+            id: "noise",
+            title: "6. Noise".into(),
+            blocks: b,
+        });
+    }
+
+    // 7. Qualification.
+    if let Some(qs) = &r.qualification {
+        let q = &qs.qualify.qualification;
+        let limit = crate::latitude::qualify::LINEAR_LIMIT_RAD / crate::geo::units::RAD_PER_ARCMIN;
+        let cell = |v: f64| {
+            if v <= limit {
+                num(Some(v), 3)
+            } else {
+                format!("> {limit:.0} (beyond the first-order model)")
+            }
+        };
+        let mut b = vec![Block::KeyValues(vec![
+            kv("Noise model", qs.noise_source.clone()),
+            kv("Procedure", qs.qualify.procedure.clone()),
+            kv(
+                "Site latitude",
+                format!("{}°", num(Some(q.latitude_deg), 4)),
+            ),
+            kv(
+                "Target latitude 1σ",
+                format!("{}′", num(Some(q.target_arcmin), 3)),
+            ),
+            kv(
+                "Dwell per position",
+                format!(
+                    "{} s (+{} s between positions)",
+                    num(Some(q.dwell_s), 0),
+                    num(Some(q.transition_s), 0)
+                ),
+            ),
+        ])];
+        if !qs.notes.is_empty() {
+            b.push(Block::List(qs.notes.clone()));
+        }
+        b.push(Block::Figure {
+            file: "qualification.svg".into(),
+            svg: crate::plot::render_svg(&crate::plot::qualify::QualifyFigure::new(
+                q,
+                &qs.noise_source,
+                &qs.qualify.procedure,
+            ))?,
+            caption: "Predicted latitude 1σ of the procedure (mean over its positions) versus dwell per position, per estimator, as given and with the up axis turned over (flips); the target and the planned dwell.".into(),
+        });
+        b.push(table(
+            &[
+                "estimator",
+                "flips",
+                "positions",
+                "σ ′",
+                "gyro white ′",
+                "gyro bias inst. ′",
+                "gyro random walk ′",
+                "accel ′",
+                "best σ ′",
+                "dwell needed",
+                "verdict",
+            ],
+            &[
+                false, false, true, true, true, true, true, true, true, true, false,
+            ],
+            q.variants
+                .iter()
+                .map(|v| {
+                    let p = v.parts_at_dwell_arcmin;
+                    let accel = (p.accel_white.powi(2)
+                        + p.accel_bias_instability.powi(2)
+                        + p.accel_random_walk.powi(2))
+                    .sqrt();
+                    vec![
+                        v.estimator.to_string(),
+                        if v.flipped { "yes".into() } else { "no".into() },
+                        v.positions.to_string(),
+                        cell(v.sigma_at_dwell_arcmin),
+                        cell(p.gyro_white),
+                        cell(p.gyro_bias_instability),
+                        cell(p.gyro_random_walk),
+                        cell(accel),
+                        cell(v.best_sigma_arcmin),
+                        v.dwell_needed_s
+                            .map_or("none".into(), |t| format!("{t:.0} s")),
+                        v.verdict.clone(),
+                    ]
+                })
+                .collect(),
+        ));
+        b.push(Block::Para("σ is the root-sum-square of the gyro white-noise, bias-instability and random-walk columns and the accelerometer column (itself the root-sum-square of its three parts).".into()));
+        b.push(Block::List(
+            q.variants
+                .iter()
+                .map(|v| {
+                    format!(
+                        "{}{}: {}",
+                        v.estimator,
+                        if v.flipped {
+                            ", with flips"
+                        } else {
+                            ", as given"
+                        },
+                        v.reason
+                    )
+                })
+                .collect(),
+        ));
+        out.push(Section {
+            id: "qualification",
+            title: "7. Qualification".into(),
+            blocks: b,
+        });
+    }
+
+    // 8. Specification.
     if let Some(sp) = &r.specification {
         let b = vec![
             Block::Para(format!("Overall verdict: {}", sp.verdict)),
@@ -600,7 +844,7 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
         ];
         out.push(Section {
             id: "specification",
-            title: "6. Specification".into(),
+            title: "8. Specification".into(),
             blocks: b,
         });
     }

@@ -1,7 +1,9 @@
 //! The heading-sweep report (`strapcal report`): one typed document per
 //! calibration run — summary, provenance, data quality per step, the
 //! calibration with its observability, the paper's Fig. 3 with the
-//! per-position table, and (with a specification) PASS/FAIL per limit.
+//! per-position table, the noise (Allan deviation per axis, with `--allan`),
+//! the qualification against a latitude target (with `--target-arcmin`),
+//! and (with a specification) PASS/FAIL per limit.
 //!
 //! [`build`] turns loaded inputs into a [`Report`]; the same struct is
 //! serialised as `report.json` and rendered as `report.html`
@@ -21,6 +23,7 @@ pub mod pdf;
 pub mod publish;
 pub mod spec;
 
+use crate::allan::report::AllanDoc;
 use crate::calibrate::file::CalibrationFile;
 use crate::calibrate::session::site_for;
 use crate::calibrate::sweep::{sweep, After, AfterKind};
@@ -30,7 +33,9 @@ use crate::error::Result;
 use crate::geo::units::RAD_S_PER_DEG_H;
 use crate::io::fingerprint::Fingerprint;
 use crate::latitude::estimate::Estimator;
-use documents::{CalibrateDoc, SweepDoc};
+use crate::latitude::qualify::qualify;
+use crate::sensor::imu::NoiseModel;
+use documents::{CalibrateDoc, QualifyDoc, SweepDoc};
 use serde::Serialize;
 use spec::{Spec, SpecReport};
 use std::path::{Path, PathBuf};
@@ -99,9 +104,43 @@ impl CalibrationInput<'_> {
     }
 }
 
+/// A noise analysis given to the report (`--allan`).
+#[derive(Debug, Clone)]
+pub struct NoiseInput {
+    /// Path as given.
+    pub path: PathBuf,
+    /// Fingerprint of the file's bytes.
+    pub fingerprint: String,
+    /// `log` (analysed by the report) or `allan-json` (read back).
+    pub kind: &'static str,
+    /// The analysis.
+    pub doc: AllanDoc,
+}
+
+/// What the qualification needs besides the procedure and the site.
+#[derive(Debug, Clone)]
+pub struct QualificationInput {
+    /// Where the noise model came from (`--imu` value or `allan:FILE`).
+    pub noise_source: String,
+    /// The noise model.
+    pub noise: NoiseModel,
+    /// Target latitude 1σ, arc-minutes.
+    pub target_arcmin: f64,
+    /// Dwell per position, s (`None`: the procedure's, else the data's).
+    pub dwell_s: Option<f64>,
+    /// Time between positions, s.
+    pub transition_s: f64,
+    /// Notes on how the noise model was derived.
+    pub notes: Vec<String>,
+}
+
 /// Everything the report is made from.
 #[derive(Debug)]
 pub struct Inputs<'a> {
+    /// Noise analyses (`--allan`), in the order given.
+    pub noise: Vec<NoiseInput>,
+    /// The qualification (`--target-arcmin`).
+    pub qualification: Option<QualificationInput>,
     /// The heading sweep, if the session has one.
     pub sweep: Option<Session<'a>>,
     /// The calibration, if any.
@@ -137,10 +176,38 @@ pub struct Report {
     pub calibration: Option<CalibrationSection>,
     /// Section 5: exactly the document of `strapcal sweep --json`.
     pub sweep: Option<SweepDoc>,
+    /// Section 6 (with `--allan`): one entry per analysis.
+    pub noise: Vec<NoiseSection>,
+    /// Section 7 (with `--target-arcmin`).
+    pub qualification: Option<QualificationSection>,
     /// Section 8 (with a specification).
     pub specification: Option<SpecReport>,
-    /// Sections this version of strapcal does not produce, and why.
+    /// Sections not produced for this run, and why.
     pub not_included: Vec<String>,
+}
+
+/// One noise analysis.
+#[derive(Debug, Clone, Serialize)]
+pub struct NoiseSection {
+    /// Path as given.
+    pub path: PathBuf,
+    /// Fingerprint of the file's bytes.
+    pub fingerprint: String,
+    /// `log` or `allan-json`.
+    pub kind: &'static str,
+    /// Exactly the document of `strapcal allan --json`.
+    pub allan: AllanDoc,
+}
+
+/// The qualification section.
+#[derive(Debug, Clone, Serialize)]
+pub struct QualificationSection {
+    /// Where the noise model came from.
+    pub noise_source: String,
+    /// How it was derived (e.g. B from the Allan minimum).
+    pub notes: Vec<String>,
+    /// Exactly the document of `strapcal qualify --json`.
+    pub qualify: QualifyDoc,
 }
 
 /// The headline numbers.
@@ -165,6 +232,13 @@ pub struct Summary {
     pub implied_horizontal_accel_bias_mg: Option<f64>,
     /// First-harmonic amplitude after calibration, arc-minutes.
     pub harmonic_amplitude_after_arcmin: Option<f64>,
+    /// Qualification verdict of the sweep's estimator on the procedure as
+    /// given (`meets`, `meets-with-longer-dwell`, `cannot-meet`), with a target.
+    pub qualification_verdict: Option<String>,
+    /// The same in words, with the σ and the dwell needed.
+    pub qualification_reason: Option<String>,
+    /// The target, arc-minutes.
+    pub qualification_target_arcmin: Option<f64>,
     /// Specification verdict (`PASS`, `FAIL`, `INCOMPLETE`), with a specification.
     pub specification_verdict: Option<String>,
 }
@@ -532,11 +606,56 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
         }),
         specification_file: None,
     };
+    let noise: Vec<NoiseSection> = inp
+        .noise
+        .iter()
+        .map(|n| NoiseSection {
+            path: n.path.clone(),
+            fingerprint: n.fingerprint.clone(),
+            kind: n.kind,
+            allan: n.doc.clone(),
+        })
+        .collect();
+    let qualification = match (&inp.qualification, primary) {
+        (Some(q), Some(ds)) => {
+            let dwell = q.dwell_s.unwrap_or_else(|| procedure_dwell_s(ds));
+            let lat_rad = if lat.is_finite() {
+                lat * crate::geo::units::RAD_PER_DEG
+            } else {
+                ds.site.latitude_rad
+            };
+            let result = qualify(
+                &q.noise,
+                &ds.procedure,
+                lat_rad,
+                q.target_arcmin * crate::geo::units::RAD_PER_ARCMIN,
+                dwell,
+                q.transition_s,
+            )?;
+            Some(QualificationSection {
+                noise_source: q.noise_source.clone(),
+                notes: q.notes.clone(),
+                qualify: QualifyDoc {
+                    imu: q.noise_source.clone(),
+                    procedure: ds.procedure.name.clone(),
+                    qualification: result,
+                },
+            })
+        }
+        (Some(_), None) => {
+            return Err(crate::error::Error::input(
+                crate::error::Location::field("target_arcmin"),
+                "the qualification needs a procedure: give a sweep or calibration dataset",
+            ))
+        }
+        _ => None,
+    };
     let specification = inp.spec.as_ref().map(|(_, spec)| {
         spec::evaluate(
             spec,
             cal_file,
             sweep_doc.as_ref().and_then(|s| s.report.rms_after_arcmin),
+            &noise,
         )
     });
     let mut provenance = provenance;
@@ -568,8 +687,28 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
         harmonic_amplitude_after_arcmin: sr
             .and_then(|r| r.harmonic_after.as_ref())
             .map(|h| h.amplitude_arcmin),
+        qualification_verdict: headline_variant(&qualification, inp.estimator)
+            .map(|v| v.verdict.clone()),
+        qualification_reason: headline_variant(&qualification, inp.estimator)
+            .map(|v| v.reason.clone()),
+        qualification_target_arcmin: qualification
+            .as_ref()
+            .map(|q| q.qualify.qualification.target_arcmin),
         specification_verdict: specification.as_ref().map(|s| s.verdict.clone()),
     };
+    let mut not_included = Vec::new();
+    if noise.is_empty() {
+        not_included.push(
+            "6. Noise: no Allan analysis (a static log or the JSON of strapcal allan) was given"
+                .to_string(),
+        );
+    }
+    if qualification.is_none() {
+        not_included.push("7. Qualification: no latitude target was given".to_string());
+    }
+    if specification.is_none() {
+        not_included.push("8. Specification: no specification was given".to_string());
+    }
     let title = if site_name.is_empty() {
         format!("Calibration report — IMU {imu}")
     } else {
@@ -584,12 +723,56 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
         data_quality,
         calibration,
         sweep: sweep_doc,
+        noise,
+        qualification,
         specification,
-        not_included: vec![
-            "noise (Allan deviation per axis): not produced by this version of strapcal report; use strapcal allan".into(),
-            "qualification (σ versus dwell for a latitude target): not produced by this version of strapcal report; use strapcal qualify".into(),
-        ],
+        not_included,
     })
+}
+
+/// The variant the summary quotes: the report's estimator, procedure as given.
+fn headline_variant(
+    q: &Option<QualificationSection>,
+    estimator: Estimator,
+) -> Option<&crate::latitude::qualify::Variant> {
+    q.as_ref().and_then(|q| {
+        q.qualify
+            .qualification
+            .variants
+            .iter()
+            .find(|v| v.estimator == estimator && !v.flipped)
+    })
+}
+
+/// Dwell per position for the qualification: the mean duration of the
+/// dataset's static steps (what was recorded), else the procedure's
+/// declared dwell, else 300 s.
+pub fn procedure_dwell_s(ds: &Dataset) -> f64 {
+    use crate::dataset::procedure::Step;
+    let statics: Vec<&str> = ds
+        .procedure
+        .steps
+        .iter()
+        .filter(|s| s.is_static())
+        .map(|s| s.label())
+        .collect();
+    let d: Vec<f64> = ds
+        .averages()
+        .iter()
+        .filter(|a| statics.contains(&a.label.as_str()) && a.duration_s > 0.0)
+        .map(|a| a.duration_s)
+        .collect();
+    if !d.is_empty() {
+        return d.iter().sum::<f64>() / d.len() as f64;
+    }
+    ds.procedure
+        .steps
+        .iter()
+        .find_map(|s| match s {
+            Step::Static { dwell_s, .. } => *dwell_s,
+            _ => None,
+        })
+        .unwrap_or(300.0)
 }
 
 fn dataset_ref(role: &'static str, s: &Session<'_>) -> DatasetRef {

@@ -1,6 +1,7 @@
 //! A specification of limits and its evaluation against a calibration
 //! (section 8 of the report): limits on |bias|, |scale error| and
-//! |misalignment| per triad and on the RMS latitude error after
+//! |misalignment| per triad, on the noise terms identified by the Allan
+//! analyses (`--allan`), and on the RMS latitude error after
 //! calibration, each line PASS / FAIL with its margin (limit − |value|),
 //! and an overall verdict. Format (TOML, every key optional; display
 //! units in the key names) in `docs/report.md`:
@@ -10,10 +11,14 @@
 //! bias_deg_h = 0.01
 //! scale_ppm = 100
 //! misalignment_arcsec = 30
+//! arw_deg_rt_h = 0.005
+//! bias_instability_deg_h = 0.01
 //! [accel]
 //! bias_mg = 0.5
 //! scale_ppm = 200
 //! misalignment_arcsec = 30
+//! vrw_m_s_rt_h = 0.01
+//! bias_instability_mg = 0.05
 //! [latitude]
 //! rms_error_after_arcmin = 2.0
 //! ```
@@ -40,6 +45,14 @@ pub struct TriadLimits {
     pub scale_ppm: Option<f64>,
     /// |misalignment| (each cross-axis term), arcsec.
     pub misalignment_arcsec: Option<f64>,
+    /// Gyro angle random walk (Allan white-noise term), deg/√h.
+    pub arw_deg_rt_h: Option<f64>,
+    /// Accelerometer velocity random walk, m/s/√h.
+    pub vrw_m_s_rt_h: Option<f64>,
+    /// Gyro bias instability B, deg/h.
+    pub bias_instability_deg_h: Option<f64>,
+    /// Accelerometer bias instability B, mg.
+    pub bias_instability_mg: Option<f64>,
 }
 
 /// Limits on the latitude result.
@@ -72,16 +85,7 @@ impl Spec {
     /// TOML syntax, an unknown key, a non-positive or non-finite limit,
     /// `bias_mg` under `[gyro]` or `bias_deg_h` under `[accel]`.
     pub fn from_toml_str(text: &str, origin: &Path) -> Result<Spec> {
-        let spec: Spec = toml::from_str(text).map_err(|e| {
-            let mut loc = Location::file(origin);
-            if let Some(span) = e.span() {
-                let before = &text[..span.start.min(text.len())];
-                let line = before.matches('\n').count() as u64 + 1;
-                let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) as u64 + 1;
-                loc = loc.at(line, col);
-            }
-            Error::input(loc, e.message().to_string())
-        })?;
+        let spec: Spec = crate::io::toml::parse(text, origin)?;
         let check = |field: &str, v: Option<f64>| -> Result<()> {
             match v {
                 Some(x) if !(x.is_finite() && x > 0.0) => Err(Error::input(
@@ -97,6 +101,44 @@ impl Spec {
         check("accel.bias_mg", spec.accel.bias_mg)?;
         check("accel.scale_ppm", spec.accel.scale_ppm)?;
         check("accel.misalignment_arcsec", spec.accel.misalignment_arcsec)?;
+        check("gyro.arw_deg_rt_h", spec.gyro.arw_deg_rt_h)?;
+        check(
+            "gyro.bias_instability_deg_h",
+            spec.gyro.bias_instability_deg_h,
+        )?;
+        check("accel.vrw_m_s_rt_h", spec.accel.vrw_m_s_rt_h)?;
+        check("accel.bias_instability_mg", spec.accel.bias_instability_mg)?;
+        for (triad, field, hint) in [
+            (
+                "gyro",
+                spec.gyro.vrw_m_s_rt_h.map(|_| "vrw_m_s_rt_h"),
+                "a gyro noise limit is arw_deg_rt_h",
+            ),
+            (
+                "gyro",
+                spec.gyro.bias_instability_mg.map(|_| "bias_instability_mg"),
+                "a gyro bias-instability limit is bias_instability_deg_h",
+            ),
+            (
+                "accel",
+                spec.accel.arw_deg_rt_h.map(|_| "arw_deg_rt_h"),
+                "an accelerometer noise limit is vrw_m_s_rt_h",
+            ),
+            (
+                "accel",
+                spec.accel
+                    .bias_instability_deg_h
+                    .map(|_| "bias_instability_deg_h"),
+                "an accelerometer bias-instability limit is bias_instability_mg",
+            ),
+        ] {
+            if let Some(f) = field {
+                return Err(Error::input(
+                    Location::file(origin).with_field(format!("{triad}.{f}")),
+                    hint,
+                ));
+            }
+        }
         check(
             "latitude.rms_error_after_arcmin",
             spec.latitude.rms_error_after_arcmin,
@@ -182,6 +224,7 @@ pub fn evaluate(
     spec: &Spec,
     cal: Option<&CalibrationFile>,
     rms_after_arcmin: Option<f64>,
+    noise: &[crate::report::NoiseSection],
 ) -> SpecReport {
     const AX: [&str; 3] = ["x", "y", "z"];
     let value = |name: &str, k: f64| -> Option<f64> {
@@ -248,6 +291,83 @@ pub fn evaluate(
             }
         }
     }
+    // Noise terms: one line per analysed axis of each --allan input
+    // (NOT DETERMINED when the term was not identified or nothing was analysed).
+    let deg_h = 1.0 / RAD_S_PER_DEG_H;
+    let noise_limits = [
+        (
+            "gyro",
+            "white_noise",
+            "angle random walk",
+            "deg/rt-h",
+            spec.gyro.arw_deg_rt_h,
+            deg_h / 60.0,
+        ),
+        (
+            "gyro",
+            "bias_instability",
+            "bias instability",
+            "deg/h",
+            spec.gyro.bias_instability_deg_h,
+            deg_h,
+        ),
+        (
+            "accel",
+            "white_noise",
+            "velocity random walk",
+            "m/s/rt-h",
+            spec.accel.vrw_m_s_rt_h,
+            60.0,
+        ),
+        (
+            "accel",
+            "bias_instability",
+            "bias instability",
+            "mg",
+            spec.accel.bias_instability_mg,
+            1.0 / (STANDARD_GRAVITY_M_S2 * 1e-3),
+        ),
+    ];
+    for (triad, key, what, unit, limit, k) in noise_limits {
+        let Some(l) = limit else { continue };
+        let sensor = if triad == "gyro" {
+            crate::allan::Sensor::Gyro
+        } else {
+            crate::allan::Sensor::Accel
+        };
+        let mut any = false;
+        for n in noise {
+            let file = n
+                .path
+                .file_name()
+                .map(|f| f.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            for ax in n.allan.axes.iter().filter(|a| a.sensor == sensor) {
+                any = true;
+                let v = ax
+                    .terms
+                    .get(key)
+                    .filter(|t| t.identified)
+                    .and_then(|t| t.value_si)
+                    .map(|v| v * k);
+                let param = if noise.len() > 1 {
+                    format!("{}.{key} ({file})", ax.name)
+                } else {
+                    format!("{}.{key}", ax.name)
+                };
+                lines.push(line(&format!("{triad} {what}"), &param, unit, v, l));
+            }
+        }
+        if !any {
+            lines.push(line(
+                &format!("{triad} {what}"),
+                &format!("{triad}.{key}"),
+                unit,
+                None,
+                l,
+            ));
+        }
+    }
     if let Some(l) = spec.latitude.rms_error_after_arcmin {
         lines.push(line(
             "RMS latitude error after calibration",
@@ -302,8 +422,8 @@ mod tests {
             },
             ..Spec::default()
         };
-        let r = evaluate(&s, None, None);
+        let r = evaluate(&s, None, None, &[]);
         assert_eq!(r.verdict, "INCOMPLETE");
-        assert_eq!(evaluate(&s, None, Some(1.5)).verdict, "PASS");
+        assert_eq!(evaluate(&s, None, Some(1.5), &[]).verdict, "PASS");
     }
 }

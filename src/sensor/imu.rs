@@ -749,9 +749,12 @@ pub fn resolve_imu(name_or_path: &str, base_dir: &Path) -> Result<ImuSource> {
         return ImuInstance::from_file(&f, &path).map(ImuSource::Instance);
     }
     // Look only at `kind` first, so the error for a bad file names its kind's fields.
-    let kind = toml::from_str::<toml::Table>(&text)
-        .ok()
-        .and_then(|t| t.get("kind").and_then(|k| k.as_str()).map(str::to_owned));
+    // A syntax error is reported as such, with its position.
+    let table: toml::Table = crate::io::toml::parse(&text, &path)?;
+    let kind = table
+        .get("kind")
+        .and_then(|k| k.as_str())
+        .map(str::to_owned);
     match kind.as_deref() {
         Some("preset") => ImuPreset::from_toml_str(&text, &path).map(ImuSource::Preset),
         Some("instance") => ImuInstance::from_toml_str(&text, &path).map(ImuSource::Instance),
@@ -773,14 +776,7 @@ fn check_version(v: u32, origin: &Path) -> Result<()> {
 }
 
 fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, origin: &Path) -> Result<T> {
-    toml::from_str(text).map_err(|e| {
-        let mut loc = Location::file(origin);
-        if let Some(span) = e.span() {
-            let (line, col) = crate::dataset::procedure::line_col(text, span.start);
-            loc = loc.at(line, col);
-        }
-        Error::input(loc, e.message().trim().to_string())
-    })
+    crate::io::toml::parse(text, origin)
 }
 
 /// Allan variance of a first-order Gauss–Markov process of variance `s2`

@@ -1112,8 +1112,9 @@ pub struct Written {
 /// `t,gx,gy,gz,ax,ay,az`; t in s; gyro rad/s or rad per sample, accel m/s²
 /// or m/s per sample; `{:.9e}`).
 ///
-/// Atomic: everything goes into a temporary directory next to `out_dir`,
-/// which is renamed into place at the end; on failure nothing is left.
+/// Atomic ([`crate::io::atomic::StagedDir`]): everything goes into a
+/// temporary directory next to `out_dir`, which is renamed into place at
+/// the end; on failure nothing is left.
 /// A non-empty `out_dir` is refused unless `force` (then it is replaced);
 /// `inputs` (the IMU or procedure files) must not lie inside it.
 /// `extra` files (name relative to `out_dir`, bytes) are written with the
@@ -1129,53 +1130,8 @@ pub fn write_dataset(
 ) -> Result<(Session, Written)> {
     cfg.validate()?;
     cfg.step_samples()?;
-    let non_empty = out_dir.is_dir()
-        && std::fs::read_dir(out_dir)
-            .map_err(|e| Error::io(out_dir, e))?
-            .next()
-            .is_some();
-    if out_dir.exists() && !out_dir.is_dir() {
-        return Err(Error::input(
-            Location::argument("out"),
-            format!("'{}' exists and is not a directory", out_dir.display()),
-        ));
-    }
-    if non_empty && !force {
-        return Err(Error::input(
-            Location::argument("out"),
-            format!(
-                "'{}' is not empty; refusing to overwrite it (replacing it must be forced)",
-                out_dir.display()
-            ),
-        ));
-    }
-    if out_dir.exists() {
-        let od = std::fs::canonicalize(out_dir).map_err(|e| Error::io(out_dir, e))?;
-        for i in inputs {
-            if let Ok(ci) = std::fs::canonicalize(i) {
-                if ci.starts_with(&od) {
-                    return Err(Error::input(
-                        Location::argument("out"),
-                        format!(
-                            "'{}' is inside the output directory; refusing to replace it",
-                            i.display()
-                        ),
-                    ));
-                }
-            }
-        }
-    }
-    let parent = match out_dir.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    std::fs::create_dir_all(&parent).map_err(|e| Error::io(&parent, e))?;
-    let base = out_dir
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "dataset".into());
-    let tmp = parent.join(format!(".{base}.tmp-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&tmp);
+    let staged = crate::io::atomic::StagedDir::new(out_dir, inputs, force)?;
+    let tmp = staged.dir().to_path_buf();
     let result = (|| -> Result<(Session, Written)> {
         std::fs::create_dir_all(tmp.join("steps")).map_err(|e| Error::io(&tmp, e))?;
         let mut sink = CsvSink {
@@ -1224,27 +1180,8 @@ pub fn write_dataset(
             },
         ))
     })();
-    let out = match result {
-        Ok(v) => v,
-        Err(e) => {
-            let _ = std::fs::remove_dir_all(&tmp);
-            return Err(e);
-        }
-    };
-    // Put the new directory in place.
-    let old = parent.join(format!(".{base}.old-{}", std::process::id()));
-    if out_dir.exists() {
-        if let Err(e) = std::fs::rename(out_dir, &old) {
-            let _ = std::fs::remove_dir_all(&tmp);
-            return Err(Error::io(out_dir, e));
-        }
-    }
-    if let Err(e) = std::fs::rename(&tmp, out_dir) {
-        let _ = std::fs::rename(&old, out_dir);
-        let _ = std::fs::remove_dir_all(&tmp);
-        return Err(Error::io(out_dir, e));
-    }
-    let _ = std::fs::remove_dir_all(&old);
+    let out = result?;
+    staged.publish()?;
     Ok(out)
 }
 
