@@ -23,11 +23,11 @@ pub struct Args {
 /// Run `strapcal budget`.
 pub fn run(a: &Args) -> Result<()> {
     let lat = parse_angle_deg(&a.latitude_deg)
-        .map_err(|m| Error::input(Location::field("--latitude-deg"), m))?;
+        .map_err(|m| Error::input(Location::argument("latitude_deg"), m))?;
     let mut targets = Vec::new();
     for t in &a.target_deg {
         targets.push(
-            parse_angle_deg(t).map_err(|m| Error::input(Location::field("--target-deg"), m))?,
+            parse_angle_deg(t).map_err(|m| Error::input(Location::argument("target_deg"), m))?,
         );
     }
     let rows = requirements(lat.to_radians(), &targets)?;

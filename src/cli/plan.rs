@@ -15,7 +15,6 @@ use crate::cli::output::fmt_num;
 use crate::dataset::procedure::resolve;
 use crate::error::{Error, Location, Result};
 use crate::geo::earth::Site;
-use crate::geo::frames::Face;
 use crate::geo::units::parse_angle_deg;
 use crate::io::json::to_json;
 use crate::sensor::imu::resolve_imu;
@@ -29,7 +28,7 @@ pub struct Args {
     pub procedure: String,
     /// Re-orient a one-face procedure (+x … -z).
     #[arg(long, allow_hyphen_values = true)]
-    pub up: Option<String>,
+    pub up: Option<crate::geo::frames::Face>,
     /// IMU preset name or file.
     #[arg(long)]
     pub imu: String,
@@ -77,25 +76,22 @@ struct PlanParam {
 pub fn run(a: &Args) -> Result<()> {
     let cwd = std::env::current_dir().map_err(|e| Error::io(".", e))?;
     let mut procedure = resolve(&a.procedure, &cwd)?;
-    if let Some(up) = &a.up {
-        let f: Face = up
-            .parse()
-            .map_err(|m: String| Error::input(Location::field("--up"), m))?;
+    if let Some(f) = a.up {
         procedure = procedure.reoriented(f)?;
     }
     let imu = resolve_imu(&a.imu, &cwd)?.instance(0);
     let lat = parse_angle_deg(&a.latitude_deg)
-        .map_err(|m| Error::input(Location::field("--latitude-deg"), m))?;
+        .map_err(|m| Error::input(Location::argument("latitude_deg"), m))?;
     if !(-89.0..=89.0).contains(&lat) {
         return Err(Error::input(
-            Location::field("--latitude-deg"),
+            Location::argument("latitude_deg"),
             "latitude must be within ±89°",
         ));
     }
     if let Some(d) = a.dwell_s {
         if !(d.is_finite() && d > 0.0) {
             return Err(Error::input(
-                Location::field("--dwell-s"),
+                Location::argument("dwell_s"),
                 "dwell must be a positive number of seconds",
             ));
         }

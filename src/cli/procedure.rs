@@ -127,16 +127,16 @@ fn list(json: bool) -> Result<()> {
 
 fn show(name: &str, latitude: &str, height_m: f64, up: Option<&str>, json: bool) -> Result<()> {
     let lat_deg = parse_angle_deg(latitude)
-        .map_err(|m| Error::input(Location::field("--latitude-deg"), m))?;
+        .map_err(|m| Error::input(Location::argument("latitude_deg"), m))?;
     if lat_deg.abs() > 90.0 {
         return Err(Error::input(
-            Location::field("--latitude-deg"),
+            Location::argument("latitude_deg"),
             "expected a latitude in [-90, 90] degrees",
         ));
     }
     if !height_m.is_finite() || height_m.abs() > 1e5 {
         return Err(Error::input(
-            Location::field("--height-m"),
+            Location::argument("height_m"),
             "expected a height within +-100 km",
         ));
     }
@@ -144,7 +144,7 @@ fn show(name: &str, latitude: &str, height_m: f64, up: Option<&str>, json: bool)
     if let Some(u) = up {
         let face: Face = u
             .parse()
-            .map_err(|m: String| Error::input(Location::field("--up"), m))?;
+            .map_err(|m: String| Error::input(Location::argument("up"), m))?;
         p = p.reoriented(face)?;
     }
     let lat = lat_deg.to_radians();

@@ -25,7 +25,7 @@ pub struct Args {
     pub procedure: String,
     /// Re-orient a one-face procedure to this up face (+x .. -z).
     #[arg(long, allow_hyphen_values = true)]
-    pub up: Option<String>,
+    pub up: Option<crate::geo::frames::Face>,
     /// Target latitude 1σ, arc-minutes.
     #[arg(long, allow_hyphen_values = true)]
     pub target_arcmin: f64,
@@ -77,13 +77,13 @@ pub fn noise_from_args(a: &Args) -> Result<(String, NoiseModel)> {
     if a.imu == "datasheet" {
         let arw = a.arw_deg_rt_h.ok_or_else(|| {
             Error::input(
-                Location::field("--arw-deg-rt-h"),
+                Location::argument("arw_deg_rt_h"),
                 "required with --imu datasheet",
             )
         })?;
         let bi = a.bias_instability_deg_h.ok_or_else(|| {
             Error::input(
-                Location::field("--bias-instability-deg-h"),
+                Location::argument("bias_instability_deg_h"),
                 "required with --imu datasheet",
             )
         })?;
@@ -133,38 +133,35 @@ fn noise_from_allan_json(path: &Path) -> Result<(String, NoiseModel)> {
 /// Run `strapcal qualify`.
 pub fn run(a: &Args) -> Result<()> {
     let lat = parse_angle_deg(&a.latitude_deg)
-        .map_err(|m| Error::input(Location::field("--latitude-deg"), m))?;
+        .map_err(|m| Error::input(Location::argument("latitude_deg"), m))?;
     if lat.abs() >= 89.0 {
         return Err(Error::input(
-            Location::field("--latitude-deg"),
+            Location::argument("latitude_deg"),
             "latitude must be within ±89°",
         ));
     }
     if !(a.target_arcmin.is_finite() && a.target_arcmin > 0.0) {
         return Err(Error::input(
-            Location::field("--target-arcmin"),
+            Location::argument("target_arcmin"),
             "expected a positive number of arc-minutes",
         ));
     }
     if !(a.transition_s.is_finite() && a.transition_s >= 0.0) {
         return Err(Error::input(
-            Location::field("--transition-s"),
+            Location::argument("transition_s"),
             "expected a number of seconds >= 0",
         ));
     }
     let (imu_name, noise) = noise_from_args(a)?;
     let mut procedure = resolve(&a.procedure, Path::new("."))?;
-    if let Some(up) = &a.up {
-        let face = up
-            .parse()
-            .map_err(|m: String| Error::input(Location::field("--up"), m))?;
+    if let Some(face) = a.up {
         procedure = procedure.reoriented(face)?;
     }
     let dwell = match a.dwell_s {
         Some(d) if d.is_finite() && d > 0.0 => d,
         Some(d) => {
             return Err(Error::input(
-                Location::field("--dwell-s"),
+                Location::argument("dwell_s"),
                 format!("{d}: expected a positive number of seconds"),
             ))
         }

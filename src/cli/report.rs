@@ -213,7 +213,7 @@ fn qualification_input(a: &Args, noise: &[NoiseInput]) -> Result<Option<Qualific
 pub fn run(a: &Args, quiet: bool) -> Result<()> {
     if a.sweep.is_none() && a.calibration.is_none() && a.calibrate_on.is_empty() {
         return Err(Error::input(
-            Location::field("--sweep"),
+            Location::argument("sweep"),
             "nothing to report: give --sweep and/or --calibrate-on (or --calibration)",
         ));
     }

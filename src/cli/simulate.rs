@@ -171,7 +171,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     if let Some(path) = &a.draw_instance {
         if !matches!(source, ImuSource::Preset(_)) {
             return Err(Error::input(
-                Location::field("--imu"),
+                Location::argument("imu"),
                 "--draw-instance needs a preset (a shipped name or a preset file), not an instance",
             ));
         }
@@ -208,12 +208,12 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     // clap guarantees these when --draw-instance is absent.
     let (Some(pname), Some(lat_s), Some(out)) = (&a.procedure, &a.latitude_deg, &a.out) else {
         return Err(Error::input(
-            Location::field("--procedure"),
+            Location::argument("procedure"),
             "--procedure, --latitude-deg and --out are required",
         ));
     };
     let lat =
-        parse_angle_deg(lat_s).map_err(|m| Error::input(Location::field("--latitude-deg"), m))?;
+        parse_angle_deg(lat_s).map_err(|m| Error::input(Location::argument("latitude_deg"), m))?;
     let mut procedure = resolve(pname, &base())?;
     let mut procedure_ref = if BUILTIN.iter().any(|(n, _)| n == pname) {
         ProcedureRef {
@@ -231,7 +231,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     if let Some(u) = &a.up {
         let face: Face = u
             .parse()
-            .map_err(|m: String| Error::input(Location::field("--up"), m))?;
+            .map_err(|m: String| Error::input(Location::argument("up"), m))?;
         procedure = procedure.reoriented(face)?;
         procedure_ref.up = Some(face.to_string());
     }
@@ -240,25 +240,25 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         "increment" => OutputKind::Increment,
         o => {
             return Err(Error::input(
-                Location::field("--output"),
+                Location::argument("output"),
                 format!("unknown output '{o}': expected rate or increment"),
             ))
         }
     };
     let tilt = parse_triple(
         &format!("{},0", a.table_tilt_arcsec),
-        &Location::field("--table-tilt-arcsec"),
+        &Location::argument("table_tilt_arcsec"),
     )
     .map_err(|_| {
         Error::input(
-            Location::field("--table-tilt-arcsec"),
+            Location::argument("table_tilt_arcsec"),
             format!(
                 "'{}': expected two comma-separated numbers E,N (arcsec)",
                 a.table_tilt_arcsec
             ),
         )
     })?;
-    let mount = parse_triple(&a.mount_arcsec, &Location::field("--mount-arcsec"))?;
+    let mount = parse_triple(&a.mount_arcsec, &Location::argument("mount_arcsec"))?;
     for (flag, v) in [
         ("--heading-offset-deg", a.heading_offset_deg),
         ("--heading-error-arcsec", a.heading_error_arcsec),
@@ -272,7 +272,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     }
     if a.heading_error_arcsec < 0.0 {
         return Err(Error::input(
-            Location::field("--heading-error-arcsec"),
+            Location::argument("heading_error_arcsec"),
             "expected a standard deviation >= 0",
         ));
     }

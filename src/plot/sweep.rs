@@ -124,6 +124,7 @@ where
         .x_desc("table heading ψ, degrees (clockwise)")
         .y_desc("latitude error, arc-minutes")
         .x_labels(0)
+        .y_label_formatter(&|v| crate::plot::tick_label(*v))
         .disable_x_mesh()
         .label_style((FONT, 15))
         .axis_desc_style((FONT, 17))
