@@ -77,9 +77,9 @@ fn screenshot_is_not_blank() {
         ],
         &dir.join("report.html"),
     );
-    let dec = png::Decoder::new(std::fs::File::open(&png).unwrap());
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&png).unwrap()));
     let mut reader = dec.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size()];
+    let mut buf = vec![0; reader.output_buffer_size().expect("a decodable frame size")];
     let info = reader.next_frame(&mut buf).unwrap();
     let bytes = &buf[..info.buffer_size()];
     assert!(info.width >= 800 && info.height >= 1000);

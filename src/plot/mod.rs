@@ -76,8 +76,8 @@ pub fn encode_png(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>> {
         let mut enc = png::Encoder::new(&mut out, width, height);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
-        enc.set_compression(png::Compression::Best);
-        enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
+        // The default filter is adaptive (per-row heuristics).
+        enc.set_compression(png::Compression::High);
         let fail = |e: png::EncodingError| Error::Computation(format!("cannot encode PNG: {e}"));
         let mut w = enc.write_header().map_err(fail)?;
         w.write_image_data(rgb).map_err(fail)?;
