@@ -345,7 +345,7 @@ impl CalibrationFile {
 
     /// Read a calibration file.
     pub fn from_path(path: &Path) -> Result<CalibrationFile> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::io::open::read_text(path)?;
         Self::from_json_str(&text, path)
     }
 

@@ -64,3 +64,22 @@ pub fn fmt_num(v: f64, decimals: usize) -> String {
         "—".into()
     }
 }
+
+/// The command line as typed, the program named `strapcal`, arguments
+/// other than plain words single-quoted for a POSIX shell; lossless for
+/// non-UTF-8 arguments only as far as `to_string_lossy` (never a panic).
+pub fn command_line() -> String {
+    let mut parts = vec!["strapcal".to_string()];
+    for a in std::env::args_os().skip(1) {
+        let a = a.to_string_lossy().into_owned();
+        let plain = !a.is_empty()
+            && a.chars()
+                .all(|c| c.is_ascii_alphanumeric() || "-_./:,+=@%".contains(c));
+        parts.push(if plain {
+            a
+        } else {
+            format!("'{}'", a.replace('\'', "'\\''"))
+        });
+    }
+    parts.join(" ")
+}

@@ -122,7 +122,7 @@ fn looks_like_instance(path: &str) -> bool {
 /// Noise terms from `strapcal allan --json` output ([`AllanDoc::noise_model`]),
 /// its notes on stderr.
 fn noise_from_allan_json(path: &Path) -> Result<(String, NoiseModel)> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = crate::io::open::read_text(path)?;
     let (noise, notes) = AllanDoc::from_json_str(&text, path)?.noise_model(path)?;
     for n in notes {
         eprintln!("strapcal: note: {n}");

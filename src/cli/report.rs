@@ -98,27 +98,6 @@ fn created_unix_s() -> Result<u64> {
     }
 }
 
-/// The command line as typed, the program named `strapcal`.
-fn command_line() -> String {
-    let mut parts: Vec<String> = std::env::args_os()
-        .map(|a| a.to_string_lossy().into_owned())
-        .collect();
-    if let Some(first) = parts.first_mut() {
-        *first = "strapcal".into();
-    }
-    parts
-        .iter()
-        .map(|p| {
-            if p.is_empty() || p.contains(|c: char| c.is_whitespace() || c == '\'' || c == '"') {
-                format!("'{}'", p.replace('\'', "'\\''"))
-            } else {
-                p.clone()
-            }
-        })
-        .collect::<Vec<_>>()
-        .join(" ")
-}
-
 /// The `--allan` inputs: an `allan --json` file is read back, anything
 /// else is analysed as a static log with the log options.
 fn noise_inputs(a: &Args) -> Result<Vec<NoiseInput>> {
@@ -322,7 +301,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         estimator: a.estimator,
         latitude_deg: a.latitude_deg,
         spec,
-        command_line: command_line(),
+        command_line: crate::cli::output::command_line(),
         created_unix_s: created,
     })?;
     let mut inputs: Vec<&Path> = Vec::new();

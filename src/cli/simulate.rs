@@ -112,22 +112,6 @@ struct StepReport {
     f_mean_m_s2: [f64; 3],
 }
 
-/// The command line as typed (program name shown as `strapcal`).
-fn command_line() -> String {
-    let mut parts = vec!["strapcal".to_string()];
-    for a in std::env::args().skip(1) {
-        let plain = a
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || "-_./:,+=@%".contains(c));
-        parts.push(if plain {
-            a
-        } else {
-            format!("'{}'", a.replace('\'', "'\\''"))
-        });
-    }
-    parts.join(" ")
-}
-
 /// README.md of a simulated dataset.
 fn readme(cfg: &SimConfig) -> String {
     let n: usize = cfg.procedure.steps.len();
@@ -143,7 +127,7 @@ fn readme(cfg: &SimConfig) -> String {
         proc = cfg.procedure.name,
         imu = cfg.imu.name,
         ver = env!("CARGO_PKG_VERSION"),
-        cmd = command_line(),
+        cmd = crate::cli::output::command_line(),
         site = cfg.site_name,
         lat = cfg.latitude_rad.to_degrees(),
         h = cfg.height_m,

@@ -230,7 +230,7 @@ impl Manifest {
 
     /// Read a manifest file.
     pub fn from_path(path: &Path) -> Result<Manifest> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::io::open::read_text(path)?;
         Manifest::from_toml_str(&text, path)
     }
 

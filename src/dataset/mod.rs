@@ -324,7 +324,7 @@ fn resolve(manifest_path: &Path) -> Result<Resolved> {
     } else {
         manifest_path.to_path_buf()
     };
-    let text = std::fs::read_to_string(&manifest_path).map_err(|e| Error::io(&manifest_path, e))?;
+    let text = crate::io::open::read_text(&manifest_path)?;
     let manifest = Manifest::from_toml_str(&text, &manifest_path)?;
     let dir = manifest_path
         .parent()

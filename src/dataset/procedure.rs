@@ -123,7 +123,7 @@ impl Procedure {
 
     /// Read a procedure file.
     pub fn from_path(path: &Path) -> Result<Procedure> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::io::open::read_text(path)?;
         Procedure::from_toml_str(&text, path)
     }
 

@@ -123,6 +123,61 @@ pub fn read_all(path: &Path) -> Result<Vec<u8>> {
     Ok(out)
 }
 
+/// Largest small text file (manifest, procedure, IMU file, calibration,
+/// `allan --json`, specification) read whole: 16 MiB.
+pub const MAX_SMALL_FILE_BYTES: u64 = 16 << 20;
+
+/// Read a small text file whole: at most [`MAX_SMALL_FILE_BYTES`], UTF-8,
+/// a leading byte-order mark removed.
+///
+/// # Errors
+/// Bad input (exit 2) for a directory, a file over the limit, or bytes
+/// that are not UTF-8 (with the line and column of the first bad byte);
+/// I/O (exit 1) when the file system refuses.
+pub fn read_text(path: &Path) -> Result<String> {
+    if path.is_dir() {
+        return Err(Error::input(
+            Location::file(path),
+            "is a directory: expected a file",
+        ));
+    }
+    let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut bytes = Vec::new();
+    f.take(MAX_SMALL_FILE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| Error::io(path, e))?;
+    if bytes.len() as u64 > MAX_SMALL_FILE_BYTES {
+        return Err(Error::input(
+            Location::file(path),
+            format!(
+                "larger than {} MiB, the limit for this kind of file",
+                MAX_SMALL_FILE_BYTES >> 20
+            ),
+        ));
+    }
+    let text = match String::from_utf8(bytes) {
+        Ok(t) => t,
+        Err(e) => {
+            let good = e.utf8_error().valid_up_to();
+            let bytes = e.into_bytes();
+            let before = String::from_utf8_lossy(&bytes[..good]);
+            let line = before.matches('\n').count() as u64 + 1;
+            let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) as u64 + 1;
+            return Err(Error::input(
+                Location::file(path).at(line, col),
+                format!(
+                    "byte 0x{:02x} is not UTF-8: expected UTF-8 text",
+                    bytes[good]
+                ),
+            ));
+        }
+    };
+    Ok(match text.strip_prefix('\u{feff}') {
+        Some(t) => t.to_string(),
+        None => text,
+    })
+}
+
 /// A reader that hands every byte it reads to a hook.
 struct Counting<R, F> {
     inner: R,

@@ -163,7 +163,7 @@ impl Spec {
     /// # Errors
     /// I/O, or as [`Spec::from_toml_str`].
     pub fn from_path(path: &Path) -> Result<Spec> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::io::open::read_text(path)?;
         Spec::from_toml_str(&text, path)
     }
 }

@@ -735,7 +735,7 @@ pub fn resolve_imu(name_or_path: &str, base_dir: &Path) -> Result<ImuSource> {
             ),
         ));
     }
-    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+    let text = crate::io::open::read_text(&path)?;
     if path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("json"))

@@ -1,0 +1,177 @@
+//! Regression tests of the fault catalogue (the reliability issue), each
+//! named after its case: the outcome is the documented rule — bad input
+//! (malformed or a user's mistake) exits 2 with exactly one line naming
+//! file:line:column and the field or the option; the file system refusing
+//! exits 1; nothing panics (exit 101).
+
+use assert_cmd::Command;
+use std::path::{Path, PathBuf};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn strapcal(cwd: &Path) -> Command {
+    let mut c = Command::cargo_bin("strapcal").unwrap();
+    c.current_dir(cwd).arg("--quiet");
+    c
+}
+
+/// Exit code and stderr of a run.
+fn run(c: &mut Command) -> (i32, String) {
+    let out = c.output().unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn one_line(err: &str) {
+    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err:?}");
+}
+
+/// A copy of the shipped Kyiv sweep's manifest in `dir`, pointing at the
+/// shipped step files.
+fn sweep_copy(dir: &Path) -> PathBuf {
+    let src = root().join("data/sim/kyiv-rlg/heading-sweep-30");
+    let d = dir.join("sweep");
+    std::fs::create_dir_all(&d).unwrap();
+    let text = std::fs::read_to_string(src.join("dataset.toml")).unwrap();
+    let steps = src.join("steps");
+    let text = text.replace("\"steps/", &format!("\"{}/", steps.display()));
+    std::fs::write(d.join("dataset.toml"), text).unwrap();
+    d
+}
+
+#[test]
+fn r8_invalid_utf8_in_a_manifest_is_bad_input_with_its_position() {
+    let t = tempfile::tempdir().unwrap();
+    let d = sweep_copy(t.path());
+    let mut bytes = std::fs::read(d.join("dataset.toml")).unwrap();
+    bytes.extend_from_slice(b"\n# caf\xe9\n");
+    std::fs::write(d.join("dataset.toml"), &bytes).unwrap();
+    let (code, err) = run(strapcal(t.path()).arg("inspect").arg(&d));
+    assert_eq!(code, 2, "{err}");
+    one_line(&err);
+    assert!(
+        err.contains("dataset.toml:") && err.contains("not UTF-8"),
+        "{err}"
+    );
+}
+
+#[test]
+fn r8_invalid_utf8_in_a_calibration_or_procedure_is_bad_input() {
+    let t = tempfile::tempdir().unwrap();
+    std::fs::write(t.path().join("cal.json"), b"{\"format\": \"\xff\"}").unwrap();
+    let (code, err) = run(strapcal(t.path())
+        .arg("sweep")
+        .arg(root().join("data/sim/kyiv-rlg/heading-sweep-30"))
+        .args(["--calibration", "cal.json"]));
+    assert_eq!(code, 2, "{err}");
+    one_line(&err);
+    assert!(err.contains("cal.json:1:"), "{err}");
+    std::fs::write(t.path().join("p.toml"), b"name = \"\xc3\x28\"\n").unwrap();
+    let (code, err) = run(strapcal(t.path()).args(["procedure", "show", "p.toml"]));
+    assert_eq!(code, 2, "{err}");
+    one_line(&err);
+}
+
+#[test]
+fn r7_toml_syntax_errors_are_one_line() {
+    let t = tempfile::tempdir().unwrap();
+    let d = sweep_copy(t.path());
+    let text = std::fs::read_to_string(d.join("dataset.toml")).unwrap();
+    let text = text.replacen("[site]", "[site\nbroken = ", 1);
+    std::fs::write(d.join("dataset.toml"), text).unwrap();
+    let (code, err) = run(strapcal(t.path()).arg("inspect").arg(&d));
+    assert_eq!(code, 2, "{err}");
+    one_line(&err);
+    assert!(err.contains("dataset.toml:"), "{err}");
+}
+
+#[test]
+fn r11_imu_toml_syntax_error_has_its_position_not_kind() {
+    let t = tempfile::tempdir().unwrap();
+    std::fs::write(t.path().join("imu.toml"), "kind = \"preset\"\nname = \n").unwrap();
+    let (code, err) = run(strapcal(t.path()).args([
+        "qualify",
+        "--imu",
+        "imu.toml",
+        "--procedure",
+        "heading-sweep-30",
+        "--target-arcmin",
+        "1",
+    ]));
+    assert_eq!(code, 2, "{err}");
+    one_line(&err);
+    assert!(err.contains("imu.toml:2:"), "{err}");
+    assert!(!err.contains("'kind'"), "{err}");
+}
+
+#[test]
+fn r12_small_files_have_a_size_limit() {
+    let t = tempfile::tempdir().unwrap();
+    let p = t.path().join("cal.json");
+    let f = std::fs::File::create(&p).unwrap();
+    f.set_len((16 << 20) + 10).unwrap();
+    let (code, err) = run(strapcal(t.path())
+        .arg("sweep")
+        .arg(root().join("data/sim/kyiv-rlg/heading-sweep-30"))
+        .args(["--calibration", "cal.json"]));
+    assert_eq!(code, 2, "{err}");
+    one_line(&err);
+    assert!(err.contains("16 MiB"), "{err}");
+}
+
+#[test]
+fn r16_byte_order_mark_in_calibration_json_is_accepted() {
+    let t = tempfile::tempdir().unwrap();
+    let cal = std::fs::read(root().join("data/calibrations/kyiv-rlg-tumble-24-full.json")).unwrap();
+    let mut bom = b"\xef\xbb\xbf".to_vec();
+    bom.extend_from_slice(&cal);
+    std::fs::write(t.path().join("cal.json"), bom).unwrap();
+    let (code, err) = run(strapcal(t.path())
+        .arg("sweep")
+        .arg(root().join("data/sim/kyiv-rlg/heading-sweep-30"))
+        .args(["--calibration", "cal.json"]));
+    assert_eq!(code, 0, "{err}");
+}
+
+#[cfg(unix)]
+#[test]
+fn r4_non_utf8_out_path_does_not_panic() {
+    use std::os::unix::ffi::OsStrExt;
+    let t = tempfile::tempdir().unwrap();
+    let out = t.path().join(std::ffi::OsStr::from_bytes(b"ds-\xff"));
+    let (code, err) = run(strapcal(t.path())
+        .args([
+            "simulate",
+            "--procedure",
+            "six-position",
+            "--imu",
+            "nav-rlg",
+        ])
+        .args([
+            "--latitude-deg",
+            "50",
+            "--dwell-s",
+            "1",
+            "--rate-hz",
+            "10",
+            "--out",
+        ])
+        .arg(&out));
+    assert_eq!(code, 0, "{err}");
+    assert!(out.join("dataset.toml").is_file());
+    assert!(out.join("README.md").is_file());
+}
+
+#[test]
+fn apply_refuses_step_labels_the_averages_csv_cannot_hold() {
+    for bad in ["#up", " down "] {
+        assert!(
+            strapcal::dataset::write::check_label(bad).is_err(),
+            "{bad:?}"
+        );
+    }
+}
