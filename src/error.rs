@@ -115,12 +115,30 @@ impl fmt::Display for Location {
     }
 }
 
+/// `text` on one line whatever it holds: control characters (newlines,
+/// tabs, ANSI escapes) and the bidirectional-override characters that can
+/// disguise a message are written as escapes (`\n`, `\u{1b}`, `\u{202e}`).
+/// Every error message passes through here, so user text echoed in an
+/// error can neither split nor disguise it.
+pub fn one_line(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        let bidi = matches!(c, '\u{200e}' | '\u{200f}' | '\u{202a}'..='\u{202e}' | '\u{2066}'..='\u{2069}');
+        if c.is_control() || bidi {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
 /// The library's error type.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// Malformed or inconsistent user input (a value, a unit, a CSV cell, a
     /// manifest key). The CLI exits with code 2.
-    #[error("{location}: {message}")]
+    #[error("{}", one_line(&format!("{location}: {message}")))]
     Input {
         /// Where the bad input is.
         location: Location,
@@ -128,7 +146,7 @@ pub enum Error {
         message: String,
     },
     /// A file could not be read or written.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", one_line(&format!("{}: {source}", path.display())))]
     Io {
         /// The file.
         path: PathBuf,
@@ -139,7 +157,7 @@ pub enum Error {
     /// The data are valid but the requested computation is not possible
     /// (e.g. a fit did not converge, a procedure cannot observe anything).
     /// The message says why; the CLI exits with code 2.
-    #[error("{0}")]
+    #[error("{}", one_line(.0))]
     Computation(String),
 }
 

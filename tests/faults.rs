@@ -175,3 +175,25 @@ fn apply_refuses_step_labels_the_averages_csv_cannot_hold() {
         );
     }
 }
+
+#[test]
+fn r7_user_text_in_errors_is_escaped_to_one_line() {
+    let t = tempfile::tempdir().unwrap();
+    let d = sweep_copy(t.path());
+    let text = std::fs::read_to_string(d.join("dataset.toml")).unwrap();
+    // A unit with a newline, an ANSI escape and a right-to-left override.
+    let text = text.replacen(
+        "unit = \"rad/s\"",
+        "unit = \"fur\\nlong\\u001b[31m\\u202e\"",
+        1,
+    );
+    std::fs::write(d.join("dataset.toml"), text).unwrap();
+    let (code, err) = run(strapcal(t.path()).arg("inspect").arg(&d));
+    assert_eq!(code, 2, "{err}");
+    one_line(&err);
+    assert!(
+        !err.contains('\u{1b}') && !err.contains('\u{202e}'),
+        "{err:?}"
+    );
+    assert!(err.contains("fur\\nlong"), "{err}");
+}
