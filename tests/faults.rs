@@ -197,3 +197,25 @@ fn r7_user_text_in_errors_is_escaped_to_one_line() {
     );
     assert!(err.contains("fur\\nlong"), "{err}");
 }
+
+/// Found by fuzzing (`fuzz/artifacts-found/averages_csv/`): a value or its
+/// rounding that overflows when converted to SI is bad input, never an
+/// infinite specific force.
+#[test]
+fn r13_averages_values_that_overflow_in_si_are_bad_input() {
+    let t = tempfile::tempdir().unwrap();
+    for (i, body) in [
+        "label,omega_x_deg_h,omega_y_deg_h,omega_z_deg_h,f_x_g,f_y_g,f_z_g\na,1,2,3,1e308,1,1\n",
+        "label,omega_x_deg_h,omega_y_deg_h,omega_z_deg_h,f_x_m_s2,f_y_m_s2,f_z_m_s2\na,0e400,2,3,1,1,1\n",
+    ]
+    .iter()
+    .enumerate()
+    {
+        let p = t.path().join(format!("a{i}.csv"));
+        std::fs::write(&p, body).unwrap();
+        let (code, err) = run(strapcal(t.path()).arg("latitude").arg("--averages").arg(&p));
+        assert_eq!(code, 2, "{err}");
+        one_line(&err);
+        assert!(err.contains(":2:") && err.contains("out of range"), "{err}");
+    }
+}

@@ -242,6 +242,19 @@ pub fn read_averages(
                 .at(line, i as u64 + 1)
                 .with_field(name.as_str());
             let num = |cell: &str| parse_cell(cell, &loc);
+            // A value and its rounding, converted to SI: both must stay
+            // finite (1e308 g is not a specific force).
+            let si = |cell: &str, k: f64| -> Result<(f64, f64)> {
+                let (v, h) = (num(cell)? * k, half_unit(cell) * k);
+                if v.is_finite() && h.is_finite() {
+                    Ok((v, h))
+                } else {
+                    Err(Error::input(
+                        loc.clone(),
+                        format!("'{cell}' is out of range once converted to SI: expected a physical value"),
+                    ))
+                }
+            };
             let angle =
                 |cell: &str| parse_angle_deg(cell).map_err(|m| Error::input(loc.clone(), m));
             match *col {
@@ -264,32 +277,26 @@ pub fn read_averages(
                         heading = Some(num(cell)?.to_radians());
                     }
                 }
-                Col::Omega(a, k) => {
-                    w[a] = num(cell)? * k;
-                    half[a] = half_unit(cell) * k;
-                }
-                Col::F(a, k) => {
-                    f[a] = num(cell)? * k;
-                    half[3 + a] = half_unit(cell) * k;
-                }
+                Col::Omega(a, k) => (w[a], half[a]) = si(cell, k)?,
+                Col::F(a, k) => (f[a], half[3 + a]) = si(cell, k)?,
                 Col::OmegaSem(a, k) => {
                     if !cell.is_empty() {
-                        ws.get_or_insert_with(Vector3::zeros)[a] = num(cell)? * k;
+                        ws.get_or_insert_with(Vector3::zeros)[a] = si(cell, k)?.0;
                     }
                 }
                 Col::FSem(a, k) => {
                     if !cell.is_empty() {
-                        fs.get_or_insert_with(Vector3::zeros)[a] = num(cell)? * k;
+                        fs.get_or_insert_with(Vector3::zeros)[a] = si(cell, k)?.0;
                     }
                 }
                 Col::PubNormOmega(k) => {
                     if !cell.is_empty() {
-                        published.norm_omega_rad_s = Some((num(cell)? * k, half_unit(cell) * k));
+                        published.norm_omega_rad_s = Some(si(cell, k)?);
                     }
                 }
                 Col::PubNormF(k) => {
                     if !cell.is_empty() {
-                        published.norm_f_m_s2 = Some((num(cell)? * k, half_unit(cell) * k));
+                        published.norm_f_m_s2 = Some(si(cell, k)?);
                     }
                 }
                 Col::PubLat => {
