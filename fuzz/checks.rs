@@ -31,7 +31,7 @@
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::{Mutex, OnceLock};
+use std::sync::OnceLock;
 
 use strapcal::allan::analysis::{self, Axis as AllanAxis, Options as AllanOptions};
 use strapcal::allan::{InputKind, TauGrid};
@@ -53,9 +53,34 @@ use strapcal::Error;
 /// Findings recorded in `docs/reliability.md` ("Findings") that are not
 /// fixed yet. A violation with one of these identifiers is counted, not
 /// raised (unless `STRAPCAL_FUZZ_STRICT=1`).
-pub const KNOWN: &[&str] = &[];
+pub const KNOWN: &[&str] = &[
+    // Finding 1: TOML syntax errors are several lines (manifest, procedure, IMU files).
+    "toml-syntax-newline",
+    // Finding 2: errors quote user-supplied strings (keys, variants, labels,
+    // names) verbatim, newlines included.
+    "procedure-error-newline",
+    "manifest-error-newline",
+    "imu-error-newline",
+    "calibration-error-newline",
+    // Finding 3: serde_json's default float parsing is not correctly
+    // rounded: a calibration file is read a few units in the last place
+    // off, and one written by strapcal does not read back bit for bit.
+    "calibration-roundtrip-ulp",
+    // Finding 4: the averages CSV: a finite cell times the unit factor
+    // overflows (f_x_g = 1e308); the rounding half-unit of a cell with a
+    // large exponent is infinite (0e400) or overflows i32 (a panic in debug
+    // builds: 0.0e-2147483648).
+    "averages-unit-overflow",
+    "averages-half-unit-non-finite",
+    "averages-half-unit-overflow",
+];
 
-static TOLERATED: Mutex<BTreeMap<&'static str, u64>> = Mutex::new(BTreeMap::new());
+thread_local! {
+    /// Known findings seen on this thread (the checks run on the caller's
+    /// thread, so the replay's per-target counts are exact).
+    static TOLERATED: std::cell::RefCell<BTreeMap<&'static str, u64>> =
+        const { std::cell::RefCell::new(BTreeMap::new()) };
+}
 
 fn strict() -> bool {
     static STRICT: OnceLock<bool> = OnceLock::new();
@@ -66,19 +91,16 @@ fn strict() -> bool {
 #[track_caller]
 fn violation(id: &'static str, message: impl FnOnce() -> String) {
     if KNOWN.contains(&id) && !strict() {
-        *TOLERATED
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .entry(id)
-            .or_default() += 1;
+        TOLERATED.with(|t| *t.borrow_mut().entry(id).or_default() += 1);
         return;
     }
     panic!("[{id}] {}", message());
 }
 
-/// How many times each known finding was seen (and tolerated) so far.
-pub fn tolerated() -> BTreeMap<&'static str, u64> {
-    TOLERATED.lock().unwrap_or_else(|e| e.into_inner()).clone()
+/// How many times each known finding was seen (and tolerated) on this
+/// thread since the last call; resets the counts.
+pub fn take_tolerated() -> BTreeMap<&'static str, u64> {
+    TOLERATED.with(|t| std::mem::take(&mut *t.borrow_mut()))
 }
 
 /// The library's error promise: one line.
@@ -87,6 +109,18 @@ fn one_line(id: &'static str, e: &Error) {
     let s = e.to_string();
     if s.contains('\n') {
         violation(id, || format!("error is not one line: {s:?}"));
+    }
+}
+
+/// Errors of the TOML readers: [`one_line`], but when `text` is not TOML
+/// at all (a syntax error, worded by the `toml` crate) the violation has
+/// its own identifier: one cause for every TOML reader.
+#[track_caller]
+fn toml_one_line(id: &'static str, text: &str, e: &Error) {
+    if toml::from_str::<toml::Table>(text).is_err() {
+        one_line("toml-syntax-newline", e);
+    } else {
+        one_line(id, e);
     }
 }
 
@@ -204,7 +238,7 @@ mod finite {
         v.serialize(&mut Walker::default()).err().map(|f| f.0)
     }
 
-    impl<'a> ser::Serializer for &'a mut Walker {
+    impl ser::Serializer for &mut Walker {
         type Ok = ();
         type Error = Found;
         type SerializeSeq = Self;
@@ -526,7 +560,7 @@ pub fn manifest(data: &[u8]) {
     let text = String::from_utf8_lossy(data);
     let origin = Path::new(ORIGIN);
     let m = match Manifest::from_toml_str(&text, origin) {
-        Err(e) => return one_line("manifest-error-newline", &e),
+        Err(e) => return toml_one_line("manifest-error-newline", &text, &e),
         Ok(m) => m,
     };
     let t = match m.to_toml_string() {
@@ -558,7 +592,7 @@ pub fn procedure(data: &[u8]) {
     let text = String::from_utf8_lossy(data);
     let origin = Path::new(ORIGIN);
     let p = match Procedure::from_toml_str(&text, origin) {
-        Err(e) => return one_line("procedure-error-newline", &e),
+        Err(e) => return toml_one_line("procedure-error-newline", &text, &e),
         Ok(p) => p,
     };
     check_procedure(&p, "procedure");
@@ -608,7 +642,7 @@ pub fn imu(data: &[u8]) {
     let text = String::from_utf8_lossy(data);
     let origin = Path::new(ORIGIN);
     match ImuPreset::from_toml_str(&text, origin) {
-        Err(e) => one_line("imu-error-newline", &e),
+        Err(e) => toml_one_line("imu-error-newline", &text, &e),
         Ok(p) => {
             all_finite("imu-non-finite", "preset", &p);
             all_finite("imu-non-finite", "preset noise model", &p.noise());
@@ -623,7 +657,7 @@ pub fn imu(data: &[u8]) {
         }
     }
     match ImuInstance::from_toml_str(&text, origin) {
-        Err(e) => one_line("imu-error-newline", &e),
+        Err(e) => toml_one_line("imu-error-newline", &text, &e),
         Ok(i) => {
             all_finite("imu-non-finite", "instance", &i);
             instance_roundtrip(&i, "instance");
@@ -679,8 +713,16 @@ pub fn calibration(data: &[u8]) {
             format!("the written calibration file does not read back: {e}")
         }),
         Ok(g) => {
-            if g != f || g.to_json().ok().as_deref() != Some(t.as_str()) {
-                violation("calibration-roundtrip", || {
+            let t2 = g.to_json().unwrap_or_default();
+            if g != f || t2 != t {
+                // Numbers a few units in the last place apart (and nothing
+                // else different) are their own finding.
+                let id = if ulp_apart(&t, &t2) {
+                    "calibration-roundtrip-ulp"
+                } else {
+                    "calibration-roundtrip"
+                };
+                violation(id, || {
                     format!(
                         "the written calibration file reads back different: {}",
                         first_difference(&format!("{f:?}"), &format!("{g:?}"))
@@ -689,6 +731,27 @@ pub fn calibration(data: &[u8]) {
             }
         }
     }
+}
+
+/// Whether two texts differ only in numbers that are at most a few (8)
+/// units in the last place apart.
+fn ulp_apart(a: &str, b: &str) -> bool {
+    let split = |s: &str| -> Vec<String> {
+        s.split(|c: char| c.is_whitespace() || ",:[]{}".contains(c))
+            .filter(|t| !t.is_empty())
+            .map(str::to_string)
+            .collect()
+    };
+    let (ta, tb) = (split(a), split(b));
+    ta.len() == tb.len()
+        && ta.iter().zip(&tb).all(|(x, y)| {
+            x == y
+                || matches!(
+                    (x.parse::<f64>(), y.parse::<f64>()),
+                    (Ok(p), Ok(q)) if p.is_sign_negative() == q.is_sign_negative()
+                        && p.to_bits().abs_diff(q.to_bits()) <= 8
+                )
+        })
 }
 
 fn first_difference(a: &str, b: &str) -> String {
@@ -739,6 +802,17 @@ pub fn averages_csv(data: &[u8]) {
     } else {
         payload.to_vec()
     };
+    if half_unit_overflows(payload) {
+        // A library panic (debug builds) that cannot be counted after the
+        // fact: while it is a known finding, count it and stop here.
+        violation("averages-half-unit-overflow", || {
+            format!(
+                "a cell's exponent overflows the rounding half-unit: {:?}",
+                lossy(payload)
+            )
+        });
+        return;
+    }
     let path = write_scratch("averages.csv", &bytes);
     let got = averages_csv::read_averages_path(&path, gyro, accel);
     match &got {
@@ -747,7 +821,19 @@ pub fn averages_csv(data: &[u8]) {
             if rows.is_empty() {
                 violation("averages-rows", || "Ok with no rows".into());
             }
-            all_finite("averages-non-finite", "averages CSV", rows);
+            if let Some(at) = finite::first_non_finite(rows) {
+                // Two known causes, told apart by where the value is.
+                let id = if at.contains("rounding_half_units") {
+                    "averages-half-unit-non-finite"
+                } else if at.contains("f_m_s2") || at.contains("norm_f") || at.contains("f_sem") {
+                    "averages-unit-overflow"
+                } else {
+                    "averages-non-finite"
+                };
+                violation(id, || {
+                    format!("averages CSV: accepted a non-finite value: {at}")
+                });
+            }
             for w in rows.windows(2) {
                 if w[1].line <= w[0].line {
                     violation("averages-rows", || {
@@ -770,6 +856,26 @@ pub fn averages_csv(data: &[u8]) {
             });
         }
     }
+}
+
+/// Whether a cell of the text makes the averages reader's rounding
+/// half-unit overflow `i32` (exponent − decimals), i.e. panic in a debug
+/// build: the library's own arithmetic, restated with `checked_sub`.
+fn half_unit_overflows(text: &[u8]) -> bool {
+    let text = String::from_utf8_lossy(text);
+    text.split(['\n', ',']).any(|cell| {
+        let t = cell.trim().trim_matches('"').trim();
+        let mantissa = t.split(['e', 'E']).next().unwrap_or(t);
+        let Some(exp) = t
+            .split(['e', 'E'])
+            .nth(1)
+            .and_then(|e| e.parse::<i32>().ok())
+        else {
+            return false;
+        };
+        let decimals = mantissa.split('.').nth(1).map_or(0, |d| d.len()) as i32;
+        exp.checked_sub(decimals).is_none()
+    })
 }
 
 // ---------------------------------------------------------------------------
@@ -1052,8 +1158,9 @@ fn read_with_header(path: &Path, file: &[u8], delim: Delimiter, how: u8) {
 }
 
 /// Headerless: `for_each_block` on the file against `parse_bytes` on the
-/// same bytes in memory (rows and errors identical), and the reference.
-fn read_headerless(path: &Path, file: &[u8], delim: Delimiter, how: u8) {
+/// same bytes in memory (rows and errors identical), and (if asked) the
+/// reference.
+fn read_headerless(path: &Path, file: &[u8], delim: Delimiter, how: u8, with_reference: bool) {
     let Some(first) = first_data_line(file) else {
         return;
     };
@@ -1103,6 +1210,9 @@ fn read_headerless(path: &Path, file: &[u8], delim: Delimiter, how: u8) {
                 file.len()
             )
         });
+    }
+    if !with_reference {
+        return;
     }
     if let Some(x) = reference(file, delim, false, nfields, &cols) {
         compare_reference(&got, x, "headerless", file);
@@ -1168,29 +1278,31 @@ fn read_with_log(path: &Path, how: u8) {
 }
 
 /// `sample_csv`: byte 0 = options (bits 0–2 delimiter: detect, `,`, `;`,
-/// tab, `|`, whitespace; bits 3–4 column choice; bits 5–6 unused; bit 7
-/// "big": the data is preceded by comment lines so that it straddles the
-/// reader's 1 MiB block boundary at an offset set by byte 1), byte 1 =
-/// more options (`read_log` columns and time column, boundary offset), the
-/// rest the file. Read three ways (with header, headerless against the
-/// in-memory parser, `read_log`).
+/// tab, `|`, whitespace; bits 3–4 column choice; bits 5–7 all set: "big"),
+/// byte 1 = more options (`read_log` columns and time column; the
+/// boundary offset when big), the rest the file. Read three ways: with
+/// header, headerless against the in-memory parser, `read_log`. A big
+/// input is preceded by comment lines so that its data straddles the
+/// reader's 1 MiB block boundary, and only read headerless against the
+/// in-memory parser (1 MiB per run is slow under coverage
+/// instrumentation, hence one input in eight).
 pub fn sample_csv(data: &[u8]) {
     let [flags, more, payload @ ..] = data else {
         return;
     };
-    let file = if flags & 0x80 != 0 {
-        let k = (usize::from(*more) * 17) % (payload.len() + 1);
-        let mut f = filler(text::BLOCK_BYTES - k);
-        f.extend_from_slice(payload);
-        f
-    } else {
-        payload.to_vec()
-    };
-    let path = write_scratch("samples.csv", &file);
-    let delim = delimiter_of(*flags, first_data_line(&file));
+    let delim = delimiter_of(*flags, first_data_line(payload));
     let how = flags >> 3;
-    read_with_header(&path, &file, delim, how);
-    read_headerless(&path, &file, delim, how);
+    if flags & 0xE0 == 0xE0 {
+        let k = (usize::from(*more) * 17) % (payload.len() + 1);
+        let mut file = filler(text::BLOCK_BYTES - k);
+        file.extend_from_slice(payload);
+        let path = write_scratch("samples.csv", &file);
+        read_headerless(&path, &file, delim, how, false);
+        return;
+    }
+    let path = write_scratch("samples.csv", payload);
+    read_with_header(&path, payload, delim, how);
+    read_headerless(&path, payload, delim, how, true);
     read_with_log(&path, *more);
 }
 
@@ -1403,7 +1515,7 @@ pub fn allan_log(data: &[u8]) {
         Ok(a) => a,
     };
     all_finite("allan-non-finite", "Allan analysis", &a);
-    if a.samples < 3 || !(a.tau0_s > 0.0) {
+    if a.samples < 3 || a.tau0_s.is_nan() || a.tau0_s <= 0.0 {
         violation("allan-analysis", || {
             format!("{} samples, tau0 {} s accepted", a.samples, a.tau0_s)
         });

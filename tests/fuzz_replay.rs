@@ -8,6 +8,7 @@
 #[path = "../fuzz/checks.rs"]
 mod checks;
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -52,15 +53,20 @@ fn replay(target: &str, check: fn(&[u8])) {
             failures.push(format!("{}: {msg}", path.display()));
         }
     }
-    eprintln!(
+    // Straight to stderr, past the test harness's capture: these lines
+    // show in every `cargo test` run.
+    let mut err = std::io::stderr().lock();
+    let _ = writeln!(
+        err,
         "fuzz replay {target}: {} corpus file(s), {} found artifact(s), {:.1} s",
         corpus.len(),
         found.len(),
         start.elapsed().as_secs_f64()
     );
-    for (id, n) in checks::tolerated() {
-        eprintln!(
-            "fuzz replay: known finding [{id}] (docs/reliability.md, Findings) still reproduces: {n} time(s) so far"
+    for (id, n) in checks::take_tolerated() {
+        let _ = writeln!(
+            err,
+            "fuzz replay {target}: known finding [{id}] still reproduces ({n} violation(s)); see docs/reliability.md, Findings"
         );
     }
     assert!(
