@@ -54,25 +54,9 @@ use strapcal::Error;
 /// fixed yet. A violation with one of these identifiers is counted, not
 /// raised (unless `STRAPCAL_FUZZ_STRICT=1`).
 pub const KNOWN: &[&str] = &[
-    // Finding 1: TOML syntax errors are several lines (manifest, procedure, IMU files).
-    "toml-syntax-newline",
-    // Finding 2: errors quote user-supplied strings (keys, variants, labels,
-    // names) verbatim, newlines included.
-    "procedure-error-newline",
-    "manifest-error-newline",
-    "imu-error-newline",
-    "calibration-error-newline",
-    // Finding 3: serde_json's default float parsing is not correctly
-    // rounded: a calibration file is read a few units in the last place
-    // off, and one written by strapcal does not read back bit for bit.
-    "calibration-roundtrip-ulp",
-    // Finding 4: the averages CSV: a finite cell times the unit factor
-    // overflows (f_x_g = 1e308); the rounding half-unit of a cell with a
-    // large exponent is infinite (0e400) or overflows i32 (a panic in debug
-    // builds: 0.0e-2147483648).
-    "averages-unit-overflow",
-    "averages-half-unit-non-finite",
-    "averages-half-unit-overflow",
+    // Findings 1–4 of docs/reliability.md are fixed on main (one-line
+    // errors, io::toml, serde_json float_roundtrip, averages range checks);
+    // list a new finding here only while it is being fixed.
 ];
 
 thread_local! {
@@ -802,17 +786,6 @@ pub fn averages_csv(data: &[u8]) {
     } else {
         payload.to_vec()
     };
-    if half_unit_overflows(payload) {
-        // A library panic (debug builds) that cannot be counted after the
-        // fact: while it is a known finding, count it and stop here.
-        violation("averages-half-unit-overflow", || {
-            format!(
-                "a cell's exponent overflows the rounding half-unit: {:?}",
-                lossy(payload)
-            )
-        });
-        return;
-    }
     let path = write_scratch("averages.csv", &bytes);
     let got = averages_csv::read_averages_path(&path, gyro, accel);
     match &got {
@@ -1525,5 +1498,5 @@ pub fn allan_log(data: &[u8]) {
     }
     let _ = strapcal::cli::allan::analysis_text(&a);
     let _ = strapcal::cli::allan::analysis_csv(&a);
-    let _ = strapcal::cli::allan::analysis_json(&a, opts.confidence);
+    let _ = strapcal::allan::report::AllanDoc::new(&a, opts.confidence);
 }

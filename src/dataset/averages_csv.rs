@@ -108,8 +108,9 @@ fn half_unit(text: &str) -> f64 {
         .nth(1)
         .and_then(|e| e.parse().ok())
         .unwrap_or(0);
-    let decimals = mantissa.split('.').nth(1).map_or(0, |d| d.len()) as i32;
-    0.5 * 10f64.powi(exp - decimals)
+    let decimals = i32::try_from(mantissa.split('.').nth(1).map_or(0, |d| d.len())).unwrap_or(i32::MAX);
+    // Saturating: an absurd exponent gives 0 or inf here, refused by the caller.
+    0.5 * 10f64.powi(exp.saturating_sub(decimals))
 }
 
 /// Read a per-position averages CSV from a file (plain or gzip, recognised
