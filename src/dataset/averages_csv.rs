@@ -108,7 +108,8 @@ fn half_unit(text: &str) -> f64 {
         .nth(1)
         .and_then(|e| e.parse().ok())
         .unwrap_or(0);
-    let decimals = i32::try_from(mantissa.split('.').nth(1).map_or(0, |d| d.len())).unwrap_or(i32::MAX);
+    let decimals =
+        i32::try_from(mantissa.split('.').nth(1).map_or(0, |d| d.len())).unwrap_or(i32::MAX);
     // Saturating: an absurd exponent gives 0 or inf here, refused by the caller.
     0.5 * 10f64.powi(exp.saturating_sub(decimals))
 }
