@@ -236,10 +236,7 @@ fn print_table(q: &Qualification, imu: &str, procedure: &str) {
     let mut beyond = false;
     for v in &q.variants {
         let p = v.parts_at_dwell_arcmin;
-        let accel = (p.accel_white.powi(2)
-            + p.accel_bias_instability.powi(2)
-            + p.accel_random_walk.powi(2))
-        .sqrt();
+        let accel = p.accel();
         beyond |= v.sigma_at_dwell_arcmin > limit || v.best_sigma_arcmin > limit;
         println!(
             "{:<11} {:<6} {:>4} | {:>9}         {:>9} {:>9} {:>9} {:>9} | {:>9} {:>12} | {}",

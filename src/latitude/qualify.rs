@@ -313,6 +313,17 @@ pub struct PartsArcmin {
 
 const ARCMIN_PER_RAD: f64 = 180.0 * 60.0 / std::f64::consts::PI;
 
+impl PartsArcmin {
+    /// The accelerometer's part: root-sum-square of its white-noise,
+    /// bias-instability and random-walk parts, arc-minutes.
+    pub fn accel(&self) -> f64 {
+        (self.accel_white.powi(2)
+            + self.accel_bias_instability.powi(2)
+            + self.accel_random_walk.powi(2))
+        .sqrt()
+    }
+}
+
 /// Above this σ (10°) the first-order model of the latitude no longer
 /// describes its spread (asin is visibly curved and the estimate may clamp):
 /// such predictions are reported as "cannot meet" with that reason.

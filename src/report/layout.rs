@@ -772,10 +772,7 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
                 .iter()
                 .map(|v| {
                     let p = v.parts_at_dwell_arcmin;
-                    let accel = (p.accel_white.powi(2)
-                        + p.accel_bias_instability.powi(2)
-                        + p.accel_random_walk.powi(2))
-                    .sqrt();
+                    let accel = p.accel();
                     vec![
                         v.estimator.to_string(),
                         if v.flipped { "yes".into() } else { "no".into() },
