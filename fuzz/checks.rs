@@ -73,6 +73,11 @@ pub const KNOWN: &[&str] = &[
     "averages-unit-overflow",
     "averages-half-unit-non-finite",
     "averages-half-unit-overflow",
+    // Finding 5: large finite samples overflow in the Allan analysis: the
+    // deviations (9e260 in a log) and the time intervals (-1.7e308 then
+    // 1.7e308 in the time column) become infinite.
+    "allan-curve-non-finite",
+    "allan-non-finite",
 ];
 
 thread_local! {
@@ -1514,7 +1519,18 @@ pub fn allan_log(data: &[u8]) {
         Err(e) => return one_line("allan-error-newline", &e),
         Ok(a) => a,
     };
-    all_finite("allan-non-finite", "Allan analysis", &a);
+    if let Some(at) = finite::first_non_finite(&a) {
+        // Told apart by where the value is: the deviations (and what is
+        // identified from them), or the time base.
+        let id = if at.starts_with("axes") {
+            "allan-curve-non-finite"
+        } else {
+            "allan-non-finite"
+        };
+        violation(id, || {
+            format!("Allan analysis: accepted a non-finite value: {at}")
+        });
+    }
     if a.samples < 3 || a.tau0_s.is_nan() || a.tau0_s <= 0.0 {
         violation("allan-analysis", || {
             format!("{} samples, tau0 {} s accepted", a.samples, a.tau0_s)
