@@ -19,8 +19,9 @@
 //! Violations listed in [`KNOWN`] are findings already written up in
 //! `docs/reliability.md` ("Findings") and not fixed yet: they are counted
 //! (the replay prints the counts) instead of panicking, so fuzzing can go
-//! on past them. `STRAPCAL_FUZZ_STRICT=1` makes them panic again. When a
-//! finding is fixed, remove its identifier from [`KNOWN`].
+//! on past them. `STRAPCAL_FUZZ_STRICT=1` makes them panic again (or
+//! `STRAPCAL_FUZZ_STRICT=id,id`: only those). When a finding is fixed,
+//! remove its identifier from [`KNOWN`].
 //!
 //! Inputs that need a file are written to one scratch file per thread in a
 //! per-process folder under the system temporary folder, overwritten on
@@ -52,7 +53,7 @@ use strapcal::Error;
 
 /// Findings recorded in `docs/reliability.md` ("Findings") that are not
 /// fixed yet. A violation with one of these identifiers is counted, not
-/// raised (unless `STRAPCAL_FUZZ_STRICT=1`).
+/// raised (unless `STRAPCAL_FUZZ_STRICT` names it, or is `1`).
 pub const KNOWN: &[&str] = &[
     // Finding 1: TOML syntax errors are several lines (manifest, procedure, IMU files).
     "toml-syntax-newline",
@@ -87,15 +88,26 @@ thread_local! {
         const { std::cell::RefCell::new(BTreeMap::new()) };
 }
 
-fn strict() -> bool {
-    static STRICT: OnceLock<bool> = OnceLock::new();
-    *STRICT.get_or_init(|| std::env::var_os("STRAPCAL_FUZZ_STRICT").is_some_and(|v| v == "1"))
+/// Whether the known finding `id` is to be raised anyway:
+/// `STRAPCAL_FUZZ_STRICT=1` (all of them) or a comma-separated list of
+/// identifiers (to check a fix of one finding).
+fn strict(id: &str) -> bool {
+    static STRICT: OnceLock<Vec<String>> = OnceLock::new();
+    let ids = STRICT.get_or_init(|| {
+        std::env::var("STRAPCAL_FUZZ_STRICT")
+            .unwrap_or_default()
+            .split(',')
+            .map(|s| s.trim().to_string())
+            .filter(|s| !s.is_empty())
+            .collect()
+    });
+    ids.iter().any(|s| s == "1" || s == id)
 }
 
 /// Report a violation: panic, or count it when it is a known finding.
 #[track_caller]
 fn violation(id: &'static str, message: impl FnOnce() -> String) {
-    if KNOWN.contains(&id) && !strict() {
+    if KNOWN.contains(&id) && !strict(id) {
         TOLERATED.with(|t| *t.borrow_mut().entry(id).or_default() += 1);
         return;
     }
