@@ -19,8 +19,9 @@
 //! Violations listed in [`KNOWN`] are findings already written up in
 //! `docs/reliability.md` ("Findings") and not fixed yet: they are counted
 //! (the replay prints the counts) instead of panicking, so fuzzing can go
-//! on past them. `STRAPCAL_FUZZ_STRICT=1` makes them panic again. When a
-//! finding is fixed, remove its identifier from [`KNOWN`].
+//! on past them. `STRAPCAL_FUZZ_STRICT=1` makes them panic again (or
+//! `STRAPCAL_FUZZ_STRICT=id,id`: only those). When a finding is fixed,
+//! remove its identifier from [`KNOWN`].
 //!
 //! Inputs that need a file are written to one scratch file per thread in a
 //! per-process folder under the system temporary folder, overwritten on
@@ -52,7 +53,7 @@ use strapcal::Error;
 
 /// Findings recorded in `docs/reliability.md` ("Findings") that are not
 /// fixed yet. A violation with one of these identifiers is counted, not
-/// raised (unless `STRAPCAL_FUZZ_STRICT=1`).
+/// raised (unless `STRAPCAL_FUZZ_STRICT` names it, or is `1`).
 pub const KNOWN: &[&str] = &[
     // Findings 1–4 of docs/reliability.md are fixed on main (one-line
     // errors, io::toml, serde_json float_roundtrip, averages range checks);
@@ -66,15 +67,26 @@ thread_local! {
         const { std::cell::RefCell::new(BTreeMap::new()) };
 }
 
-fn strict() -> bool {
-    static STRICT: OnceLock<bool> = OnceLock::new();
-    *STRICT.get_or_init(|| std::env::var_os("STRAPCAL_FUZZ_STRICT").is_some_and(|v| v == "1"))
+/// Whether the known finding `id` is to be raised anyway:
+/// `STRAPCAL_FUZZ_STRICT=1` (all of them) or a comma-separated list of
+/// identifiers (to check a fix of one finding).
+fn strict(id: &str) -> bool {
+    static STRICT: OnceLock<Vec<String>> = OnceLock::new();
+    let ids = STRICT.get_or_init(|| {
+        std::env::var("STRAPCAL_FUZZ_STRICT")
+            .unwrap_or_default()
+            .split(',')
+            .map(|s| s.trim().to_string())
+            .filter(|s| !s.is_empty())
+            .collect()
+    });
+    ids.iter().any(|s| s == "1" || s == id)
 }
 
 /// Report a violation: panic, or count it when it is a known finding.
 #[track_caller]
 fn violation(id: &'static str, message: impl FnOnce() -> String) {
-    if KNOWN.contains(&id) && !strict() {
+    if KNOWN.contains(&id) && !strict(id) {
         TOLERATED.with(|t| *t.borrow_mut().entry(id).or_default() += 1);
         return;
     }
@@ -1487,7 +1499,18 @@ pub fn allan_log(data: &[u8]) {
         Err(e) => return one_line("allan-error-newline", &e),
         Ok(a) => a,
     };
-    all_finite("allan-non-finite", "Allan analysis", &a);
+    if let Some(at) = finite::first_non_finite(&a) {
+        // Told apart by where the value is: the deviations (and what is
+        // identified from them), or the time base.
+        let id = if at.starts_with("axes") {
+            "allan-curve-non-finite"
+        } else {
+            "allan-non-finite"
+        };
+        violation(id, || {
+            format!("Allan analysis: accepted a non-finite value: {at}")
+        });
+    }
     if a.samples < 3 || a.tau0_s.is_nan() || a.tau0_s <= 0.0 {
         violation("allan-analysis", || {
             format!("{} samples, tau0 {} s accepted", a.samples, a.tau0_s)
