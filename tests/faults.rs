@@ -219,3 +219,75 @@ fn r13_averages_values_that_overflow_in_si_are_bad_input() {
         assert!(err.contains(":2:") && err.contains("out of range"), "{err}");
     }
 }
+
+/// A copy of the shipped Kyiv tumble's manifest in `dir`, pointing at the
+/// shipped step files, with step 3 replaced by a plain CSV whose row 10
+/// (line 11) column `ax` is `value`.
+fn tumble_with_sample(dir: &Path, value: &str) -> PathBuf {
+    let src = root().join("data/sim/kyiv-rlg/tumble-24");
+    let d = dir.join("tumble");
+    std::fs::create_dir_all(&d).unwrap();
+    let steps = src.join("steps");
+    let text = std::fs::read_to_string(src.join("dataset.toml"))
+        .unwrap()
+        .replace("\"steps/step-03.csv.gz\"", "\"step-03.csv\"")
+        .replace("\"steps/", &format!("\"{}/", steps.display()));
+    std::fs::write(d.join("dataset.toml"), text).unwrap();
+    let mut gz = String::new();
+    std::io::Read::read_to_string(
+        &mut flate2::read::GzDecoder::new(
+            std::fs::File::open(steps.join("step-03.csv.gz")).unwrap(),
+        ),
+        &mut gz,
+    )
+    .unwrap();
+    let lines: Vec<String> = gz
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i == 10 {
+                let mut c: Vec<&str> = l.split(',').collect();
+                c[4] = value;
+                c.join(",")
+            } else {
+                l.to_string()
+            }
+        })
+        .collect();
+    std::fs::write(d.join("step-03.csv"), lines.join("\n") + "\n").unwrap();
+    d
+}
+
+#[test]
+fn r0_a_sample_past_the_physical_bound_is_refused_at_ingest_not_a_hang() {
+    let t = tempfile::tempdir().unwrap();
+    let d = tumble_with_sample(t.path(), "1.7976931348623157e308");
+    for args in [
+        vec!["calibrate"],
+        vec!["calibrate", "--model", "full"],
+        vec!["inspect"],
+    ] {
+        let (code, err) = run(strapcal(t.path())
+            .args(&args)
+            .arg(&d)
+            .timeout(std::time::Duration::from_secs(60)));
+        assert_eq!(code, 2, "{args:?}: {err}");
+        one_line(&err);
+        assert!(
+            err.contains("step-03.csv:11:5")
+                && err.contains("ax")
+                && err.contains("specific force"),
+            "{args:?}: {err}"
+        );
+    }
+    // Within the bound (a corrupt but finite 5e5 m/s²) the fit stays finite
+    // and terminates: the result is a misfit, not a hang.
+    let d = tumble_with_sample(t.path(), "5e5");
+    let (code, err) = run(strapcal(t.path())
+        .args(["calibrate", "--out"])
+        .arg(t.path().join("c.json"))
+        .arg(&d)
+        .timeout(std::time::Duration::from_secs(60)));
+    assert!(code == 0 || code == 2, "{code}: {err}");
+    assert!(!err.contains("NaN") && !err.contains("inf"), "{err}");
+}

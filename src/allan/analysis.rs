@@ -181,6 +181,14 @@ impl TimeCheck {
     fn push(&mut self, path: &Path, line: u64, t: f64, column: &str) -> Result<()> {
         if let Some(p) = self.prev {
             let dt = t - p;
+            if !dt.is_finite() {
+                return Err(Error::input(
+                    Location::file(path).line(line).with_field(column),
+                    format!(
+                        "time stamp {t} after the previous {p}: the interval overflows; expected time stamps in seconds"
+                    ),
+                ));
+            }
             if dt <= 0.0 {
                 return Err(Error::input(
                     Location::file(path).line(line).with_field(column),
@@ -336,6 +344,26 @@ pub fn analyse_log(
     let mut selected: Vec<usize> = Vec::new();
     let mut started = false;
     let axes_wanted = opts.axes.clone();
+    // Physical bound of a stored value per column order gx..az
+    // (crate::sensor::limits), in input units; increments over at most
+    // 1.5 sample intervals (10 s when the rate comes from the time column).
+    let interval_s = opts.rate_hz.map_or(10.0, |r| 1.5 / r);
+    let limit_of = |gyro: bool| {
+        let to_si = if gyro {
+            opts.gyro_unit.0
+        } else {
+            opts.accel_unit.0
+        };
+        let b = crate::sensor::limits::bound(gyro);
+        match opts.kind {
+            InputKind::Rate => b / to_si,
+            InputKind::Increment => b * interval_s / to_si,
+        }
+    };
+    let limits: Vec<f64> = Axis::ALL
+        .iter()
+        .map(|a| limit_of(a.sensor() == Sensor::Gyro))
+        .collect();
     let (layout, rows) = text::read_log(
         path,
         &spec,
@@ -366,7 +394,27 @@ pub fn analyse_log(
                 sums = selected.iter().map(|_| CumulativeSum::new()).collect();
             }
             for (s, &i) in sums.iter_mut().zip(&selected) {
-                s.push(vals[i]);
+                let v = vals[i];
+                if v.abs() > limits[i] {
+                    let gyro = i < 3;
+                    let to_si = limits[i] / crate::sensor::limits::bound(gyro);
+                    let m = crate::sensor::limits::check(gyro, v / to_si)
+                        .err()
+                        .unwrap_or_default();
+                    let (col, name) = &lay.values[i];
+                    return Err(Error::input(
+                        Location::file(path)
+                            .at(line, *col as u64 + 1)
+                            .with_field(name.as_str()),
+                        match opts.kind {
+                            InputKind::Rate => m,
+                            InputKind::Increment => {
+                                format!("increment over ≤ {} s: {m}", identify::fmt_g(interval_s))
+                            }
+                        },
+                    ));
+                }
+                s.push(v);
             }
             if let Some(t) = t {
                 tc.push(
@@ -422,6 +470,15 @@ pub fn analyse_log(
             ))
         }
     };
+    if !(tau0_s.is_finite() && tau0_s > 0.0) {
+        return Err(Error::input(
+            Location::file(path),
+            format!(
+                "sample interval τ₀ = {} s: expected a finite positive interval (time stamps in seconds)",
+                identify::fmt_g(tau0_s)
+            ),
+        ));
+    }
     let phase_points = samples + 1;
     let m_max = max_averaging_factor(samples);
     if let Some(ts) = &time {
@@ -509,6 +566,15 @@ pub fn analyse_log(
                 Vec::new()
             }
         };
+        if let Some(&(m, _, _)) = devs.iter().find(|(_, d, _)| !d.is_finite()) {
+            return Err(Error::input(
+                Location::file(path).with_field(column.as_str()),
+                format!(
+                    "the Allan deviation at τ = {} s is not finite: values too large for the arithmetic",
+                    identify::fmt_g(m as f64 * tau0_s)
+                ),
+            ));
+        }
         let curve = AllanCurve::from_deviations(tau0_s, samples, &devs, opts.confidence)?;
         let terms = identify::identify(&curve);
         axes.push(AxisResult {

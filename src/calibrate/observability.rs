@@ -14,7 +14,7 @@
 //! column on the kept columns.
 
 use super::model::{Model, Observation};
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, Dyn};
 use serde::Serialize;
 
 /// Relative singular-value threshold of the numerical rank (scaled columns).
@@ -68,12 +68,39 @@ fn subset(j: &DMatrix<f64>, cols: &[usize]) -> DMatrix<f64> {
     DMatrix::from_fn(j.nrows(), cols.len(), |r, c| j[(r, cols[c])])
 }
 
-/// Numerical rank of a matrix with unit-norm columns.
+/// Sweeps allowed to nalgebra's SVD before it gives up. Golub–Kahan
+/// converges in a few sweeps per singular value on finite input; the cap
+/// makes a pathological matrix an error instead of a hang (the reliability
+/// issue's R0: one sample of 1.8e308 spun forever in the unbounded SVD).
+const SVD_MAX_ITERATIONS: usize = 10_000;
+
+/// The SVD of `m`, or `None` when `m` holds a non-finite entry or the
+/// iteration does not converge within [`SVD_MAX_ITERATIONS`]. The
+/// tolerance is nalgebra's own default for `svd` (5 ε), so results are
+/// bit-identical to the unbounded call.
+fn bounded_svd(m: &DMatrix<f64>, vectors: bool) -> Option<nalgebra::SVD<f64, Dyn, Dyn>> {
+    if !m.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let svd = m
+        .clone()
+        .try_svd(vectors, vectors, 5.0 * f64::EPSILON, SVD_MAX_ITERATIONS)?;
+    svd.singular_values
+        .iter()
+        .all(|v| v.is_finite())
+        .then_some(svd)
+}
+
+/// Numerical rank of a matrix with unit-norm columns (0 when its SVD
+/// cannot be computed: a non-finite entry).
 pub fn rank(j: &DMatrix<f64>) -> usize {
     if j.ncols() == 0 {
         return 0;
     }
-    let sv = j.clone().svd(false, false).singular_values;
+    let Some(svd) = bounded_svd(j, false) else {
+        return 0;
+    };
+    let sv = svd.singular_values;
     let max = sv.max();
     if max <= 0.0 {
         return 0;
@@ -123,14 +150,14 @@ pub fn structure(model: &Model, obs: &[Observation], at: &DVector<f64>) -> Struc
     held.sort_unstable();
     let total_rank = rank(&js);
     let a = subset(&js, &free);
-    let svd = a.clone().svd(true, true);
+    let svd = bounded_svd(&a, true);
     let mut combinations = Vec::new();
     let mut absorbing: Vec<usize> = Vec::new();
     for &h in &held {
         let mut partners = Vec::new();
         if norms[h] > 0.0 {
             let b = js.column(h).into_owned();
-            if let Ok(c) = svd.solve(&b, 1e-12) {
+            if let Some(Ok(c)) = svd.as_ref().map(|s| s.solve(&b, 1e-12)) {
                 for (k, &fj) in free.iter().enumerate() {
                     if c[k].abs() > 1e-3 {
                         // col_h = Σ c_k (s_h/s_k) col_k (unscaled).
@@ -209,7 +236,7 @@ pub fn covariance(
     let (_, jw) = model.weighted(theta, obs);
     let a = subset(&jw, free);
     let (as_, norms) = scaled(&a);
-    let sv = as_.clone().svd(false, false).singular_values;
+    let sv = bounded_svd(&as_, false)?.singular_values;
     let (mx, mn) = (sv.max(), sv.min());
     let condition = if mn > 0.0 { mx / mn } else { f64::INFINITY };
     let nt = as_.transpose() * &as_;

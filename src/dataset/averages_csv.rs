@@ -257,15 +257,31 @@ pub fn read_averages(
                     ))
                 }
             };
+            // A mean rate or specific force within its physical bound.
+            let bounded = |cell: &str, k: f64, gyro: bool| -> Result<(f64, f64)> {
+                let (v, h) = si(cell, k)?;
+                crate::sensor::limits::check(gyro, v).map_err(|m| Error::input(loc.clone(), m))?;
+                Ok((v, h))
+            };
             let angle =
                 |cell: &str| parse_angle_deg(cell).map_err(|m| Error::input(loc.clone(), m));
+            let latitude = |cell: &str| -> Result<f64> {
+                let v = angle(cell)?;
+                if v.abs() > 90.0 {
+                    return Err(Error::input(
+                        loc.clone(),
+                        format!("'{cell}' is not a latitude: expected −90° to 90°"),
+                    ));
+                }
+                Ok(v)
+            };
             match *col {
                 Col::Label => label = cell.to_string(),
                 Col::RefLat => {
                     if cell.is_empty() {
                         continue;
                     }
-                    let v = angle(cell)?;
+                    let v = latitude(cell)?;
                     if let Some(prev) = reference {
                         if (prev - v).abs() > 0.5 / 3600.0 {
                             return Err(Error::input(loc, format!("reference latitude {v}° disagrees with the other reference column ({prev}°)")));
@@ -276,34 +292,43 @@ pub fn read_averages(
                 }
                 Col::Heading => {
                     if !cell.is_empty() {
-                        heading = Some(num(cell)?.to_radians());
+                        let h = num(cell)?;
+                        if h.abs() > 3600.0 {
+                            return Err(Error::input(
+                                loc,
+                                format!(
+                                    "'{cell}' is not a table heading: expected −3600° to 3600°"
+                                ),
+                            ));
+                        }
+                        heading = Some(h.to_radians());
                     }
                 }
-                Col::Omega(a, k) => (w[a], half[a]) = si(cell, k)?,
-                Col::F(a, k) => (f[a], half[3 + a]) = si(cell, k)?,
+                Col::Omega(a, k) => (w[a], half[a]) = bounded(cell, k, true)?,
+                Col::F(a, k) => (f[a], half[3 + a]) = bounded(cell, k, false)?,
                 Col::OmegaSem(a, k) => {
                     if !cell.is_empty() {
-                        ws.get_or_insert_with(Vector3::zeros)[a] = si(cell, k)?.0;
+                        ws.get_or_insert_with(Vector3::zeros)[a] = bounded(cell, k, true)?.0;
                     }
                 }
                 Col::FSem(a, k) => {
                     if !cell.is_empty() {
-                        fs.get_or_insert_with(Vector3::zeros)[a] = si(cell, k)?.0;
+                        fs.get_or_insert_with(Vector3::zeros)[a] = bounded(cell, k, false)?.0;
                     }
                 }
                 Col::PubNormOmega(k) => {
                     if !cell.is_empty() {
-                        published.norm_omega_rad_s = Some(si(cell, k)?);
+                        published.norm_omega_rad_s = Some(bounded(cell, k, true)?);
                     }
                 }
                 Col::PubNormF(k) => {
                     if !cell.is_empty() {
-                        published.norm_f_m_s2 = Some(si(cell, k)?);
+                        published.norm_f_m_s2 = Some(bounded(cell, k, false)?);
                     }
                 }
                 Col::PubLat => {
                     if !cell.is_empty() && published.latitude_rad.is_none() {
-                        let v = angle(cell)?;
+                        let v = latitude(cell)?;
                         // D:M:S cells are rounded to their last field.
                         let h = if cell.contains(['°', ':', '\'', '"', 'd']) {
                             let secs = cell.contains('"') || cell.matches(':').count() == 2;

@@ -14,6 +14,10 @@ use crate::geo::units::{angle_increment_to_rad, velocity_increment_to_m_s, Accel
 use crate::io::text::{self, Block, Delimiter, Selection};
 use std::path::Path;
 
+/// The longest interval an increment sample is assumed to span when the
+/// manifest gives no `rate_hz` (for the physical bound of increments), s.
+pub(super) const LONGEST_INCREMENT_S: f64 = 10.0;
+
 /// How one triad's values become SI per-sample values.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct ChannelDecode {
@@ -182,6 +186,10 @@ pub(super) struct RowDecoder<'a> {
     pub(super) factor: [f64; CHANNELS],
     pub(super) saturation: [Option<f64>; CHANNELS],
     pub(super) any_saturation: bool,
+    /// Physical bound of each decoded value ([`crate::sensor::limits`]), SI
+    /// per sample: the rate bound, or for increments the rate bound times
+    /// 1.5 nominal intervals ([`LONGEST_INCREMENT_S`] when unknown).
+    pub(super) limit: [f64; CHANNELS],
     pub(super) dt_nominal: Option<f64>,
     pub(super) prev_t: Option<f64>,
     pub(super) first_t: Option<f64>,
@@ -192,12 +200,16 @@ impl<'a> RowDecoder<'a> {
         let mut factor = [0.0; CHANNELS];
         let mut slot = [0; CHANNELS];
         let mut saturation = [None; CHANNELS];
+        let mut limit = [f64::INFINITY; CHANNELS];
+        let interval = ctx.rate_hz.map_or(LONGEST_INCREMENT_S, |r| 1.5 / r);
         for c in 0..CHANNELS {
             let d = if c < 3 { ctx.gyro } else { ctx.accel };
             if let Some(s) = plan.slots[c] {
                 slot[c] = s;
                 factor[c] = d.factor;
                 saturation[c] = d.saturation_raw;
+                let b = crate::sensor::limits::bound(c < 3);
+                limit[c] = if d.increment { b * interval } else { b };
             }
         }
         RowDecoder {
@@ -206,6 +218,7 @@ impl<'a> RowDecoder<'a> {
             factor,
             any_saturation: saturation.iter().any(Option::is_some),
             saturation,
+            limit,
             dt_nominal: ctx.rate_hz.map(|r| 1.0 / r),
             prev_t: None,
             first_t: None,
@@ -221,8 +234,13 @@ impl<'a> RowDecoder<'a> {
         out: &mut [f64; CHANNELS],
     ) -> Result<Option<f64>> {
         let row = block.row(r);
+        let mut outside = false;
         for c in 0..CHANNELS {
             out[c] = row[self.slot[c]] * self.factor[c];
+            outside |= out[c].abs() > self.limit[c];
+        }
+        if outside {
+            return Err(self.bound_error(block, r, out));
         }
         if self.any_saturation {
             self.check_saturation(block, r)?;
@@ -238,6 +256,23 @@ impl<'a> RowDecoder<'a> {
         }
         self.prev_t = Some(t);
         Ok(Some(t))
+    }
+
+    /// The error of a value past its physical bound (the first such channel).
+    #[cold]
+    #[inline(never)]
+    fn bound_error(&self, block: &Block, r: usize, out: &[f64; CHANNELS]) -> Error {
+        let c = (0..CHANNELS)
+            .find(|&c| out[c].abs() > self.limit[c])
+            .unwrap_or(0);
+        let gyro = c < 3;
+        let per = self.limit[c] / crate::sensor::limits::bound(gyro);
+        let message = match crate::sensor::limits::check(gyro, out[c] / per) {
+            Err(m) if per == 1.0 => m,
+            Err(m) => format!("increment over ≤ {per} s: {m}"),
+            Ok(()) => "value past its physical bound".to_string(),
+        };
+        self.cell_error(block, r, self.slot[c], &self.plan.names[c], message)
     }
 
     #[cold]
@@ -270,6 +305,15 @@ impl<'a> RowDecoder<'a> {
     fn check_time_step(&mut self, block: &Block, r: usize, p: f64, t: f64) -> Result<()> {
         let dt = t - p;
         let name = self.plan.time_name.as_deref().unwrap_or_default();
+        if !dt.is_finite() {
+            return Err(self.cell_error(
+                block,
+                r,
+                0,
+                name,
+                format!("time {t} s after the previous sample's {p} s: the interval overflows; expected time stamps in seconds"),
+            ));
+        }
         if dt <= 0.0 {
             return Err(self.cell_error(
                 block,

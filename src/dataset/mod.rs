@@ -1049,6 +1049,19 @@ fn report_step(
         Vector3::zeros()
     };
     let f = vec3(&m.mean, 3, a_scale);
+    // Per-sample values were bounded as they were read; an increment's
+    // sample interval taken from the time column can still scale a mean
+    // past the bound.
+    for (gyro, v) in [(true, omega), (false, f)] {
+        for x in v.iter() {
+            crate::sensor::limits::check(gyro, *x).map_err(|m| {
+                Error::input(
+                    Location::file(&ctx.mt.path).with_field("samples"),
+                    format!("step '{label}': mean {m}"),
+                )
+            })?;
+        }
+    }
     let std_omega = ctx.gyro_present.then(|| vec3(&std, 0, g_scale));
     let std_f = vec3(&std, 3, a_scale);
     let duration_s = match (c.time, dt) {

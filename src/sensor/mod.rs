@@ -7,4 +7,5 @@
 pub mod average;
 pub mod errors;
 pub mod imu;
+pub mod limits;
 pub mod noise;
