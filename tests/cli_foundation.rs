@@ -328,10 +328,17 @@ fn bad_averages_csv() {
         &["latitude", "--averages", f.path().to_str().unwrap()],
         ":2",
     );
-    // Missing file.
-    assert_bad(
-        &["latitude", "--averages", "no/such/file.csv"],
-        "no/such/file.csv",
+    // A missing file is the file system refusing: exit 1 (the one rule
+    // of docs/reliability.md), still one line naming the file.
+    let out = strapcal()
+        .args(["latitude", "--averages", "no/such/file.csv"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("no/such/file.csv") && err.trim_end().lines().count() == 1,
+        "{err}"
     );
 }
 

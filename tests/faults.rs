@@ -291,3 +291,250 @@ fn r0_a_sample_past_the_physical_bound_is_refused_at_ingest_not_a_hang() {
     assert!(code == 0 || code == 2, "{code}: {err}");
     assert!(!err.contains("NaN") && !err.contains("inf"), "{err}");
 }
+
+/// A copy of the shipped Kyiv tumble (manifest and step files) in `dir`.
+fn tumble_full_copy(dir: &Path) -> PathBuf {
+    let src = root().join("data/sim/kyiv-rlg/tumble-24");
+    let d = dir.join("tumble-copy");
+    std::fs::create_dir_all(d.join("steps")).unwrap();
+    for e in std::fs::read_dir(src.join("steps")).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), d.join("steps").join(e.file_name())).unwrap();
+    }
+    std::fs::copy(src.join("dataset.toml"), d.join("dataset.toml")).unwrap();
+    d
+}
+
+#[test]
+fn r1_an_output_that_is_any_file_read_is_refused() {
+    let t = tempfile::tempdir().unwrap();
+    let d = tumble_full_copy(t.path());
+    let step = d.join("steps/step-01.csv.gz");
+    let before = std::fs::read(&step).unwrap();
+    let (code, err) = run(strapcal(t.path())
+        .arg("calibrate")
+        .arg(&d)
+        .arg("--out")
+        .arg(&step));
+    assert_eq!(code, 2, "{err}");
+    one_line(&err);
+    assert!(err.contains("--out") && err.contains("input"), "{err}");
+    assert_eq!(std::fs::read(&step).unwrap(), before);
+
+    // Through a symlink to the step file: refused too (a link is not a
+    // regular file, and it resolves to an input).
+    #[cfg(unix)]
+    {
+        let link = t.path().join("link.json");
+        std::os::unix::fs::symlink(&step, &link).unwrap();
+        let (code, err) = run(strapcal(t.path())
+            .arg("calibrate")
+            .arg(&d)
+            .arg("--out")
+            .arg(&link));
+        assert_eq!(code, 2, "{err}");
+        assert_eq!(std::fs::read(&step).unwrap(), before);
+    }
+
+    // A step file named .svg given as the sweep's plot.
+    let s = sweep_copy(t.path());
+    let text = std::fs::read_to_string(s.join("dataset.toml")).unwrap();
+    let first = text
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("file = \""))
+        .map(|l| l.trim_end_matches('"').to_string())
+        .unwrap();
+    let svg = s.join("s.svg");
+    std::fs::copy(&first, &svg).unwrap();
+    std::fs::write(
+        s.join("dataset.toml"),
+        text.replacen(&format!("\"{first}\""), "\"s.svg\"", 1),
+    )
+    .unwrap();
+    let before = std::fs::read(&svg).unwrap();
+    let (code, err) = run(strapcal(t.path())
+        .arg("sweep")
+        .arg(&s)
+        .arg("--plot")
+        .arg(&svg));
+    assert_eq!(code, 2, "{err}");
+    one_line(&err);
+    assert_eq!(std::fs::read(&svg).unwrap(), before);
+
+    // qualify: the IMU file as its own plot.
+    let imu = t.path().join("imu.svg");
+    std::fs::copy(root().join("data/imu/nav-rlg.toml"), &imu).unwrap();
+    let before = std::fs::read(&imu).unwrap();
+    let (code, err) = run(strapcal(t.path())
+        .args([
+            "qualify",
+            "--procedure",
+            "heading-sweep-30",
+            "--target-arcmin",
+            "1",
+            "--imu",
+        ])
+        .arg(&imu)
+        .arg("--plot")
+        .arg(&imu));
+    assert_eq!(code, 2, "{err}");
+    one_line(&err);
+    assert_eq!(std::fs::read(&imu).unwrap(), before);
+
+    // apply: the calibration inside the output folder.
+    let o = t.path().join("o");
+    std::fs::create_dir_all(&o).unwrap();
+    let cal = o.join("averages.csv");
+    std::fs::copy(
+        root().join("data/calibrations/kyiv-rlg-tumble-24-full.json"),
+        &cal,
+    )
+    .unwrap();
+    let before = std::fs::read(&cal).unwrap();
+    let (code, err) = run(strapcal(t.path())
+        .arg("apply")
+        .arg(&s)
+        .arg("--calibration")
+        .arg(&cal)
+        .arg("--out")
+        .arg(&o)
+        .arg("--force"));
+    assert_eq!(code, 2, "{err}");
+    one_line(&err);
+    assert_eq!(std::fs::read(&cal).unwrap(), before);
+}
+
+#[test]
+fn r9_exit_codes_follow_one_rule() {
+    let t = tempfile::tempdir().unwrap();
+    let s = sweep_copy(t.path());
+    let d = tumble_full_copy(t.path());
+    // The file system refusing: 1.
+    let (code, err) = run(strapcal(t.path())
+        .arg("calibrate")
+        .arg(&d)
+        .arg("--out")
+        .arg(t.path().join("nodir/x.json")));
+    assert_eq!(code, 1, "{err}");
+    one_line(&err);
+    let (code, err) = run(strapcal(t.path())
+        .arg("sweep")
+        .arg(&s)
+        .arg("--plot")
+        .arg(t.path().join("nodir/p.svg")));
+    assert_eq!(code, 1, "{err}");
+    one_line(&err);
+    let (code, err) = run(strapcal(t.path()).args(["allan", "nonexist.csv", "--rate-hz", "10"]));
+    assert_eq!(code, 1, "{err}");
+    one_line(&err);
+    // Malformed input: 2 — a corrupt gzip, a manifest `file` that is a folder.
+    let bad = t.path().join("bad.csv.gz");
+    let mut gz = std::fs::read(d.join("steps/step-01.csv.gz")).unwrap();
+    gz.truncate(gz.len() / 2);
+    std::fs::write(&bad, &gz).unwrap();
+    let (code, err) = run(strapcal(t.path()).args(["allan", "bad.csv.gz", "--rate-hz", "1"]));
+    assert_eq!(code, 2, "{err}");
+    one_line(&err);
+    let text = std::fs::read_to_string(d.join("dataset.toml")).unwrap();
+    std::fs::create_dir_all(d.join("folder")).unwrap();
+    std::fs::write(
+        d.join("dataset.toml"),
+        text.replacen("\"steps/step-01.csv.gz\"", "\"folder\"", 1),
+    )
+    .unwrap();
+    let (code, err) = run(strapcal(t.path()).arg("inspect").arg(&d));
+    assert_eq!(code, 2, "{err}");
+    one_line(&err);
+    assert!(err.contains("folder") && err.contains("directory"), "{err}");
+}
+
+#[test]
+fn r10_outputs_of_one_command_are_published_together_and_never_through_links() {
+    let t = tempfile::tempdir().unwrap();
+    let log = t.path().join("log.csv");
+    let mut text = String::from("gx,gy,gz\n");
+    for i in 0..2000u32 {
+        let v = f64::from((i * 7919) % 101) * 1e-3;
+        text.push_str(&format!("{v},{},{}\n", -v, 2.0 * v));
+    }
+    std::fs::write(&log, text).unwrap();
+    let ok = t.path().join("ok.csv");
+    let (code, err) = run(strapcal(t.path())
+        .args(["allan", "log.csv", "--rate-hz", "100", "--csv"])
+        .arg(&ok)
+        .arg("--plot")
+        .arg(t.path().join("nodir/p.svg")));
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        !ok.exists(),
+        "the CSV was published although the plot failed"
+    );
+    let left: Vec<_> = std::fs::read_dir(t.path())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with('.'))
+        .collect();
+    assert!(left.is_empty(), "temporaries left: {left:?}");
+    // An existing non-regular target (a device node) is refused, not replaced.
+    #[cfg(unix)]
+    {
+        let (code, err) = run(strapcal(t.path()).args([
+            "allan",
+            "log.csv",
+            "--rate-hz",
+            "100",
+            "--csv",
+            "/dev/null",
+        ]));
+        assert_eq!(code, 2, "{err}");
+        one_line(&err);
+        assert!(
+            err.contains("--csv") && err.contains("regular file"),
+            "{err}"
+        );
+        assert!(
+            std::fs::metadata("/dev/null")
+                .unwrap()
+                .file_type()
+                .is_file()
+                == false
+        );
+    }
+}
+
+#[test]
+fn r11_a_malformed_calibration_file_names_the_json_path_of_the_bad_value() {
+    let t = tempfile::tempdir().unwrap();
+    let s = sweep_copy(t.path());
+    let text =
+        std::fs::read_to_string(root().join("data/calibrations/kyiv-rlg-tumble-24-full.json"))
+            .unwrap();
+    // The third parameter's value replaced by null.
+    let mut n = 0;
+    let bad: String = text
+        .lines()
+        .map(|l| {
+            if l.trim_start().starts_with("\"value\":") {
+                n += 1;
+                if n == 3 {
+                    return "      \"value\": null,".to_string();
+                }
+            }
+            l.to_string()
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let cal = t.path().join("cal.json");
+    std::fs::write(&cal, bad).unwrap();
+    let (code, err) = run(strapcal(t.path())
+        .arg("sweep")
+        .arg(&s)
+        .arg("--calibration")
+        .arg(&cal));
+    assert_eq!(code, 2, "{err}");
+    one_line(&err);
+    assert!(
+        err.contains("parameters[2].value") && err.contains("cal.json:"),
+        "{err}"
+    );
+}

@@ -292,8 +292,18 @@ impl CalibrationFile {
             m.parse::<ModelKind>()
                 .map_err(|e| Error::input(loc().with_field("model"), e))?;
         }
-        let file: CalibrationFile = serde_json::from_value(v)
-            .map_err(|e| Error::input(loc(), format!("malformed calibration file: {e}")))?;
+        // Typed from the text (not the value) so that a bad value is named
+        // by its line, column and JSON path.
+        let de = &mut serde_json::Deserializer::from_str(text);
+        let file: CalibrationFile = serde_path_to_error::deserialize(de).map_err(|e| {
+            let path = e.path().to_string();
+            let inner = e.into_inner();
+            let mut l = loc().at(inner.line() as u64, inner.column() as u64);
+            if path != "." {
+                l = l.with_field(path);
+            }
+            Error::input(l, format!("malformed calibration file: {inner}"))
+        })?;
         if file.units != Units::si() {
             return Err(Error::input(
                 loc().with_field("units"),

@@ -9,7 +9,7 @@ use crate::allan::{kalibr, InputKind};
 use crate::cli::args::LogArgs;
 use crate::cli::output::progress_bar;
 use crate::error::Result;
-use crate::io::atomic::{ensure_not_input, write_atomic};
+use crate::io::atomic::{ensure_not_input, Publication};
 use crate::io::json::to_json;
 use crate::plot::allan as plot;
 use std::path::PathBuf;
@@ -218,15 +218,18 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         None => None,
     };
     let csv_text = a.csv.as_ref().map(|_| analysis_csv(&analysis));
-    if let (Some(p), Some(t)) = (&a.csv, &csv_text) {
-        write_atomic(p, t.as_bytes())?;
+    // The CSV, plot and Kalibr file are published together or not at all.
+    let mut outputs = Publication::default();
+    if let (Some(p), Some(t)) = (&a.csv, csv_text) {
+        outputs.add(p, t.into_bytes(), "csv");
     }
-    if let (Some(p), Some(b)) = (&a.plot, &plot_bytes) {
-        write_atomic(p, b)?;
+    if let (Some(p), Some(b)) = (&a.plot, plot_bytes) {
+        outputs.add(p, b, "plot");
     }
-    if let (Some(p), Some(t)) = (&a.kalibr, &kalibr_text) {
-        write_atomic(p, t.as_bytes())?;
+    if let (Some(p), Some(t)) = (&a.kalibr, kalibr_text) {
+        outputs.add(p, t.into_bytes(), "kalibr");
     }
+    outputs.publish()?;
     if a.json {
         print!("{}", to_json(&doc)?);
     } else {

@@ -92,7 +92,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         CalibrationFile::from_result(&cal, &ds.manifest.imu, &ds.procedure.name, &ds.fingerprint);
     let json = file.to_json()?;
     if let Some(out) = &a.out {
-        write_atomic(out, json.as_bytes())?;
+        write_atomic(out, json.as_bytes(), "out")?;
     }
     if a.json {
         let doc = CalibrateDoc::new(file, &cal);

@@ -116,7 +116,7 @@ pub fn noise_from_args(a: &Args) -> Result<(String, NoiseModel)> {
 
 /// `true` when a JSON file is an IMU instance file rather than `strapcal allan --json` output.
 fn looks_like_instance(path: &str) -> bool {
-    std::fs::read_to_string(path).is_ok_and(|t| !AllanDoc::is_allan_json(&t))
+    crate::io::open::read_text(Path::new(path)).is_ok_and(|t| !AllanDoc::is_allan_json(&t))
 }
 
 /// Noise terms from `strapcal allan --json` output ([`AllanDoc::noise_model`]),
@@ -187,7 +187,7 @@ pub fn run(a: &Args) -> Result<()> {
     )?;
     if let Some(p) = &a.plot {
         let bytes = crate::plot::qualify::render(&q, &imu_name, &procedure.name, p)?;
-        crate::io::atomic::write_atomic(p, &bytes)?;
+        crate::io::atomic::write_atomic(p, &bytes, "plot")?;
     }
     if a.json {
         let doc = QualifyDoc {

@@ -16,9 +16,7 @@ use crate::dataset::{load, LoadOptions};
 use crate::error::{Error, Location, Result};
 use crate::latitude::estimate::Estimator;
 use crate::report::spec::Spec;
-use crate::report::{
-    build, bytes_fingerprint, CalibrationInput, Inputs, NoiseInput, QualificationInput, Session,
-};
+use crate::report::{build, CalibrationInput, Inputs, NoiseInput, QualificationInput, Session};
 use crate::sensor::imu::{resolve_imu, ImuSource};
 use std::path::{Path, PathBuf};
 
@@ -103,13 +101,19 @@ fn created_unix_s() -> Result<u64> {
 fn noise_inputs(a: &Args) -> Result<Vec<NoiseInput>> {
     let mut out = Vec::new();
     for p in &a.allan {
-        let bytes = std::fs::read(p).map_err(|e| Error::io(p, e))?;
-        let fingerprint = bytes_fingerprint(&bytes);
-        let text = std::str::from_utf8(&bytes).ok();
-        let (kind, doc) = match text.filter(|t| AllanDoc::is_allan_json(t)) {
+        // Fingerprinted in blocks; only a small file can be an `allan
+        // --json` document, a log is streamed by the analysis.
+        let fingerprint = format!("{:016x}", crate::io::open::file_fingerprint(p)?);
+        let small = std::fs::metadata(p)
+            .is_ok_and(|m| m.is_file() && m.len() <= crate::io::open::MAX_SMALL_FILE_BYTES);
+        let text = if small {
+            crate::io::open::read_text(p).ok()
+        } else {
+            None
+        };
+        let (kind, doc) = match text.as_deref().filter(|t| AllanDoc::is_allan_json(t)) {
             Some(t) => ("allan-json", AllanDoc::from_json_str(t, p)?),
             None => {
-                drop(bytes);
                 let opts = a.log_options.options()?;
                 let analysis = analyse_log(p, &opts, &|_, _, _| {})?;
                 ("log", AllanDoc::new(&analysis, opts.confidence))
@@ -153,7 +157,7 @@ fn qualification_input(a: &Args, noise: &[NoiseInput]) -> Result<Option<Qualific
     let (source, model, notes) = match (&a.imu, noise.first()) {
         (Some(name), _) => {
             let path = Path::new(name);
-            let allan_json = std::fs::read_to_string(path)
+            let allan_json = crate::io::open::read_text(path)
                 .ok()
                 .filter(|t| AllanDoc::is_allan_json(t));
             match allan_json {
@@ -260,7 +264,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         None => None,
     };
     let cal_bytes = match &a.calibration {
-        Some(p) => Some(std::fs::read(p).map_err(|e| Error::io(p, e))?),
+        Some(p) => Some(crate::io::open::read_all(p)?),
         None => None,
     };
     let calibration = match (&fitted, &combined, &a.calibration, &cal_bytes) {

@@ -162,7 +162,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         if let Some(i) = imu_input {
             crate::io::atomic::ensure_not_input(path, &[i], "draw_instance")?;
         }
-        write_atomic(path, imu.to_toml_string()?.as_bytes())?;
+        write_atomic(path, imu.to_toml_string()?.as_bytes(), "draw_instance")?;
         let r = Report {
             out_dir: None,
             instance_file: Some(path.clone()),
@@ -288,7 +288,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     let mut extra = vec![("README.md".to_string(), readme(&cfg).into_bytes())];
     if custom_proc {
         // The manifest names procedure.toml: copy the user's file in.
-        let text = std::fs::read(proc_path).map_err(|e| Error::io(proc_path, e))?;
+        let text = crate::io::open::read_all(proc_path)?;
         extra.push(("procedure.toml".into(), text));
     }
     let pb = progress_bar(total, "simulating", quiet);

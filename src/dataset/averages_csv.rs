@@ -121,17 +121,7 @@ pub fn read_averages_path(
     gyro_unit: Option<RateUnit>,
     accel_unit: Option<AccelUnit>,
 ) -> Result<Vec<AveragesRow>> {
-    let bytes = crate::io::open::read_all(path)?;
-    let text = String::from_utf8(bytes).map_err(|e| {
-        let line = 1 + e.as_bytes()[..e.utf8_error().valid_up_to()]
-            .iter()
-            .filter(|&&b| b == b'\n')
-            .count() as u64;
-        Error::input(
-            Location::file(path).line(line),
-            "not UTF-8 text: expected a CSV file of averages",
-        )
-    })?;
+    let text = crate::io::open::read_text(path)?;
     read_averages(&text, path, gyro_unit, accel_unit)
 }
 

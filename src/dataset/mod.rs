@@ -1305,7 +1305,7 @@ fn load_averages(r: Resolved, opts: &LoadOptions<'_>) -> Result<Dataset> {
     let path = dir.join(file);
     let gyro_unit = manifest.gyro.unit.parse::<RateUnit>().ok();
     let accel_unit = manifest.accel.unit.parse::<AccelUnit>().ok();
-    let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+    let bytes = crate::io::open::read_all(&path)?;
     fp.update(&bytes);
     fp.frame_end();
     let rows = averages_csv::read_averages_path(&path, gyro_unit, accel_unit)?;

@@ -10,51 +10,164 @@ use crate::error::{Error, Location, Result};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-/// Write `bytes` to `path` atomically: a temporary file in the same
-/// directory, flushed and renamed over the target. On any error the
-/// temporary file is removed and the target is untouched.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
+/// Write `bytes` to `path` atomically ([`Publication`] of one file; the
+/// same checks): a temporary file in the same directory, flushed and
+/// renamed over the target. On any error the temporary file is removed and
+/// the target is untouched. `option` names the flag that chose the path.
+pub fn write_atomic(path: &Path, bytes: &[u8], option: &str) -> Result<()> {
+    let mut p = Publication::default();
+    p.add(path, bytes.to_vec(), option);
+    p.publish()
+}
+
+/// Refuse to write `output` (chosen by the flag `option`) when it is the
+/// same file as one of `inputs`, or as any file this run has read
+/// ([`crate::io::open::inputs_read`]: canonical paths, symlinks followed),
+/// or when it exists and is not a regular file (a symbolic link, a device,
+/// a folder: replacing it would replace the link or the node, not write
+/// through it).
+pub fn ensure_not_input(output: &Path, inputs: &[&Path], option: &str) -> Result<()> {
+    let refuse = |why: String| Error::input(Location::argument(option), why);
+    if let Ok(m) = std::fs::symlink_metadata(output) {
+        let t = m.file_type();
+        if !t.is_file() {
+            let what = if t.is_symlink() {
+                "a symbolic link"
+            } else if t.is_dir() {
+                "a folder"
+            } else {
+                "not a regular file (a device, FIFO or socket)"
+            };
+            return Err(refuse(format!(
+                "'{}' exists and is {what}; refusing to replace it: give the path of a regular file",
+                output.display()
+            )));
+        }
+    }
+    let out = std::fs::canonicalize(output).ok();
+    let read = crate::io::open::inputs_read();
+    let same_as = |input: &Path| match (&out, std::fs::canonicalize(input).ok()) {
+        (Some(a), Some(b)) => *a == b,
+        _ => output == input,
     };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "output".into());
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(Error::io(path, e));
+    if inputs.iter().any(|i| same_as(i)) || read.iter().any(|i| same_as(i)) {
+        return Err(refuse(format!(
+            "'{}' is an input of this command; refusing to overwrite it",
+            output.display()
+        )));
     }
     Ok(())
 }
 
-/// Refuse to write `output` when it is the same file as one of `inputs`.
-pub fn ensure_not_input(output: &Path, inputs: &[&Path], option: &str) -> Result<()> {
-    let out = std::fs::canonicalize(output).ok();
-    for input in inputs {
-        let same = match (&out, std::fs::canonicalize(input).ok()) {
-            (Some(a), Some(b)) => *a == b,
-            _ => output == *input,
-        };
-        if same {
-            return Err(Error::input(
-                Location::argument(option),
-                format!(
-                    "'{}' is an input of this command; refusing to overwrite it",
-                    output.display()
-                ),
-            ));
-        }
+/// Files published together: every target is checked
+/// ([`ensure_not_input`], no two the same), every temporary written and
+/// flushed, and only then are the targets replaced, an existing one being
+/// kept aside until all are in place. When any step fails the old files
+/// are put back and the new ones removed: the command's outputs change
+/// all together or not at all (a kill between the renames leaves each
+/// path with a complete old or new file, and `.NAME.old-PID` copies that
+/// the next run on the same target recovers or removes).
+#[derive(Debug, Default)]
+pub struct Publication {
+    files: Vec<(PathBuf, Vec<u8>, String)>,
+}
+
+impl Publication {
+    /// Add an output file chosen by the flag `option`.
+    pub fn add(&mut self, path: &Path, bytes: Vec<u8>, option: &str) {
+        self.files
+            .push((path.to_path_buf(), bytes, option.to_string()));
     }
-    Ok(())
+
+    /// Check every target without writing anything.
+    ///
+    /// # Errors
+    /// As [`ensure_not_input`]; two outputs naming the same file.
+    pub fn check(&self) -> Result<()> {
+        for (k, (p, _, opt)) in self.files.iter().enumerate() {
+            ensure_not_input(p, &[], opt)?;
+            for (q, _, other) in &self.files[..k] {
+                let same = match (std::fs::canonicalize(p), std::fs::canonicalize(q)) {
+                    (Ok(a), Ok(b)) => a == b,
+                    _ => p == q,
+                };
+                if same {
+                    return Err(Error::input(
+                        Location::argument(opt),
+                        format!(
+                            "'{}' is also the output of {other}: give each output its own file",
+                            p.display()
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Publish every file (see the type's documentation).
+    ///
+    /// # Errors
+    /// As [`Publication::check`]; I/O (exit 1) — a missing folder, a full
+    /// disk, a refused rename — with nothing changed.
+    pub fn publish(self) -> Result<()> {
+        self.check()?;
+        for (p, _, _) in &self.files {
+            recover_stale(p);
+        }
+        let mut temps: Vec<PathBuf> = Vec::new();
+        let cleanup = |temps: &[PathBuf]| {
+            for t in temps {
+                let _ = std::fs::remove_file(t);
+            }
+        };
+        for (p, bytes, _) in &self.files {
+            let tmp = sibling(p, "tmp");
+            let r = (|| {
+                let mut f = std::fs::File::create(&tmp)?;
+                f.write_all(bytes)?;
+                f.sync_all()
+            })();
+            if let Err(e) = r {
+                let _ = std::fs::remove_file(&tmp);
+                cleanup(&temps);
+                return Err(Error::io(p, e));
+            }
+            temps.push(tmp);
+        }
+        // Old files aside, new ones in; undo everything on a failure.
+        let mut olds: Vec<(PathBuf, PathBuf)> = Vec::new();
+        let mut placed: Vec<PathBuf> = Vec::new();
+        let undo = |olds: &[(PathBuf, PathBuf)], placed: &[PathBuf]| {
+            for p in placed {
+                let _ = std::fs::remove_file(p);
+            }
+            for (o, p) in olds {
+                let _ = std::fs::rename(o, p);
+            }
+        };
+        for ((p, _, _), tmp) in self.files.iter().zip(&temps) {
+            if self.files.len() > 1 && p.exists() {
+                let o = sibling(p, "old");
+                if let Err(e) = std::fs::rename(p, &o) {
+                    undo(&olds, &placed);
+                    cleanup(&temps);
+                    return Err(Error::io(p, e));
+                }
+                olds.push((o, p.clone()));
+            }
+            if let Err(e) = std::fs::rename(tmp, p) {
+                undo(&olds, &placed);
+                cleanup(&temps);
+                return Err(Error::io(p, e));
+            }
+            placed.push(p.clone());
+        }
+        for (o, _) in &olds {
+            let _ = std::fs::remove_file(o);
+        }
+        Ok(())
+    }
 }
 
 /// A folder being filled, published by [`StagedDir::publish`]; removed on
@@ -97,8 +210,13 @@ impl StagedDir {
             ));
         }
         if let Ok(t) = std::fs::canonicalize(target) {
-            for i in inputs {
-                if let Ok(c) = std::fs::canonicalize(i) {
+            let read = crate::io::open::inputs_read();
+            let all = inputs
+                .iter()
+                .map(|p| p.to_path_buf())
+                .chain(read.iter().cloned());
+            for i in all {
+                if let Ok(c) = std::fs::canonicalize(&i) {
                     if c.starts_with(&t) {
                         return Err(Error::input(
                             Location::argument("out"),

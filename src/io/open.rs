@@ -86,7 +86,14 @@ pub fn open(path: &Path) -> Result<Input<'static>> {
 /// # Errors
 /// The file cannot be opened or its first bytes cannot be read.
 pub fn open_with<'a>(path: &Path, on_raw: impl FnMut(&[u8]) + Send + 'a) -> Result<Input<'a>> {
+    if path.is_dir() {
+        return Err(Error::input(
+            Location::file(path),
+            "is a directory: expected a file",
+        ));
+    }
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    record_input(path);
     let mut raw = Peeked {
         head: [0; 2],
         head_len: 0,
@@ -112,15 +119,72 @@ pub fn open_with<'a>(path: &Path, on_raw: impl FnMut(&[u8]) + Send + 'a) -> Resu
     })
 }
 
-/// Read the whole decompressed content of `path`.
+/// Read the whole decompressed content of `path`, at most
+/// [`MAX_SMALL_FILE_BYTES`] of it.
 ///
 /// # Errors
-/// As [`open`]; a corrupt gzip stream.
+/// As [`open`]; a corrupt gzip stream; more than [`MAX_SMALL_FILE_BYTES`]
+/// (bad input: this reader is for small files).
 pub fn read_all(path: &Path) -> Result<Vec<u8>> {
     let mut input = open(path)?;
     let mut out = Vec::new();
-    input.read_to_end(&mut out).map_err(|e| input.error(e))?;
+    let read = (&mut input)
+        .take(MAX_SMALL_FILE_BYTES + 1)
+        .read_to_end(&mut out);
+    read.map_err(|e| input.error(e))?;
+    if out.len() as u64 > MAX_SMALL_FILE_BYTES {
+        return Err(Error::input(
+            Location::file(path),
+            format!(
+                "larger than {} MiB, the limit for this kind of file",
+                MAX_SMALL_FILE_BYTES >> 20
+            ),
+        ));
+    }
     Ok(out)
+}
+
+/// The fingerprint ([`crate::io::fingerprint`], one framed part) of the
+/// bytes of `path` as stored (not decompressed), read in blocks: memory
+/// stays bounded for any file size.
+///
+/// # Errors
+/// The file cannot be opened or read.
+pub fn file_fingerprint(path: &Path) -> Result<u64> {
+    let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    record_input(path);
+    let mut fp = crate::io::fingerprint::Fingerprint::new();
+    let mut buf = vec![0u8; 1 << 20];
+    loop {
+        let n = f.read(&mut buf).map_err(|e| Error::io(path, e))?;
+        if n == 0 {
+            break;
+        }
+        fp.update(&buf[..n]);
+    }
+    fp.frame_end();
+    Ok(fp.value())
+}
+
+/// Canonical paths of every file this process has opened for reading
+/// through this module, for the check that no output replaces an input
+/// ([`crate::io::atomic`]).
+static INPUTS: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+/// Record `path` as an input of this run (its canonical path, symlinks
+/// followed; the path as given when it cannot be resolved).
+pub fn record_input(path: &Path) {
+    let p = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+    if let Ok(mut v) = INPUTS.lock() {
+        if !v.contains(&p) {
+            v.push(p);
+        }
+    }
+}
+
+/// The inputs recorded so far ([`record_input`]).
+pub fn inputs_read() -> Vec<PathBuf> {
+    INPUTS.lock().map(|v| v.clone()).unwrap_or_default()
 }
 
 /// Largest small text file (manifest, procedure, IMU file, calibration,
@@ -135,26 +199,7 @@ pub const MAX_SMALL_FILE_BYTES: u64 = 16 << 20;
 /// that are not UTF-8 (with the line and column of the first bad byte);
 /// I/O (exit 1) when the file system refuses.
 pub fn read_text(path: &Path) -> Result<String> {
-    if path.is_dir() {
-        return Err(Error::input(
-            Location::file(path),
-            "is a directory: expected a file",
-        ));
-    }
-    let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let mut bytes = Vec::new();
-    f.take(MAX_SMALL_FILE_BYTES + 1)
-        .read_to_end(&mut bytes)
-        .map_err(|e| Error::io(path, e))?;
-    if bytes.len() as u64 > MAX_SMALL_FILE_BYTES {
-        return Err(Error::input(
-            Location::file(path),
-            format!(
-                "larger than {} MiB, the limit for this kind of file",
-                MAX_SMALL_FILE_BYTES >> 20
-            ),
-        ));
-    }
+    let bytes = read_all(path)?;
     let text = match String::from_utf8(bytes) {
         Ok(t) => t,
         Err(e) => {

@@ -299,5 +299,5 @@ pub fn svg(r: &SweepReport, title: &str) -> Result<String> {
 /// An extension other than .svg/.png; a drawing or write failure.
 pub fn plot(r: &SweepReport, path: &Path, title: &str) -> Result<()> {
     let bytes = crate::plot::render(&SweepFigure { report: r, title }, format_of(path, "plot")?)?;
-    write_atomic(path, &bytes)
+    write_atomic(path, &bytes, "plot")
 }

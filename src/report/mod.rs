@@ -660,10 +660,9 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
     });
     let mut provenance = provenance;
     if let Some((p, _)) = &inp.spec {
-        let bytes = std::fs::read(p).map_err(|e| crate::error::Error::io(p, e))?;
         provenance.specification_file = Some(FileRef {
             path: p.to_path_buf(),
-            fingerprint: bytes_fingerprint(&bytes),
+            fingerprint: format!("{:016x}", crate::io::open::file_fingerprint(p)?),
             written_by_report: false,
         });
     }

@@ -126,6 +126,15 @@ pub struct SimConfig {
     pub gzip: bool,
 }
 
+/// Gravity accepted by `--gravity-m-s2`, m/s² (wide enough for any
+/// terrestrial site and a test of the normal-gravity model, narrow enough
+/// that every product with it stays finite).
+pub const GRAVITY_RANGE_M_S2: (f64, f64) = (9.0, 10.5);
+
+/// Largest table tilt, mounting error or heading-error σ accepted, rad
+/// (10°: far beyond a real table, inside the model's rotations).
+pub const MAX_TABLE_ERROR_RAD: f64 = 10.0 * PI / 180.0;
+
 impl SimConfig {
     /// A config with default site, table, rate (100 Hz) and output (rate).
     pub fn new(procedure: Procedure, imu: ImuInstance, latitude_rad: f64, seed: u64) -> Self {
@@ -178,6 +187,8 @@ impl SimConfig {
             .unwrap_or_else(|| normal_gravity_m_s2(self.latitude_rad, self.height_m))
     }
 
+    /// The documented ranges of the simulation's inputs (the reliability
+    /// issue's R5: 1e300″ of mounting error wrote NaN into every sample).
     fn validate(&self) -> Result<()> {
         let bad = |option: &str, msg: String| Err(Error::input(Location::argument(option), msg));
         if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 1e5) {
@@ -199,8 +210,14 @@ impl SimConfig {
             return bad("height_m", "expected a height within +-100 km".into());
         }
         if let Some(g) = self.gravity_m_s2 {
-            if !(g.is_finite() && g > 0.0) {
-                return bad("gravity_m_s2", "expected a positive gravity".into());
+            if !(g.is_finite() && (GRAVITY_RANGE_M_S2.0..=GRAVITY_RANGE_M_S2.1).contains(&g)) {
+                return bad(
+                    "gravity_m_s2",
+                    format!(
+                        "expected a gravity from {} to {} m/s² (Earth's surface spans 9.76 to 9.84)",
+                        GRAVITY_RANGE_M_S2.0, GRAVITY_RANGE_M_S2.1
+                    ),
+                );
             }
         }
         if let Some(d) = self.dwell_s {
@@ -225,6 +242,34 @@ impl SimConfig {
             return bad(
                 "table",
                 "table errors must be finite (and the heading-error sigma >= 0)".into(),
+            );
+        }
+        let arcsec = MAX_TABLE_ERROR_RAD.to_degrees() * 3600.0;
+        for (option, v) in [
+            (
+                "table_tilt_arcsec",
+                t.tilt_rad[0].abs().max(t.tilt_rad[1].abs()),
+            ),
+            (
+                "mount_arcsec",
+                t.mount_rad.iter().fold(0.0f64, |m, v| m.max(v.abs())),
+            ),
+            ("heading_error_arcsec", t.heading_error_sigma_rad),
+        ] {
+            if v > MAX_TABLE_ERROR_RAD {
+                return bad(
+                    option,
+                    format!(
+                        "{:.4e}″ is not a table or mounting error: expected at most {arcsec}″ (10°) per angle",
+                        v.to_degrees() * 3600.0
+                    ),
+                );
+            }
+        }
+        if t.heading_offset_rad.abs() > 2.0 * PI {
+            return bad(
+                "heading_offset_deg",
+                "expected a heading offset within ±360°".into(),
             );
         }
         Ok(())
