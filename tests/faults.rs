@@ -492,13 +492,10 @@ fn r10_outputs_of_one_command_are_published_together_and_never_through_links() {
             err.contains("--csv") && err.contains("regular file"),
             "{err}"
         );
-        assert!(
-            std::fs::metadata("/dev/null")
-                .unwrap()
-                .file_type()
-                .is_file()
-                == false
-        );
+        assert!(!std::fs::metadata("/dev/null")
+            .unwrap()
+            .file_type()
+            .is_file());
     }
 }
 
