@@ -103,6 +103,7 @@ pub fn corrected_dataset(
     let manifest = Manifest {
         format_version: crate::dataset::manifest::FORMAT_VERSION,
         imu: format!("{} (corrected)", m.imu),
+        imu_grade: m.imu_grade.clone(),
         site: SiteSpec {
             name: m.site.name.clone(),
             latitude: ds

@@ -29,6 +29,8 @@ pub struct Args {
     /// Print a JSON summary.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub checks: crate::cli::args::CheckArgs,
 }
 
 /// Run `strapcal apply`.
@@ -38,12 +40,14 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     let ds = load(
         &a.dataset,
         &LoadOptions {
-            strict: false,
+            strict: a.checks.strict,
+            grade: a.checks.grade,
             progress: Some(&|done, total| bar.report(done, total)),
         },
     );
     bar.finish();
     let ds = ds?;
+    let warnings = crate::cli::output::dataset_warnings(&ds);
     let out_dir = &a.out;
     if out_dir.exists()
         && std::fs::canonicalize(out_dir).ok() == std::fs::canonicalize(&ds.dir).ok()
@@ -91,6 +95,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             "steps_written": procedure.steps.len(),
             "turn_steps_left_out": skipped,
             "calibration_model": cal.model.to_string(),
+            "warnings": warnings,
         });
         print!("{}", crate::io::json::to_json(&doc)?);
     } else {

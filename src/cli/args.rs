@@ -173,3 +173,17 @@ mod tests {
         assert!(latitude_deg("91").is_err());
     }
 }
+
+/// The dataset checks' options, shared by every command that loads a
+/// dataset (`inspect`, `calibrate`, `sweep`, `apply`, `report`).
+#[derive(Debug, Clone, Copy, clap::Args)]
+pub struct CheckArgs {
+    /// Treat warnings (the dataset's checks: motion during a dwell,
+    /// implausible magnitudes, probable unit slips) as errors (exit 2).
+    #[arg(long)]
+    pub strict: bool,
+    /// IMU grade of the magnitude checks (navigation, tactical, industrial,
+    /// consumer), overriding the manifest's `imu_grade`.
+    #[arg(long)]
+    pub grade: Option<crate::latitude::estimate::Grade>,
+}

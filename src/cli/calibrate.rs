@@ -45,9 +45,8 @@ pub struct Args {
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
-    /// Treat dataset warnings as errors.
-    #[arg(long)]
-    pub strict: bool,
+    #[command(flatten)]
+    pub checks: crate::cli::args::CheckArgs,
     /// Iteration limit of the solver (a fit that reaches it is an error).
     #[arg(long, default_value_t = 200)]
     pub max_iters: u64,
@@ -66,13 +65,18 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         let ds = load(
             path,
             &LoadOptions {
-                strict: a.strict,
+                strict: a.checks.strict,
+                grade: a.checks.grade,
                 progress: Some(&|done, total| bar.report(done, total)),
             },
         );
         bar.finish();
         sessions.push(ds?);
     }
+    let warnings: Vec<String> = sessions
+        .iter()
+        .flat_map(crate::cli::output::dataset_warnings)
+        .collect();
     if let Some(out) = &a.out {
         let inputs: Vec<&std::path::Path> =
             sessions.iter().map(|d| d.manifest_path.as_path()).collect();
@@ -95,7 +99,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         write_atomic(out, json.as_bytes(), "out")?;
     }
     if a.json {
-        let doc = CalibrateDoc::new(file, &cal);
+        let doc = CalibrateDoc::new(file, &cal, warnings);
         print!("{}", to_json(&doc)?);
     } else {
         print!("{}", table(&cal, &ds, a.out.as_ref()));

@@ -19,9 +19,8 @@ pub struct Args {
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
-    /// Treat warnings (motion during a dwell, implausible magnitudes) as errors.
-    #[arg(long)]
-    pub strict: bool,
+    #[command(flatten)]
+    pub checks: crate::cli::args::CheckArgs,
 }
 
 /// Run `strapcal inspect`.
@@ -30,7 +29,8 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     let ds = load(
         &a.dataset,
         &LoadOptions {
-            strict: a.strict,
+            strict: a.checks.strict,
+            grade: a.checks.grade,
             progress: Some(&|done, total| bar.report(done, total)),
         },
     );

@@ -83,3 +83,31 @@ pub fn command_line() -> String {
     }
     parts.join(" ")
 }
+
+/// How many of a dataset's warnings are printed in full on stderr (the
+/// rest are counted; `strapcal inspect` and `--json` list them all).
+pub const WARNINGS_SHOWN: usize = 5;
+
+/// Print the warnings of the dataset at `path` on stderr — the count and
+/// the first [`WARNINGS_SHOWN`], each naming its step — and return them
+/// all for the command's JSON `warnings`. Under `--strict` the dataset
+/// reader has already turned the first one into an error (exit 2).
+pub fn dataset_warnings(ds: &crate::dataset::Dataset) -> Vec<String> {
+    let all = ds.all_warnings();
+    if !all.is_empty() {
+        eprintln!(
+            "warning: {} warning(s) on dataset {}{}",
+            all.len(),
+            crate::error::one_line(&ds.manifest_path.display().to_string()),
+            if all.len() > WARNINGS_SHOWN {
+                format!(" (first {WARNINGS_SHOWN}; `strapcal inspect` lists them all)")
+            } else {
+                String::new()
+            }
+        );
+        for w in all.iter().take(WARNINGS_SHOWN) {
+            eprintln!("warning: {}", crate::error::one_line(w));
+        }
+    }
+    all
+}

@@ -75,9 +75,8 @@ pub struct Args {
     /// Replace an existing non-empty --out folder.
     #[arg(long)]
     pub force: bool,
-    /// Treat dataset warnings as errors.
-    #[arg(long)]
-    pub strict: bool,
+    #[command(flatten)]
+    pub checks: crate::cli::args::CheckArgs,
 }
 
 /// The creation time: `SOURCE_DATE_EPOCH` when set (reproducible builds'
@@ -213,7 +212,8 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     let bar = LazyBar::new("reading samples", quiet);
     let report_bytes = |done, total| bar.report(done, total);
     let opts = LoadOptions {
-        strict: a.strict,
+        strict: a.checks.strict,
+        grade: a.checks.grade,
         progress: Some(&report_bytes),
     };
     let spec = match &a.spec {
@@ -223,6 +223,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     let sweep_ds = match &a.sweep {
         Some(p) => {
             let ds = load(p, &opts)?;
+            crate::cli::output::dataset_warnings(&ds);
             args::require_site_latitude(&ds, a.latitude_deg.is_some(), true)?;
             Some(ds)
         }
@@ -230,7 +231,9 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     };
     let mut cal_sets = Vec::new();
     for p in &a.calibrate_on {
-        cal_sets.push(load(p, &opts)?);
+        let ds = load(p, &opts)?;
+        crate::cli::output::dataset_warnings(&ds);
+        cal_sets.push(ds);
     }
     bar.finish();
     let combined = if cal_sets.is_empty() {

@@ -45,9 +45,8 @@ pub struct Args {
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
-    /// Treat dataset warnings as errors.
-    #[arg(long)]
-    pub strict: bool,
+    #[command(flatten)]
+    pub checks: crate::cli::args::CheckArgs,
 }
 
 /// Run `strapcal sweep`.
@@ -64,12 +63,14 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     let ds = load(
         &a.dataset,
         &LoadOptions {
-            strict: a.strict,
+            strict: a.checks.strict,
+            grade: a.checks.grade,
             progress: Some(&|done, total| bar.report(done, total)),
         },
     );
     bar.finish();
     let ds = ds?;
+    crate::cli::output::dataset_warnings(&ds);
     if let Some(p) = &a.plot {
         let mut inputs = vec![ds.manifest_path.as_path()];
         if let Some(c) = &a.calibration {

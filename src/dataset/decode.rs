@@ -119,6 +119,8 @@ pub(super) struct Context {
     pub(super) gyro_present: bool,
     pub(super) rate_hz: Option<f64>,
     pub(super) manifest: Manifest,
+    /// The grade of the magnitude checks (`--grade`, else the manifest's).
+    pub(super) grade: Option<crate::latitude::estimate::Grade>,
 }
 
 impl Context {

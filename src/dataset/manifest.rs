@@ -65,6 +65,13 @@ pub struct Manifest {
     pub format_version: u32,
     /// IMU name or serial.
     pub imu: String,
+    /// The IMU's grade (`navigation`, `tactical`, `industrial`,
+    /// `consumer`): the tolerance of the static magnitude checks
+    /// (|ω| against the Earth rate, |f| against gravity). Optional; without
+    /// it the checks use the loosest (consumer) tolerance for the gyro and
+    /// 10 % of gravity for the accelerometer.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub imu_grade: Option<String>,
     /// Where the recording was made.
     pub site: SiteSpec,
     /// The procedure run on the table.

@@ -33,6 +33,7 @@ use crate::geo::earth::Site;
 use crate::geo::units::{parse_angle_deg, AccelUnit, RateUnit, RAD_PER_DEG};
 use crate::io::fingerprint::Fingerprint;
 use crate::io::text::{self, Block};
+use crate::latitude::estimate::{accel_magnitude_warning, gyro_magnitude_warning, Grade};
 use crate::sensor::average::StepAverage;
 use accumulate::{Moments, StepAccumulator, StepStats, CHANNELS};
 use decode::{Context, FilePlan, RowDecoder};
@@ -53,12 +54,16 @@ pub struct LoadOptions<'a> {
     /// bytes)`, raw (compressed) bytes over all the dataset's sample files;
     /// from the reading thread. `None`: no report.
     pub progress: Option<&'a (dyn Fn(u64, u64) + Sync)>,
+    /// The IMU grade of the magnitude checks, overriding the manifest's
+    /// `imu_grade` (`--grade`).
+    pub grade: Option<Grade>,
 }
 
 impl std::fmt::Debug for LoadOptions<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("LoadOptions")
             .field("strict", &self.strict)
+            .field("grade", &self.grade)
             .field("progress", &self.progress.is_some())
             .finish()
     }
@@ -237,9 +242,13 @@ impl ManifestText {
                 if let Some(rest) = t.strip_prefix(key) {
                     if rest.trim_start().starts_with('=') {
                         let col = line.find('=').map_or(1, |c| c + 2) as u64;
-                        return Location::file(&self.path)
-                            .at(i as u64 + 1, col)
-                            .with_field(format!("{table}.{key}"));
+                        return Location::file(&self.path).at(i as u64 + 1, col).with_field(
+                            if table.is_empty() {
+                                key.to_string()
+                            } else {
+                                format!("{table}.{key}")
+                            },
+                        );
                     }
                 }
             }
@@ -274,6 +283,9 @@ struct Collected {
 /// segmentation), and under `strict` for every warning.
 pub fn load(manifest_path: &Path, opts: &LoadOptions<'_>) -> Result<Dataset> {
     let mut r = resolve(manifest_path)?;
+    if opts.grade.is_some() {
+        r.ctx.grade = opts.grade;
+    }
     let layout = r.ctx.manifest.samples.layout;
     if layout == Layout::Averages {
         return load_averages(r, opts);
@@ -358,7 +370,15 @@ fn resolve(manifest_path: &Path) -> Result<Resolved> {
         ));
     }
     let specs = resolve_step_specs(&manifest, &procedure, &mt)?;
+    let grade = match &manifest.imu_grade {
+        Some(g) => Some(
+            g.parse::<Grade>()
+                .map_err(|m| Error::input(mt.key_location("", "imu_grade"), m))?,
+        ),
+        None => None,
+    };
     let ctx = Context {
+        grade,
         mt,
         delimiter,
         gyro,
@@ -1088,13 +1108,14 @@ fn report_step(
     let mut static_check = None;
     match step {
         Step::Static { .. } => {
-            let ratio = norm_f / site.gravity_m_s2;
-            if (ratio - 1.0).abs() > GRAVITY_TOLERANCE {
+            // Gravity within 10 % whatever the grade (an uncalibrated
+            // accelerometer's bias exceeds its grade's calibrated tolerance;
+            // unit slips are factors of 9.81 or 1000); a ratio near a unit
+            // factor is named as the probable slip.
+            let f_tol = GRAVITY_TOLERANCE * site.gravity_m_s2;
+            if let Some(m) = accel_magnitude_warning(norm_f, site.gravity_m_s2, f_tol, None) {
                 magnitude.ok = false;
-                warnings.push(format!(
-                    "position '{label}': |f| = {norm_f:.4} m/s² is {ratio:.3} × gravity ({:.4} m/s²): check the accelerometer unit, output kind or counts_scale",
-                    site.gravity_m_s2
-                ));
+                warnings.push(format!("position '{label}': {m}"));
             }
             if let Some(w) = norm_omega {
                 if w > STATIC_RATE_MAX_RAD_S {
@@ -1104,6 +1125,15 @@ fn report_step(
                         w.to_degrees(),
                         STATIC_RATE_MAX_RAD_S.to_degrees()
                     ));
+                } else {
+                    // The Earth rate within the grade (consumer without one).
+                    let grade = ctx.grade.unwrap_or(Grade::Consumer);
+                    if let Some(m) =
+                        gyro_magnitude_warning(w, grade.raw_gyro_tolerance_rad_s(), ctx.grade)
+                    {
+                        magnitude.ok = false;
+                        warnings.push(format!("position '{label}': {m}"));
+                    }
                 }
             }
             let check = static_check_of(

@@ -282,6 +282,20 @@ pub enum Grade {
 }
 
 impl Grade {
+    /// Allowed | |ω| − Ω | of an uncalibrated gyro triad at rest, rad/s:
+    /// the turn-on bias a unit of the grade may have before calibration
+    /// (the datasets' magnitude check; [`Grade::gyro_tolerance_rad_s`] is
+    /// for calibrated means). Navigation 0.1 °/h, tactical 10 °/h,
+    /// industrial 360 °/h (0.1 °/s), consumer 3 °/s.
+    pub fn raw_gyro_tolerance_rad_s(self) -> f64 {
+        RAD_S_PER_DEG_H
+            * match self {
+                Grade::Navigation => 0.1,
+                Grade::Tactical => 10.0,
+                Grade::Industrial => 360.0,
+                Grade::Consumer => 10800.0,
+            }
+    }
     /// Allowed | |ω| − Ω |, rad/s.
     pub fn gyro_tolerance_rad_s(self) -> f64 {
         RAD_S_PER_DEG_H
@@ -355,53 +369,94 @@ pub fn magnitude_warnings(
     let mut out = Vec::new();
     let wn = omega_rad_s.norm();
     let fnorm = f_m_s2.norm();
-    let dw = wn - EARTH_RATE_RAD_S;
-    if dw.abs() > grade.gyro_tolerance_rad_s() {
-        let ratio = wn / EARTH_RATE_RAD_S;
-        let slip = UNIT_SLIPS
-            .iter()
-            .find(|(r, _)| (ratio / r - 1.0).abs() < 0.05)
-            .map(|(_, s)| format!(" — looks like {s}"))
-            .unwrap_or_else(|| {
-                " — motion during the dwell, or a gyro error beyond the declared grade".into()
-            });
-        out.push(format!(
-            "|omega| = {:.4} deg/h but the Earth rate is {:.4} deg/h (difference {:+.4} deg/h, {:.3}x; tolerance {:.3} deg/h for grade {:?}){}",
-            wn / RAD_S_PER_DEG_H,
-            EARTH_RATE_RAD_S / RAD_S_PER_DEG_H,
-            dw / RAD_S_PER_DEG_H,
-            ratio,
-            grade.gyro_tolerance_rad_s() / RAD_S_PER_DEG_H,
-            grade,
-            slip
-        ));
-    }
-    let df = fnorm - gravity_m_s2;
-    if df.abs() > grade.accel_tolerance_m_s2() {
-        let ratio = fnorm / gravity_m_s2;
-        let accel_slips = [
-            (
-                crate::geo::units::STANDARD_GRAVITY_M_S2,
-                "m/s2 data declared as g (x9.81)",
-            ),
-            (
-                1.0 / crate::geo::units::STANDARD_GRAVITY_M_S2,
-                "g data declared as m/s2 (x1/9.81)",
-            ),
-            (1000.0, "g data declared as mg (x1000)"),
-            (1e-3, "mg data declared as g (x1/1000)"),
-        ];
-        let slip = accel_slips
-            .iter()
-            .find(|(r, _)| (ratio / r - 1.0).abs() < 0.05)
-            .map(|(_, s)| format!(" — looks like {s}"))
-            .unwrap_or_else(|| " — motion or vibration during the dwell, or an accelerometer error beyond the declared grade".into());
-        out.push(format!(
-            "|f| = {:.5} m/s2 but gravity is {:.5} m/s2 (difference {:+.5} m/s2; tolerance {} m/s2 for grade {:?}){}",
-            fnorm, gravity_m_s2, df, grade.accel_tolerance_m_s2(), grade, slip
-        ));
-    }
+    out.extend(gyro_magnitude_warning(
+        wn,
+        grade.gyro_tolerance_rad_s(),
+        Some(grade),
+    ));
+    out.extend(accel_magnitude_warning(
+        fnorm,
+        gravity_m_s2,
+        grade.accel_tolerance_m_s2(),
+        Some(grade),
+    ));
     out
+}
+
+/// The gyro half of [`magnitude_warnings`]: |ω| = `wn` (rad/s) against the
+/// Earth rate within `tolerance_rad_s` — both ways, so that a unit slip
+/// that makes |ω| vanish (rad/s data declared as deg/h, ×1/206265) is as
+/// loud as one that inflates it — naming a ratio near a unit factor.
+/// `grade` is named in the message (`None`: undeclared).
+pub fn gyro_magnitude_warning(
+    wn: f64,
+    tolerance_rad_s: f64,
+    grade: Option<Grade>,
+) -> Option<String> {
+    let dw = wn - EARTH_RATE_RAD_S;
+    if dw.abs() <= tolerance_rad_s {
+        return None;
+    }
+    let ratio = wn / EARTH_RATE_RAD_S;
+    let slip = UNIT_SLIPS
+        .iter()
+        .find(|(r, _)| (ratio / r - 1.0).abs() < 0.05)
+        .map(|(_, s)| format!(" — looks like {s}"))
+        .unwrap_or_else(|| {
+            " — motion during the dwell, or a gyro error beyond the declared grade".into()
+        });
+    Some(format!(
+        "|omega| = {:.4} deg/h but the Earth rate is {:.4} deg/h (difference {:+.4} deg/h, {:.3}x; tolerance {:.3} deg/h for grade {}){}",
+        wn / RAD_S_PER_DEG_H,
+        EARTH_RATE_RAD_S / RAD_S_PER_DEG_H,
+        dw / RAD_S_PER_DEG_H,
+        ratio,
+        tolerance_rad_s / RAD_S_PER_DEG_H,
+        grade.map_or("undeclared (consumer)".to_string(), |g| format!("{g:?}")),
+        slip
+    ))
+}
+
+/// The accelerometer half of [`magnitude_warnings`]: |f| = `fnorm` (m/s²)
+/// against `gravity_m_s2` within `tolerance_m_s2`, naming a ratio near a
+/// unit factor (9.81, 1000).
+pub fn accel_magnitude_warning(
+    fnorm: f64,
+    gravity_m_s2: f64,
+    tolerance_m_s2: f64,
+    grade: Option<Grade>,
+) -> Option<String> {
+    let df = fnorm - gravity_m_s2;
+    if df.abs() <= tolerance_m_s2 {
+        return None;
+    }
+    let ratio = fnorm / gravity_m_s2;
+    let accel_slips = [
+        (
+            crate::geo::units::STANDARD_GRAVITY_M_S2,
+            "m/s2 data declared as g (x9.81)",
+        ),
+        (
+            1.0 / crate::geo::units::STANDARD_GRAVITY_M_S2,
+            "g data declared as m/s2 (x1/9.81)",
+        ),
+        (1000.0, "g data declared as mg (x1000)"),
+        (1e-3, "mg data declared as g (x1/1000)"),
+    ];
+    let slip = accel_slips
+        .iter()
+        .find(|(r, _)| (ratio / r - 1.0).abs() < 0.05)
+        .map(|(_, s)| format!(" — looks like {s}"))
+        .unwrap_or_else(|| " — motion or vibration during the dwell, or an accelerometer error beyond the declared grade".into());
+    Some(format!(
+        "|f| = {:.5} m/s2 but gravity is {:.5} m/s2 (difference {:+.5} m/s2; tolerance {} m/s2 for grade {}){}",
+        fnorm,
+        gravity_m_s2,
+        df,
+        (tolerance_m_s2 * 1e4).round() / 1e4,
+        grade.map_or("any (10 % of gravity)".to_string(), |g| format!("{g:?}")),
+        slip
+    ))
 }
 
 /// First-order sensitivity of an estimator at a measurement: `∂φ/∂ω`

@@ -28,6 +28,9 @@ pub struct SweepDoc {
     /// The per-position results, harmonics and RMS (flattened).
     #[serde(flatten)]
     pub report: SweepReport,
+    /// The sweep dataset's warnings (each names its step; empty when its
+    /// checks passed).
+    pub warnings: Vec<String>,
 }
 
 /// Which calibration file produced a sweep's "after" curve.
@@ -63,6 +66,7 @@ impl SweepDoc {
                 model: c.model.to_string(),
             }),
             report,
+            warnings: ds.all_warnings(),
         }
     }
 }
@@ -88,6 +92,9 @@ pub struct CalibrateDoc {
     pub max_abs_residual: f64,
     /// Step of the largest residual.
     pub max_residual_step: String,
+    /// The sessions' dataset warnings (each names its step; empty when
+    /// their checks passed).
+    pub warnings: Vec<String>,
 }
 
 /// One parameter in its display unit (`deg/h`, `mg`, `ppm`, `arcsec`).
@@ -107,8 +114,9 @@ pub struct DisplayParam {
 
 impl CalibrateDoc {
     /// The document of a calibration result and its file.
-    pub fn new(file: CalibrationFile, cal: &CalibrationResult) -> Self {
+    pub fn new(file: CalibrationFile, cal: &CalibrationResult, warnings: Vec<String>) -> Self {
         CalibrateDoc {
+            warnings,
             format: "strapcal-calibrate",
             format_version: 1,
             calibration: file,

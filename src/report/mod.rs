@@ -537,9 +537,21 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
         }
     }
     let calibration = inp.calibration.as_ref().map(|c| match c {
-        CalibrationInput::Fitted { result, file, .. } => CalibrationSection {
+        CalibrationInput::Fitted {
+            result,
+            file,
+            sessions,
+            ..
+        } => CalibrationSection {
             source: "fitted",
-            calibrate: Some(CalibrateDoc::new(file.clone(), result)),
+            calibrate: Some(CalibrateDoc::new(
+                file.clone(),
+                result,
+                sessions
+                    .iter()
+                    .flat_map(|s| s.dataset.all_warnings())
+                    .collect(),
+            )),
             file: None,
             residuals: Some(residuals(result)),
         },

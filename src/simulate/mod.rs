@@ -1112,6 +1112,7 @@ pub fn manifest(cfg: &SimConfig, files: &[(String, String)]) -> Manifest {
     Manifest {
         format_version: FORMAT_VERSION,
         imu: cfg.imu.name.clone(),
+        imu_grade: None,
         site: SiteSpec {
             name: cfg.site_name.clone(),
             latitude: Some(format!("{}", cfg.latitude_rad.to_degrees())),
