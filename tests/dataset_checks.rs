@@ -28,7 +28,9 @@ fn session(dir: &Path, name: &str, edit: &dyn Fn(&str) -> String) -> PathBuf {
 
 /// The three slips of the issue, each as a manifest edit and the words
 /// that must name it. The IMU is declared navigation grade (an RLG).
-fn slips() -> Vec<(&'static str, Box<dyn Fn(&str) -> String>, &'static str)> {
+type Edit = Box<dyn Fn(&str) -> String>;
+
+fn slips() -> Vec<(&'static str, Edit, &'static str)> {
     let nav = |t: &str| t.replacen("\nimu = ", "\nimu_grade = \"navigation\"\nimu = ", 1);
     vec![
         (

@@ -127,6 +127,7 @@ fn progress_reports_raw_bytes_up_to_the_total() {
         &LoadOptions {
             strict: false,
             progress: Some(&report),
+            ..Default::default()
         },
     )
     .unwrap();
