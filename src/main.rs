@@ -1,6 +1,6 @@
 //! The `strapcal` command: a thin layer over the library (see `strapcal::cli`).
 
-use clap::Parser;
+use clap::FromArgMatches;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
@@ -12,7 +12,11 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    let cli = match strapcal::cli::Cli::try_parse() {
+    strapcal::io::atomic::install_signal_cleanup();
+    let parsed = strapcal::cli::command()
+        .try_get_matches()
+        .and_then(|m| strapcal::cli::Cli::from_arg_matches(&m));
+    let cli = match parsed {
         Ok(cli) => cli,
         Err(e) => {
             use clap::error::ErrorKind;
@@ -25,11 +29,12 @@ fn main() -> ExitCode {
                 let _ = e.print();
                 return ExitCode::SUCCESS;
             }
-            // One line: clap's first line without its "error: " prefix.
-            let text = e.render().to_string();
-            let first = text.lines().next().unwrap_or("bad arguments");
-            let first = first.strip_prefix("error: ").unwrap_or(first);
-            eprintln!("strapcal: error: {first} (see --help)");
+            // One line: the message, what is missing or unexpected, and
+            // clap's suggestion.
+            eprintln!(
+                "strapcal: error: {} (see --help)",
+                strapcal::cli::clap_error_line(&e)
+            );
             return ExitCode::from(2);
         }
     };

@@ -147,3 +147,54 @@ fn the_shipped_sessions_pass_their_checks_at_their_grade() {
         assert_eq!(code, 0, "{d} at {g}: {err}");
     }
 }
+
+#[test]
+fn a_swapped_pair_of_faces_is_refused_before_the_fit_naming_both_steps() {
+    let t = tempfile::tempdir().unwrap();
+    let swapped = session(t.path(), "tumble-24", &|s: &str| {
+        s.replace("label = \"+x 000\"", "label = \"@@\"")
+            .replace("label = \"-x 000\"", "label = \"+x 000\"")
+            .replace("label = \"@@\"", "label = \"-x 000\"")
+    });
+    for extra in [&[][..], &["--model", "full"][..], &["--strict"][..]] {
+        let mut args = vec![os("calibrate"), swapped.as_os_str()];
+        args.extend(extra.iter().map(|s| os(s)));
+        let (code, _, err) = run(&args);
+        assert_eq!(code, 2, "{extra:?}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        assert!(
+            err.contains("'+x 000'") && err.contains("'-x 000'") && err.contains("swapped"),
+            "{err}"
+        );
+    }
+}
+
+#[test]
+fn positions_that_all_hold_the_same_samples_are_refused_before_the_fit() {
+    // R14: every step reads the first step's file.
+    let t = tempfile::tempdir().unwrap();
+    let same = session(t.path(), "tumble-24", &|s: &str| {
+        let first = s
+            .lines()
+            .find_map(|l| l.trim().strip_prefix("file = "))
+            .unwrap()
+            .to_string();
+        s.lines()
+            .map(|l| {
+                if l.trim().starts_with("file = ") {
+                    format!("file = {first}")
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
+    });
+    let (code, _, err) = run(&[os("calibrate"), same.as_os_str()]);
+    assert_eq!(code, 2, "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("do not point along their declared faces"),
+        "{err}"
+    );
+}

@@ -20,6 +20,7 @@
 //! `observable: false`, because only the combination is determined.
 
 pub mod correct;
+pub mod faces;
 pub mod file;
 pub mod model;
 pub mod observability;
@@ -262,6 +263,7 @@ pub fn calibrate(
     averages: &[StepAverage],
     opts: &CalibrationOptions,
 ) -> Result<CalibrationResult> {
+    faces::check(procedure, averages)?;
     let (model, obs) = Model::from_averages(opts.model, procedure, site, averages, &opts.defaults)?;
     let structure = observability::structure(&model, &obs, &model.prior());
     calibrate_with_structure(model, obs, structure, opts)

@@ -84,3 +84,58 @@ fn run_command(cli: Cli) -> Result<()> {
         Command::Report(a) => report::run(&a, cli.quiet),
     }
 }
+
+/// The command-line definition with one change to clap's defaults: every
+/// option that takes a value accepts a negative number (`--rate-hz -1`
+/// reaches the command's own validation, which names the flag and the
+/// range, instead of clap's "unexpected argument '-1'").
+pub fn command() -> clap::Command {
+    fn negatives(c: clap::Command) -> clap::Command {
+        let c = c.mut_args(|a| {
+            if a.get_action().takes_values() {
+                a.allow_negative_numbers(true)
+            } else {
+                a
+            }
+        });
+        let names: Vec<String> = c
+            .get_subcommands()
+            .map(|s| s.get_name().to_string())
+            .collect();
+        names.iter().fold(c, |c, n| c.mut_subcommand(n, negatives))
+    }
+    negatives(<Cli as clap::CommandFactory>::command())
+}
+
+/// One line from a clap error: its message, the missing or unexpected
+/// arguments and clap's "did you mean" tip, without the usage block.
+pub fn clap_error_line(e: &clap::Error) -> String {
+    let text = e.render().to_string();
+    let mut parts: Vec<String> = Vec::new();
+    for line in text.lines() {
+        let l = line.trim();
+        if l.starts_with("Usage:") || l.starts_with("For more information") {
+            break;
+        }
+        if !l.is_empty() {
+            parts.push(l.strip_prefix("error: ").unwrap_or(l).to_string());
+        }
+    }
+    let mut out = String::new();
+    for p in parts {
+        if out.is_empty() {
+            out = p;
+        } else if out.ends_with(':') {
+            out = format!("{out} {p}");
+        } else if p.starts_with("tip:") {
+            out = format!("{out}; {p}");
+        } else {
+            out = format!("{out}, {p}");
+        }
+    }
+    if out.is_empty() {
+        "bad arguments".to_string()
+    } else {
+        crate::error::one_line(&out)
+    }
+}

@@ -119,10 +119,12 @@ impl Publication {
         let cleanup = |temps: &[PathBuf]| {
             for t in temps {
                 let _ = std::fs::remove_file(t);
+                unregister_temporary(t);
             }
         };
         for (p, bytes, _) in &self.files {
             let tmp = sibling(p, "tmp");
+            register_temporary(&tmp);
             let r = (|| {
                 let mut f = std::fs::File::create(&tmp)?;
                 f.write_all(bytes)?;
@@ -130,26 +132,37 @@ impl Publication {
             })();
             if let Err(e) = r {
                 let _ = std::fs::remove_file(&tmp);
+                unregister_temporary(&tmp);
                 cleanup(&temps);
                 return Err(Error::io(p, e));
             }
             temps.push(tmp);
         }
-        // Old files aside, new ones in; undo everything on a failure.
+        // Keep a hard link to each old file (several outputs), then rename
+        // each new one over its target: every target always holds a
+        // complete file. Undo everything on a failure.
         let mut olds: Vec<(PathBuf, PathBuf)> = Vec::new();
         let mut placed: Vec<PathBuf> = Vec::new();
         let undo = |olds: &[(PathBuf, PathBuf)], placed: &[PathBuf]| {
             for p in placed {
-                let _ = std::fs::remove_file(p);
+                match olds.iter().find(|(_, q)| q == p) {
+                    Some((o, _)) => {
+                        let _ = std::fs::rename(o, p);
+                    }
+                    None => {
+                        let _ = std::fs::remove_file(p);
+                    }
+                }
             }
-            for (o, p) in olds {
-                let _ = std::fs::rename(o, p);
+            for (o, _) in olds {
+                let _ = std::fs::remove_file(o);
             }
         };
         for ((p, _, _), tmp) in self.files.iter().zip(&temps) {
             if self.files.len() > 1 && p.exists() {
                 let o = sibling(p, "old");
-                if let Err(e) = std::fs::rename(p, &o) {
+                let _ = std::fs::remove_file(&o);
+                if let Err(e) = std::fs::hard_link(p, &o) {
                     undo(&olds, &placed);
                     cleanup(&temps);
                     return Err(Error::io(p, e));
@@ -161,6 +174,7 @@ impl Publication {
                 cleanup(&temps);
                 return Err(Error::io(p, e));
             }
+            unregister_temporary(tmp);
             placed.push(p.clone());
         }
         for (o, _) in &olds {
@@ -245,6 +259,7 @@ impl StagedDir {
         }
         let dir = sibling(target, "tmp");
         let _ = std::fs::remove_dir_all(&dir);
+        register_temporary(&dir);
         std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
         Ok(StagedDir {
             dir,
@@ -276,6 +291,16 @@ impl StagedDir {
     /// I/O; the old folder is restored when the final rename fails.
     pub fn publish(mut self) -> Result<()> {
         let io = |p: &Path, e| Error::io(p, e);
+        // Where the system can, swap the two folders in one step (the
+        // target always holds a complete old or new output, even when the
+        // process is killed here) and remove the old one from the staging
+        // name.
+        if is_nonempty_dir(&self.target) && exchange(&self.dir, &self.target) {
+            self.published = true;
+            let r = std::fs::remove_dir_all(&self.dir);
+            unregister_temporary(&self.dir);
+            return r.map_err(|e| io(&self.dir, e));
+        }
         let mut old = None;
         if self.target.exists() {
             if is_nonempty_dir(&self.target) {
@@ -294,6 +319,7 @@ impl StagedDir {
             return Err(io(&self.target, e));
         }
         self.published = true;
+        unregister_temporary(&self.dir);
         if let Some(o) = old {
             std::fs::remove_dir_all(&o).map_err(|e| io(&o, e))?;
         }
@@ -305,6 +331,107 @@ impl Drop for StagedDir {
     fn drop(&mut self) {
         if !self.published {
             let _ = std::fs::remove_dir_all(&self.dir);
+            unregister_temporary(&self.dir);
+        }
+    }
+}
+
+/// Swap two existing paths atomically (Linux `renameat2` with
+/// `RENAME_EXCHANGE`); `false` where the system or file system cannot.
+fn exchange(a: &Path, b: &Path) -> bool {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        use std::os::unix::ffi::OsStrExt;
+        let (Ok(ca), Ok(cb)) = (
+            std::ffi::CString::new(a.as_os_str().as_bytes()),
+            std::ffi::CString::new(b.as_os_str().as_bytes()),
+        ) else {
+            return false;
+        };
+        // SAFETY: two valid NUL-terminated paths; renameat2 only reads them.
+        let r = unsafe {
+            libc::renameat2(
+                libc::AT_FDCWD,
+                ca.as_ptr(),
+                libc::AT_FDCWD,
+                cb.as_ptr(),
+                libc::RENAME_EXCHANGE,
+            )
+        };
+        r == 0
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    {
+        let _ = (a, b);
+        false
+    }
+}
+
+/// Temporaries of this process (staging folders, temporary files) that a
+/// SIGINT, SIGTERM or SIGHUP must remove ([`install_signal_cleanup`]).
+static TEMPORARIES: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+fn register_temporary(p: &Path) {
+    if let Ok(mut v) = TEMPORARIES.lock() {
+        v.push(p.to_path_buf());
+    }
+}
+
+fn unregister_temporary(p: &Path) {
+    if let Ok(mut v) = TEMPORARIES.lock() {
+        v.retain(|q| q != p);
+    }
+}
+
+/// Remove every registered temporary (a few attempts: the writing thread
+/// may still add a file to a staging folder while it is removed).
+fn remove_temporaries() {
+    let list = TEMPORARIES.lock().map(|v| v.clone()).unwrap_or_default();
+    for p in list {
+        for _ in 0..5 {
+            let r = if p.is_dir() {
+                std::fs::remove_dir_all(&p)
+            } else {
+                std::fs::remove_file(&p)
+            };
+            if r.is_ok() || !p.exists() {
+                break;
+            }
+        }
+    }
+}
+
+/// Make SIGINT, SIGTERM and SIGHUP remove this process's temporaries
+/// before it exits with 128 + the signal number. Call first thing in
+/// `main`, before any other thread exists: the signals are blocked in
+/// every thread and received by one waiting thread (`sigwait`), where
+/// ordinary code may run — no work happens in a signal handler. SIGKILL
+/// cannot be caught: its temporaries are recovered or removed by the next
+/// run on the same target.
+pub fn install_signal_cleanup() {
+    #[cfg(unix)]
+    // SAFETY: sigset operations on a zeroed, then initialised, set; the
+    // mask is changed before other threads exist (the caller's contract).
+    unsafe {
+        let mut set: libc::sigset_t = std::mem::zeroed();
+        libc::sigemptyset(&mut set);
+        for s in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
+            libc::sigaddset(&mut set, s);
+        }
+        if libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut()) != 0 {
+            return;
+        }
+        let waiting = std::thread::Builder::new()
+            .name("signals".into())
+            .spawn(move || {
+                let mut sig: libc::c_int = 0;
+                if libc::sigwait(&set, &mut sig) == 0 {
+                    remove_temporaries();
+                    std::process::exit(128 + sig);
+                }
+            });
+        if waiting.is_err() {
+            libc::pthread_sigmask(libc::SIG_UNBLOCK, &set, std::ptr::null_mut());
         }
     }
 }
