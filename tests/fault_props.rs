@@ -14,9 +14,35 @@ fn root() -> PathBuf {
 }
 
 const POOL: &[&str] = &[
-    "0", "-0", "1", "-1", "9.81", "15.04", "1e308", "-1.7976931348623157e308", "1e-320",
-    "5e-324", "nan", "NaN", "inf", "-inf", "1e400", "0x10", "", " ", "abc", "50:27:00",
-    "50°27'00\"", "90.0001", "-91", "1e6", "3.4e38", "\u{202e}1", "1\n2", "\"", "1,2",
+    "0",
+    "-0",
+    "1",
+    "-1",
+    "9.81",
+    "15.04",
+    "1e308",
+    "-1.7976931348623157e308",
+    "1e-320",
+    "5e-324",
+    "nan",
+    "NaN",
+    "inf",
+    "-inf",
+    "1e400",
+    "0x10",
+    "",
+    " ",
+    "abc",
+    "50:27:00",
+    "50°27'00\"",
+    "90.0001",
+    "-91",
+    "1e6",
+    "3.4e38",
+    "\u{202e}1",
+    "1\n2",
+    "\"",
+    "1,2",
 ];
 
 /// Run the CLI; check the exit code rule and the one-line property.
@@ -35,7 +61,10 @@ fn check(cwd: &Path, args: &[String]) -> (i32, String) {
     let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
     assert!(matches!(code, 0..=2), "{args:?}: exit {code}: {err}");
     if code != 0 {
-        let errors: Vec<&str> = err.lines().filter(|l| l.starts_with("strapcal: error:")).collect();
+        let errors: Vec<&str> = err
+            .lines()
+            .filter(|l| l.starts_with("strapcal: error:"))
+            .collect();
         assert_eq!(errors.len(), 1, "{args:?}: {err:?}");
         assert_eq!(
             err.lines().filter(|l| !l.starts_with("warning")).count(),
@@ -44,12 +73,23 @@ fn check(cwd: &Path, args: &[String]) -> (i32, String) {
         );
         if code == 2 {
             let e = errors[0];
-            let located = e.contains("field '") || e.contains(".csv:") || e.contains(".toml:") || e.contains("--");
+            let located = e.contains("field '")
+                || e.contains(".csv:")
+                || e.contains(".toml:")
+                || e.contains("--");
             assert!(located, "{args:?}: no location: {e}");
         }
     }
-    for text in [&stdout, &err] {
-        assert!(!has_non_finite(text), "{args:?}: NaN/inf in output: {text}");
+    // Results never hold NaN/inf (an error may quote the user's own token).
+    assert!(
+        !has_non_finite(&stdout),
+        "{args:?}: NaN/inf in output: {stdout}"
+    );
+    if code == 0 {
+        assert!(
+            !has_non_finite(&err),
+            "{args:?}: NaN/inf in a warning: {err}"
+        );
     }
     (code, stdout)
 }
@@ -168,8 +208,19 @@ fn simulate_size_and_signals() {
     let (code, _) = check(
         t.path(),
         &[
-            "simulate", "--imu", "nav-rlg", "--procedure", "tumble-24", "--latitude-deg", "45",
-            "--dwell-s", "1e7", "--rate-hz", "100", "--out", "big",
+            "simulate",
+            "--imu",
+            "nav-rlg",
+            "--procedure",
+            "tumble-24",
+            "--latitude-deg",
+            "45",
+            "--dwell-s",
+            "1e7",
+            "--rate-hz",
+            "100",
+            "--out",
+            "big",
         ]
         .map(String::from),
     );
@@ -181,8 +232,20 @@ fn simulate_size_and_signals() {
         let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_strapcal"))
             .current_dir(t.path())
             .args([
-                "--quiet", "simulate", "--imu", "nav-rlg", "--procedure", "tumble-24",
-                "--latitude-deg", "45", "--dwell-s", "300", "--rate-hz", "1000", "--out", "long",
+                "--quiet",
+                "simulate",
+                "--imu",
+                "nav-rlg",
+                "--procedure",
+                "tumble-24",
+                "--latitude-deg",
+                "45",
+                "--dwell-s",
+                "300",
+                "--rate-hz",
+                "1000",
+                "--out",
+                "long",
             ])
             .spawn()
             .unwrap();
@@ -193,7 +256,11 @@ fn simulate_size_and_signals() {
         }
         let status = child.wait().unwrap();
         assert_eq!(status.code(), Some(143));
-        let left: Vec<_> = std::fs::read_dir(t.path()).unwrap().flatten().map(|e| e.file_name()).collect();
+        let left: Vec<_> = std::fs::read_dir(t.path())
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name())
+            .collect();
         assert!(left.is_empty(), "left behind: {left:?}");
     }
 }

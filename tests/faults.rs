@@ -445,7 +445,10 @@ fn r9_exit_codes_follow_one_rule() {
     let (code, err) = run(strapcal(t.path()).arg("inspect").arg(&d));
     assert_eq!(code, 2, "{err}");
     one_line(&err);
-    assert!(err.contains("folder") && err.contains("directory"), "{err}");
+    assert!(
+        err.contains("step.file") && err.contains("is a folder"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -159,8 +159,8 @@ pub fn run(a: &Args) -> Result<()> {
         a.accel.as_deref().unwrap_or(""),
         &Location::argument("accel"),
     )?;
-    let w = Vector3::from(w) * gu.to_rad_s();
-    let f = Vector3::from(f) * au.to_m_s2();
+    let w = bounded(Vector3::from(w) * gu.to_rad_s(), true, "gyro")?;
+    let f = bounded(Vector3::from(f) * au.to_m_s2(), false, "accel")?;
     let mut rep = assess("cli", &w, &f, &opts, grade, face, reference).map_err(|e| match e {
         Error::Input { location, message } => {
             let name = match location.field.as_deref() {
@@ -172,15 +172,19 @@ pub fn run(a: &Args) -> Result<()> {
         }
         other => other,
     })?;
-    let triple = |v: &Option<String>, name: &str, k: f64| -> Result<Option<Vector3<f64>>> {
+    let triple = |v: &Option<String>, name: &str, gyro: bool| -> Result<Option<Vector3<f64>>> {
+        let k = if gyro { gu.to_rad_s() } else { au.to_m_s2() };
         v.as_deref()
-            .map(|t| parse_triple(t, &Location::argument(name)).map(|x| Vector3::from(x) * k))
+            .map(|t| {
+                parse_triple(t, &Location::argument(name))
+                    .and_then(|x| bounded(Vector3::from(x) * k, gyro, name))
+            })
             .transpose()
     };
-    let ge = triple(&a.gyro_error, "gyro_error", gu.to_rad_s())?;
-    let ae = triple(&a.accel_error, "accel_error", au.to_m_s2())?;
-    let gs = triple(&a.gyro_sigma, "gyro_sigma", gu.to_rad_s())?;
-    let as_ = triple(&a.accel_sigma, "accel_sigma", au.to_m_s2())?;
+    let ge = triple(&a.gyro_error, "gyro_error", true)?;
+    let ae = triple(&a.accel_error, "accel_error", false)?;
+    let gs = triple(&a.gyro_sigma, "gyro_sigma", true)?;
+    let as_ = triple(&a.accel_sigma, "accel_sigma", false)?;
     if ge.is_some() || ae.is_some() || gs.is_some() || as_.is_some() {
         let s = sensitivity(&w, &f, &opts)?;
         if ge.is_some() || ae.is_some() {
@@ -276,4 +280,14 @@ fn run_averages(
         }
     }
     Ok(())
+}
+
+/// A vector given on the command line (SI) within the physical bound of
+/// its triad ([`crate::sensor::limits`]); the error names the flag.
+fn bounded(v: Vector3<f64>, gyro: bool, option: &str) -> Result<Vector3<f64>> {
+    for x in v.iter() {
+        crate::sensor::limits::check(gyro, *x)
+            .map_err(|m| Error::input(Location::argument(option), m))?;
+    }
+    Ok(v)
 }

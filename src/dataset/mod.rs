@@ -574,6 +574,7 @@ fn collect_continuous(
         ));
     };
     let path = dir.join(file);
+    check_sample_path(&path, file, || manifest_loc(&ctx.mt, "samples", "file"))?;
     let seg = ctx
         .manifest
         .samples
@@ -617,6 +618,9 @@ fn collect_per_step(
             ));
         };
         let path = dir.join(file);
+        check_sample_path(&path, file, || {
+            step_loc(&ctx.mt, step.label()).with_field("step.file")
+        })?;
         let plan = ctx.plan(&path)?;
         let mut dec = RowDecoder::new(&plan, ctx);
         let mut acc = StepAccumulator::new();
@@ -714,6 +718,24 @@ fn file_sizes(m: &Manifest, dir: &Path) -> u64 {
         .filter_map(|f| std::fs::metadata(dir.join(f)).ok())
         .map(|md| md.len())
         .sum()
+}
+
+/// A manifest `file` must name a file: an empty value or a folder is bad
+/// input located at the manifest key (not at the folder).
+fn check_sample_path(path: &Path, file: &str, loc: impl Fn() -> Location) -> Result<()> {
+    if file.trim().is_empty() {
+        return Err(Error::input(
+            loc(),
+            "empty: expected the path of a sample file",
+        ));
+    }
+    if path.is_dir() {
+        return Err(Error::input(
+            loc(),
+            format!("'{file}' is a folder: expected the path of a sample file"),
+        ));
+    }
+    Ok(())
 }
 
 fn step_loc(mt: &ManifestText, label: &str) -> Location {

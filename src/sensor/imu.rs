@@ -343,12 +343,7 @@ impl ImuPreset {
             }
         }
         for (name, v) in nums {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(Error::input(
-                    Location::file(origin).with_field(name),
-                    format!("{v} is not allowed: expected a finite number >= 0"),
-                ));
-            }
+            check_term(origin, name, v)?;
         }
         if self.bias_instability_tau_s.is_empty()
             || self
@@ -625,12 +620,7 @@ impl ImuInstance {
             ("accel.quantization_m_s", a.quantization_m_s),
         ];
         for (name, v) in scalars {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(Error::input(
-                    Location::file(origin).with_field(name),
-                    format!("{v} is not allowed: expected a finite number >= 0"),
-                ));
-            }
+            check_term(origin, name, v)?;
         }
         let all = g
             .bias_deg_h
@@ -817,6 +807,33 @@ pub fn gm_sigma_for_flicker(b: f64, taus: &[f64]) -> f64 {
     }
     let unit_adev = (log_sum / (n + 1) as f64).exp();
     floor / unit_adev
+}
+
+/// The documented range of a noise or error term of an IMU file (in the
+/// unit its name carries): finite, from 0 to 1e9, and a quantisation step
+/// 0 (none) or at least 1e-12 — a subnormal step (5e-324) made the
+/// simulator divide by zero and write NaN (the reliability issue's R5).
+fn check_term(origin: &Path, name: &str, v: f64) -> Result<()> {
+    let quantization = name.contains("quantization");
+    let ok = v.is_finite() && (0.0..=1e9).contains(&v) && !(quantization && v != 0.0 && v < 1e-12);
+    if ok {
+        return Ok(());
+    }
+    Err(Error::input(
+        Location::file(origin).with_field(name),
+        if v.is_finite() {
+            format!(
+                "{v:e} is out of range: expected {}",
+                if quantization {
+                    "0 (none) or a step from 1e-12 to 1e9"
+                } else {
+                    "a value from 0 to 1e9"
+                }
+            )
+        } else {
+            "not finite: expected a number from 0 to 1e9".to_string()
+        },
+    ))
 }
 
 #[cfg(test)]
