@@ -121,7 +121,7 @@ pub fn read_averages_path(
     gyro_unit: Option<RateUnit>,
     accel_unit: Option<AccelUnit>,
 ) -> Result<Vec<AveragesRow>> {
-    let text = crate::io::open::read_text(path)?;
+    let text = crate::io::open::read_utf8(path)?;
     read_averages(&text, path, gyro_unit, accel_unit)
 }
 
@@ -147,6 +147,8 @@ pub fn read_averages(
     gyro_unit: Option<RateUnit>,
     accel_unit: Option<AccelUnit>,
 ) -> Result<Vec<AveragesRow>> {
+    // One leading byte-order mark is skipped, in memory as from a file.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut records = text::records(text, Delimiter::Comma, origin)?.into_iter();
     let Some((header_line, headers)) = records.next() else {
         return Err(Error::input(

@@ -191,14 +191,15 @@ pub fn inputs_read() -> Vec<PathBuf> {
 /// `allan --json`, specification) read whole: 16 MiB.
 pub const MAX_SMALL_FILE_BYTES: u64 = 16 << 20;
 
-/// Read a small text file whole: at most [`MAX_SMALL_FILE_BYTES`], UTF-8,
-/// a leading byte-order mark removed.
+/// Read a small text file whole: at most [`MAX_SMALL_FILE_BYTES`]
+/// (decompressed when gzip), UTF-8; a byte-order mark is kept (see
+/// [`read_text`]).
 ///
 /// # Errors
 /// Bad input (exit 2) for a directory, a file over the limit, or bytes
 /// that are not UTF-8 (with the line and column of the first bad byte);
 /// I/O (exit 1) when the file system refuses.
-pub fn read_text(path: &Path) -> Result<String> {
+pub fn read_utf8(path: &Path) -> Result<String> {
     let bytes = read_all(path)?;
     let text = match String::from_utf8(bytes) {
         Ok(t) => t,
@@ -217,6 +218,17 @@ pub fn read_text(path: &Path) -> Result<String> {
             ));
         }
     };
+    Ok(text)
+}
+
+/// [`read_utf8`] with a leading byte-order mark removed: the reader of the
+/// small text files (manifest, procedure, IMU file, calibration, `allan
+/// --json`, specification).
+///
+/// # Errors
+/// As [`read_utf8`].
+pub fn read_text(path: &Path) -> Result<String> {
+    let text = read_utf8(path)?;
     Ok(match text.strip_prefix('\u{feff}') {
         Some(t) => t.to_string(),
         None => text,
