@@ -198,3 +198,69 @@ fn positions_that_all_hold_the_same_samples_are_refused_before_the_fit() {
         "{err}"
     );
 }
+
+#[test]
+fn a_calibration_of_another_imu_warns_fails_under_strict_and_is_accepted_knowingly() {
+    let t = tempfile::tempdir().unwrap();
+    let cal = root().join("data/calibrations/kyiv-rlg-tumble-24-full.json");
+    let mems = root().join("data/sim/industrial-mems/tumble-24");
+    let out = t.path().join("o");
+    let base = [
+        os("apply"),
+        mems.as_os_str(),
+        os("--calibration"),
+        cal.as_os_str(),
+        os("--out"),
+        out.as_os_str(),
+    ];
+    let (code, stdout, err) = run(&[&base[..], &[os("--json")]].concat());
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("is of IMU 'paper-rlg #11'") && err.contains("industrial-mems #1"),
+        "{err}"
+    );
+    let v: Value = serde_json::from_str(&stdout).unwrap();
+    assert!(v["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|w| w.as_str().unwrap().contains("another unit")));
+    let (code, _, err) = run(&[&base[..], &[os("--strict")]].concat());
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--calibration"), "{err}");
+    let (code, _, err) = run(&[&base[..], &[os("--strict"), os("--allow-other-imu")]].concat());
+    assert_eq!(code, 0, "{err}");
+    assert!(!err.contains("another unit"), "{err}");
+    // The IMU's own calibration: no identity warning.
+    let sweep = root().join("data/sim/kyiv-rlg/heading-sweep-30");
+    let (code, _, err) = run(&[
+        os("sweep"),
+        sweep.as_os_str(),
+        os("--calibration"),
+        cal.as_os_str(),
+        os("--strict"),
+    ]);
+    assert_eq!(code, 0, "{err}");
+}
+
+#[test]
+fn sweep_of_a_tumble_says_it_is_not_a_heading_sweep_unless_positions_pick_one_face() {
+    let tumble = root().join("data/sim/kyiv-rlg/tumble-24");
+    let (code, _, err) = run(&[os("sweep"), tumble.as_os_str()]);
+    assert_eq!(code, 2, "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("not a heading sweep") && err.contains("--positions"),
+        "{err}"
+    );
+    let (code, stdout, err) = run(&[
+        os("sweep"),
+        tumble.as_os_str(),
+        os("--positions"),
+        os("+z 000,+z 090,+z 180,+z 270"),
+        os("--json"),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(v["positions"].as_array().unwrap().len(), 4);
+}

@@ -242,6 +242,25 @@ impl CalibrationFile {
         }
     }
 
+    /// A warning when this calibration, of IMU `self.imu`, is applied to
+    /// a dataset of another IMU (`dataset_imu`; a dataset written by
+    /// `apply` carries the name with " (corrected)"). Names are compared
+    /// trimmed and case-insensitively.
+    pub fn other_imu_warning(&self, dataset_imu: &str) -> Option<String> {
+        let norm = |s: &str| {
+            s.trim()
+                .trim_end_matches(" (corrected)")
+                .trim()
+                .to_lowercase()
+        };
+        (norm(&self.imu) != norm(dataset_imu)).then(|| {
+            format!(
+                "the calibration is of IMU '{}' but the dataset is of IMU '{}': another unit's errors would be removed",
+                self.imu, dataset_imu
+            )
+        })
+    }
+
     /// Pretty JSON with a trailing newline.
     pub fn to_json(&self) -> Result<String> {
         crate::io::json::to_json(self)

@@ -233,6 +233,94 @@ pub enum After<'a> {
     PerPosition(Vec<SensorErrors>),
 }
 
+/// The procedure a heading sweep is computed on: `procedure` restricted
+/// to the static steps named in `positions` (all its steps when `None`),
+/// which must turn about one body axis (one face up, or that face and its
+/// flip) at three or more table headings.
+///
+/// # Errors
+/// A name in `positions` that is not a static step; static steps with
+/// different up axes (a tumble is not a heading sweep: the message lists
+/// the axes and how to pick one face); fewer than three headings.
+pub fn heading_sweep_steps(
+    procedure: &Procedure,
+    positions: Option<&[String]>,
+) -> Result<Procedure> {
+    let steps: Vec<Step> = match positions {
+        Some(names) => {
+            let mut v = Vec::new();
+            for n in names {
+                let Some(s) = procedure
+                    .steps
+                    .iter()
+                    .find(|s| s.is_static() && s.label() == n.trim())
+                else {
+                    return Err(Error::input(
+                        Location::argument("positions"),
+                        format!(
+                            "'{}' is not a static position of procedure '{}'",
+                            n.trim(),
+                            procedure.name
+                        ),
+                    ));
+                };
+                v.push(s.clone());
+            }
+            v
+        }
+        None => procedure
+            .steps
+            .iter()
+            .filter(|s| s.is_static())
+            .cloned()
+            .collect(),
+    };
+    let mut axes: Vec<String> = Vec::new();
+    for s in &steps {
+        let a = s.face().axis.name().to_string();
+        if !axes.contains(&a) {
+            axes.push(a);
+        }
+    }
+    if axes.len() > 1 {
+        let example: Vec<&str> = steps
+            .iter()
+            .filter(|s| s.face() == steps[0].face())
+            .map(|s| s.label())
+            .collect();
+        return Err(Error::input(
+            Location::argument("positions"),
+            format!(
+                "procedure '{}' is not a heading sweep: its static positions have the up axes {} — a sweep turns the table about one face up; name that face's positions, e.g. --positions \"{}\"",
+                procedure.name,
+                axes.join(", "),
+                example.join(",")
+            ),
+        ));
+    }
+    let mut headings: Vec<f64> = Vec::new();
+    for s in &steps {
+        let h = s.table_rad().rem_euclid(std::f64::consts::TAU);
+        if !headings.iter().any(|x| (x - h).abs() < 1e-9) {
+            headings.push(h);
+        }
+    }
+    if headings.len() < 3 {
+        return Err(Error::input(
+            Location::argument("positions"),
+            format!(
+                "{} table heading(s): a heading sweep needs at least three (the first harmonic has three unknowns)",
+                headings.len()
+            ),
+        ));
+    }
+    Ok(Procedure {
+        name: procedure.name.clone(),
+        description: procedure.description.clone(),
+        steps,
+    })
+}
+
 /// The static steps of a procedure with their averages, in procedure order.
 pub fn static_positions<'a>(
     procedure: &'a Procedure,

@@ -31,6 +31,9 @@ pub struct Args {
     pub json: bool,
     #[command(flatten)]
     pub checks: crate::cli::args::CheckArgs,
+    /// Apply a calibration of another IMU without the warning.
+    #[arg(long)]
+    pub allow_other_imu: bool,
 }
 
 /// Run `strapcal apply`.
@@ -47,7 +50,13 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     );
     bar.finish();
     let ds = ds?;
-    let warnings = crate::cli::output::dataset_warnings(&ds);
+    let mut warnings = crate::cli::output::dataset_warnings(&ds);
+    warnings.extend(crate::cli::output::other_imu(
+        &cal,
+        &ds,
+        a.checks.strict,
+        a.allow_other_imu,
+    )?);
     let out_dir = &a.out;
     if out_dir.exists()
         && std::fs::canonicalize(out_dir).ok() == std::fs::canonicalize(&ds.dir).ok()

@@ -111,3 +111,35 @@ pub fn dataset_warnings(ds: &crate::dataset::Dataset) -> Vec<String> {
     }
     all
 }
+
+/// The identity check of a command that applies a calibration file to a
+/// dataset (`sweep`, `apply`, `report`): a calibration of another IMU is a
+/// warning on stderr (returned for the JSON `warnings`), an error (exit
+/// 2) under `--strict`, and accepted silently with `--allow-other-imu`.
+///
+/// # Errors
+/// Under `strict`, naming `--calibration`.
+pub fn other_imu(
+    cal: &crate::calibrate::file::CalibrationFile,
+    ds: &crate::dataset::Dataset,
+    strict: bool,
+    allow: bool,
+) -> crate::error::Result<Option<String>> {
+    let Some(w) = cal.other_imu_warning(&ds.manifest.imu) else {
+        return Ok(None);
+    };
+    if allow {
+        return Ok(None);
+    }
+    if strict {
+        return Err(crate::error::Error::input(
+            crate::error::Location::argument("calibration"),
+            format!("{w} (an error in strict mode; --allow-other-imu accepts it)"),
+        ));
+    }
+    eprintln!(
+        "warning: {} (--allow-other-imu accepts it)",
+        crate::error::one_line(&w)
+    );
+    Ok(Some(w))
+}

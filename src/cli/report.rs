@@ -77,6 +77,9 @@ pub struct Args {
     pub force: bool,
     #[command(flatten)]
     pub checks: crate::cli::args::CheckArgs,
+    /// Apply a `--calibration` of another IMU without the warning.
+    #[arg(long)]
+    pub allow_other_imu: bool,
 }
 
 /// The creation time: `SOURCE_DATE_EPOCH` when set (reproducible builds'
@@ -287,11 +290,17 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             file_name: PathBuf::from("calibration.json"),
             file_bytes: json.as_bytes(),
         }),
-        (_, _, Some(p), Some(bytes)) => Some(CalibrationInput::File {
-            path: p.as_path(),
-            file: CalibrationFile::from_path(p)?,
-            bytes,
-        }),
+        (_, _, Some(p), Some(bytes)) => {
+            let file = CalibrationFile::from_path(p)?;
+            if let Some(ds) = &sweep_ds {
+                crate::cli::output::other_imu(&file, ds, a.checks.strict, a.allow_other_imu)?;
+            }
+            Some(CalibrationInput::File {
+                path: p.as_path(),
+                file,
+                bytes,
+            })
+        }
         _ => None,
     };
     let noise = noise_inputs(a)?;

@@ -7,7 +7,9 @@
 use crate::calibrate::file::CalibrationFile;
 use crate::calibrate::model::{LatitudeMode, ModelKind, ModelOptions};
 use crate::calibrate::session::site_for;
-use crate::calibrate::sweep::{holdout_errors, sweep, After, AfterKind, Harmonic, SweepReport};
+use crate::calibrate::sweep::{
+    heading_sweep_steps, holdout_errors, sweep, After, AfterKind, Harmonic, SweepReport,
+};
 use crate::calibrate::CalibrationOptions;
 use crate::cli::args;
 use crate::cli::output::{fmt_num, LazyBar};
@@ -47,6 +49,14 @@ pub struct Args {
     pub json: bool,
     #[command(flatten)]
     pub checks: crate::cli::args::CheckArgs,
+    /// The one-face positions to use, by step label (comma-separated), when
+    /// the dataset's procedure is not a heading sweep (e.g. four headings
+    /// of a tumble).
+    #[arg(long, value_delimiter = ',')]
+    pub positions: Option<Vec<String>>,
+    /// Apply a calibration of another IMU without the warning.
+    #[arg(long)]
+    pub allow_other_imu: bool,
 }
 
 /// Run `strapcal sweep`.
@@ -71,6 +81,11 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     bar.finish();
     let ds = ds?;
     crate::cli::output::dataset_warnings(&ds);
+    let identity = match &cal {
+        Some(c) => crate::cli::output::other_imu(c, &ds, a.checks.strict, a.allow_other_imu)?,
+        None => None,
+    };
+    let procedure = heading_sweep_steps(&ds.procedure, a.positions.as_deref())?;
     if let Some(p) = &a.plot {
         let mut inputs = vec![ds.manifest_path.as_path()];
         if let Some(c) = &a.calibration {
@@ -100,11 +115,11 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
                 },
                 ..CalibrationOptions::default()
             };
-            After::PerPosition(holdout_errors(&ds.procedure, &site, &averages, &opts)?)
+            After::PerPosition(holdout_errors(&procedure, &site, &averages, &opts)?)
         }
         _ => After::None,
     };
-    let report = sweep(&ds.procedure, &site, &averages, estimator, after)?;
+    let report = sweep(&procedure, &site, &averages, estimator, after)?;
     if let Some(p) = &a.plot {
         let name = if ds.manifest.site.name.is_empty() {
             format!("{:.4}°", site.latitude_rad.to_degrees())
@@ -118,7 +133,8 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         crate::plot::sweep::plot(&report, p, &title)?;
     }
     if a.json {
-        let doc = SweepDoc::new(&ds, cal.as_ref().zip(a.calibration.as_deref()), report);
+        let mut doc = SweepDoc::new(&ds, cal.as_ref().zip(a.calibration.as_deref()), report);
+        doc.warnings.extend(identity);
         print!("{}", to_json(&doc)?);
     } else {
         print!(
