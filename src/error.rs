@@ -189,6 +189,26 @@ impl Error {
 }
 
 impl Error {
+    /// Locate an error that came from computing on the data of `path` (a
+    /// dataset's manifest): an input error without a file (a step named by
+    /// its field, a flag excepted) gets the file; a computation error
+    /// ("fit did not converge", "normal matrix singular") is prefixed
+    /// with it. Errors that already name a file, flags and I/O errors are
+    /// returned unchanged.
+    pub fn in_file(self, path: &Path) -> Self {
+        match self {
+            Error::Input {
+                mut location,
+                message,
+            } if location.file.is_none() && !location.is_argument => {
+                location.file = Some(path.to_path_buf());
+                Error::Input { location, message }
+            }
+            Error::Computation(m) => Error::Computation(format!("{}: {m}", path.display())),
+            other => other,
+        }
+    }
+
     /// Rename the option an input error names (see [`Location::argument`])
     /// with `name`, e.g. to the command-line flag that set it. Other errors
     /// are returned unchanged.

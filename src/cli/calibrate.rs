@@ -91,7 +91,8 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         max_iters: a.max_iters,
         ..CalibrationOptions::default()
     };
-    let cal = calibrate(&ds.procedure, site, &ds.averages(), &opts)?;
+    let cal = calibrate(&ds.procedure, site, &ds.averages(), &opts)
+        .map_err(|e| e.in_file(&ds.manifest_path))?;
     let file =
         CalibrationFile::from_result(&cal, &ds.manifest.imu, &ds.procedure.name, &ds.fingerprint);
     let json = file.to_json()?;

@@ -257,7 +257,8 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
                 },
                 ..CalibrationOptions::default()
             };
-            let result = calibrate(&ds.procedure, site, &ds.averages(), &copts)?;
+            let result = calibrate(&ds.procedure, site, &ds.averages(), &copts)
+                .map_err(|e| e.in_file(&ds.manifest_path))?;
             let file = CalibrationFile::from_result(
                 &result,
                 &ds.manifest.imu,

@@ -115,11 +115,15 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
                 },
                 ..CalibrationOptions::default()
             };
-            After::PerPosition(holdout_errors(&procedure, &site, &averages, &opts)?)
+            After::PerPosition(
+                holdout_errors(&procedure, &site, &averages, &opts)
+                    .map_err(|e| e.in_file(&ds.manifest_path))?,
+            )
         }
         _ => After::None,
     };
-    let report = sweep(&procedure, &site, &averages, estimator, after)?;
+    let report = sweep(&procedure, &site, &averages, estimator, after)
+        .map_err(|e| e.in_file(&ds.manifest_path))?;
     if let Some(p) = &a.plot {
         let name = if ds.manifest.site.name.is_empty() {
             format!("{:.4}°", site.latitude_rad.to_degrees())
