@@ -149,6 +149,16 @@ pub(crate) fn table(cal: &CalibrationResult, ds: &Dataset, out: Option<&PathBuf>
         fmt_num(st.max_abs_residual, 2),
         st.max_residual_step
     );
+    // The extra floors the fit needed (in-run drift and anything the
+    // model does not describe), printed and not only in the JSON.
+    let nf = &st.noise_floor;
+    let _ = writeln!(
+        s,
+        "noise floors  added in quadrature to the steps' standard errors (in-run drift, unmodelled errors): gyro {} deg/h, accel {} mg, turn angle {} arcsec",
+        fmt_num(nf.gyro_rad_s / crate::geo::units::RAD_S_PER_DEG_H, 4),
+        fmt_num(nf.accel_m_s2 * 1000.0 / crate::geo::units::STANDARD_GRAVITY_M_S2, 4),
+        fmt_num(nf.angle_rad / crate::geo::units::RAD_PER_ARCSEC, 3)
+    );
     if st.default_sems_used {
         let _ = writeln!(
             s,
