@@ -478,6 +478,30 @@ fn r10_outputs_of_one_command_are_published_together_and_never_through_links() {
         .filter(|e| e.file_name().to_string_lossy().starts_with('.'))
         .collect();
     assert!(left.is_empty(), "temporaries left: {left:?}");
+    // A symlink as an output folder is refused (not replaced by a folder).
+    #[cfg(unix)]
+    {
+        let real = t.path().join("real");
+        std::fs::create_dir_all(&real).unwrap();
+        let link = t.path().join("linked");
+        std::os::unix::fs::symlink(&real, &link).unwrap();
+        let sweep = root().join("data/sim/kyiv-rlg/heading-sweep-30");
+        let cal = root().join("data/calibrations/kyiv-rlg-tumble-24-full.json");
+        let (code, err) = run(strapcal(t.path())
+            .arg("apply")
+            .arg(&sweep)
+            .arg("--calibration")
+            .arg(&cal)
+            .arg("--out")
+            .arg(&link));
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains("symbolic link"), "{err}");
+        assert!(std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink());
+        std::fs::remove_file(&link).unwrap();
+    }
     // An existing non-regular target (a device node) is refused, not replaced.
     #[cfg(unix)]
     {

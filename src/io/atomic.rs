@@ -217,6 +217,15 @@ impl StagedDir {
     /// one of `inputs` (input error naming the option `out`); the staging
     /// folder cannot be created (I/O).
     pub fn new(target: &Path, inputs: &[&Path], force: bool) -> Result<StagedDir> {
+        if std::fs::symlink_metadata(target).is_ok_and(|m| m.file_type().is_symlink()) {
+            return Err(Error::input(
+                Location::argument("out"),
+                format!(
+                    "'{}' is a symbolic link; refusing to replace it: give the path of a folder",
+                    target.display()
+                ),
+            ));
+        }
         if target.exists() && !target.is_dir() {
             return Err(Error::input(
                 Location::argument("out"),
