@@ -409,9 +409,19 @@ fn auto_segmentation_of_the_whu_accelerometer_only_increments() {
          [samples]\nrate_hz = 200.0\ntime_column = \"t_gps_sow\"\nlayout = \"continuous\"\nfile = \"{}\"\nsegmentation = \"auto\"\n",
         gz.display()
     );
-    std::fs::write(d.path().join("dataset.toml"), m).unwrap();
+    std::fs::write(d.path().join("dataset.toml"), &m).unwrap();
     let ds = load(d.path(), &quiet()).unwrap();
     assert!(!ds.gyro_present);
+    // An absent triad needs no other key (the real-data issue, item 4):
+    // `[gyro] absent = true` alone reads the same.
+    let minimal = m.replace(
+        "[gyro]\noutput = \"rate\"\nunit = \"rad/s\"\nabsent = true\n",
+        "[gyro]\nabsent = true\n",
+    );
+    assert_ne!(minimal, m);
+    std::fs::write(d.path().join("dataset.toml"), &minimal).unwrap();
+    let ds2 = load(d.path(), &quiet()).unwrap();
+    assert_eq!(ds2.averages(), ds.averages());
     // Each face reads the README's local gravity 9.7936 m/s² on its axis
     // within the course IMU's few-mg errors (1 % here).
     for (k, axis, sign) in [

@@ -36,8 +36,22 @@ pub(super) fn decode_spec(
     mt: &ManifestText,
 ) -> Result<ChannelDecode> {
     let table = if gyro { "gyro" } else { "accel" };
+    if spec.absent {
+        // An absent triad needs no other key: nothing of it is decoded.
+        return Ok(ChannelDecode {
+            factor: 0.0,
+            increment: false,
+            saturation_raw: None,
+        });
+    }
     let loc = || manifest_loc(mt, table, "unit");
     let u = spec.unit.trim();
+    if u.is_empty() {
+        return Err(Error::input(
+            manifest_loc(mt, table, "absent").with_field(format!("{table}.unit")),
+            format!("missing: expected the unit of the {table} values (or absent = true)"),
+        ));
+    }
     let unit_factor = match (gyro, spec.output) {
         (true, OutputKind::Rate) => u
             .parse::<RateUnit>()

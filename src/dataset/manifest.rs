@@ -126,9 +126,12 @@ pub struct ProcedureRef {
 #[serde(deny_unknown_fields)]
 pub struct ChannelSpec {
     /// `rate` (angular rate / specific force) or `increment` (angle /
-    /// velocity increment per sample).
+    /// velocity increment per sample). Default `rate`.
+    #[serde(default)]
     pub output: OutputKind,
-    /// Unit of the physical quantity (after `counts_scale`).
+    /// Unit of the physical quantity (after `counts_scale`). Required
+    /// unless the triad is `absent`.
+    #[serde(default)]
     pub unit: String,
     /// Column names for x, y, z. Empty for an accelerometer-only or
     /// gyro-only log is not allowed: use `absent = true`.
@@ -147,10 +150,11 @@ pub struct ChannelSpec {
 }
 
 /// Rate or increment output.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum OutputKind {
     /// Angular rate or specific force.
+    #[default]
     Rate,
     /// Angle or velocity increment per sample.
     Increment,
