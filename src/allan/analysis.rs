@@ -347,22 +347,21 @@ pub fn analyse_log(
     // Physical bound of a stored value per column order gx..az
     // (crate::sensor::limits), in input units; increments over at most
     // 1.5 sample intervals (10 s when the rate comes from the time column).
-    let interval_s = opts.rate_hz.map_or(10.0, |r| 1.5 / r);
-    let limit_of = |gyro: bool| {
-        let to_si = if gyro {
-            opts.gyro_unit.0
-        } else {
-            opts.accel_unit.0
-        };
-        let b = crate::sensor::limits::bound(gyro);
-        match opts.kind {
-            InputKind::Rate => b / to_si,
-            InputKind::Increment => b * interval_s / to_si,
-        }
+    let span_s = match opts.kind {
+        InputKind::Rate => None,
+        InputKind::Increment => Some(opts.rate_hz.map_or(10.0, |r| 1.5 / r)),
     };
+    let to_si: Vec<f64> = Axis::ALL
+        .iter()
+        .map(|a| match a.sensor() {
+            Sensor::Gyro => opts.gyro_unit.0,
+            Sensor::Accel => opts.accel_unit.0,
+        })
+        .collect();
     let limits: Vec<f64> = Axis::ALL
         .iter()
-        .map(|a| limit_of(a.sensor() == Sensor::Gyro))
+        .zip(&to_si)
+        .map(|(a, k)| crate::sensor::limits::sample_bound(a.sensor() == Sensor::Gyro, span_s) / k)
         .collect();
     let (layout, rows) = text::read_log(
         path,
@@ -396,22 +395,12 @@ pub fn analyse_log(
             for (s, &i) in sums.iter_mut().zip(&selected) {
                 let v = vals[i];
                 if v.abs() > limits[i] {
-                    let gyro = i < 3;
-                    let to_si = limits[i] / crate::sensor::limits::bound(gyro);
-                    let m = crate::sensor::limits::check(gyro, v / to_si)
-                        .err()
-                        .unwrap_or_default();
                     let (col, name) = &lay.values[i];
                     return Err(Error::input(
                         Location::file(path)
                             .at(line, *col as u64 + 1)
                             .with_field(name.as_str()),
-                        match opts.kind {
-                            InputKind::Rate => m,
-                            InputKind::Increment => {
-                                format!("increment over ≤ {} s: {m}", identify::fmt_g(interval_s))
-                            }
-                        },
+                        crate::sensor::limits::sample_error(i < 3, v * to_si[i], span_s),
                     ));
                 }
                 s.push(v);

@@ -203,9 +203,11 @@ pub(super) struct RowDecoder<'a> {
     pub(super) saturation: [Option<f64>; CHANNELS],
     pub(super) any_saturation: bool,
     /// Physical bound of each decoded value ([`crate::sensor::limits`]), SI
-    /// per sample: the rate bound, or for increments the rate bound times
-    /// 1.5 nominal intervals ([`LONGEST_INCREMENT_S`] when unknown).
+    /// per sample.
     pub(super) limit: [f64; CHANNELS],
+    /// The longest span of an increment sample, s (1.5 nominal intervals,
+    /// [`LONGEST_INCREMENT_S`] when unknown); `None` for rate outputs.
+    pub(super) increment_span_s: [Option<f64>; CHANNELS],
     pub(super) dt_nominal: Option<f64>,
     pub(super) prev_t: Option<f64>,
     pub(super) first_t: Option<f64>,
@@ -217,6 +219,7 @@ impl<'a> RowDecoder<'a> {
         let mut slot = [0; CHANNELS];
         let mut saturation = [None; CHANNELS];
         let mut limit = [f64::INFINITY; CHANNELS];
+        let mut increment_span_s = [None; CHANNELS];
         let interval = ctx.rate_hz.map_or(LONGEST_INCREMENT_S, |r| 1.5 / r);
         for c in 0..CHANNELS {
             let d = if c < 3 { ctx.gyro } else { ctx.accel };
@@ -224,8 +227,8 @@ impl<'a> RowDecoder<'a> {
                 slot[c] = s;
                 factor[c] = d.factor;
                 saturation[c] = d.saturation_raw;
-                let b = crate::sensor::limits::bound(c < 3);
-                limit[c] = if d.increment { b * interval } else { b };
+                increment_span_s[c] = d.increment.then_some(interval);
+                limit[c] = crate::sensor::limits::sample_bound(c < 3, increment_span_s[c]);
             }
         }
         RowDecoder {
@@ -235,6 +238,7 @@ impl<'a> RowDecoder<'a> {
             any_saturation: saturation.iter().any(Option::is_some),
             saturation,
             limit,
+            increment_span_s,
             dt_nominal: ctx.rate_hz.map(|r| 1.0 / r),
             prev_t: None,
             first_t: None,
@@ -281,13 +285,7 @@ impl<'a> RowDecoder<'a> {
         let c = (0..CHANNELS)
             .find(|&c| out[c].abs() > self.limit[c])
             .unwrap_or(0);
-        let gyro = c < 3;
-        let per = self.limit[c] / crate::sensor::limits::bound(gyro);
-        let message = match crate::sensor::limits::check(gyro, out[c] / per) {
-            Err(m) if per == 1.0 => m,
-            Err(m) => format!("increment over ≤ {per} s: {m}"),
-            Ok(()) => "value past its physical bound".to_string(),
-        };
+        let message = crate::sensor::limits::sample_error(c < 3, out[c], self.increment_span_s[c]);
         self.cell_error(block, r, self.slot[c], &self.plan.names[c], message)
     }
 

@@ -51,6 +51,26 @@ pub fn check(gyro: bool, value_si: f64) -> Result<(), String> {
     ))
 }
 
+/// The bound of one sample in SI per sample: the rate bound, or for an
+/// increment spanning at most `increment_interval_s` the rate bound times
+/// that interval.
+pub fn sample_bound(gyro: bool, increment_interval_s: Option<f64>) -> f64 {
+    bound(gyro) * increment_interval_s.unwrap_or(1.0)
+}
+
+/// The message for a sample past [`sample_bound`]: `value_si` is the
+/// sample in SI (rad/s or m/s², or rad and m/s for an increment).
+pub fn sample_error(gyro: bool, value_si: f64, increment_interval_s: Option<f64>) -> String {
+    let rate = value_si / increment_interval_s.unwrap_or(1.0);
+    let m = check(gyro, rate)
+        .err()
+        .unwrap_or_else(|| "value past its physical bound".to_string());
+    match increment_interval_s {
+        Some(t) => format!("increment over ≤ {t} s: {m}"),
+        None => m,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
