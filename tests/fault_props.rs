@@ -250,9 +250,9 @@ fn simulate_size_and_signals() {
             .spawn()
             .unwrap();
         std::thread::sleep(std::time::Duration::from_millis(800));
-        // SAFETY: sending a signal to our own child process.
+        // SAFETY: sending SIGTERM to our own child process.
         unsafe {
-            libc_kill(child.id() as i32, 15);
+            libc::kill(child.id() as i32, libc::SIGTERM);
         }
         let status = child.wait().unwrap();
         assert_eq!(status.code(), Some(143));
@@ -263,10 +263,4 @@ fn simulate_size_and_signals() {
             .collect();
         assert!(left.is_empty(), "left behind: {left:?}");
     }
-}
-
-#[cfg(unix)]
-extern "C" {
-    #[link_name = "kill"]
-    fn libc_kill(pid: i32, sig: i32) -> i32;
 }
