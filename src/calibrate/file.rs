@@ -154,6 +154,12 @@ pub struct CalibrationFile {
     pub latitude_mode: LatitudeMode,
     /// Units of the values.
     pub units: Units,
+    /// Triads the calibration session did not record (`["gyro"]` for an
+    /// accelerometer-only session): their terms were not fitted and are
+    /// not in `parameters`; applying the file leaves them uncorrected.
+    /// Omitted when empty.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub absent_triads: Vec<String>,
     /// IMU name from the dataset.
     pub imu: String,
     /// Procedure name.
@@ -210,6 +216,11 @@ impl CalibrationFile {
             g_sensitivity: o.g_sensitivity,
             latitude_mode: o.latitude,
             units: Units::si(),
+            absent_triads: if r.model.gyro_absent {
+                vec!["gyro".into()]
+            } else {
+                Vec::new()
+            },
             imu: imu.into(),
             procedure: procedure.into(),
             dataset_fingerprint: fingerprint.into(),
@@ -332,6 +343,14 @@ impl CalibrationFile {
                 ),
             ));
         }
+        for (k, t) in file.absent_triads.iter().enumerate() {
+            if t != "gyro" {
+                return Err(Error::input(
+                    loc().with_field(format!("absent_triads[{k}]")),
+                    format!("'{t}': expected \"gyro\" (the accelerometer defines the body frame and is never absent)"),
+                ));
+            }
+        }
         let model = file.model_template();
         let names = model.names();
         for p in &file.parameters {
@@ -384,7 +403,7 @@ impl CalibrationFile {
             height_m: self.site.height_m,
             gravity_m_s2: self.site.gravity_m_s2,
         };
-        Model::new(
+        let model = Model::new(
             ModelOptions {
                 kind: self.model,
                 g_sensitivity: self.g_sensitivity,
@@ -393,7 +412,26 @@ impl CalibrationFile {
             Vec::new(),
             Vec::new(),
             site,
-        )
+        );
+        if self.gyro_absent() {
+            model.without_gyro()
+        } else {
+            model
+        }
+    }
+
+    /// `true` when the calibration session had no gyro: the file corrects
+    /// the accelerometer only.
+    pub fn gyro_absent(&self) -> bool {
+        self.absent_triads.iter().any(|t| t == "gyro")
+    }
+
+    /// A warning when this accelerometer-only calibration is applied to a
+    /// dataset that has a gyro: its outputs stay uncorrected.
+    pub fn absent_triad_warning(&self, dataset_has_gyro: bool) -> Option<String> {
+        (self.gyro_absent() && dataset_has_gyro).then(|| {
+            "the calibration is accelerometer-only (its session had no gyro): the gyro outputs are left uncorrected".to_string()
+        })
     }
 
     /// The sensor errors to apply.

@@ -53,6 +53,11 @@ pub struct CalibrationOptions {
     /// Estimate extra noise floors per sensor group from the residuals
     /// (see [`NoiseFloors`]); on by default.
     pub estimate_noise_floor: bool,
+    /// The session has no gyro (accelerometer-only,
+    /// [`crate::dataset::Dataset::gyro_present`] `false`): the gyro means
+    /// and turn angles are not observations, and the model has no gyro
+    /// terms, heading offset or latitude ([`Model::without_gyro`]).
+    pub gyro_absent: bool,
 }
 
 impl Default for CalibrationOptions {
@@ -62,6 +67,7 @@ impl Default for CalibrationOptions {
             defaults: DefaultSems::default(),
             max_iters: 200,
             estimate_noise_floor: true,
+            gyro_absent: false,
         }
     }
 }
@@ -264,6 +270,23 @@ pub fn calibrate(
     opts: &CalibrationOptions,
 ) -> Result<CalibrationResult> {
     faces::check(procedure, averages)?;
+    if opts.gyro_absent {
+        // The zeros an absent gyro reports are not data, and a turn (seen
+        // only by the gyro) is no observation at all.
+        let mut reduced = procedure.clone();
+        reduced.steps.retain(|s| !matches!(s, Step::Turn { .. }));
+        let kept: Vec<StepAverage> = averages
+            .iter()
+            .filter(|a| reduced.steps.iter().any(|s| s.label() == a.label))
+            .cloned()
+            .collect();
+        let (model, mut obs) =
+            Model::from_averages(opts.model, &reduced, site, &kept, &opts.defaults)?;
+        obs.retain(|o| matches!(o.kind, model::ObsKind::AccelMean(_)));
+        let model = model.without_gyro();
+        let structure = observability::structure(&model, &obs, &model.prior());
+        return calibrate_with_structure(model, obs, structure, opts);
+    }
     let (model, obs) = Model::from_averages(opts.model, procedure, site, averages, &opts.defaults)?;
     let structure = observability::structure(&model, &obs, &model.prior());
     calibrate_with_structure(model, obs, structure, opts)

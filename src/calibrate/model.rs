@@ -181,6 +181,19 @@ impl ParamKind {
                 | ParamKind::Latitude
         )
     }
+    /// `true` for the parameters only the gyro observes: its sensor terms,
+    /// the table's heading offset and the latitude.
+    pub fn needs_gyro(self) -> bool {
+        matches!(
+            self,
+            ParamKind::GyroBias(_)
+                | ParamKind::GyroScale(_)
+                | ParamKind::GyroCross(..)
+                | ParamKind::GyroGSens(..)
+                | ParamKind::HeadingOffset
+                | ParamKind::Latitude
+        )
+    }
     /// Preference when choosing which of several indistinguishable
     /// parameters keeps the combination (lower = kept first).
     pub fn keep_priority(self) -> u8 {
@@ -404,6 +417,10 @@ pub struct Model {
     pub labels: Vec<String>,
     /// The site (its latitude is the prior / known value).
     pub site: Site,
+    /// The session has no gyro (accelerometer-only): the gyro terms, the
+    /// heading offset and the latitude (seen only through the gyro) are
+    /// not parameters of the model ([`Model::without_gyro`]).
+    pub gyro_absent: bool,
 }
 
 fn rot_x(a: f64) -> Matrix3<f64> {
@@ -540,7 +557,18 @@ impl Model {
             steps,
             labels,
             site,
+            gyro_absent: false,
         }
+    }
+
+    /// The model of an accelerometer-only session: without the gyro terms
+    /// (bias, scale, cross-axis, g-sensitivity), the heading offset and
+    /// the latitude, which only the gyro sees. They are not fitted and a
+    /// calibration file of this model does not carry them.
+    pub fn without_gyro(mut self) -> Model {
+        self.params.retain(|p| !p.needs_gyro());
+        self.gyro_absent = true;
+        self
     }
 
     /// Build the model from a procedure and the measured step averages

@@ -32,6 +32,11 @@ pub fn site_for(ds: &Dataset, latitude_deg: Option<f64>, need_known: bool) -> Re
     if ds.reference_latitude_rad.is_some() {
         return Ok(site);
     }
+    if !ds.gyro_present {
+        // Accelerometer only: the latitude plays no part (gravity is the
+        // manifest's, else standard gravity).
+        return Ok(site);
+    }
     if need_known {
         return Err(Error::input(
             Location::file(&ds.manifest_path).with_field("site.latitude"),
@@ -103,6 +108,16 @@ pub fn combine_sessions(mut sessions: Vec<Dataset>) -> Result<Dataset> {
             ));
         }
         let name = ds.procedure.name.clone();
+        if ds.gyro_present != first.gyro_present {
+            return Err(Error::input(
+                loc.with_field("gyro.absent"),
+                format!(
+                    "session '{name}' {} a gyro and the first session {}: fit accelerometer-only sessions on their own",
+                    if ds.gyro_present { "has" } else { "has no" },
+                    if first.gyro_present { "has one" } else { "has none" }
+                ),
+            ));
+        }
         if names.contains(&name) {
             return Err(Error::input(
                 loc.with_field("procedure.name"),

@@ -83,12 +83,14 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         ensure_not_input(out, &inputs, "out")?;
     }
     let ds = combine_sessions(sessions)?;
-    let need_known = mopts.latitude == LatitudeMode::Known;
+    // Without a gyro the latitude is not part of the model.
+    let need_known = mopts.latitude == LatitudeMode::Known && ds.gyro_present;
     args::require_site_latitude(&ds, a.latitude_deg.is_some(), need_known)?;
     let site = site_for(&ds, a.latitude_deg, need_known)?;
     let opts = CalibrationOptions {
         model: mopts,
         max_iters: a.max_iters,
+        gyro_absent: !ds.gyro_present,
         ..CalibrationOptions::default()
     };
     let cal = calibrate(&ds.procedure, site, &ds.averages(), &opts)
@@ -133,11 +135,21 @@ pub(crate) fn table(cal: &CalibrationResult, ds: &Dataset, out: Option<&PathBuf>
     );
     let _ = writeln!(
         s,
-        "site          latitude {}°, gravity {} m/s², dataset fingerprint {}",
-        fmt_num(cal.model.site.latitude_rad.to_degrees(), 6),
+        "site          latitude {}, gravity {} m/s², dataset fingerprint {}",
+        if cal.model.gyro_absent {
+            "not used (accelerometer only)".to_string()
+        } else {
+            format!("{}°", fmt_num(cal.model.site.latitude_rad.to_degrees(), 6))
+        },
         fmt_num(cal.model.site.gravity_m_s2, 6),
         ds.fingerprint
     );
+    if cal.model.gyro_absent {
+        let _ = writeln!(
+            s,
+            "triads        accelerometer only: the session has no gyro, so no gyro term, heading offset or latitude is fitted or written"
+        );
+    }
     let _ = writeln!(
         s,
         "fit           {} after {} iterations; χ² = {} for {} dof; σ scaled by √(χ²/dof) = {}; largest |residual| {} σ at '{}'",

@@ -116,6 +116,8 @@ pub fn dataset_warnings(ds: &crate::dataset::Dataset) -> Vec<String> {
 /// dataset (`sweep`, `apply`, `report`): a calibration of another IMU is a
 /// warning on stderr (returned for the JSON `warnings`), an error (exit
 /// 2) under `--strict`, and accepted silently with `--allow-other-imu`.
+/// An accelerometer-only calibration applied to a dataset with a gyro is
+/// a warning too (its gyro stays uncorrected), an error under `--strict`.
 ///
 /// # Errors
 /// Under `strict`, naming `--calibration`.
@@ -124,22 +126,30 @@ pub fn other_imu(
     ds: &crate::dataset::Dataset,
     strict: bool,
     allow: bool,
-) -> crate::error::Result<Option<String>> {
-    let Some(w) = cal.other_imu_warning(&ds.manifest.imu) else {
-        return Ok(None);
-    };
-    if allow {
-        return Ok(None);
+) -> crate::error::Result<Vec<String>> {
+    let mut out = Vec::new();
+    if let Some(w) = cal.other_imu_warning(&ds.manifest.imu).filter(|_| !allow) {
+        if strict {
+            return Err(crate::error::Error::input(
+                crate::error::Location::argument("calibration"),
+                format!("{w} (an error in strict mode; --allow-other-imu accepts it)"),
+            ));
+        }
+        eprintln!(
+            "warning: {} (--allow-other-imu accepts it)",
+            crate::error::one_line(&w)
+        );
+        out.push(w);
     }
-    if strict {
-        return Err(crate::error::Error::input(
-            crate::error::Location::argument("calibration"),
-            format!("{w} (an error in strict mode; --allow-other-imu accepts it)"),
-        ));
+    if let Some(w) = cal.absent_triad_warning(ds.gyro_present) {
+        if strict {
+            return Err(crate::error::Error::input(
+                crate::error::Location::argument("calibration"),
+                format!("{w} (an error in strict mode)"),
+            ));
+        }
+        eprintln!("warning: {}", crate::error::one_line(&w));
+        out.push(w);
     }
-    eprintln!(
-        "warning: {} (--allow-other-imu accepts it)",
-        crate::error::one_line(&w)
-    );
-    Ok(Some(w))
+    Ok(out)
 }

@@ -243,18 +243,19 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         None
     } else {
         let c = combine_sessions(cal_sets.clone())?;
-        args::require_site_latitude(&c, a.latitude_deg.is_some(), true)?;
+        args::require_site_latitude(&c, a.latitude_deg.is_some(), c.gyro_present)?;
         Some(c)
     };
     let fitted = match &combined {
         Some(ds) => {
-            let site = site_for(ds, a.latitude_deg, true)?;
+            let site = site_for(ds, a.latitude_deg, ds.gyro_present)?;
             let copts = CalibrationOptions {
                 model: ModelOptions {
                     kind: a.model,
                     g_sensitivity: false,
                     latitude: LatitudeMode::Known,
                 },
+                gyro_absent: !ds.gyro_present,
                 ..CalibrationOptions::default()
             };
             let result = calibrate(&ds.procedure, site, &ds.averages(), &copts)

@@ -83,7 +83,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     crate::cli::output::dataset_warnings(&ds);
     let identity = match &cal {
         Some(c) => crate::cli::output::other_imu(c, &ds, a.checks.strict, a.allow_other_imu)?,
-        None => None,
+        None => Vec::new(),
     };
     let procedure = heading_sweep_steps(&ds.procedure, a.positions.as_deref())?;
     if let Some(p) = &a.plot {
