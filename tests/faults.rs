@@ -410,9 +410,12 @@ fn r9_exit_codes_follow_one_rule() {
     let s = sweep_copy(t.path());
     let d = tumble_full_copy(t.path());
     // The file system refusing: 1.
+    // (The full model: bias-scale leaves this session's cross-axis terms
+    // in the residuals, and its misfit warning would precede the error.)
     let (code, err) = run(strapcal(t.path())
         .arg("calibrate")
         .arg(&d)
+        .args(["--model", "full"])
         .arg("--out")
         .arg(t.path().join("nodir/x.json")));
     assert_eq!(code, 1, "{err}");

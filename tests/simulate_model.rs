@@ -66,7 +66,7 @@ proptest! {
         let proc_ = one_step(Step::Static { label: "s".into(), face, table_deg, dwell_s: Some(20.0) });
         let mut cfg = SimConfig::new(proc_, imu, lat_deg.to_radians(), seed);
         cfg.rate_hz = 50.0;
-        cfg.table = TableErrors { tilt_rad: tilt, heading_offset_rad: psi0, mount_rad: mount, heading_error_sigma_rad: 0.0 };
+        cfg.table = TableErrors { tilt_rad: tilt, heading_offset_rad: psi0, mount_rad: mount, heading_error_sigma_rad: 0.0, placement_error_sigma_rad: 0.0 };
         let s = simulate_session(&cfg).unwrap();
         let a = &s.averages[0];
         // R_nb = R_tilt · R_z(−(table + ψ0)) · R_mount · R_pb(face).

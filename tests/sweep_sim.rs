@@ -31,6 +31,7 @@ fn kyiv_rlg_sweep_before_and_after_calibration() {
         heading_offset_rad: 2e-3,
         mount_rad: [1.5e-4, -1e-4, 3e-4],
         heading_error_sigma_rad: 0.0,
+        placement_error_sigma_rad: 0.0,
     };
     let mk = |name: &str, seed: u64| {
         let mut c = SimConfig::new(

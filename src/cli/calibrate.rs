@@ -6,6 +6,7 @@
 //! `docs/calibration.md`).
 
 use crate::calibrate::file::CalibrationFile;
+use crate::calibrate::misfit::{assess, Misfit, Supported};
 use crate::calibrate::model::{LatitudeMode, ModelKind, ModelOptions};
 use crate::calibrate::session::{combine_sessions, site_for};
 use crate::calibrate::{calibrate, CalibrationOptions, CalibrationResult};
@@ -47,6 +48,11 @@ pub struct Args {
     pub json: bool,
     #[command(flatten)]
     pub checks: crate::cli::args::CheckArgs,
+    /// An Allan analysis of this IMU (`strapcal allan --json`): the misfit
+    /// check compares the fit's noise floors with its Allan deviation at
+    /// each step's duration instead of the steps' own sub-window scatter.
+    #[arg(long)]
+    pub noise: Option<PathBuf>,
     /// Iteration limit of the solver (a fit that reaches it is an error).
     #[arg(long, default_value_t = 200)]
     pub max_iters: u64,
@@ -73,7 +79,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         bar.finish();
         sessions.push(ds?);
     }
-    let warnings: Vec<String> = sessions
+    let mut warnings: Vec<String> = sessions
         .iter()
         .flat_map(crate::cli::output::dataset_warnings)
         .collect();
@@ -95,6 +101,25 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     };
     let cal = calibrate(&ds.procedure, site, &ds.averages(), &opts)
         .map_err(|e| e.in_file(&ds.manifest_path))?;
+    let supported = match &a.noise {
+        Some(p) => {
+            let text = crate::io::open::read_text(p)?;
+            let doc = crate::allan::report::AllanDoc::from_json_str(&text, p)?;
+            Supported::from_allan(&ds, &doc)
+        }
+        None => Supported::from_dataset(&ds),
+    };
+    let misfit = assess(&cal, &supported);
+    if let Some(w) = misfit.warning() {
+        if a.checks.strict {
+            return Err(crate::error::Error::input(
+                crate::error::Location::file(&ds.manifest_path),
+                format!("{w} (an error in strict mode)"),
+            ));
+        }
+        eprintln!("warning: {}", crate::error::one_line(&w));
+        warnings.push(w);
+    }
     let file =
         CalibrationFile::from_result(&cal, &ds.manifest.imu, &ds.procedure.name, &ds.fingerprint);
     let json = file.to_json()?;
@@ -102,10 +127,14 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         write_atomic(out, json.as_bytes(), "out")?;
     }
     if a.json {
-        let doc = CalibrateDoc::new(file, &cal, warnings);
+        let doc = CalibrateDoc::new(file, &cal, warnings).with_misfit(misfit);
         print!("{}", to_json(&doc)?);
     } else {
-        print!("{}", table(&cal, &ds, a.out.as_ref()));
+        print!("{}", table(&cal, &ds, None));
+        print!("{}", misfit_table(&misfit));
+        if let Some(out) = &a.out {
+            println!("\nwrote {}", out.display());
+        }
     }
     Ok(())
 }
@@ -220,6 +249,68 @@ pub(crate) fn table(cal: &CalibrationResult, ds: &Dataset, out: Option<&PathBuf>
     if let Some(out) = out {
         let _ = writeln!(s);
         let _ = writeln!(s, "wrote {}", out.display());
+    }
+    s
+}
+
+/// The misfit check in words: per residual group the σ the fit needed,
+/// what the data support, their ratio; the worst steps; outliers.
+pub(crate) fn misfit_table(m: &Misfit) -> String {
+    use crate::geo::units::{RAD_PER_ARCSEC, RAD_S_PER_DEG_H, STANDARD_GRAVITY_M_S2};
+    use std::fmt::Write;
+    let mut s = String::new();
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "misfit check  σ the fit needed (SEM ⊕ noise floor) against the scatter the data support ({}); above {}× the model does not describe the data",
+        m.source,
+        fmt_num(m.ratio_max, 1)
+    );
+    for g in &m.groups {
+        let (k, unit) = match g.group.as_str() {
+            "gyro" => (1.0 / RAD_S_PER_DEG_H, "deg/h"),
+            "accel" => (1000.0 / STANDARD_GRAVITY_M_S2, "mg"),
+            _ => (1.0 / RAD_PER_ARCSEC, "arcsec"),
+        };
+        let _ = writeln!(
+            s,
+            "  {:<6} needed {} {unit}, supported {}, ratio {}",
+            g.group,
+            fmt_num(g.needed * k, 4),
+            g.supported
+                .map_or("— (no figure for this group)".into(), |v| format!(
+                    "{} {unit}",
+                    fmt_num(v * k, 4)
+                )),
+            g.ratio.map_or("—".into(), |r| format!(
+                "{}{}",
+                fmt_num(r, 2),
+                if r > m.ratio_max { "  MISFIT" } else { "" }
+            ))
+        );
+    }
+    let _ = writeln!(
+        s,
+        "  worst steps {}",
+        m.worst_steps
+            .iter()
+            .map(|w| format!("'{}' {} σ", w.step, fmt_num(w.standardized_residual, 2)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    if !m.outliers.is_empty() {
+        let _ = writeln!(
+            s,
+            "  outliers {}",
+            m.outliers
+                .iter()
+                .map(|w| format!("'{}' {} σ", w.step, fmt_num(w.standardized_residual, 2)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    if let Some(w) = m.warning() {
+        let _ = writeln!(s, "  {w}");
     }
     s
 }

@@ -86,6 +86,10 @@ pub struct Args {
     /// 1σ per-step heading (positioning) error of the table, arcsec.
     #[arg(long, default_value_t = 0.0)]
     pub heading_error_arcsec: f64,
+    /// 1σ per axis of a random placement error of every static position,
+    /// degrees: a session held or pressed by hand instead of a precise table.
+    #[arg(long, default_value_t = 0.0)]
+    pub placement_error_deg: f64,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -250,6 +254,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     for (flag, v) in [
         ("--heading-offset-deg", a.heading_offset_deg),
         ("--heading-error-arcsec", a.heading_error_arcsec),
+        ("--placement-error-deg", a.placement_error_deg),
     ] {
         if !v.is_finite() {
             return Err(Error::input(
@@ -257,6 +262,12 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
                 "expected a finite number",
             ));
         }
+    }
+    if a.placement_error_deg < 0.0 {
+        return Err(Error::input(
+            Location::argument("placement_error_deg"),
+            "expected a standard deviation >= 0",
+        ));
     }
     if a.heading_error_arcsec < 0.0 {
         return Err(Error::input(
@@ -278,6 +289,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         heading_offset_rad: a.heading_offset_deg.to_radians(),
         mount_rad: mount.map(|v| v * RAD_PER_ARCSEC),
         heading_error_sigma_rad: a.heading_error_arcsec * RAD_PER_ARCSEC,
+        placement_error_sigma_rad: a.placement_error_deg.to_radians(),
     };
     let total = total_samples(&cfg)?;
     check_size(total, cfg.gzip, out, a.allow_large)?;

@@ -195,6 +195,13 @@ pub struct StaticCheck {
     pub peak_to_peak_omega_rad_s: Option<[f64; 3]>,
     /// Peak-to-peak of the accelerometer sub-window means, m/s².
     pub peak_to_peak_f_m_s2: [f64; 3],
+    /// Standard deviation of the gyro sub-window means, rad/s: the scatter
+    /// of a mean over `window_len` samples that the data themselves show,
+    /// white noise and in-run drift together (what the calibration's
+    /// misfit check compares its noise floors with).
+    pub window_scatter_omega_rad_s: Option<[f64; 3]>,
+    /// Standard deviation of the accelerometer sub-window means, m/s².
+    pub window_scatter_f_m_s2: [f64; 3],
     /// |mean ω|, rad/s.
     pub rate_norm_rad_s: Option<f64>,
     /// Motion detected.
@@ -1262,6 +1269,7 @@ fn static_check_of(
     let l = stats.window_len as f64;
     let mut ratio = [None; CHANNELS];
     let mut p2p = [0.0; CHANNELS];
+    let mut scatter = [0.0; CHANNELS];
     let mut moving = false;
     for c in 0..CHANNELS {
         if c < 3 && !gyro {
@@ -1276,6 +1284,7 @@ fn static_check_of(
             });
         let scale = if c < 3 { g_scale } else { a_scale };
         p2p[c] = (hi - lo) * scale;
+        scatter[c] = sd * scale;
         let white = std[c] / l.sqrt();
         ratio[c] = if white > 0.0 {
             Some(sd / white)
@@ -1300,6 +1309,8 @@ fn static_check_of(
         drift_ratio_f: [ratio[3], ratio[4], ratio[5]],
         peak_to_peak_omega_rad_s: gyro.then(|| [p2p[0], p2p[1], p2p[2]]),
         peak_to_peak_f_m_s2: [p2p[3], p2p[4], p2p[5]],
+        window_scatter_omega_rad_s: gyro.then(|| [scatter[0], scatter[1], scatter[2]]),
+        window_scatter_f_m_s2: [scatter[3], scatter[4], scatter[5]],
         rate_norm_rad_s: rate_norm,
         moving,
     })

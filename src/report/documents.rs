@@ -93,8 +93,13 @@ pub struct CalibrateDoc {
     /// Step of the largest residual.
     pub max_residual_step: String,
     /// The sessions' dataset warnings (each names its step; empty when
-    /// their checks passed).
+    /// their checks passed) and the misfit warning.
     pub warnings: Vec<String>,
+    /// The misfit check: the noise floors the fit needed against what the
+    /// data support, the worst steps, outliers
+    /// ([`crate::calibrate::misfit`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub misfit: Option<crate::calibrate::misfit::Misfit>,
 }
 
 /// One parameter in its display unit (`deg/h`, `mg`, `ppm`, `arcsec`).
@@ -135,7 +140,14 @@ impl CalibrateDoc {
             correlation: cal.observability.correlation.clone(),
             max_abs_residual: cal.statistics.max_abs_residual,
             max_residual_step: cal.statistics.max_residual_step.clone(),
+            misfit: None,
         }
+    }
+
+    /// With the misfit check.
+    pub fn with_misfit(mut self, misfit: crate::calibrate::misfit::Misfit) -> Self {
+        self.misfit = Some(misfit);
+        self
     }
 }
 

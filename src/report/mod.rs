@@ -541,17 +541,22 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
             result,
             file,
             sessions,
+            combined,
             ..
         } => CalibrationSection {
             source: "fitted",
-            calibrate: Some(CalibrateDoc::new(
-                file.clone(),
-                result,
-                sessions
+            calibrate: Some({
+                let misfit = crate::calibrate::misfit::assess(
+                    result,
+                    &crate::calibrate::misfit::Supported::from_dataset(combined),
+                );
+                let mut warnings: Vec<String> = sessions
                     .iter()
                     .flat_map(|s| s.dataset.all_warnings())
-                    .collect(),
-            )),
+                    .collect();
+                warnings.extend(misfit.warning());
+                CalibrateDoc::new(file.clone(), result, warnings).with_misfit(misfit)
+            }),
             file: None,
             residuals: Some(residuals(result)),
         },

@@ -93,6 +93,17 @@ pub struct TableErrors {
     pub mount_rad: [f64; 3],
     /// 1σ of the per-step heading (positioning) error, rad.
     pub heading_error_sigma_rad: f64,
+    /// 1σ per axis of a random placement error of each static position, rad:
+    /// a small rotation (rotation vector, independent normal components) of
+    /// the IMU on the table top, drawn afresh for every static step — an
+    /// IMU held or pressed by hand instead of clamped to a precise table.
+    /// Zero (and omitted from `truth.json`) for a table session.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub placement_error_sigma_rad: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 /// Everything a session needs.
@@ -237,8 +248,12 @@ impl SimConfig {
             t.mount_rad[1],
             t.mount_rad[2],
             t.heading_error_sigma_rad,
+            t.placement_error_sigma_rad,
         ];
-        if nums.iter().any(|v| !v.is_finite()) || t.heading_error_sigma_rad < 0.0 {
+        if nums.iter().any(|v| !v.is_finite())
+            || t.heading_error_sigma_rad < 0.0
+            || t.placement_error_sigma_rad < 0.0
+        {
             return bad(
                 "table",
                 "table errors must be finite (and the heading-error sigma >= 0)".into(),
@@ -255,6 +270,7 @@ impl SimConfig {
                 t.mount_rad.iter().fold(0.0f64, |m, v| m.max(v.abs())),
             ),
             ("heading_error_arcsec", t.heading_error_sigma_rad),
+            ("placement_error_deg", t.placement_error_sigma_rad),
         ] {
             if v > MAX_TABLE_ERROR_RAD {
                 return bad(
@@ -776,13 +792,17 @@ fn build_motion(
     step: &Step,
     cfg: &SimConfig,
     heading_err: f64,
+    placement_rad: Vector3<f64>,
     w_n: Vector3<f64>,
     f_n: Vector3<f64>,
     duration: f64,
 ) -> Motion {
     let t = &cfg.table;
     let a = rotation_from_vector(&Vector3::new(t.tilt_rad[0], t.tilt_rad[1], 0.0));
-    let b = rotation_from_vector(&Vector3::from(t.mount_rad)) * step.face().r_pb();
+    let mut b = rotation_from_vector(&Vector3::from(t.mount_rad)) * step.face().r_pb();
+    if placement_rad != Vector3::zeros() {
+        b = rotation_from_vector(&placement_rad) * b;
+    }
     let alpha0 = -(step.table_rad() + t.heading_offset_rad + heading_err);
     let r0 = a * rz(alpha0) * b;
     let kind = match step {
@@ -864,8 +884,20 @@ fn run<S: SampleSink>(
     for (k, (step, &n)) in cfg.procedure.steps.iter().zip(&counts).enumerate() {
         let z: f64 = StandardNormal.sample(&mut table_rng);
         let heading_err = cfg.table.heading_error_sigma_rad * z;
+        // Drawn only when asked for, so that table sessions keep their
+        // random streams (and shipped data their bytes).
+        let placement = if cfg.table.placement_error_sigma_rad > 0.0 && step.is_static() {
+            let mut v = [0.0; 3];
+            for x in v.iter_mut() {
+                let z: f64 = StandardNormal.sample(&mut table_rng);
+                *x = cfg.table.placement_error_sigma_rad * z;
+            }
+            Vector3::from(v)
+        } else {
+            Vector3::zeros()
+        };
         let duration = n as f64 * dt;
-        let motion = build_motion(step, cfg, heading_err, w_n, f_n, duration);
+        let motion = build_motion(step, cfg, heading_err, placement, w_n, f_n, duration);
         sink.begin_step(k, step.label())?;
         let mut st = Stats::new();
         let mut out = [0.0; 6];
