@@ -169,6 +169,28 @@ impl ParamKind {
             _ => ("arcsec", 1.0 / RAD_PER_ARCSEC),
         }
     }
+    /// [`ParamKind::display`] in the text units `units`: gyro biases in
+    /// °/h or °/s, scale and cross-axis terms in ppm or %, g-sensitivity in
+    /// °/h/g or °/s/g; the rest unchanged.
+    pub fn display_in(self, units: crate::geo::units::DisplayUnits) -> (&'static str, f64) {
+        use crate::geo::units::DisplayUnits;
+        match (self, units) {
+            (_, DisplayUnits::Nav) => self.display(),
+            (ParamKind::GyroBias(_), DisplayUnits::Mems) => ("deg/s", 1.0 / RAD_PER_DEG),
+            (
+                ParamKind::GyroScale(_)
+                | ParamKind::AccelScale(_)
+                | ParamKind::AccelCross(..)
+                | ParamKind::GyroCross(..),
+                DisplayUnits::Mems,
+            ) => ("%", 1e2),
+            (ParamKind::GyroGSens(..), DisplayUnits::Mems) => (
+                "deg/s/g",
+                crate::geo::units::STANDARD_GRAVITY_M_S2 / RAD_PER_DEG,
+            ),
+            _ => self.display(),
+        }
+    }
     /// `true` for sensor-error parameters (what a calibration file applies).
     pub fn is_sensor(self) -> bool {
         !matches!(

@@ -187,3 +187,28 @@ pub struct CheckArgs {
     #[arg(long)]
     pub grade: Option<crate::latitude::estimate::Grade>,
 }
+
+/// `--units`: display units of text output.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum UnitsArg {
+    /// By magnitude: °/s and % at consumer/industrial MEMS magnitudes
+    /// (rates from 0.01 °/s, errors from 0.1 %), °/h and ppm below.
+    Auto,
+    /// °/h and ppm.
+    Nav,
+    /// °/s and %.
+    Mems,
+}
+
+impl UnitsArg {
+    /// The units, `auto` deciding from the largest rate (rad/s) and the
+    /// largest dimensionless error shown.
+    pub fn resolve(self, max_rate_rad_s: f64, max_ratio: f64) -> crate::geo::units::DisplayUnits {
+        use crate::geo::units::DisplayUnits;
+        match self {
+            UnitsArg::Auto => DisplayUnits::auto(max_rate_rad_s, max_ratio),
+            UnitsArg::Nav => DisplayUnits::Nav,
+            UnitsArg::Mems => DisplayUnits::Mems,
+        }
+    }
+}

@@ -14,6 +14,7 @@ use crate::cli::args;
 use crate::cli::output::{fmt_num, LazyBar};
 use crate::dataset::{load, Dataset, LoadOptions};
 use crate::error::Result;
+use crate::geo::units::DisplayUnits;
 use crate::io::atomic::{ensure_not_input, write_atomic};
 use crate::io::json::to_json;
 use crate::report::documents::CalibrateDoc;
@@ -53,6 +54,10 @@ pub struct Args {
     /// each step's duration instead of the steps' own sub-window scatter.
     #[arg(long)]
     pub noise: Option<PathBuf>,
+    /// Display units of the text output: auto (by magnitude), nav (°/h, ppm)
+    /// or mems (°/s, %). JSON stays SI.
+    #[arg(long, default_value = "auto")]
+    pub units: crate::cli::args::UnitsArg,
     /// Iteration limit of the solver (a fit that reaches it is an error).
     #[arg(long, default_value_t = 200)]
     pub max_iters: u64,
@@ -130,7 +135,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         let doc = CalibrateDoc::new(file, &cal, warnings).with_misfit(misfit);
         print!("{}", to_json(&doc)?);
     } else {
-        print!("{}", table(&cal, &ds, None));
+        print!("{}", table(&cal, &ds, None, display_units(&cal, a.units)));
         print!("{}", misfit_table(&misfit));
         if let Some(out) = &a.out {
             println!("\nwrote {}", out.display());
@@ -139,8 +144,31 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     Ok(())
 }
 
-/// The human-readable calibration report.
-pub(crate) fn table(cal: &CalibrationResult, ds: &Dataset, out: Option<&PathBuf>) -> String {
+/// The text units of a calibration: `--units`, `auto` deciding from the
+/// largest gyro bias and the largest scale or cross-axis term estimated.
+fn display_units(cal: &CalibrationResult, units: crate::cli::args::UnitsArg) -> DisplayUnits {
+    use crate::calibrate::model::ParamKind;
+    let (mut rate, mut ratio) = (0.0f64, 0.0f64);
+    for (k, p) in cal.model.params.iter().zip(&cal.parameters) {
+        match k {
+            ParamKind::GyroBias(_) => rate = rate.max(p.value.abs()),
+            ParamKind::GyroScale(_)
+            | ParamKind::AccelScale(_)
+            | ParamKind::GyroCross(..)
+            | ParamKind::AccelCross(..) => ratio = ratio.max(p.value.abs()),
+            _ => {}
+        }
+    }
+    units.resolve(rate, ratio)
+}
+
+/// The human-readable calibration report, parameters in `units`.
+pub(crate) fn table(
+    cal: &CalibrationResult,
+    ds: &Dataset,
+    out: Option<&PathBuf>,
+    units: DisplayUnits,
+) -> String {
     use std::fmt::Write;
     let mut s = String::new();
     let o = cal.model.options;
@@ -215,15 +243,16 @@ pub(crate) fn table(cal: &CalibrationResult, ds: &Dataset, out: Option<&PathBuf>
     );
     let _ = writeln!(s);
     let _ = writeln!(s, "{:<26} {:>16} {:>14}  unit", "parameter", "value", "1σ");
-    for p in &cal.parameters {
+    for (kind, p) in cal.model.params.iter().zip(&cal.parameters) {
         if p.observable {
+            let (unit, k) = kind.display_in(units);
             let _ = writeln!(
                 s,
                 "{:<26} {:>16} {:>14}  {}",
                 p.name,
-                fmt_sig(p.display_value),
-                p.display_sigma.map_or("—".into(), fmt_sig),
-                p.display_unit
+                fmt_sig(p.value * k),
+                p.sigma.map_or("—".into(), |v| fmt_sig(v * k)),
+                unit
             );
         } else if p.held_at_prior {
             let _ = writeln!(

@@ -7,7 +7,6 @@
 use crate::cli::output::{fmt_num, LazyBar};
 use crate::dataset::{load, Dataset, LoadOptions};
 use crate::error::Result;
-use crate::geo::units::RAD_S_PER_DEG_H;
 use crate::io::json::to_json;
 use std::path::PathBuf;
 
@@ -21,6 +20,10 @@ pub struct Args {
     pub json: bool,
     #[command(flatten)]
     pub checks: crate::cli::args::CheckArgs,
+    /// Display units of the rates in the text output: auto (by magnitude),
+    /// nav (°/h) or mems (°/s). JSON stays SI.
+    #[arg(long, default_value = "auto")]
+    pub units: crate::cli::args::UnitsArg,
 }
 
 /// Run `strapcal inspect`.
@@ -48,11 +51,24 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         print!("{}", to_json(&doc)?);
         return Ok(());
     }
-    print!("{}", table(&ds));
+    // `auto`: °/s when a static mean rate or a sample standard deviation
+    // reaches MEMS magnitudes.
+    let max_rate = ds
+        .steps
+        .iter()
+        .filter(|st| st.kind == "static")
+        .map(|st| {
+            let sd = st.std_omega_rad_s.map_or(0.0, |v| v.max());
+            st.average.omega_rad_s.norm().max(sd)
+        })
+        .fold(0.0f64, f64::max);
+    print!("{}", table(&ds, a.units.resolve(max_rate, 0.0)));
     Ok(())
 }
 
-fn table(ds: &Dataset) -> String {
+fn table(ds: &Dataset, units: crate::geo::units::DisplayUnits) -> String {
+    let (rate_unit, rate_k) = units.rate();
+    let rate_unit = rate_unit.replace("deg", "°");
     use std::fmt::Write;
     let mut s = String::new();
     let m = &ds.manifest;
@@ -100,22 +116,22 @@ fn table(ds: &Dataset) -> String {
         "kind",
         "samples",
         "dur s",
-        "ωx °/h",
-        "ωy °/h",
-        "ωz °/h",
+        format!("ωx {rate_unit}"),
+        format!("ωy {rate_unit}"),
+        format!("ωz {rate_unit}"),
         "fx m/s²",
         "fy m/s²",
         "fz m/s²",
-        "σω °/h",
+        format!("σω {rate_unit}"),
         "σf m/s²",
         "check"
     );
     for st in &ds.steps {
         let a = &st.average;
-        let w = |v: f64| fmt_num(v / RAD_S_PER_DEG_H, 4);
+        let w = |v: f64| fmt_num(v * rate_k, 4);
         let sig_w = st
             .std_omega_rad_s
-            .map_or("—".to_string(), |v| fmt_num(v.max() / RAD_S_PER_DEG_H, 2));
+            .map_or("—".to_string(), |v| fmt_num(v.max() * rate_k, 2));
         let sig_f = st
             .std_f_m_s2
             .map_or("—".to_string(), |v| fmt_num(v.max(), 5));

@@ -1,13 +1,15 @@
 //! `strapcal latitude`: latitude and coarse alignment from averaged outputs,
-//! either one measurement from flags or every row of an averages CSV
-//! (the computation is [`crate::latitude::assess`]).
+//! either one measurement from flags, every row of an averages CSV, or every
+//! static step of a dataset (the computation is [`crate::latitude::assess`];
+//! attitudes in the body-frame convention of `--body-frame`).
 
 use crate::dataset::averages_csv::read_averages_path;
 use crate::error::{Error, Location, Result};
 use crate::geo::frames::Face;
 use crate::geo::units::{format_dms, parse_triple, AccelUnit, RateUnit};
 use crate::io::json::to_json;
-use crate::latitude::assess::{assess, LatitudeReport, ARCSEC_PER_RAD};
+use crate::latitude::alignment::BodyFrame;
+use crate::latitude::assess::{assess_in, LatitudeReport, ARCSEC_PER_RAD};
 use crate::latitude::estimate::{
     published_warnings, sensitivity, Estimator, Grade, Gravity, LatitudeOptions,
 };
@@ -18,11 +20,15 @@ use std::path::{Path, PathBuf};
 /// Arguments of `strapcal latitude`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
+    /// A dataset (`dataset.toml` or its folder): one latitude and attitude
+    /// per static step, from the step means.
+    #[arg(conflicts_with_all = ["gyro", "accel", "averages"])]
+    pub dataset: Option<PathBuf>,
     /// Mean gyro output X,Y,Z (body frame).
     #[arg(
         long,
         allow_hyphen_values = true,
-        required_unless_present = "averages",
+        required_unless_present_any = ["averages", "dataset"],
         conflicts_with = "averages"
     )]
     pub gyro: Option<String>,
@@ -33,7 +39,7 @@ pub struct Args {
     #[arg(
         long,
         allow_hyphen_values = true,
-        required_unless_present = "averages",
+        required_unless_present_any = ["averages", "dataset"],
         conflicts_with = "averages"
     )]
     pub accel: Option<String>,
@@ -73,6 +79,15 @@ pub struct Args {
     /// Error model: independent per-axis 1σ accelerometer errors X,Y,Z in --accel-unit.
     #[arg(long)]
     pub accel_sigma: Option<String>,
+    /// Attitude convention of the body axes: rfu (right-forward-up, the
+    /// paper's; angles of the face up), flu (forward-left-up, ROS REP-103) or
+    /// frd (forward-right-down, NED roll/pitch/yaw). Heading is always the
+    /// forward axis's true heading.
+    #[arg(long, default_value = "rfu", value_parser = |s: &str| s.parse::<BodyFrame>())]
+    pub body_frame: BodyFrame,
+    /// With a dataset: treat its warnings as errors (exit 2).
+    #[arg(long)]
+    pub strict: bool,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -101,12 +116,18 @@ pub fn print_report(r: &LatitudeReport) {
         "  latitude      {:>12.6}°   {}   ({} estimator, g = {:.6} m/s2)",
         r.latitude_deg, r.latitude_dms, r.estimator, r.gravity_m_s2
     );
-    if let (Some(ro), Some(pi), Some(he), Some(up)) =
-        (r.roll_deg, r.pitch_deg, r.heading_deg, &r.up_axis)
-    {
-        println!(
-            "  roll          {ro:>12.4}°   pitch {pi:.4}°   heading {he:.4}°   (face {up} up)"
-        );
+    if let (Some(ro), Some(pi), Some(he)) = (r.roll_deg, r.pitch_deg, r.heading_deg) {
+        let frame = match (&r.up_axis, r.body_frame) {
+            (_, Some(BodyFrame::Flu)) => {
+                "body forward-left-up, ENU; heading of the forward axis".to_string()
+            }
+            (_, Some(BodyFrame::Frd)) => {
+                "body forward-right-down, NED; heading of the forward axis".to_string()
+            }
+            (Some(up), _) => format!("face {up} up"),
+            (None, _) => String::new(),
+        };
+        println!("  roll          {ro:>12.4}°   pitch {pi:.4}°   heading {he:.4}°   ({frame})");
     }
     println!(
         "  |omega|       {:>12.4} deg/h   |f| {:.5} m/s2",
@@ -147,9 +168,12 @@ pub fn print_report(r: &LatitudeReport) {
 }
 
 /// Run `strapcal latitude`.
-pub fn run(a: &Args) -> Result<()> {
+pub fn run(a: &Args, quiet: bool) -> Result<()> {
     let opts = parse_options(a)?;
     let (grade, face, reference) = (a.grade, a.up_axis, a.reference_deg);
+    if let Some(path) = &a.dataset {
+        return run_dataset(path, a, &opts, quiet);
+    }
     if let Some(path) = &a.averages {
         return run_averages(path, a, &opts, grade, face, reference);
     }
@@ -161,17 +185,19 @@ pub fn run(a: &Args) -> Result<()> {
     )?;
     let w = bounded(Vector3::from(w) * gu.to_rad_s(), true, "gyro")?;
     let f = bounded(Vector3::from(f) * au.to_m_s2(), false, "accel")?;
-    let mut rep = assess("cli", &w, &f, &opts, grade, face, reference).map_err(|e| match e {
-        Error::Input { location, message } => {
-            let name = match location.field.as_deref() {
-                Some("gyro") => "gyro",
-                Some("accel") => "accel",
-                _ => "gyro/accel",
-            };
-            Error::input(Location::argument(name), message)
-        }
-        other => other,
-    })?;
+    let mut rep = assess_in("cli", &w, &f, &opts, grade, face, reference, a.body_frame).map_err(
+        |e| match e {
+            Error::Input { location, message } => {
+                let name = match location.field.as_deref() {
+                    Some("gyro") => "gyro",
+                    Some("accel") => "accel",
+                    _ => "gyro/accel",
+                };
+                Error::input(Location::argument(name), message)
+            }
+            other => other,
+        },
+    )?;
     let triple = |v: &Option<String>, name: &str, gyro: bool| -> Result<Option<Vector3<f64>>> {
         let k = if gyro { gu.to_rad_s() } else { au.to_m_s2() };
         v.as_deref()
@@ -238,7 +264,7 @@ fn run_averages(
     let mut out = Vec::new();
     for row in &rows {
         let reference = reference_override.or(row.reference_latitude_rad.map(f64::to_degrees));
-        let mut rep = assess(
+        let mut rep = assess_in(
             &row.step.label,
             &row.step.omega_rad_s,
             &row.step.f_m_s2,
@@ -246,6 +272,7 @@ fn run_averages(
             grade,
             face,
             reference,
+            a.body_frame,
         )
         .map_err(|e| match e {
             Error::Input { message, .. } => {
@@ -271,6 +298,131 @@ fn run_averages(
         let doc = serde_json::json!({ "file": path.display().to_string(), "rows": out });
         print!("{}", to_json(&doc)?);
     } else {
+        for r in &out {
+            print_report(&r.report);
+            if let Some(s) = r.latitude_sigma_arcsec {
+                println!("  1σ (noise)    {s:>12.2}\"");
+            }
+            println!();
+        }
+    }
+    Ok(())
+}
+
+/// The dataset mode: one latitude per static step of a dataset, from the
+/// step means (the dataset's warnings on stderr and in the JSON).
+fn run_dataset(path: &Path, a: &Args, opts: &LatitudeOptions, quiet: bool) -> Result<()> {
+    let bar = crate::cli::output::LazyBar::new("reading samples", quiet);
+    let ds = crate::dataset::load(
+        path,
+        &crate::dataset::LoadOptions {
+            strict: a.strict,
+            grade: None,
+            progress: Some(&|done, total| bar.report(done, total)),
+        },
+    );
+    bar.finish();
+    let ds = ds?;
+    let warnings = crate::cli::output::dataset_warnings(&ds);
+    if !ds.gyro_present {
+        return Err(Error::input(
+            Location::file(&ds.manifest_path).with_field("gyro.absent"),
+            "the dataset has no gyro: a latitude needs the Earth rate it measures",
+        ));
+    }
+    // The manifest's site: its height for normal gravity, its gravity when
+    // it gives one, its latitude as the reference.
+    let mut opts = *opts;
+    if a.gravity.trim() == "normal" {
+        opts.gravity = match ds.manifest.site.gravity_m_s2 {
+            Some(g) => Gravity::Fixed(g),
+            None => Gravity::Normal {
+                height_m: if a.height_m != 0.0 {
+                    a.height_m
+                } else {
+                    ds.site.height_m
+                },
+            },
+        };
+    }
+    let grade = match &ds.manifest.imu_grade {
+        Some(g) => g.parse::<Grade>().unwrap_or(a.grade),
+        None => a.grade,
+    };
+    let reference = a
+        .reference_deg
+        .or(ds.reference_latitude_rad.map(f64::to_degrees));
+    let mut out = Vec::new();
+    for (step, rep) in ds.procedure.steps.iter().zip(&ds.steps) {
+        if !step.is_static() {
+            continue;
+        }
+        let avg = &rep.average;
+        // The declared face, unless --up-axis says otherwise.
+        let face = a.up_axis.or(Some(step.face()));
+        let mut r = assess_in(
+            &avg.label,
+            &avg.omega_rad_s,
+            &avg.f_m_s2,
+            &opts,
+            grade,
+            face,
+            reference,
+            a.body_frame,
+        )
+        .map_err(|e| e.in_file(&ds.manifest_path))?;
+        r.warnings.extend(rep.warnings.iter().cloned());
+        let sigma = match (avg.omega_sem_rad_s, avg.f_sem_m_s2) {
+            (Some(ws), Some(fs)) => sensitivity(&avg.omega_rad_s, &avg.f_m_s2, &opts)
+                .ok()
+                .map(|s| s.sigma_rad(&ws, &fs) * ARCSEC_PER_RAD),
+            _ => None,
+        };
+        out.push(RowReport {
+            report: r,
+            latitude_sigma_arcsec: sigma,
+            line: 0,
+        });
+    }
+    if out.is_empty() {
+        return Err(Error::input(
+            Location::file(&ds.manifest_path).with_field("procedure"),
+            format!(
+                "procedure '{}' has no static step: a latitude needs a position at rest",
+                ds.procedure.name
+            ),
+        ));
+    }
+    if a.json {
+        let rows: Vec<serde_json::Value> = out
+            .iter()
+            .map(|r| {
+                let mut v = serde_json::to_value(&r.report).unwrap_or_default();
+                if let Some(m) = v.as_object_mut() {
+                    m.insert(
+                        "latitude_sigma_arcsec".into(),
+                        serde_json::json!(r.latitude_sigma_arcsec),
+                    );
+                }
+                v
+            })
+            .collect();
+        let doc = serde_json::json!({
+            "dataset": ds.manifest_path.display().to_string(),
+            "imu": ds.manifest.imu,
+            "body_frame": a.body_frame,
+            "rows": rows,
+            "warnings": warnings,
+        });
+        print!("{}", to_json(&doc)?);
+    } else {
+        println!(
+            "dataset {} (IMU {}, procedure {}): {} static step(s)\n",
+            ds.manifest_path.display(),
+            ds.manifest.imu,
+            ds.procedure.name,
+            out.len()
+        );
         for r in &out {
             print_report(&r.report);
             if let Some(s) = r.latitude_sigma_arcsec {

@@ -70,7 +70,7 @@ pub fn run(cli: Cli) -> Result<()> {
 
 fn run_command(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Latitude(a) => latitude::run(&a),
+        Command::Latitude(a) => latitude::run(&a, cli.quiet),
         Command::Budget(a) => budget::run(&a),
         Command::Procedure(a) => procedure::run(&a),
         Command::Simulate(a) => simulate::run(&a, cli.quiet),

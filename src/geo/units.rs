@@ -381,3 +381,52 @@ mod tests {
         assert!(parse_triple("1,x,3", &l).is_err());
     }
 }
+
+/// Display units of gyro rates and dimensionless errors in text output
+/// (JSON keeps SI with unit-suffixed names).
+///
+/// Navigation-grade values read naturally in °/h and ppm; consumer and
+/// industrial MEMS values (biases of tens to thousands of °/h, scale errors
+/// of tenths of a percent) in °/s and %.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DisplayUnits {
+    /// °/h, ppm.
+    Nav,
+    /// °/s, %.
+    Mems,
+}
+
+/// Rate magnitude from which [`DisplayUnits::auto`] switches to °/s:
+/// 0.01 °/s = 36 °/h, above any navigation or tactical gyro bias.
+pub const MEMS_RATE_RAD_S: f64 = 0.01 * RAD_PER_DEG;
+/// Dimensionless magnitude from which [`DisplayUnits::auto`] switches to
+/// %: 0.1 % = 1000 ppm.
+pub const MEMS_RATIO: f64 = 1e-3;
+
+impl DisplayUnits {
+    /// The units for values of these magnitudes: [`DisplayUnits::Mems`] when
+    /// the largest rate is at least [`MEMS_RATE_RAD_S`] or the largest
+    /// dimensionless error at least [`MEMS_RATIO`], else
+    /// [`DisplayUnits::Nav`].
+    pub fn auto(max_rate_rad_s: f64, max_ratio: f64) -> DisplayUnits {
+        if max_rate_rad_s >= MEMS_RATE_RAD_S || max_ratio >= MEMS_RATIO {
+            DisplayUnits::Mems
+        } else {
+            DisplayUnits::Nav
+        }
+    }
+    /// Name and factor (display value per rad/s) of a rate.
+    pub fn rate(self) -> (&'static str, f64) {
+        match self {
+            DisplayUnits::Nav => ("deg/h", 1.0 / RAD_S_PER_DEG_H),
+            DisplayUnits::Mems => ("deg/s", 1.0 / RAD_PER_DEG),
+        }
+    }
+    /// Name and factor of a dimensionless error (scale, cross-axis).
+    pub fn ratio(self) -> (&'static str, f64) {
+        match self {
+            DisplayUnits::Nav => ("ppm", 1e6),
+            DisplayUnits::Mems => ("%", 1e2),
+        }
+    }
+}

@@ -95,3 +95,133 @@ pub fn align(
         body_gimbal_lock: lock,
     })
 }
+
+/// The convention of a body frame's attitude output (`--body-frame`).
+///
+/// Whatever the convention, **heading** is the true heading (clockwise
+/// from north, degrees in [0, 360)) of the frame's *forward* axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BodyFrame {
+    /// Right-forward-up (the paper's, in ENU): the angles of the mounting
+    /// face's platform frame, [`align`]'s own output.
+    Rfu,
+    /// Forward-left-up (ROS REP-103): roll about x (forward), pitch about y
+    /// (left; positive = nose down), yaw about z, Z-Y-X Euler angles of the
+    /// body in ENU.
+    Flu,
+    /// Forward-right-down (aerospace): Z-Y-X Euler angles of the body in
+    /// NED — roll positive right wing down, pitch positive nose up, yaw =
+    /// heading.
+    Frd,
+}
+
+impl std::str::FromStr for BodyFrame {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "rfu" => Ok(BodyFrame::Rfu),
+            "flu" => Ok(BodyFrame::Flu),
+            "frd" => Ok(BodyFrame::Frd),
+            o => Err(format!(
+                "unknown body frame '{o}': expected rfu (right-forward-up), flu (forward-left-up, ROS REP-103) or frd (forward-right-down)"
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for BodyFrame {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            BodyFrame::Rfu => "rfu",
+            BodyFrame::Flu => "flu",
+            BodyFrame::Frd => "frd",
+        })
+    }
+}
+
+/// Roll, pitch and heading (rad; heading in [0, 2π)) of the body frame in
+/// the convention `frame`, from the alignment's `c_bn` (columns: E, N, U in
+/// body components; so row j is body axis j in ENU components).
+///
+/// `Rfu` returns the platform-frame angles of [`align`] (the face's).
+/// For `Flu` and `Frd` the body axes are the accelerometer axes as the
+/// convention names them (x forward): heading = atan2(x·E, x·N); FLU: roll
+/// = atan2(y·U, z·U), pitch = −asin(x·U); FRD (NED, D = −U): roll =
+/// atan2(−y·U, −z·U), pitch = asin(x·U).
+pub fn body_attitude(al: &Alignment, frame: BodyFrame) -> (f64, f64, f64) {
+    let c = &al.c_bn;
+    let axis = |j: usize| Vector3::new(c[(j, 0)], c[(j, 1)], c[(j, 2)]);
+    let (x, y, z) = (axis(0), axis(1), axis(2));
+    let heading = x.x.atan2(x.y).rem_euclid(2.0 * std::f64::consts::PI);
+    match frame {
+        BodyFrame::Rfu => (al.roll_rad, al.pitch_rad, al.heading_rad),
+        BodyFrame::Flu => (y.z.atan2(z.z), -x.z.clamp(-1.0, 1.0).asin(), heading),
+        BodyFrame::Frd => ((-y.z).atan2(-z.z), x.z.clamp(-1.0, 1.0).asin(), heading),
+    }
+}
+
+#[cfg(test)]
+mod body_frame_tests {
+    use super::*;
+    use crate::geo::earth::earth_rate_enu;
+
+    /// Body outputs for a body whose axes (ENU components) are the rows
+    /// of `r_bn_rows`, at 51° N.
+    fn outputs(rows: [[f64; 3]; 3]) -> (Vector3<f64>, Vector3<f64>) {
+        let r_bn = Matrix3::from_rows(&[
+            Vector3::from(rows[0]).transpose(),
+            Vector3::from(rows[1]).transpose(),
+            Vector3::from(rows[2]).transpose(),
+        ]);
+        let w = r_bn * earth_rate_enu(51f64.to_radians());
+        let f = r_bn * Vector3::new(0.0, 0.0, 9.81);
+        (w, f)
+    }
+
+    #[test]
+    fn frd_level_facing_east_is_heading_90_roll_pitch_0() {
+        // Forward = E, right = S, down = −U.
+        let (w, f) = outputs([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]]);
+        let al = align(&w, &f, None).unwrap();
+        let (r, p, h) = body_attitude(&al, BodyFrame::Frd);
+        assert!(r.abs() < 1e-9 && p.abs() < 1e-9, "{r} {p}");
+        assert!((h.to_degrees() - 90.0).abs() < 1e-9, "{h}");
+    }
+
+    #[test]
+    fn frd_nose_up_is_positive_pitch_flu_negative() {
+        // Forward = N tilted up by 10°, right = E.
+        let a = 10f64.to_radians();
+        let fwd = [0.0, a.cos(), a.sin()];
+        let right = [1.0, 0.0, 0.0];
+        let down = [0.0, a.sin(), -a.cos()]; // fwd × right… = −up of the body
+        let (w, f) = outputs([fwd, right, down]);
+        let al = align(&w, &f, None).unwrap();
+        let (r, p, h) = body_attitude(&al, BodyFrame::Frd);
+        assert!(
+            (p - a).abs() < 1e-9 && r.abs() < 1e-9 && h.abs() < 1e-9,
+            "{r} {p} {h}"
+        );
+        // The same body as FLU: left = −right, up = −down.
+        let (w, f) = outputs([fwd, [-1.0, 0.0, 0.0], [0.0, -a.sin(), a.cos()]]);
+        let al = align(&w, &f, None).unwrap();
+        let (r, p, h) = body_attitude(&al, BodyFrame::Flu);
+        assert!(
+            (p + a).abs() < 1e-9 && r.abs() < 1e-9 && h.abs() < 1e-9,
+            "{r} {p} {h}"
+        );
+    }
+
+    #[test]
+    fn frd_right_wing_down_is_positive_roll() {
+        // Forward = N, right wing dipped by 20° about forward.
+        let a = 20f64.to_radians();
+        let right = [a.cos(), 0.0, -a.sin()];
+        let down = [-a.sin(), 0.0, -a.cos()];
+        let (w, f) = outputs([[0.0, 1.0, 0.0], right, down]);
+        let al = align(&w, &f, None).unwrap();
+        let (r, p, _) = body_attitude(&al, BodyFrame::Frd);
+        assert!((r - a).abs() < 1e-9 && p.abs() < 1e-9, "{r} {p}");
+    }
+}

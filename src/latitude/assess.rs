@@ -10,7 +10,7 @@
 use crate::error::Result;
 use crate::geo::frames::Face;
 use crate::geo::units::{format_dms, RAD_S_PER_DEG_H};
-use crate::latitude::alignment::align;
+use crate::latitude::alignment::{align, body_attitude, BodyFrame};
 use crate::latitude::estimate::{
     estimate, magnitude_warnings, sensitivity, Estimator, Grade, Gravity, LatitudeOptions,
 };
@@ -39,8 +39,14 @@ pub struct LatitudeReport {
     pub pitch_deg: Option<f64>,
     /// Heading (true, clockwise) of the platform y axis, degrees.
     pub heading_deg: Option<f64>,
-    /// The face the angles refer to.
+    /// The face the angles refer to (`rfu`), or `None` for another body
+    /// frame convention (see `body_frame`).
     pub up_axis: Option<String>,
+    /// The body-frame convention of roll/pitch/heading when not the
+    /// paper's platform frame (`flu`, `frd`; heading is then the true
+    /// heading of the forward x axis). Omitted for `rfu`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub body_frame: Option<BodyFrame>,
     /// |ω|, deg/h.
     pub omega_norm_deg_h: f64,
     /// |f|, m/s².
@@ -83,6 +89,34 @@ pub fn assess(
     face: Option<Face>,
     reference_deg: Option<f64>,
 ) -> Result<LatitudeReport> {
+    assess_in(
+        label,
+        omega_rad_s,
+        f_m_s2,
+        opts,
+        grade,
+        face,
+        reference_deg,
+        BodyFrame::Rfu,
+    )
+}
+
+/// [`assess`] with the attitude in the body-frame convention `frame`
+/// ([`body_attitude`]).
+///
+/// # Errors
+/// As [`assess`].
+#[allow(clippy::too_many_arguments)]
+pub fn assess_in(
+    label: &str,
+    omega_rad_s: &Vector3<f64>,
+    f_m_s2: &Vector3<f64>,
+    opts: &LatitudeOptions,
+    grade: Grade,
+    face: Option<Face>,
+    reference_deg: Option<f64>,
+    frame: BodyFrame,
+) -> Result<LatitudeReport> {
     let est = estimate(omega_rad_s, f_m_s2, opts)?;
     let mut warnings = Vec::new();
     if est.clamped {
@@ -99,12 +133,15 @@ pub fn assess(
     };
     warnings.extend(magnitude_warnings(omega_rad_s, f_m_s2, g_check, grade));
     let (roll, pitch, heading, up) = match align(omega_rad_s, f_m_s2, face) {
-        Ok(al) => (
-            Some(al.roll_rad.to_degrees()),
-            Some(al.pitch_rad.to_degrees()),
-            Some(al.heading_rad.to_degrees()),
-            Some(al.face.to_string()),
-        ),
+        Ok(al) => {
+            let (r, p, h) = body_attitude(&al, frame);
+            (
+                Some(r.to_degrees()),
+                Some(p.to_degrees()),
+                Some(h.to_degrees()),
+                (frame == BodyFrame::Rfu).then(|| al.face.to_string()),
+            )
+        }
         Err(e) => {
             warnings.push(format!("alignment: {e}"));
             (None, None, None, None)
@@ -129,6 +166,7 @@ pub fn assess(
         pitch_deg: pitch,
         heading_deg: heading,
         up_axis: up,
+        body_frame: (frame != BodyFrame::Rfu).then_some(frame),
         omega_norm_deg_h: omega_rad_s.norm() / RAD_S_PER_DEG_H,
         f_norm_m_s2: f_m_s2.norm(),
         reference_deg,
