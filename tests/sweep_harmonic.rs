@@ -88,7 +88,7 @@ fn correcting_with_the_true_errors_removes_the_error() {
         &site,
         &avgs,
         Estimator::Nominal,
-        After::Errors(&truth.errors, AfterKind::InSample),
+        After::Errors(&truth.errors, None, AfterKind::InSample),
     )
     .unwrap();
     assert!(r.rms_before_arcmin > 5.0, "{}", r.rms_before_arcmin);

@@ -88,7 +88,7 @@ fn kyiv_rlg_sweep_before_and_after_calibration() {
         &site,
         &sw.averages,
         Estimator::Nominal,
-        After::Errors(&errs, AfterKind::OutOfSample),
+        After::Errors(&errs, None, AfterKind::OutOfSample),
     )
     .unwrap();
     let after = r.rms_after_arcmin.unwrap();

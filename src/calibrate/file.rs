@@ -10,6 +10,11 @@
 //! parameters that do not belong to the stated model and units other than
 //! the SI ones, each with the file and the field.
 //!
+//! The optional `covariance` block carries the covariance of the sensor
+//! parameters the file applies (what `sweep` propagates to the corrected
+//! latitudes, [`crate::calibrate::uncertainty`]); files written before it
+//! load without it.
+//!
 //! Applying a calibration uses [`CalibrationFile::sensor_errors`]: every
 //! sensor parameter's value, including those held at their prior (0) and
 //! those that only absorb a combination (correct for the procedure's
@@ -138,6 +143,43 @@ pub struct FileFit {
     pub noise_floor: crate::calibrate::NoiseFloors,
 }
 
+/// Covariance of the sensor parameters a calibration file applies: every
+/// sensor parameter of the model (model order), SI units (products of the
+/// named parameters' units), scaled by `fit.sigma_scale²` exactly like the
+/// parameters' σ. Parameters held at their prior have zero rows and
+/// columns; fitted parameters that only absorb a combination keep the
+/// fit's covariance (right for the calibration procedure's attitudes).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FileCovariance {
+    /// Row and column names (`gyro.bias.x`, …).
+    pub names: Vec<String>,
+    /// The symmetric matrix, rows in `names` order, SI.
+    pub matrix: Vec<Vec<f64>>,
+}
+
+fn covariance_of(r: &CalibrationResult) -> FileCovariance {
+    let sensor: Vec<usize> = (0..r.model.n_params())
+        .filter(|&j| r.model.params[j].is_sensor())
+        .collect();
+    let at = |j: usize| r.covariance.index.iter().position(|&i| i == j);
+    FileCovariance {
+        names: sensor.iter().map(|&j| r.model.params[j].name()).collect(),
+        matrix: sensor
+            .iter()
+            .map(|&a| {
+                sensor
+                    .iter()
+                    .map(|&b| match (at(a), at(b)) {
+                        (Some(p), Some(q)) => r.covariance.matrix[(p, q)],
+                        _ => 0.0,
+                    })
+                    .collect()
+            })
+            .collect(),
+    }
+}
+
 /// A calibration file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -168,6 +210,10 @@ pub struct CalibrationFile {
     pub observability: FileObservability,
     /// Fit statistics.
     pub fit: FileFit,
+    /// Covariance of the sensor parameters (absent in files written before
+    /// it was added: the sweep's after-curve σ are then noise-only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub covariance: Option<FileCovariance>,
     /// Program that wrote the file.
     pub created_by: String,
 }
@@ -192,6 +238,36 @@ fn fit_of(s: &FitStatistics) -> FileFit {
         default_sems_used: s.default_sems_used,
         noise_floor: s.noise_floor,
     }
+}
+
+/// A covariance block names only sensor parameters of the model, is square
+/// and finite.
+fn check_covariance(c: &FileCovariance, model: &Model, loc: &dyn Fn() -> Location) -> Result<()> {
+    for n in &c.names {
+        if !model.params.iter().any(|k| k.is_sensor() && k.name() == *n) {
+            return Err(Error::input(
+                loc().with_field(format!("covariance.names.{n}")),
+                format!(
+                    "'{n}' is not a sensor parameter of model '{}'",
+                    model.options.kind
+                ),
+            ));
+        }
+    }
+    let n = c.names.len();
+    if c.matrix.len() != n || c.matrix.iter().any(|r| r.len() != n) {
+        return Err(Error::input(
+            loc().with_field("covariance.matrix"),
+            format!("expected a {n} × {n} matrix (one row and column per name)"),
+        ));
+    }
+    if c.matrix.iter().flatten().any(|v| !v.is_finite()) {
+        return Err(Error::input(
+            loc().with_field("covariance.matrix"),
+            "non-finite value",
+        ));
+    }
+    Ok(())
 }
 
 impl CalibrationFile {
@@ -238,6 +314,7 @@ impl CalibrationFile {
                 combinations: r.observability.combinations.iter().map(comb).collect(),
             },
             fit: fit_of(&r.statistics),
+            covariance: Some(covariance_of(r)),
             created_by: format!("strapcal {}", env!("CARGO_PKG_VERSION")),
         }
     }
@@ -368,6 +445,9 @@ impl CalibrationFile {
                     ),
                 ));
             }
+        }
+        if let Some(c) = &file.covariance {
+            check_covariance(c, &model, &loc)?;
         }
         Ok(file)
     }

@@ -28,6 +28,7 @@ pub mod problem;
 pub mod session;
 pub mod start;
 pub mod sweep;
+pub mod uncertainty;
 
 use crate::dataset::procedure::{Procedure, Step};
 use crate::error::{Error, Result};

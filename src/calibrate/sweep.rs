@@ -21,6 +21,10 @@
 //! arc-minutes in reports; SI inside.
 
 use crate::calibrate::correct::corrected;
+use crate::calibrate::model::ParamKind;
+use crate::calibrate::uncertainty::{
+    latitude_jacobian, parameter_values, sensor_kinds, SensorCovariance,
+};
 use crate::dataset::procedure::{Procedure, Step};
 use crate::error::{Error, Location, Result};
 use crate::geo::earth::{Site, EARTH_RATE_RAD_S};
@@ -63,6 +67,34 @@ pub struct SweepPosition {
     pub latitude_after_deg: Option<f64>,
     /// Error after calibration, arc-minutes.
     pub error_after_arcmin: Option<f64>,
+    /// 1σ of the error after calibration, arc-minutes: the noise part and,
+    /// when the calibration carries its covariance, the calibration part in
+    /// quadrature (`None` without an after curve or without SEMs).
+    pub sigma_after_arcmin: Option<f64>,
+    /// Noise part of `sigma_after_arcmin` (the corrected step's SEMs through
+    /// eq. 4.3), arc-minutes.
+    pub sigma_after_noise_arcmin: Option<f64>,
+    /// Calibration part of `sigma_after_arcmin` (`√(J Σ_cal Jᵀ)ᵢᵢ`),
+    /// arc-minutes; `None` when the calibration has no covariance.
+    pub sigma_after_calibration_arcmin: Option<f64>,
+}
+
+/// The two parts of a harmonic's σ (each alone; the harmonic's σ are their
+/// quadrature sum through the full position-to-position covariance).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct HarmonicSigmaParts {
+    /// Noise part of the mean's σ, arc-minutes.
+    pub mean_noise_arcmin: f64,
+    /// Calibration part of the mean's σ, arc-minutes.
+    pub mean_calibration_arcmin: f64,
+    /// Noise part of the amplitude's σ, arc-minutes.
+    pub amplitude_noise_arcmin: f64,
+    /// Calibration part of the amplitude's σ, arc-minutes.
+    pub amplitude_calibration_arcmin: f64,
+    /// Noise part of the phase's σ, degrees (at most 180°).
+    pub phase_noise_deg: f64,
+    /// Calibration part of the phase's σ, degrees (at most 180°).
+    pub phase_calibration_deg: f64,
 }
 
 /// First-harmonic fit of an error curve.
@@ -70,11 +102,12 @@ pub struct SweepPosition {
 pub struct Harmonic {
     /// Mean m, arc-minutes.
     pub mean_arcmin: f64,
-    /// 1σ of the mean.
+    /// 1σ of the mean (total: noise and, after a calibration with a
+    /// covariance, the calibration part).
     pub mean_sigma_arcmin: f64,
     /// Amplitude A, arc-minutes.
     pub amplitude_arcmin: f64,
-    /// 1σ of A.
+    /// 1σ of A (total).
     pub amplitude_sigma_arcmin: f64,
     /// Phase ψ_A (heading of the maximum), degrees in [0, 360).
     pub phase_deg: f64,
@@ -84,18 +117,68 @@ pub struct Harmonic {
     pub residual_rms_arcmin: f64,
     /// Number of points.
     pub n: usize,
+    /// The σ split into noise and calibration parts (`None` when there is
+    /// no calibration part: before calibration, or a calibration without
+    /// covariance).
+    pub sigma_parts: Option<HarmonicSigmaParts>,
     /// What the harmonic implies through the error model.
     pub implied: Implied,
+}
+
+/// How [`Implied`] was computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ImpliedBasis {
+    /// Only biases: `|b_a,h| = A γ`, vertical gyro bias from the mean
+    /// alone. Scale and cross-axis terms also add to the harmonic, so this
+    /// is an approximation.
+    BiasOnlyApproximation,
+    /// The full first-order model at the positions' attitudes with the
+    /// calibration's scale, cross-axis (and g-sensitivity) terms: their
+    /// predicted contribution is removed from the harmonic before it is
+    /// read as biases.
+    FirstOrderModel,
 }
 
 /// Sensor errors implied by a harmonic (first order).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Implied {
-    /// `|b_a,horizontal| = A γ`, mg.
+    /// Which model the figures below come from.
+    pub basis: ImpliedBasis,
+    /// Horizontal accelerometer bias |b_a,h|, mg: `A γ` (bias-only), or
+    /// the bias that explains the harmonic once the calibration's other
+    /// terms are removed (first-order model).
     pub horizontal_accel_bias_mg: f64,
-    /// The vertical-gyro bias that alone would give the mean, deg/h:
-    /// nominal `m Ω cos φ`, normalized `m Ω / cos φ`.
+    /// 1σ of `horizontal_accel_bias_mg`, mg (the harmonic's σ, plus the
+    /// calibration's σ of the removed terms when it has a covariance).
+    pub horizontal_accel_bias_sigma_mg: f64,
+    /// `A γ`, mg: the bias-only figure, always given for comparison.
+    pub bias_only_horizontal_accel_bias_mg: f64,
+    /// The vertical-gyro bias that would give the mean, deg/h: bias-only,
+    /// nominal `m Ω cos φ`, normalized `m Ω / cos φ`; first-order model,
+    /// the vertical gyro bias once the calibration's other terms are
+    /// removed from the mean.
     pub vertical_gyro_bias_equivalent_deg_h: f64,
+    /// Amplitude of the before-curve harmonic the calibration's parameters
+    /// predict through the first-order model, arc-minutes (`None` for the
+    /// bias-only basis).
+    pub calibration_predicted_amplitude_arcmin: Option<f64>,
+}
+
+/// How the after curve's σ were obtained.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AfterSigma {
+    /// No after curve.
+    None,
+    /// Noise and the calibration's covariance (first-order propagation
+    /// with the correlation between positions).
+    NoiseAndCalibration,
+    /// Noise only: the calibration file carries no covariance (written
+    /// before it was added).
+    NoiseOnlyNoCovariance,
+    /// Noise only: leave-one-out calibrations are not propagated.
+    NoiseOnlyHoldout,
 }
 
 /// The sweep report.
@@ -119,8 +202,13 @@ pub struct SweepReport {
     pub rms_after_arcmin: Option<f64>,
     /// RMS of the points' noise-limited σ, arc-minutes.
     pub noise_sigma_rms_arcmin: Option<f64>,
+    /// RMS of the points' calibration σ after calibration, arc-minutes
+    /// (`None` without a calibration covariance).
+    pub calibration_sigma_rms_arcmin: Option<f64>,
     /// Where the calibration of the "after" curve came from.
     pub after: AfterKind,
+    /// What the after curve's σ include.
+    pub after_sigma: AfterSigma,
 }
 
 /// Latitude options of the sweep: the chosen estimator, the site's gravity.
@@ -144,16 +232,20 @@ pub fn position_latitude(avg: &StepAverage, opts: &LatitudeOptions) -> Result<(f
     Ok((e.latitude_rad, sigma))
 }
 
-/// Weighted first-harmonic fit of `errors_rad` at `headings_rad` with 1σ
-/// `sigmas_rad` (unit weights when `None`). `None` with fewer than 4 points
-/// or headings that do not span a harmonic.
-pub fn first_harmonic(
+/// A weighted first-harmonic fit: the estimate `x = (m, a, b)`, its
+/// linear map `x = P y` (3 × n) and the noise covariance of `x`.
+struct HarmonicFit {
+    x: DVector<f64>,
+    p: DMatrix<f64>,
+    cov_noise: DMatrix<f64>,
+    rms_rad: f64,
+}
+
+fn fit_harmonic(
     headings_rad: &[f64],
     errors_rad: &[f64],
     sigmas_rad: Option<&[f64]>,
-    site: &Site,
-    estimator: Estimator,
-) -> Option<Harmonic> {
+) -> Option<HarmonicFit> {
     let n = headings_rad.len();
     if n < 4 {
         return None;
@@ -179,55 +271,232 @@ pub fn first_harmonic(
     } else {
         chi2 / dof
     };
-    let cov = inv * s2;
-    let (m, ca, sb) = (x[0], x[1], x[2]);
-    let amp = (ca * ca + sb * sb).sqrt();
-    let phase = sb.atan2(ca);
+    // x = inv Aᵀ W y: P = inv · Aᵀ · diag(w).
+    let mut p = &inv * a.transpose();
+    for (c, wc) in w.iter().enumerate() {
+        p.column_mut(c).scale_mut(*wc);
+    }
+    let raw_resid: Vec<f64> = (0..n)
+        .map(|r| {
+            let h = headings_rad[r];
+            errors_rad[r] - (x[0] + x[1] * h.cos() + x[2] * h.sin())
+        })
+        .collect();
+    let rms_rad = (raw_resid.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
+    Some(HarmonicFit {
+        x,
+        p,
+        cov_noise: inv * s2,
+        rms_rad,
+    })
+}
+
+/// σ of the mean, amplitude and phase (rad) from a covariance of
+/// `(m, a, b)`; a negative or non-finite variance gives 0.
+fn harmonic_sigmas(cov: &DMatrix<f64>, x: &DVector<f64>) -> (f64, f64, f64) {
+    let sq = |v: f64| {
+        if v.is_finite() && v > 0.0 {
+            v.sqrt()
+        } else {
+            0.0
+        }
+    };
+    let (ca, sb) = (x[1], x[2]);
+    let amp = ca.hypot(sb);
     let (sa, sp) = if amp > 0.0 {
         let g = DVector::from_vec(vec![0.0, ca / amp, sb / amp]);
         let gp = DVector::from_vec(vec![0.0, -sb / (amp * amp), ca / (amp * amp)]);
         (
-            (g.transpose() * &cov * &g)[0].sqrt(),
-            (gp.transpose() * &cov * &gp)[0].sqrt(),
+            sq((g.transpose() * cov * &g)[0]),
+            sq((gp.transpose() * cov * &gp)[0]),
         )
     } else {
-        (cov[(1, 1)].sqrt(), std::f64::consts::PI)
+        (sq(cov[(1, 1)]), std::f64::consts::PI)
     };
-    let raw_resid: Vec<f64> = (0..n)
-        .map(|r| {
-            let h = headings_rad[r];
-            errors_rad[r] - (m + ca * h.cos() + sb * h.sin())
-        })
-        .collect();
-    let rms = (raw_resid.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
+    (sq(cov[(0, 0)]), sa, sp.min(std::f64::consts::PI))
+}
+
+fn mg(accel_m_s2: f64) -> f64 {
+    accel_m_s2 / (crate::geo::units::STANDARD_GRAVITY_M_S2 * 1e-3)
+}
+
+/// Bias-only reading of a harmonic.
+fn implied_bias_only(fit: &HarmonicFit, site: &Site, estimator: Estimator) -> Implied {
+    let (m, amp) = (fit.x[0], fit.x[1].hypot(fit.x[2]));
+    let (_, sa, _) = harmonic_sigmas(&fit.cov_noise, &fit.x);
     let lat = site.latitude_rad;
     let gyro_equiv = match estimator {
         Estimator::Nominal => m * EARTH_RATE_RAD_S * lat.cos(),
         Estimator::Normalized => m * EARTH_RATE_RAD_S / lat.cos(),
     };
-    Some(Harmonic {
-        mean_arcmin: m / RAD_PER_ARCMIN,
-        mean_sigma_arcmin: cov[(0, 0)].sqrt() / RAD_PER_ARCMIN,
-        amplitude_arcmin: amp / RAD_PER_ARCMIN,
-        amplitude_sigma_arcmin: sa / RAD_PER_ARCMIN,
-        phase_deg: phase.to_degrees().rem_euclid(360.0),
-        phase_sigma_deg: sp.min(std::f64::consts::PI).to_degrees(),
-        residual_rms_arcmin: rms / RAD_PER_ARCMIN,
-        n,
-        implied: Implied {
-            horizontal_accel_bias_mg: amp * site.gravity_m_s2
-                / (crate::geo::units::STANDARD_GRAVITY_M_S2 * 1e-3),
-            vertical_gyro_bias_equivalent_deg_h: gyro_equiv / crate::geo::units::RAD_S_PER_DEG_H,
-        },
+    Implied {
+        basis: ImpliedBasis::BiasOnlyApproximation,
+        horizontal_accel_bias_mg: mg(amp * site.gravity_m_s2),
+        horizontal_accel_bias_sigma_mg: mg(sa * site.gravity_m_s2),
+        bias_only_horizontal_accel_bias_mg: mg(amp * site.gravity_m_s2),
+        vertical_gyro_bias_equivalent_deg_h: gyro_equiv / crate::geo::units::RAD_S_PER_DEG_H,
+        calibration_predicted_amplitude_arcmin: None,
+    }
+}
+
+/// The calibration's first-order model at the sweep's positions: the
+/// parameters, their values, `J = ∂φᵢ/∂θ` (positions × parameters) and,
+/// when known, their covariance.
+struct CalibrationLinearization<'a> {
+    params: Vec<ParamKind>,
+    theta: DVector<f64>,
+    j: DMatrix<f64>,
+    cov: Option<&'a SensorCovariance>,
+}
+
+/// Full first-order reading of the before-curve harmonic with the
+/// calibration's parameters: the before error is `−J θ_true` to first
+/// order, so the harmonic is `C θ` with `C = −P J`. The terms other than
+/// the accelerometer biases (scale, cross-axis, g-sensitivity, gyro
+/// biases) are removed with the calibration's values; the horizontal
+/// accelerometer bias is the least-squares (minimum-norm) solution of the
+/// remaining `(a, b)` on the accelerometer-bias columns, and the vertical
+/// gyro bias the remaining mean over its column. `None` when the columns
+/// do not determine them (then the bias-only reading is used).
+fn implied_first_order(
+    fit: &HarmonicFit,
+    lin: &CalibrationLinearization<'_>,
+    site: &Site,
+    estimator: Estimator,
+) -> Option<Implied> {
+    let bias_only = implied_bias_only(fit, site, estimator);
+    let c = -(&fit.p * &lin.j);
+    let np = lin.params.len();
+    let accel_bias: Vec<usize> = (0..np)
+        .filter(|&k| matches!(lin.params[k], ParamKind::AccelBias(_)))
+        .collect();
+    let others: Vec<usize> = (0..np).filter(|k| !accel_bias.contains(k)).collect();
+    if accel_bias.is_empty() {
+        return None;
+    }
+    let predicted = &c * &lin.theta;
+    let q: DVector<f64> = others.iter().fold(DVector::zeros(3), |acc, &k| {
+        acc + c.column(k) * lin.theta[k]
+    });
+    let r = DVector::from_vec(vec![fit.x[1] - q[1], fit.x[2] - q[2]]);
+    let cb = DMatrix::from_fn(2, accel_bias.len(), |row, k| c[(row + 1, accel_bias[k])]);
+    let svd = cb.clone().svd(true, true);
+    let smax = svd.singular_values.max();
+    if !(smax.is_finite() && smax > 0.0) {
+        return None;
+    }
+    let pinv = svd.pseudo_inverse(1e-6 * smax).ok()?;
+    let b = &pinv * &r;
+    let b_norm = b.norm();
+    // Covariance of r: the harmonic's (noise) plus the removed terms'
+    // calibration covariance.
+    let mut cov_r = DMatrix::from_fn(2, 2, |i, k| fit.cov_noise[(i + 1, k + 1)]);
+    if let Some(s) = lin.cov {
+        let co = DMatrix::from_fn(2, others.len(), |row, k| c[(row + 1, others[k])]);
+        let so = DMatrix::from_fn(others.len(), others.len(), |i, k| {
+            s.matrix[(others[i], others[k])]
+        });
+        cov_r += &co * so * co.transpose();
+    }
+    let cov_b = &pinv * cov_r * pinv.transpose();
+    let sigma_b = if b_norm > 0.0 {
+        let u = &b / b_norm;
+        (u.transpose() * &cov_b * &u)[0].max(0.0).sqrt()
+    } else {
+        cov_b.trace().max(0.0).sqrt()
+    };
+    // Vertical gyro: the gyro bias with the largest effect on the mean.
+    let gyro_equiv = (0..np)
+        .filter(|&k| matches!(lin.params[k], ParamKind::GyroBias(_)))
+        .max_by(|&a, &b| c[(0, a)].abs().total_cmp(&c[(0, b)].abs()))
+        .filter(|&k| c[(0, k)].abs() > 0.0)
+        .map(|k| {
+            let rest: f64 = (0..np)
+                .filter(|&j| j != k)
+                .map(|j| c[(0, j)] * lin.theta[j])
+                .sum();
+            (fit.x[0] - rest) / c[(0, k)] / crate::geo::units::RAD_S_PER_DEG_H
+        })
+        .unwrap_or(bias_only.vertical_gyro_bias_equivalent_deg_h);
+    let values = [
+        b_norm,
+        sigma_b,
+        gyro_equiv,
+        predicted[1].hypot(predicted[2]),
+    ];
+    if !values.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    Some(Implied {
+        basis: ImpliedBasis::FirstOrderModel,
+        horizontal_accel_bias_mg: mg(b_norm),
+        horizontal_accel_bias_sigma_mg: mg(sigma_b),
+        bias_only_horizontal_accel_bias_mg: bias_only.horizontal_accel_bias_mg,
+        vertical_gyro_bias_equivalent_deg_h: gyro_equiv,
+        calibration_predicted_amplitude_arcmin: Some(
+            predicted[1].hypot(predicted[2]) / RAD_PER_ARCMIN,
+        ),
     })
+}
+
+/// The harmonic from a fit, with an optional calibration part of the
+/// covariance of `(m, a, b)` and the implied errors.
+fn harmonic_of(fit: &HarmonicFit, cov_cal: Option<&DMatrix<f64>>, implied: Implied) -> Harmonic {
+    let x = &fit.x;
+    let total = match cov_cal {
+        Some(c) => &fit.cov_noise + c,
+        None => fit.cov_noise.clone(),
+    };
+    let (sm, sa, sp) = harmonic_sigmas(&total, x);
+    let sigma_parts = cov_cal.map(|c| {
+        let (nm, na, np) = harmonic_sigmas(&fit.cov_noise, x);
+        let (cm, ca, cp) = harmonic_sigmas(c, x);
+        HarmonicSigmaParts {
+            mean_noise_arcmin: nm / RAD_PER_ARCMIN,
+            mean_calibration_arcmin: cm / RAD_PER_ARCMIN,
+            amplitude_noise_arcmin: na / RAD_PER_ARCMIN,
+            amplitude_calibration_arcmin: ca / RAD_PER_ARCMIN,
+            phase_noise_deg: np.to_degrees(),
+            phase_calibration_deg: cp.to_degrees(),
+        }
+    });
+    Harmonic {
+        mean_arcmin: x[0] / RAD_PER_ARCMIN,
+        mean_sigma_arcmin: sm / RAD_PER_ARCMIN,
+        amplitude_arcmin: x[1].hypot(x[2]) / RAD_PER_ARCMIN,
+        amplitude_sigma_arcmin: sa / RAD_PER_ARCMIN,
+        phase_deg: x[2].atan2(x[1]).to_degrees().rem_euclid(360.0),
+        phase_sigma_deg: sp.to_degrees(),
+        residual_rms_arcmin: fit.rms_rad / RAD_PER_ARCMIN,
+        n: fit.p.ncols(),
+        sigma_parts,
+        implied,
+    }
+}
+
+/// Weighted first-harmonic fit of `errors_rad` at `headings_rad` with 1σ
+/// `sigmas_rad` (unit weights when `None`), its implied errors read with
+/// the bias-only approximation. `None` with fewer than 4 points or
+/// headings that do not span a harmonic.
+pub fn first_harmonic(
+    headings_rad: &[f64],
+    errors_rad: &[f64],
+    sigmas_rad: Option<&[f64]>,
+    site: &Site,
+    estimator: Estimator,
+) -> Option<Harmonic> {
+    let fit = fit_harmonic(headings_rad, errors_rad, sigmas_rad)?;
+    let implied = implied_bias_only(&fit, site, estimator);
+    Some(harmonic_of(&fit, None, implied))
 }
 
 /// How the "after" curve is produced.
 pub enum After<'a> {
     /// No calibration.
     None,
-    /// Fixed sensor errors (from a calibration file), with its provenance.
-    Errors(&'a SensorErrors, AfterKind),
+    /// Fixed sensor errors (from a calibration file), the covariance of
+    /// its sensor parameters when the file carries one, and its provenance.
+    Errors(&'a SensorErrors, Option<&'a SensorCovariance>, AfterKind),
     /// Per-position sensor errors (leave-one-out), one per static step in
     /// procedure order.
     PerPosition(Vec<SensorErrors>),
@@ -348,6 +617,17 @@ pub fn static_positions<'a>(
 
 /// Compute the sweep report.
 ///
+/// With fixed sensor errors (a calibration file) the after curve's σ are
+/// the noise part (the corrected steps' SEMs) and, when the calibration
+/// carries its covariance Σ, the calibration part: the positions'
+/// latitude covariance `J Σ Jᵀ` ([`crate::calibrate::uncertainty`]), full
+/// because all positions share the calibration's errors. The after
+/// harmonic keeps its noise-weighted estimate; its covariance is
+/// `σ²-scaled (AᵀWA)⁻¹ + P J Σ Jᵀ Pᵀ` with `P` the fit's linear map. The
+/// before harmonic's implied errors use the full first-order model with
+/// the calibration's parameters when a calibration is given, else the
+/// bias-only approximation.
+///
 /// # Errors
 /// A static step without averages; fewer than two static positions;
 /// non-finite or zero outputs.
@@ -372,37 +652,65 @@ pub fn sweep(
     let mut positions = Vec::new();
     let (mut h, mut e_b, mut s_b, mut e_a, mut s_a) = (vec![], vec![], vec![], vec![], vec![]);
     let mut all_sigma = true;
-    let kind = match &after {
-        After::None => AfterKind::None,
-        After::Errors(_, k) => *k,
+    let (kind, after_sigma) = match &after {
+        After::None => (AfterKind::None, AfterSigma::None),
+        After::Errors(_, Some(_), k) => (*k, AfterSigma::NoiseAndCalibration),
+        After::Errors(_, None, k) => (*k, AfterSigma::NoiseOnlyNoCovariance),
         After::PerPosition(v) => {
             if v.len() != pos.len() {
                 return Err(Error::Computation(
                     "holdout: one calibration per position expected".into(),
                 ));
             }
-            AfterKind::Holdout
+            (AfterKind::Holdout, AfterSigma::NoiseOnlyHoldout)
         }
     };
+    // The calibration's first-order model at these positions (fixed errors).
+    let lin = match &after {
+        After::Errors(e, cov, _) => {
+            let params = cov.map_or_else(sensor_kinds, |c| c.params.clone());
+            let mut j = DMatrix::zeros(pos.len(), params.len());
+            for (i, (_, avg)) in pos.iter().enumerate() {
+                let row = latitude_jacobian(avg, e, &params, &opts)?;
+                j.row_mut(i).copy_from(&row.transpose());
+            }
+            Some(CalibrationLinearization {
+                theta: parameter_values(e, &params),
+                params,
+                j,
+                cov: *cov,
+            })
+        }
+        _ => None,
+    };
+    // Positions' latitude covariance from the calibration, rad².
+    let cov_cal_pos = lin
+        .as_ref()
+        .and_then(|l| l.cov.map(|c| &l.j * &c.matrix * l.j.transpose()));
     for (k, (step, avg)) in pos.iter().enumerate() {
         let (lat, sig) = position_latitude(avg, &opts)?;
         let heading = step.table_rad();
         let err = lat - site.latitude_rad;
         let errs = match &after {
             After::None => None,
-            After::Errors(e, _) => Some(**e),
+            After::Errors(e, _, _) => Some(**e),
             After::PerPosition(v) => Some(v[k]),
         };
-        let (lat_a, err_a) = match errs {
+        let (lat_a, err_a, sig_a) = match errs {
             Some(e) => {
                 let c = corrected(avg, &e)?;
                 let (la, sa) = position_latitude(&c, &opts)?;
                 e_a.push(la - site.latitude_rad);
                 s_a.push(sa.unwrap_or(0.0));
-                (Some(la), Some(la - site.latitude_rad))
+                (Some(la), Some(la - site.latitude_rad), sa)
             }
-            None => (None, None),
+            None => (None, None, None),
         };
+        let sig_cal = cov_cal_pos
+            .as_ref()
+            .map(|c| c[(k, k)])
+            .filter(|v| v.is_finite())
+            .map(|v| v.max(0.0).sqrt());
         all_sigma &= sig.is_some();
         h.push(heading);
         e_b.push(err);
@@ -415,23 +723,34 @@ pub fn sweep(
             sigma_arcmin: sig.map(|s| s / RAD_PER_ARCMIN),
             latitude_after_deg: lat_a.map(f64::to_degrees),
             error_after_arcmin: err_a.map(|e| e / RAD_PER_ARCMIN),
+            sigma_after_arcmin: sig_a.map(|n| n.hypot(sig_cal.unwrap_or(0.0)) / RAD_PER_ARCMIN),
+            sigma_after_noise_arcmin: sig_a.map(|n| n / RAD_PER_ARCMIN),
+            sigma_after_calibration_arcmin: sig_a.and(sig_cal).map(|c| c / RAD_PER_ARCMIN),
         });
     }
     let rms =
         |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt() / RAD_PER_ARCMIN;
     let sig_b = all_sigma.then_some(s_b.as_slice());
-    let harmonic_before = first_harmonic(&h, &e_b, sig_b, site, estimator);
+    let harmonic_before = fit_harmonic(&h, &e_b, sig_b).map(|fit| {
+        let implied = lin
+            .as_ref()
+            .and_then(|l| implied_first_order(&fit, l, site, estimator))
+            .unwrap_or_else(|| implied_bias_only(&fit, site, estimator));
+        harmonic_of(&fit, None, implied)
+    });
     let harmonic_after = if e_a.is_empty() {
         None
     } else {
-        first_harmonic(
-            &h,
-            &e_a,
-            all_sigma.then_some(s_a.as_slice()),
-            site,
-            estimator,
-        )
+        fit_harmonic(&h, &e_a, all_sigma.then_some(s_a.as_slice())).map(|fit| {
+            let cov_cal = cov_cal_pos.as_ref().map(|c| &fit.p * c * fit.p.transpose());
+            let implied = implied_bias_only(&fit, site, estimator);
+            harmonic_of(&fit, cov_cal.as_ref(), implied)
+        })
     };
+    let calibration_sigma_rms_arcmin = cov_cal_pos.as_ref().map(|c| {
+        let n = c.nrows().max(1) as f64;
+        (c.diagonal().iter().map(|v| v.max(0.0)).sum::<f64>() / n).sqrt() / RAD_PER_ARCMIN
+    });
     Ok(SweepReport {
         site_latitude_deg: site.latitude_rad.to_degrees(),
         estimator,
@@ -441,8 +760,10 @@ pub fn sweep(
         rms_before_arcmin: rms(&e_b),
         rms_after_arcmin: (!e_a.is_empty()).then(|| rms(&e_a)),
         noise_sigma_rms_arcmin: all_sigma.then(|| rms(&s_b)),
+        calibration_sigma_rms_arcmin: calibration_sigma_rms_arcmin.filter(|v| v.is_finite()),
         positions,
         after: kind,
+        after_sigma,
     })
 }
 

@@ -8,8 +8,10 @@ use crate::calibrate::file::CalibrationFile;
 use crate::calibrate::model::{LatitudeMode, ModelKind, ModelOptions};
 use crate::calibrate::session::site_for;
 use crate::calibrate::sweep::{
-    heading_sweep_steps, holdout_errors, sweep, After, AfterKind, Harmonic, SweepReport,
+    heading_sweep_steps, holdout_errors, sweep, After, AfterKind, AfterSigma, Harmonic,
+    ImpliedBasis, SweepReport,
 };
+use crate::calibrate::uncertainty::SensorCovariance;
 use crate::calibrate::CalibrationOptions;
 use crate::cli::args;
 use crate::cli::output::{fmt_num, LazyBar};
@@ -97,6 +99,10 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     let site = site_for(&ds, a.latitude_deg, true)?;
     let averages = ds.averages();
     let errors = cal.as_ref().map(|c| c.sensor_errors());
+    let covariance = match (&cal, &a.calibration) {
+        (Some(c), Some(p)) => SensorCovariance::from_file(c).map_err(|e| e.in_file(p))?,
+        _ => None,
+    };
     let after = match (&cal, &errors) {
         (Some(c), Some(e)) => {
             let kind = if c.dataset_fingerprint == ds.fingerprint {
@@ -104,7 +110,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             } else {
                 AfterKind::OutOfSample
             };
-            After::Errors(e, kind)
+            After::Errors(e, covariance.as_ref(), kind)
         }
         _ if a.holdout => {
             let opts = CalibrationOptions {
@@ -150,21 +156,71 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
 }
 
 fn harmonic_line(name: &str, h: &Option<Harmonic>) -> String {
-    match h {
-        Some(h) => format!(
-            "{name:<8} mean {}′ ± {}′, amplitude {}′ ± {}′ at heading {}° ± {}°, residual RMS {}′ → |b_a,horizontal| ≈ {} mg, vertical-gyro-bias equivalent of the mean {} deg/h",
-            fmt_num(h.mean_arcmin, 3),
-            fmt_num(h.mean_sigma_arcmin, 3),
-            fmt_num(h.amplitude_arcmin, 3),
-            fmt_num(h.amplitude_sigma_arcmin, 3),
-            fmt_num(h.phase_deg, 1),
-            fmt_num(h.phase_sigma_deg, 1),
-            fmt_num(h.residual_rms_arcmin, 3),
-            fmt_num(h.implied.horizontal_accel_bias_mg, 4),
-            fmt_num(h.implied.vertical_gyro_bias_equivalent_deg_h, 5)
+    let Some(h) = h else {
+        return format!("{name:<8} (too few positions for a first harmonic)");
+    };
+    let parts = |total: f64, noise: f64, cal: f64, unit: &str, d: usize| {
+        format!(
+            "{}{unit} (noise {}{unit}, calibration {}{unit})",
+            fmt_num(total, d),
+            fmt_num(noise, d),
+            fmt_num(cal, d)
+        )
+    };
+    let (ms, as_, ps) = match &h.sigma_parts {
+        Some(p) => (
+            parts(
+                h.mean_sigma_arcmin,
+                p.mean_noise_arcmin,
+                p.mean_calibration_arcmin,
+                "′",
+                3,
+            ),
+            parts(
+                h.amplitude_sigma_arcmin,
+                p.amplitude_noise_arcmin,
+                p.amplitude_calibration_arcmin,
+                "′",
+                3,
+            ),
+            parts(
+                h.phase_sigma_deg,
+                p.phase_noise_deg,
+                p.phase_calibration_deg,
+                "°",
+                1,
+            ),
         ),
-        None => format!("{name:<8} (too few positions for a first harmonic)"),
-    }
+        None => (
+            format!("{}′", fmt_num(h.mean_sigma_arcmin, 3)),
+            format!("{}′", fmt_num(h.amplitude_sigma_arcmin, 3)),
+            format!("{}°", fmt_num(h.phase_sigma_deg, 1)),
+        ),
+    };
+    let i = &h.implied;
+    let implied = match i.basis {
+        ImpliedBasis::FirstOrderModel => format!(
+            "|b_a,horizontal| ≈ {} ± {} mg (first-order model with the calibration's scale and cross-axis terms; bias-only Aγ {} mg; the calibration predicts amplitude {}′), vertical gyro bias {} deg/h",
+            fmt_num(i.horizontal_accel_bias_mg, 4),
+            fmt_num(i.horizontal_accel_bias_sigma_mg, 4),
+            fmt_num(i.bias_only_horizontal_accel_bias_mg, 4),
+            i.calibration_predicted_amplitude_arcmin.map_or("—".into(), |v| fmt_num(v, 3)),
+            fmt_num(i.vertical_gyro_bias_equivalent_deg_h, 5)
+        ),
+        ImpliedBasis::BiasOnlyApproximation => format!(
+            "|b_a,horizontal| ≈ {} ± {} mg, vertical-gyro-bias equivalent of the mean {} deg/h (bias-only approximation)",
+            fmt_num(i.horizontal_accel_bias_mg, 4),
+            fmt_num(i.horizontal_accel_bias_sigma_mg, 4),
+            fmt_num(i.vertical_gyro_bias_equivalent_deg_h, 5)
+        ),
+    };
+    format!(
+        "{name:<8} mean {}′ ± {ms}, amplitude {}′ ± {as_} at heading {}° ± {ps}, residual RMS {}′ → {implied}",
+        fmt_num(h.mean_arcmin, 3),
+        fmt_num(h.amplitude_arcmin, 3),
+        fmt_num(h.phase_deg, 1),
+        fmt_num(h.residual_rms_arcmin, 3),
+    )
 }
 
 fn table(
@@ -198,16 +254,40 @@ fn table(
         }
         _ => {}
     }
+    match r.after_sigma {
+        AfterSigma::NoiseAndCalibration => {
+            let _ = writeln!(s, "after σ     noise and the calibration's covariance (first order, correlated between positions)");
+        }
+        AfterSigma::NoiseOnlyNoCovariance => {
+            let _ = writeln!(s, "after σ     NOISE ONLY: the calibration file carries no covariance (written before it was added); recalibrate to include the calibration's uncertainty");
+        }
+        AfterSigma::NoiseOnlyHoldout => {
+            let _ = writeln!(
+                s,
+                "after σ     noise only: the leave-one-out calibrations' uncertainty is not propagated"
+            );
+        }
+        AfterSigma::None => {}
+    }
     let _ = writeln!(s);
     let _ = writeln!(
         s,
-        "{:<12} {:>9} {:>14} {:>11} {:>9} {:>14} {:>11}",
-        "position", "heading°", "latitude°", "error′", "1σ′", "after°", "after′"
+        "{:<12} {:>9} {:>14} {:>11} {:>9} {:>14} {:>11} {:>9} {:>9} {:>9}",
+        "position",
+        "heading°",
+        "latitude°",
+        "error′",
+        "1σ′",
+        "after°",
+        "after′",
+        "after 1σ′",
+        "noise′",
+        "calib.′"
     );
     for p in &r.positions {
         let _ = writeln!(
             s,
-            "{:<12} {:>9} {:>14} {:>11} {:>9} {:>14} {:>11}",
+            "{:<12} {:>9} {:>14} {:>11} {:>9} {:>14} {:>11} {:>9} {:>9} {:>9}",
             p.label,
             fmt_num(p.heading_deg, 1),
             fmt_num(p.latitude_deg, 6),
@@ -215,6 +295,11 @@ fn table(
             p.sigma_arcmin.map_or("—".into(), |v| fmt_num(v, 3)),
             p.latitude_after_deg.map_or("—".into(), |v| fmt_num(v, 6)),
             p.error_after_arcmin.map_or("—".into(), |v| fmt_num(v, 3)),
+            p.sigma_after_arcmin.map_or("—".into(), |v| fmt_num(v, 3)),
+            p.sigma_after_noise_arcmin
+                .map_or("—".into(), |v| fmt_num(v, 3)),
+            p.sigma_after_calibration_arcmin
+                .map_or("—".into(), |v| fmt_num(v, 3)),
         );
     }
     let _ = writeln!(s);
@@ -234,6 +319,13 @@ fn table(
                 fmt_num(v, 3)
             ))
     );
+    if let Some(c) = r.calibration_sigma_rms_arcmin {
+        let _ = writeln!(
+            s,
+            "calibration σ after (RMS of the points) {}′",
+            fmt_num(c, 3)
+        );
+    }
     if let Some(p) = plot {
         let _ = writeln!(s, "wrote {}", p.display());
     }

@@ -1,6 +1,6 @@
 //! The sweep figure — the source paper's Fig. 3: latitude error
 //! (arc-minutes) versus table heading 0–360°, before and after calibration
-//! on the same axes, each point with its noise-limited ±1σ error bar and the
+//! on the same axes, each point with its ±1σ error bar (before: noise-limited; after: noise and, with a calibration covariance, the calibration part) and the
 //! fitted first harmonic as a line, labelled with its formula
 //! δφ = m + A cos(ψ − ψ_A). The x ticks are the sweep's headings (integers
 //! without `.0`); the legend gives the RMS before/after and says that the
@@ -77,7 +77,10 @@ where
     let mut lo = f64::INFINITY;
     let mut hi = f64::NEG_INFINITY;
     for p in &r.positions {
-        let s = p.sigma_arcmin.unwrap_or(0.0);
+        let s = p
+            .sigma_arcmin
+            .unwrap_or(0.0)
+            .max(p.sigma_after_arcmin.unwrap_or(0.0));
         for v in [Some(p.error_arcmin), p.error_after_arcmin]
             .into_iter()
             .flatten()
@@ -207,7 +210,7 @@ where
                 (
                     p.heading_deg.rem_euclid(360.0),
                     v,
-                    p.sigma_arcmin.unwrap_or(0.0),
+                    p.sigma_after_arcmin.or(p.sigma_arcmin).unwrap_or(0.0),
                 )
             })
         })

@@ -3,7 +3,7 @@
 //! the HTML and the Markdown show the same text and the same numbers.
 
 use super::{num, sig, sig_plain, Report};
-use crate::calibrate::sweep::{AfterKind, Harmonic};
+use crate::calibrate::sweep::{AfterKind, AfterSigma, Harmonic, ImpliedBasis};
 use crate::error::Result;
 use crate::geo::units::{RAD_PER_ARCSEC, RAD_PER_DEG, RAD_S_PER_DEG_H, STANDARD_GRAVITY_M_S2};
 
@@ -65,10 +65,22 @@ fn table(headers: &[&str], numeric: &[bool], rows: Vec<Vec<String>>) -> Block {
     })
 }
 
-/// `m ± σ′, amplitude A ± σ′ at ψ_A ± σ°` in words.
+/// `m ± σ′, amplitude A ± σ′ at ψ_A ± σ°` in words, with the σ's noise
+/// and calibration parts when the calibration's covariance was propagated.
 fn harmonic_text(h: &Harmonic) -> String {
+    let parts = h.sigma_parts.as_ref().map_or(String::new(), |p| {
+        format!(
+            "; σ parts (noise / calibration): mean {}′ / {}′, amplitude {}′ / {}′, phase {}° / {}°",
+            num(Some(p.mean_noise_arcmin), 3),
+            num(Some(p.mean_calibration_arcmin), 3),
+            num(Some(p.amplitude_noise_arcmin), 3),
+            num(Some(p.amplitude_calibration_arcmin), 3),
+            num(Some(p.phase_noise_deg), 1),
+            num(Some(p.phase_calibration_deg), 1)
+        )
+    });
     format!(
-        "{} — mean {}′ ± {}′, amplitude {}′ ± {}′ at heading {}° ± {}°, residual RMS {}′ ({} positions)",
+        "{} — mean {}′ ± {}′, amplitude {}′ ± {}′ at heading {}° ± {}°, residual RMS {}′ ({} positions){parts}",
         crate::plot::sweep::formula(h),
         num(Some(h.mean_arcmin), 3),
         num(Some(h.mean_sigma_arcmin), 3),
@@ -79,6 +91,33 @@ fn harmonic_text(h: &Harmonic) -> String {
         num(Some(h.residual_rms_arcmin), 3),
         h.n
     )
+}
+
+/// What a harmonic implies, labelled with its basis.
+fn implied_kv(h: &Harmonic) -> (String, String) {
+    let i = &h.implied;
+    match i.basis {
+        ImpliedBasis::FirstOrderModel => kv(
+            "Implied by the harmonic (first-order model with the calibration's scale and cross-axis terms)",
+            format!(
+                "|b_a,horizontal| ≈ {} ± {} mg (bias-only approximation Aγ: {} mg; the calibration predicts amplitude {}′); vertical gyro bias {} deg/h",
+                num(Some(i.horizontal_accel_bias_mg), 4),
+                num(Some(i.horizontal_accel_bias_sigma_mg), 4),
+                num(Some(i.bias_only_horizontal_accel_bias_mg), 4),
+                num(i.calibration_predicted_amplitude_arcmin, 3),
+                num(Some(i.vertical_gyro_bias_equivalent_deg_h), 5)
+            ),
+        ),
+        ImpliedBasis::BiasOnlyApproximation => kv(
+            "Implied by the amplitude (bias-only approximation)",
+            format!(
+                "|b_a,horizontal| ≈ {} ± {} mg; vertical-gyro-bias equivalent of the mean {} deg/h",
+                num(Some(i.horizontal_accel_bias_mg), 4),
+                num(Some(i.horizontal_accel_bias_sigma_mg), 4),
+                num(Some(i.vertical_gyro_bias_equivalent_deg_h), 5)
+            ),
+        ),
+    }
 }
 
 /// Display value of a calibration-file parameter (SI) and its unit.
@@ -534,18 +573,23 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
             let mut k = Vec::new();
             if let Some(h) = &sr.harmonic_before {
                 k.push(kv("First harmonic before", harmonic_text(h)));
-                k.push(kv(
-                    "Implied by the amplitude (bias-only approximation)",
-                    format!(
-                        "|b_a,horizontal| ≈ {} mg; vertical-gyro-bias equivalent of the mean {} deg/h",
-                        num(Some(h.implied.horizontal_accel_bias_mg), 4),
-                        num(Some(h.implied.vertical_gyro_bias_equivalent_deg_h), 5)
-                    ),
-                ));
+                k.push(implied_kv(h));
             }
             if let Some(h) = &sr.harmonic_after {
                 k.push(kv("First harmonic after", harmonic_text(h)));
             }
+            k.push(kv(
+                "σ after calibration",
+                match sr.after_sigma {
+                    AfterSigma::NoiseAndCalibration => format!(
+                        "noise and the calibration's covariance (first order, correlated between positions); RMS of the points' calibration part {}′",
+                        num(sr.calibration_sigma_rms_arcmin, 3)
+                    ),
+                    AfterSigma::NoiseOnlyNoCovariance => "noise only: the calibration file carries no covariance".into(),
+                    AfterSigma::NoiseOnlyHoldout => "noise only: the leave-one-out calibrations are not propagated".into(),
+                    AfterSigma::None => "no calibration applied".into(),
+                },
+            ));
             k.push(kv(
                 "RMS error",
                 format!(
@@ -558,8 +602,8 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
             b.push(Block::KeyValues(k));
             b.push(Block::Heading("Per position".into()));
             b.push(table(
-                &["position", "heading °", "latitude °", "error ′", "1σ ′", "latitude after °", "error after ′"],
-                &[false, true, true, true, true, true, true],
+                &["position", "heading °", "latitude °", "error ′", "1σ ′", "latitude after °", "error after ′", "1σ after ′ (noise / calibration)"],
+                &[false, true, true, true, true, true, true, true],
                 sr.positions
                     .iter()
                     .map(|q| {
@@ -571,6 +615,10 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
                             num(q.sigma_arcmin, 3),
                             num(q.latitude_after_deg, 6),
                             num(q.error_after_arcmin, 3),
+                            match (q.sigma_after_arcmin, q.sigma_after_noise_arcmin, q.sigma_after_calibration_arcmin) {
+                                (Some(t), Some(n), Some(c)) => format!("{} ({} / {})", num(Some(t), 3), num(Some(n), 3), num(Some(c), 3)),
+                                (t, _, _) => num(t, 3),
+                            },
                         ]
                     })
                     .collect(),

@@ -507,9 +507,14 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
             let ds = s.dataset;
             let site = site_for(ds, inp.latitude_deg, true)?;
             let errors = cal_file.map(|c| c.sensor_errors());
+            let covariance = match cal_file {
+                Some(c) => crate::calibrate::uncertainty::SensorCovariance::from_file(c)?,
+                None => None,
+            };
             let after = match (cal_file, &errors) {
                 (Some(c), Some(e)) => After::Errors(
                     e,
+                    covariance.as_ref(),
                     if c.dataset_fingerprint == ds.fingerprint {
                         AfterKind::InSample
                     } else {
