@@ -179,6 +179,9 @@ pub enum AfterSigma {
     NoiseOnlyNoCovariance,
     /// Noise only: leave-one-out calibrations are not propagated.
     NoiseOnlyHoldout,
+    /// Noise only: the first-order latitude model is undefined at some
+    /// position (a pole or a clamped asin), so nothing is propagated.
+    NoiseOnlyModelUndefined,
 }
 
 /// The sweep report.
@@ -665,16 +668,23 @@ pub fn sweep(
             (AfterKind::Holdout, AfterSigma::NoiseOnlyHoldout)
         }
     };
-    // The calibration's first-order model at these positions (fixed errors).
+    // The calibration's first-order model at these positions (fixed
+    // errors); `None` where the model is undefined at some position (a
+    // pole, a clamped asin: implausible outputs, which only warn).
     let lin = match &after {
         After::Errors(e, cov, _) => {
             let params = cov.map_or_else(sensor_kinds, |c| c.params.clone());
             let mut j = DMatrix::zeros(pos.len(), params.len());
+            let mut ok = true;
             for (i, (_, avg)) in pos.iter().enumerate() {
-                let row = latitude_jacobian(avg, e, &params, &opts)?;
-                j.row_mut(i).copy_from(&row.transpose());
+                match latitude_jacobian(avg, e, &params, &opts) {
+                    Ok(row) if row.iter().all(|v| v.is_finite()) => {
+                        j.row_mut(i).copy_from(&row.transpose())
+                    }
+                    _ => ok = false,
+                }
             }
-            Some(CalibrationLinearization {
+            ok.then(|| CalibrationLinearization {
                 theta: parameter_values(e, &params),
                 params,
                 j,
@@ -682,6 +692,10 @@ pub fn sweep(
             })
         }
         _ => None,
+    };
+    let after_sigma = match (after_sigma, &lin) {
+        (AfterSigma::NoiseAndCalibration, None) => AfterSigma::NoiseOnlyModelUndefined,
+        (a, _) => a,
     };
     // Positions' latitude covariance from the calibration, rad².
     let cov_cal_pos = lin

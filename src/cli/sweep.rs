@@ -267,6 +267,9 @@ fn table(
                 "after σ     noise only: the leave-one-out calibrations' uncertainty is not propagated"
             );
         }
+        AfterSigma::NoiseOnlyModelUndefined => {
+            let _ = writeln!(s, "after σ     noise only: the first-order latitude model is undefined at some position (a pole or implausible outputs), so the calibration's uncertainty is not propagated");
+        }
         AfterSigma::None => {}
     }
     let _ = writeln!(s);

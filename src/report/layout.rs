@@ -587,6 +587,7 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
                     ),
                     AfterSigma::NoiseOnlyNoCovariance => "noise only: the calibration file carries no covariance".into(),
                     AfterSigma::NoiseOnlyHoldout => "noise only: the leave-one-out calibrations are not propagated".into(),
+                    AfterSigma::NoiseOnlyModelUndefined => "noise only: the first-order latitude model is undefined at some position".into(),
                     AfterSigma::None => "no calibration applied".into(),
                 },
             ));
