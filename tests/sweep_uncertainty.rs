@@ -132,6 +132,7 @@ fn pair(imu: &ImuInstance, seed: u64, tumble_dwell_s: f64, sweep_dwell_s: f64) -
         heading_offset_rad: 2e-3,
         mount_rad: [1.5e-4, -1e-4, 3e-4],
         heading_error_sigma_rad: 0.0,
+        placement_error_sigma_rad: 0.0,
     };
     let mk = |name: &str, seed: u64, dwell: f64| {
         let mut c = SimConfig::new(
