@@ -163,3 +163,119 @@ pub fn corrected_dataset(
         skipped,
     })
 }
+
+/// Per-sample correction of a sample log (what `apply` writes): the
+/// inverses `(I + M)⁻¹` computed once, then for each sample
+/// `f = (I + M_a)⁻¹(f̃ − b_a)`, `ω = (I + M_g)⁻¹(ω̃ − b_g − G_g f)`. Increment
+/// samples (angle rad, velocity m/s over `dt_s`) are corrected as the rates
+/// `increment / dt` and scaled back. SI.
+#[derive(Debug, Clone)]
+pub struct SampleCorrector {
+    errors: SensorErrors,
+    inv_gyro: Matrix3<f64>,
+    inv_accel: Matrix3<f64>,
+    /// The gyro terms are applied (a calibration with gyro terms and a log
+    /// with a gyro).
+    correct_gyro: bool,
+}
+
+impl SampleCorrector {
+    /// The corrector of `errors`; `correct_gyro = false` leaves the gyro
+    /// values as they are (an accelerometer-only calibration, or a log
+    /// without gyro).
+    ///
+    /// # Errors
+    /// A singular `I + M`.
+    pub fn new(errors: &SensorErrors, correct_gyro: bool) -> Result<SampleCorrector> {
+        let singular =
+            || Error::Computation("the calibration's scale matrix I + M is singular".into());
+        Ok(SampleCorrector {
+            inv_gyro: (Matrix3::identity() + errors.gyro.m)
+                .try_inverse()
+                .ok_or_else(singular)?,
+            inv_accel: (Matrix3::identity() + errors.accel.m)
+                .try_inverse()
+                .ok_or_else(singular)?,
+            errors: *errors,
+            correct_gyro,
+        })
+    }
+
+    /// `true` when the gyro correction needs the specific force of the same
+    /// sample (a non-zero g-sensitivity).
+    pub fn gyro_needs_accel(&self) -> bool {
+        self.correct_gyro && self.errors.gyro_g_sensitivity != Matrix3::zeros()
+    }
+
+    /// Correct one sample of rates `[ωx ωy ωz fx fy fz]` (rad/s, m/s²) in
+    /// place.
+    #[inline]
+    pub fn rates(&self, x: &mut [f64; 6]) {
+        let f = self.inv_accel * (Vector3::new(x[3], x[4], x[5]) - self.errors.accel.bias);
+        if self.correct_gyro {
+            let w = self.inv_gyro
+                * (Vector3::new(x[0], x[1], x[2])
+                    - self.errors.gyro.bias
+                    - self.errors.gyro_g_sensitivity * f);
+            x[..3].copy_from_slice(w.as_slice());
+        }
+        x[3..].copy_from_slice(f.as_slice());
+    }
+
+    /// Correct one sample of increments `[Δθ (rad), Δv (m/s)]` over `dt_s`
+    /// in place.
+    #[inline]
+    pub fn increments(&self, x: &mut [f64; 6], dt_s: f64) {
+        for v in x.iter_mut() {
+            *v /= dt_s;
+        }
+        self.rates(x);
+        for v in x.iter_mut() {
+            *v *= dt_s;
+        }
+    }
+}
+
+#[cfg(test)]
+mod sample_tests {
+    use super::*;
+
+    fn errors() -> SensorErrors {
+        let mut e = SensorErrors::zero();
+        e.gyro.bias = Vector3::new(1e-4, -2e-4, 3e-5);
+        e.gyro.m = Matrix3::new(1e-3, 2e-4, 0.0, -1e-4, -2e-3, 3e-4, 0.0, 1e-4, 5e-4);
+        e.accel.bias = Vector3::new(0.02, -0.01, 0.03);
+        e.accel.m = Matrix3::new(2e-3, 1e-4, -2e-4, 0.0, -1e-3, 1e-4, 3e-4, 0.0, 4e-4);
+        e.gyro_g_sensitivity = Matrix3::from_diagonal(&Vector3::new(1e-6, 2e-6, -1e-6));
+        e
+    }
+
+    #[test]
+    fn per_sample_correction_is_the_averages_correction() {
+        // The per-sample map is affine, so correcting samples and averaging
+        // equals correcting the average (SensorErrors::correct).
+        let e = errors();
+        let c = SampleCorrector::new(&e, true).unwrap();
+        let w = Vector3::new(1e-3, -5e-4, 7e-5);
+        let f = Vector3::new(0.1, 9.7, -0.3);
+        let mut x = [w.x, w.y, w.z, f.x, f.y, f.z];
+        c.rates(&mut x);
+        let (wc, fc) = e.correct(&w, &f).unwrap();
+        for (a, b) in x.iter().zip(wc.iter().chain(fc.iter())) {
+            assert!((a - b).abs() <= 1e-15 * b.abs().max(1.0), "{a} {b}");
+        }
+        // Increments over dt: the same as rates × dt.
+        let dt = 0.01;
+        let mut y = [w.x * dt, w.y * dt, w.z * dt, f.x * dt, f.y * dt, f.z * dt];
+        c.increments(&mut y, dt);
+        for (a, b) in y.iter().zip(x.iter()) {
+            assert!((a - b * dt).abs() <= 1e-15, "{a} {}", b * dt);
+        }
+        // Without the gyro correction the gyro values stay.
+        let c = SampleCorrector::new(&e, false).unwrap();
+        let mut z = [w.x, w.y, w.z, f.x, f.y, f.z];
+        c.rates(&mut z);
+        assert_eq!(&z[..3], w.as_slice());
+        assert!(!c.gyro_needs_accel());
+    }
+}
