@@ -39,6 +39,7 @@ fn one_step(step: Step) -> Procedure {
         name: "test".into(),
         description: String::new(),
         steps: vec![step],
+        free: None,
     }
 }
 
@@ -256,6 +257,7 @@ fn gyro_adev_from_steps(imu: &ImuInstance, tau: f64, m: usize) -> f64 {
         name: "allan".into(),
         description: String::new(),
         steps,
+        free: None,
     };
     let mut cfg = SimConfig::new(p, imu.clone(), 0.8, 77);
     cfg.rate_hz = 1.0;

@@ -69,6 +69,15 @@ pub fn corrected_dataset(
     cal: &CalibrationFile,
     calibration_path: &Path,
 ) -> Result<CorrectedDataset> {
+    if !ds.procedure.declares_faces() {
+        return Err(Error::input(
+            Location::file(&ds.manifest_path).with_field("procedure"),
+            format!(
+                "procedure '{}' has free positions without declared faces: the corrected dataset's procedure would need them",
+                ds.procedure.name
+            ),
+        ));
+    }
     let errors = cal.sensor_errors();
     let mut rows = Vec::new();
     let mut kept: Vec<Step> = Vec::new();
@@ -96,6 +105,7 @@ pub fn corrected_dataset(
             calibration_path.display()
         ),
         steps: kept,
+        free: None,
     };
     let proc_text = toml::to_string(&procedure)
         .map_err(|e| Error::Computation(format!("cannot write the procedure: {e}")))?;
@@ -122,6 +132,9 @@ pub fn corrected_dataset(
             unit: "rad/s".into(),
             columns: Vec::new(),
             counts_scale: None,
+            counts_offset: None,
+            file: None,
+            time_column: None,
             absent: m.gyro.absent,
             saturation: None,
         },
@@ -130,12 +143,17 @@ pub fn corrected_dataset(
             unit: "m/s2".into(),
             columns: Vec::new(),
             counts_scale: None,
+            counts_offset: None,
+            file: None,
+            time_column: None,
             absent: false,
             saturation: None,
         },
         samples: SamplesSpec {
             rate_hz: None,
             time_column: None,
+            header: None,
+            label_column: None,
             delimiter: None,
             layout: Layout::Averages,
             file: Some("averages.csv".into()),

@@ -80,6 +80,15 @@ pub fn mismatches(procedure: &Procedure, averages: &[StepAverage]) -> Vec<FaceMi
 /// measured up axis and the angle; when two steps carry each other's face
 /// they are named as a swap; the count of all mismatches.
 pub fn check(procedure: &Procedure, averages: &[StepAverage]) -> Result<()> {
+    if !procedure.declares_faces() {
+        return Err(Error::input(
+            Location::field("procedure"),
+            format!(
+                "procedure '{}' has free positions without declared faces: the table fixture needs declared faces (a procedure with a face per step)",
+                procedure.name
+            ),
+        ));
+    }
     let bad = mismatches(procedure, averages);
     let Some(first) = bad.first() else {
         return Ok(());

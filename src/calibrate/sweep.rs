@@ -318,6 +318,7 @@ pub fn heading_sweep_steps(
         name: procedure.name.clone(),
         description: procedure.description.clone(),
         steps,
+        free: None,
     })
 }
 
@@ -468,6 +469,7 @@ pub fn holdout_errors(
                 .filter(|t| t.label() != s.label())
                 .cloned()
                 .collect(),
+            free: None,
         };
         let avgs: Vec<StepAverage> = averages
             .iter()

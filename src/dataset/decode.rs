@@ -7,7 +7,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::accumulate::CHANNELS;
-use super::manifest::{ChannelSpec, Manifest, OutputKind};
+use super::manifest::{ChannelSpec, ColumnRef, Manifest, OutputKind};
 use super::{manifest_loc, ManifestText};
 use crate::error::{Error, Location, Result};
 use crate::geo::units::{angle_increment_to_rad, velocity_increment_to_m_s, AccelUnit, RateUnit};
@@ -23,6 +23,8 @@ pub(super) const LONGEST_INCREMENT_S: f64 = 10.0;
 pub(super) struct ChannelDecode {
     /// Multiply the raw value by this (counts_scale × unit factor).
     pub(super) factor: f64,
+    /// Subtract this from the raw value first (`counts_offset`), raw units.
+    pub(super) offset: f64,
     /// Increment output (divide by the sample interval at the end).
     pub(super) increment: bool,
     /// Saturation limit in raw units (|raw| ≥ limit is clipped).
@@ -40,6 +42,7 @@ pub(super) fn decode_spec(
         // An absent triad needs no other key: nothing of it is decoded.
         return Ok(ChannelDecode {
             factor: 0.0,
+            offset: 0.0,
             increment: false,
             saturation_raw: None,
         });
@@ -100,8 +103,19 @@ pub(super) fn decode_spec(
             ),
         ));
     }
+    let offset = match spec.counts_offset {
+        Some(o) if !o.is_finite() => {
+            return Err(Error::input(
+                manifest_loc(mt, table, "counts_offset"),
+                format!("counts_offset {o} is not usable: expected a finite number of counts"),
+            ))
+        }
+        Some(o) => o,
+        None => 0.0,
+    };
     Ok(ChannelDecode {
         factor: scale * unit_factor,
+        offset,
         increment: spec.output == OutputKind::Increment,
         saturation_raw,
     })
@@ -112,10 +126,21 @@ pub(super) fn manifest_delimiter(value: Option<&str>) -> std::result::Result<Del
     value.map_or(Ok(Delimiter::Comma), Delimiter::from_name)
 }
 
-/// The per-file plan: which header columns feed which channel.
+/// Which triads a sample file holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Triads {
+    /// Gyro and accelerometer (one file for the whole recording).
+    Both,
+    /// The gyro only (its own `[gyro] file`).
+    Gyro,
+    /// The accelerometer only (its own `[accel] file`).
+    Accel,
+}
+
+/// The per-file plan: which columns feed which channel.
 pub(super) struct FilePlan {
     pub(super) sel: Selection,
-    /// 1-based line of the header.
+    /// 1-based line of the header (0 for a file without one).
     pub(super) header_line: u64,
     /// Output slot of the time column (always slot 0 when present).
     pub(super) has_time: bool,
@@ -137,59 +162,164 @@ pub(super) struct Context {
     pub(super) grade: Option<crate::latitude::estimate::Grade>,
 }
 
+/// Where a file's columns are: by header name, or by index in rows of
+/// `nfields` fields (no header).
+enum Columns {
+    Header(text::Header),
+    Indexed(usize),
+}
+
 impl Context {
-    pub(super) fn plan(&self, path: &Path) -> Result<FilePlan> {
-        let header = text::read_header(path, self.delimiter)?;
-        let mut columns = Vec::new();
-        let find = |name: &str| -> Result<usize> {
-            header.names.iter().position(|n| n == name).ok_or_else(|| {
-                Error::input(
-                    Location::file(path).line(header.line).with_field(name),
-                    format!(
-                        "missing column '{name}': expected it in the header, which has {}",
-                        header.names.join(", ")
-                    ),
-                )
-            })
+    /// Whether the sample files have a header line (`samples.header`).
+    pub(super) fn has_header(&self) -> bool {
+        self.manifest.samples.header.unwrap_or(true)
+    }
+
+    /// The time column of a file holding `which` (a triad's own
+    /// `time_column` before `samples.time_column`), with the manifest
+    /// table it was given in.
+    pub(super) fn time_column(&self, which: Triads) -> Option<(&ColumnRef, &'static str)> {
+        let own = match which {
+            Triads::Both => None,
+            Triads::Gyro => self.manifest.gyro.time_column.as_ref().map(|c| (c, "gyro")),
+            Triads::Accel => self.manifest.accel.time_column.as_ref().map(|c| (c, "accel")),
         };
-        let time_name = self.manifest.samples.time_column.clone();
-        if let Some(t) = &time_name {
-            columns.push(find(t)?);
+        own.or_else(|| {
+            self.manifest
+                .samples
+                .time_column
+                .as_ref()
+                .map(|c| (c, "samples"))
+        })
+    }
+
+    /// The plan of a file holding `which` triads (and, with
+    /// `label_column`, the label field of column segmentation).
+    pub(super) fn plan(&self, path: &Path, which: Triads, with_label: bool) -> Result<FilePlan> {
+        let cols = if self.has_header() {
+            Columns::Header(text::read_header(path, self.delimiter)?)
+        } else {
+            Columns::Indexed(text::count_fields(path, self.delimiter)?.1)
+        };
+        let mut columns = Vec::new();
+        let time = self.time_column(which);
+        let mut time_name = None;
+        if let Some((t, table)) = time {
+            let (idx, name) = self.column_index(&cols, t, path, table, "time_column")?;
+            columns.push(idx);
+            time_name = Some(name);
         }
         let mut slots = [None; CHANNELS];
         let mut names: [String; CHANNELS] = Default::default();
-        for (first, spec) in [(0usize, &self.manifest.gyro), (3, &self.manifest.accel)] {
-            if spec.absent {
+        for (first, spec, table) in [
+            (0usize, &self.manifest.gyro, "gyro"),
+            (3, &self.manifest.accel, "accel"),
+        ] {
+            let wanted = match which {
+                Triads::Both => true,
+                Triads::Gyro => first == 0,
+                Triads::Accel => first == 3,
+            };
+            if spec.absent || !wanted {
                 continue;
             }
-            for (a, name) in spec.columns.iter().enumerate() {
-                let idx = find(name)?;
+            for (a, cref) in spec.columns.iter().enumerate() {
+                let (idx, name) = self.column_index(&cols, cref, path, table, "columns")?;
                 if columns.contains(&idx) {
                     return Err(Error::input(
-                        manifest_loc(
-                            &self.mt,
-                            if first == 0 { "gyro" } else { "accel" },
-                            "columns",
-                        )
-                        .with_field(name.as_str()),
+                        manifest_loc(&self.mt, table, "columns").with_field(name.as_str()),
                         format!(
                             "column '{name}' is used twice: expected a distinct column per axis"
                         ),
                     ));
                 }
                 slots[first + a] = Some(columns.len());
-                names[first + a] = name.clone();
+                names[first + a] = name;
                 columns.push(idx);
             }
         }
+        let label = match (&self.manifest.samples.label_column, with_label) {
+            (Some(l), true) => {
+                let (idx, name) = self.column_index(&cols, l, path, "samples", "label_column")?;
+                if columns.contains(&idx) {
+                    return Err(Error::input(
+                        manifest_loc(&self.mt, "samples", "label_column"),
+                        format!(
+                            "column '{name}' is also a time or value column: expected a column of text labels"
+                        ),
+                    ));
+                }
+                Some(idx)
+            }
+            _ => None,
+        };
+        let (sel, header_line) = match cols {
+            Columns::Header(h) => {
+                let line = h.line;
+                (Selection::new(path, self.delimiter, h, columns), line)
+            }
+            Columns::Indexed(n) => (Selection::headerless(path, self.delimiter, n, columns), 0),
+        };
+        let sel = match label {
+            Some(l) => sel.with_label(l),
+            None => sel,
+        };
         Ok(FilePlan {
-            header_line: header.line,
-            sel: Selection::new(path, self.delimiter, header, columns),
-            has_time: time_name.is_some(),
+            header_line,
+            sel,
+            has_time: time.is_some(),
             slots,
             names,
             time_name,
         })
+    }
+
+    /// The 0-based field index of `cref` in a file, and the column's name
+    /// in messages (its header name, else `column N`, N 1-based as the
+    /// column of `file:line:column`).
+    fn column_index(
+        &self,
+        cols: &Columns,
+        cref: &ColumnRef,
+        path: &Path,
+        table: &str,
+        key: &str,
+    ) -> Result<(usize, String)> {
+        let file = path.display();
+        match (cols, cref) {
+            (Columns::Header(h), ColumnRef::Name(name)) => {
+                match h.names.iter().position(|n| n == name) {
+                    Some(i) => Ok((i, name.clone())),
+                    None => Err(Error::input(
+                        Location::file(path).line(h.line).with_field(name.as_str()),
+                        format!(
+                            "missing column '{name}': expected it in the header, which has {}",
+                            h.names.join(", ")
+                        ),
+                    )),
+                }
+            }
+            (Columns::Header(_), ColumnRef::Index(i)) => Err(Error::input(
+                manifest_loc(&self.mt, table, key),
+                format!(
+                    "column index {i} given but {file} has a header: expected a column name (or samples.header = false)"
+                ),
+            )),
+            (Columns::Indexed(n), ColumnRef::Name(name)) => Err(Error::input(
+                manifest_loc(&self.mt, table, key),
+                format!(
+                    "column name '{name}' given but samples.header = false: expected a 0-based column index (rows of {file} have {n} fields)"
+                ),
+            )),
+            (Columns::Indexed(n), ColumnRef::Index(i)) if i >= n => Err(Error::input(
+                manifest_loc(&self.mt, table, key),
+                format!(
+                    "column index {i} is out of range: rows of {file} have {n} fields, expected an index from 0 to {}",
+                    n - 1
+                ),
+            )),
+            (Columns::Indexed(_), ColumnRef::Index(i)) => Ok((*i, format!("column {}", i + 1))),
+        }
     }
 }
 
@@ -200,6 +330,7 @@ pub(super) struct RowDecoder<'a> {
     /// Row slot of each channel (0 for an absent channel, whose factor is 0).
     pub(super) slot: [usize; CHANNELS],
     pub(super) factor: [f64; CHANNELS],
+    pub(super) offset: [f64; CHANNELS],
     pub(super) saturation: [Option<f64>; CHANNELS],
     pub(super) any_saturation: bool,
     /// Physical bound of each decoded value ([`crate::sensor::limits`]), SI
@@ -216,6 +347,7 @@ pub(super) struct RowDecoder<'a> {
 impl<'a> RowDecoder<'a> {
     pub(super) fn new(plan: &'a FilePlan, ctx: &Context) -> Self {
         let mut factor = [0.0; CHANNELS];
+        let mut offset = [0.0; CHANNELS];
         let mut slot = [0; CHANNELS];
         let mut saturation = [None; CHANNELS];
         let mut limit = [f64::INFINITY; CHANNELS];
@@ -226,6 +358,7 @@ impl<'a> RowDecoder<'a> {
             if let Some(s) = plan.slots[c] {
                 slot[c] = s;
                 factor[c] = d.factor;
+                offset[c] = d.offset;
                 saturation[c] = d.saturation_raw;
                 increment_span_s[c] = d.increment.then_some(interval);
                 limit[c] = crate::sensor::limits::sample_bound(c < 3, increment_span_s[c]);
@@ -235,6 +368,7 @@ impl<'a> RowDecoder<'a> {
             plan,
             slot,
             factor,
+            offset,
             any_saturation: saturation.iter().any(Option::is_some),
             saturation,
             limit,
@@ -256,7 +390,7 @@ impl<'a> RowDecoder<'a> {
         let row = block.row(r);
         let mut outside = false;
         for c in 0..CHANNELS {
-            out[c] = row[self.slot[c]] * self.factor[c];
+            out[c] = (row[self.slot[c]] - self.offset[c]) * self.factor[c];
             outside |= out[c].abs() > self.limit[c];
         }
         if outside {
@@ -296,15 +430,22 @@ impl<'a> RowDecoder<'a> {
         for c in 0..CHANNELS {
             if let (Some(s), Some(lim)) = (self.plan.slots[c], self.saturation[c]) {
                 let v = row[s];
-                if v.abs() >= lim {
+                if (v - self.offset[c]).abs() >= lim {
                     return Err(self.cell_error(
                         block,
                         r,
                         s,
                         &self.plan.names[c],
-                        format!(
-                            "value {v} is at the saturation limit ({lim} raw units): clipped sample, expected values inside the measurement range"
-                        ),
+                        if self.offset[c] == 0.0 {
+                            format!(
+                                "value {v} is at the saturation limit ({lim} raw units): clipped sample, expected values inside the measurement range"
+                            )
+                        } else {
+                            format!(
+                                "value {v} is at the saturation limit ({lim} raw units from counts_offset {}): clipped sample, expected values inside the measurement range",
+                                self.offset[c]
+                            )
+                        },
                     ));
                 }
             }

@@ -218,6 +218,13 @@ pub struct StaticInterval {
     block_range: (usize, usize),
 }
 
+impl StaticInterval {
+    /// Its block range `[b0, b1)` in the [`BlockStats`].
+    pub fn blocks(&self) -> (usize, usize) {
+        self.block_range
+    }
+}
+
 /// A motion: the samples between two static intervals.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Motion {

@@ -133,13 +133,28 @@ pub struct ChannelSpec {
     /// unless the triad is `absent`.
     #[serde(default)]
     pub unit: String,
-    /// Column names for x, y, z. Empty for an accelerometer-only or
+    /// Columns for x, y, z: header names, or 0-based field indices when
+    /// `samples.header = false`. Empty for an accelerometer-only or
     /// gyro-only log is not allowed: use `absent = true`.
     #[serde(default)]
-    pub columns: Vec<String>,
-    /// Raw counts: multiply each value by this to get `unit`.
+    pub columns: Vec<ColumnRef>,
+    /// Raw counts: multiply each value (after `counts_offset`) by this to
+    /// get `unit`.
     #[serde(default)]
     pub counts_scale: Option<f64>,
+    /// Raw counts: subtracted from each value before `counts_scale`
+    /// (e.g. 32768 for an unsigned 16-bit ADC); in raw counts. Default 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub counts_offset: Option<f64>,
+    /// This triad's own file (continuous layout, the two triads in separate
+    /// files joined on the accelerometer's time stamps); both triads then
+    /// need one. Default: `samples.file`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub file: Option<String>,
+    /// The time column of this triad's `file` (overrides
+    /// `samples.time_column` for it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_column: Option<ColumnRef>,
     /// The triad is not in the log (e.g. an accelerometer-only recording).
     #[serde(default)]
     pub absent: bool,
@@ -168,9 +183,18 @@ pub struct SamplesSpec {
     /// layout is `averages`).
     #[serde(default)]
     pub rate_hz: Option<f64>,
-    /// Time column name (seconds).
+    /// Time column (seconds): a header name, or a 0-based field index when
+    /// `header = false`.
     #[serde(default)]
-    pub time_column: Option<String>,
+    pub time_column: Option<ColumnRef>,
+    /// Whether the sample files start with a header line naming the
+    /// columns (default `true`). Without one, columns are 0-based indices.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub header: Option<bool>,
+    /// `segmentation = "column"`: the column holding each row's text label
+    /// (mapped to procedure steps by `[[step]] column_label`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub label_column: Option<ColumnRef>,
     /// Field delimiter (default `,`; `whitespace` for whitespace-separated).
     #[serde(default)]
     pub delimiter: Option<String>,
@@ -204,6 +228,8 @@ pub enum Segmentation {
     Explicit,
     /// Static-interval detection matched to the procedure.
     Auto,
+    /// A text column (`samples.label_column`) names each row's step.
+    Column,
 }
 
 /// Where one step's samples are.
@@ -221,6 +247,72 @@ pub struct StepSpec {
     /// Continuous, explicit: time range `[t0, t1)`, s.
     #[serde(default)]
     pub time_s: Option<[f64; 2]>,
+    /// Column segmentation: the text in `samples.label_column` that marks
+    /// this step's rows (default: the step's `label`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub column_label: Option<String>,
+}
+
+/// A column of a sample file: a header name, or a 0-based field index
+/// (files without a header). In TOML a string or a non-negative integer.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub enum ColumnRef {
+    /// A header name.
+    Name(String),
+    /// A 0-based field index.
+    Index(usize),
+}
+
+impl std::fmt::Display for ColumnRef {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ColumnRef::Name(n) => f.write_str(n),
+            ColumnRef::Index(i) => write!(f, "column {i}"),
+        }
+    }
+}
+
+impl From<&str> for ColumnRef {
+    fn from(name: &str) -> Self {
+        ColumnRef::Name(name.to_string())
+    }
+}
+
+impl Serialize for ColumnRef {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        match self {
+            ColumnRef::Name(n) => s.serialize_str(n),
+            ColumnRef::Index(i) => s.serialize_u64(*i as u64),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for ColumnRef {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = ColumnRef;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("a column name or a 0-based column index")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> std::result::Result<ColumnRef, E> {
+                Ok(ColumnRef::Name(v.to_string()))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> std::result::Result<ColumnRef, E> {
+                usize::try_from(v).map(ColumnRef::Index).map_err(|_| {
+                    E::custom(format!(
+                        "column index {v} is negative: expected a 0-based column index"
+                    ))
+                })
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> std::result::Result<ColumnRef, E> {
+                usize::try_from(v)
+                    .map(ColumnRef::Index)
+                    .map_err(|_| E::custom(format!("column index {v} is too large")))
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 impl Manifest {

@@ -21,6 +21,7 @@
 
 pub mod accumulate;
 pub mod averages_csv;
+mod continuous;
 mod decode;
 pub mod detect;
 pub mod manifest;
@@ -37,8 +38,8 @@ use crate::latitude::estimate::{accel_magnitude_warning, gyro_magnitude_warning,
 use crate::sensor::average::StepAverage;
 use accumulate::{Moments, StepAccumulator, StepStats, CHANNELS};
 use decode::{Context, FilePlan, RowDecoder};
-use detect::{BlockBuilder, DetectParams, Detection};
-use manifest::{Layout, Manifest, Segmentation};
+use detect::Detection;
+use manifest::{Layout, Manifest};
 use nalgebra::Vector3;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -300,18 +301,26 @@ pub fn load(manifest_path: &Path, opts: &LoadOptions<'_>) -> Result<Dataset> {
         .iter()
         .map(|k| k.map(|k| &r.ctx.manifest.steps[k]))
         .collect();
-    let (collected, detection) = match layout {
+    let (collected, detection, found, warnings) = match layout {
         Layout::Averages => unreachable!("the averages layout returned above"),
         Layout::PerStep => (
             collect_per_step(&r.ctx, &r.procedure, &specs, &r.dir, &mut r.fp, &progress)?,
             None,
+            None,
+            Vec::new(),
         ),
         Layout::Continuous => {
-            collect_continuous(&r.ctx, &r.procedure, &specs, &r.dir, &mut r.fp, &progress)?
+            let c =
+                continuous::collect(&r.ctx, &r.procedure, &specs, &r.dir, &mut r.fp, &progress)?;
+            (c.collected, c.detection, c.procedure, c.warnings)
         }
     };
     drop(specs);
-    assemble(r, &collected, detection, opts)
+    if let Some(p) = found {
+        // Free positions: the steps found in the recording.
+        r.procedure = p;
+    }
+    assemble(r, &collected, detection, warnings, opts)
 }
 
 /// A manifest read and checked: everything but the samples.
@@ -368,6 +377,25 @@ fn resolve(manifest_path: &Path) -> Result<Resolved> {
             manifest_loc(&mt, "accel", "absent"),
             "the accelerometer is required (it defines the body frame and the face up)",
         ));
+    }
+    if manifest.samples.layout != Layout::Continuous {
+        for (table, spec) in [("gyro", &manifest.gyro), ("accel", &manifest.accel)] {
+            if spec.file.is_some() {
+                return Err(Error::input(
+                    manifest_loc(&mt, table, "file"),
+                    "a file per triad needs layout = \"continuous\"",
+                ));
+            }
+        }
+        if procedure.free.is_some() {
+            return Err(Error::input(
+                manifest_loc(&mt, "samples", "layout"),
+                format!(
+                    "procedure '{}' has free positions, found in one recording: expected layout = \"continuous\" and segmentation = \"auto\"",
+                    procedure.name
+                ),
+            ));
+        }
     }
     let specs = resolve_step_specs(&manifest, &procedure, &mt)?;
     let grade = match &manifest.imu_grade {
@@ -558,44 +586,6 @@ fn read_samples(
     Ok(())
 }
 
-/// One log for all steps, cut by explicit ranges or by the detector.
-fn collect_continuous(
-    ctx: &Context,
-    procedure: &Procedure,
-    specs: &[Option<&manifest::StepSpec>],
-    dir: &Path,
-    fp: &mut Fingerprint,
-    progress: &Progress<'_>,
-) -> Result<(Vec<Option<Collected>>, Option<Detection>)> {
-    let Some(file) = &ctx.manifest.samples.file else {
-        return Err(Error::input(
-            Location::file(&ctx.mt.path).with_field("samples.file"),
-            "a continuous layout needs samples.file = \"log.csv\"",
-        ));
-    };
-    let path = dir.join(file);
-    check_sample_path(&path, file, || manifest_loc(&ctx.mt, "samples", "file"))?;
-    let seg = ctx
-        .manifest
-        .samples
-        .segmentation
-        .unwrap_or(if ctx.manifest.steps.is_empty() {
-            Segmentation::Auto
-        } else {
-            Segmentation::Explicit
-        });
-    match seg {
-        Segmentation::Explicit => Ok((
-            collect_explicit(ctx, procedure, specs, &path, fp, progress)?,
-            None,
-        )),
-        Segmentation::Auto => {
-            let (c, det) = collect_auto(ctx, procedure, &path, fp, progress)?;
-            Ok((c, Some(det)))
-        }
-    }
-}
-
 /// One file per step: every row of the file goes to its step.
 fn collect_per_step(
     ctx: &Context,
@@ -621,7 +611,7 @@ fn collect_per_step(
         check_sample_path(&path, file, || {
             step_loc(&ctx.mt, step.label()).with_field("step.file")
         })?;
-        let plan = ctx.plan(&path)?;
+        let plan = ctx.plan(&path, decode::Triads::Both, false)?;
         let mut dec = RowDecoder::new(&plan, ctx);
         let mut acc = StepAccumulator::new();
         let mut x = [0.0; CHANNELS];
@@ -663,6 +653,7 @@ fn assemble(
     r: Resolved,
     collected: &[Option<Collected>],
     detection: Option<Detection>,
+    mut warnings: Vec<String>,
     opts: &LoadOptions<'_>,
 ) -> Result<Dataset> {
     // Noise of the static steps for turn standard errors.
@@ -672,7 +663,6 @@ fn assemble(
         let c = collected[k].as_ref().expect("every step collected");
         steps.push(report_step(step, c, &r.ctx, &r.site, static_noise)?);
     }
-    let mut warnings = Vec::new();
     if !r.ctx.gyro_present {
         warnings.push("the log has no gyro: gyro means are reported as zero".to_string());
     }
@@ -710,9 +700,7 @@ fn strict_check(ds: &Dataset, mt: &ManifestText) -> Result<()> {
 
 fn file_sizes(m: &Manifest, dir: &Path) -> u64 {
     let mut files: Vec<&String> = m.steps.iter().filter_map(|s| s.file.as_ref()).collect();
-    if let Some(f) = &m.samples.file {
-        files.push(f);
-    }
+    files.extend(continuous::files(m));
     files
         .iter()
         .filter_map(|f| std::fs::metadata(dir.join(f)).ok())
@@ -763,263 +751,6 @@ fn missing_step(mt: &ManifestText, label: &str, p: &Procedure) -> Error {
     )
 }
 
-enum RangeSpec {
-    Rows(u64, u64),
-    Time(f64, f64),
-}
-
-fn collect_explicit(
-    ctx: &Context,
-    procedure: &Procedure,
-    specs: &[Option<&manifest::StepSpec>],
-    path: &Path,
-    fp: &mut Fingerprint,
-    progress: &Progress<'_>,
-) -> Result<Vec<Option<Collected>>> {
-    let mut ranges = Vec::new();
-    for (k, step) in procedure.steps.iter().enumerate() {
-        let spec = specs[k].ok_or_else(|| missing_step(&ctx.mt, step.label(), procedure))?;
-        let r = match (spec.rows, spec.time_s) {
-            (Some([a, b]), None) => RangeSpec::Rows(a, b),
-            (None, Some([a, b])) => {
-                if ctx.manifest.samples.time_column.is_none() {
-                    return Err(Error::input(
-                        step_loc(&ctx.mt, step.label()),
-                        format!("step '{}' gives time_s but samples.time_column is not set: expected rows = [start, end] or a time column", step.label()),
-                    ));
-                }
-                if !(a.is_finite() && b.is_finite()) {
-                    return Err(Error::input(step_loc(&ctx.mt, step.label()), "time_s must be finite"));
-                }
-                RangeSpec::Time(a, b)
-            }
-            _ => {
-                return Err(Error::input(
-                    step_loc(&ctx.mt, step.label()),
-                    format!("step '{}' needs exactly one of rows = [start, end] or time_s = [t0, t1] for explicit segmentation", step.label()),
-                ))
-            }
-        };
-        let empty = match r {
-            RangeSpec::Rows(a, b) => b <= a,
-            RangeSpec::Time(a, b) => b <= a,
-        };
-        if empty {
-            return Err(Error::input(
-                step_loc(&ctx.mt, step.label()),
-                format!(
-                    "step '{}' has an empty range: expected start < end",
-                    step.label()
-                ),
-            ));
-        }
-        ranges.push(r);
-    }
-    let plan = ctx.plan(path)?;
-    let mut dec = RowDecoder::new(&plan, ctx);
-    let k_n = ranges.len();
-    let mut accs: Vec<StepAccumulator> = (0..k_n).map(|_| StepAccumulator::new()).collect();
-    let mut first_row = vec![u64::MAX; k_n];
-    let mut last_row = vec![0u64; k_n];
-    let mut t_first = vec![f64::NAN; k_n];
-    let mut t_last = vec![f64::NAN; k_n];
-    // Row-range steps sorted by start, for a sweep.
-    let mut order: Vec<usize> = (0..k_n)
-        .filter(|&k| matches!(ranges[k], RangeSpec::Rows(..)))
-        .collect();
-    order.sort_by_key(|&k| match ranges[k] {
-        RangeSpec::Rows(a, _) => a,
-        RangeSpec::Time(..) => 0,
-    });
-    let time_steps: Vec<usize> = (0..k_n)
-        .filter(|&k| matches!(ranges[k], RangeSpec::Time(..)))
-        .collect();
-    let mut next = 0usize;
-    let mut active: Vec<usize> = Vec::new();
-    let mut x = [0.0; CHANNELS];
-    let mut rows_total = 0u64;
-    let mut last_time = None;
-    read_samples(&plan, fp, progress, |block| {
-        for r in 0..block.rows() {
-            let row = block.first_row + r as u64;
-            let t = dec.decode(block, r, &mut x)?;
-            while next < order.len() {
-                let k = order[next];
-                let RangeSpec::Rows(a, _) = ranges[k] else {
-                    unreachable!()
-                };
-                if a > row {
-                    break;
-                }
-                active.push(k);
-                next += 1;
-            }
-            active.retain(|&k| matches!(ranges[k], RangeSpec::Rows(_, b) if b > row));
-            for &k in &active {
-                accs[k].push(&x);
-                first_row[k] = first_row[k].min(row);
-                last_row[k] = row;
-                if let Some(t) = t {
-                    if t_first[k].is_nan() {
-                        t_first[k] = t;
-                    }
-                    t_last[k] = t;
-                }
-            }
-            if let Some(t) = t {
-                for &k in &time_steps {
-                    if let RangeSpec::Time(a, b) = ranges[k] {
-                        if t >= a && t < b {
-                            accs[k].push(&x);
-                            first_row[k] = first_row[k].min(row);
-                            last_row[k] = row;
-                            if t_first[k].is_nan() {
-                                t_first[k] = t;
-                            }
-                            t_last[k] = t;
-                        }
-                    }
-                }
-                last_time = Some(t);
-            }
-            rows_total = row + 1;
-        }
-        Ok(())
-    })?;
-    let dt = dec.dt_nominal;
-    let mut out = Vec::new();
-    for (k, acc) in accs.into_iter().enumerate() {
-        let label = procedure.steps[k].label();
-        match ranges[k] {
-            RangeSpec::Rows(_, b) if b > rows_total => {
-                return Err(Error::input(
-                    step_loc(&ctx.mt, label),
-                    format!("the log is shorter than the procedure: step '{label}' needs rows up to {b} but {} has {rows_total} data rows (expected every step's range inside the log)", path.display()),
-                ))
-            }
-            RangeSpec::Time(_, b) if last_time.is_some_and(|lt| b > lt + dt.unwrap_or(0.0) * 1.5) => {
-                return Err(Error::input(
-                    step_loc(&ctx.mt, label),
-                    format!(
-                        "the log is shorter than the procedure: step '{label}' needs time up to {b} s but {} ends at {} s (expected every step's range inside the log)",
-                        path.display(),
-                        last_time.unwrap_or(0.0)
-                    ),
-                ))
-            }
-            _ => {}
-        }
-        if acc.count() == 0 {
-            return Err(Error::input(
-                step_loc(&ctx.mt, label),
-                format!(
-                    "step '{label}' has no samples in its range: expected a range inside the log"
-                ),
-            ));
-        }
-        out.push(Some(Collected {
-            stats: acc.finish(),
-            range: [first_row[k], last_row[k] + 1],
-            time: (!t_first[k].is_nan()).then(|| [t_first[k], t_last[k]]),
-            source: path.to_path_buf(),
-            dt,
-        }));
-    }
-    Ok(out)
-}
-
-type AutoResult = (Vec<Option<Collected>>, Detection);
-
-fn collect_auto(
-    ctx: &Context,
-    procedure: &Procedure,
-    path: &Path,
-    fp: &mut Fingerprint,
-    progress: &Progress<'_>,
-) -> Result<AutoResult> {
-    let Some(rate_hz) = ctx.rate_hz else {
-        return Err(Error::input(
-            Location::file(&ctx.mt.path).with_field("samples.rate_hz"),
-            "automatic segmentation needs samples.rate_hz",
-        ));
-    };
-    let dt = 1.0 / rate_hz;
-    let params = DetectParams::default();
-    let plan = ctx.plan(path)?;
-    let mut dec = RowDecoder::new(&plan, ctx);
-    let mut bb = BlockBuilder::new(rate_hz, ctx.gyro_present, &params);
-    let mut x = [0.0; CHANNELS];
-    let mut times: Vec<f64> = Vec::new();
-    let mut rate_scale = [1.0; CHANNELS];
-    for (c, s) in rate_scale.iter_mut().enumerate() {
-        let inc = if c < 3 {
-            ctx.gyro.increment
-        } else {
-            ctx.accel.increment
-        };
-        if inc {
-            *s = rate_hz;
-        }
-    }
-    read_samples(&plan, fp, progress, |block| {
-        for r in 0..block.rows() {
-            let t = dec.decode(block, r, &mut x)?;
-            if let (Some(t), true) = (t, times.is_empty()) {
-                times.push(t);
-            }
-            for c in 0..CHANNELS {
-                x[c] *= rate_scale[c];
-            }
-            bb.push(&x);
-        }
-        Ok(())
-    })?;
-    let stats = bb.finish();
-    if stats.samples() == 0 {
-        return Err(Error::input(
-            Location::file(path).line(plan.header_line + 1),
-            "the log has no samples: expected data rows after the header",
-        ));
-    }
-    let det = detect::static_intervals(&stats, &params);
-    let located = detect::match_procedure(&det, procedure, &Location::file(&ctx.mt.path))?;
-    let t0 = times.first().copied().unwrap_or(0.0);
-    let mut out: Vec<Option<Collected>> = (0..procedure.steps.len()).map(|_| None).collect();
-    for l in &located {
-        let (b0, b1) = l.blocks;
-        let m = stats.merged(b0, b1);
-        // Back to per-sample units (increments), as the other layouts.
-        let mut m_units = m;
-        for c in 0..CHANNELS {
-            m_units.mean[c] /= rate_scale[c];
-            m_units.m2[c] /= rate_scale[c] * rate_scale[c];
-        }
-        let nb = b1 - b0;
-        let groups = nb.clamp(1, 16);
-        let per = nb / groups;
-        let mut window_means = Vec::new();
-        for g in 0..groups {
-            let gm = stats.merged(b0 + g * per, b0 + (g + 1) * per);
-            let mut w = gm.mean;
-            for c in 0..CHANNELS {
-                w[c] /= rate_scale[c];
-            }
-            window_means.push(w);
-        }
-        out[l.step] = Some(Collected {
-            stats: StepStats {
-                moments: m_units,
-                window_means,
-                window_len: per as u64 * stats.block_len,
-            },
-            range: [l.start, l.end],
-            time: Some([t0 + l.start as f64 * dt, t0 + (l.end - 1) as f64 * dt]),
-            source: path.to_path_buf(),
-            dt: Some(dt),
-        });
-    }
-    Ok((out, det))
-}
 
 fn static_gyro_noise(
     procedure: &Procedure,

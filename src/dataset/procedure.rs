@@ -23,9 +23,42 @@ pub struct Procedure {
     /// One-line description.
     #[serde(default)]
     pub description: String,
-    /// Steps in execution order.
-    #[serde(rename = "step")]
+    /// Steps in execution order. Empty for a free-positions procedure,
+    /// whose steps are found in the recording.
+    #[serde(rename = "step", default)]
     pub steps: Vec<Step>,
+    /// Free positions (`[free]`): no list of steps; any number of static
+    /// attitudes, found by the static-interval detector, whose up faces are
+    /// not declared. `None`: the steps above.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub free: Option<FreePositions>,
+}
+
+/// The `[free]` table of a free-positions procedure (`procedures/free-positions.toml`):
+/// the steps are the static intervals the detector finds, labelled
+/// `pos 01`, `pos 02`, …; their up directions are unknown (no declared
+/// faces), so a fit that needs faces — the table fixture — refuses it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FreePositions {
+    /// Fewest static positions the recording must hold (default
+    /// [`FreePositions::DEFAULT_MIN_POSITIONS`]).
+    #[serde(default = "FreePositions::default_min")]
+    pub min_positions: usize,
+}
+
+impl FreePositions {
+    /// Default of `min_positions`: 9, the number of attitudes imu_tk asks
+    /// for at least (Tedaldi et al. 2014 fit 9 accelerometer parameters).
+    pub const DEFAULT_MIN_POSITIONS: usize = 9;
+    fn default_min() -> usize {
+        Self::DEFAULT_MIN_POSITIONS
+    }
+}
+
+/// The label of the `i`-th (0-based) free position: `pos 01`, `pos 02`, ….
+pub fn free_position_label(i: usize) -> String {
+    format!("pos {:02}", i + 1)
 }
 
 /// One step of a procedure.
@@ -129,6 +162,21 @@ impl Procedure {
 
     /// Check labels are unique and numbers are finite.
     pub fn validate(&self, origin: &Path) -> Result<()> {
+        if let Some(free) = &self.free {
+            if !self.steps.is_empty() {
+                return Err(Error::input(
+                    Location::file(origin).with_field("free"),
+                    "a free-positions procedure ([free]) has no [[step]]: its steps are found in the recording",
+                ));
+            }
+            if free.min_positions == 0 {
+                return Err(Error::input(
+                    Location::file(origin).with_field("free.min_positions"),
+                    "min_positions is 0: expected at least one position",
+                ));
+            }
+            return Ok(());
+        }
         if self.steps.is_empty() {
             return Err(Error::input(
                 Location::file(origin).with_field("step"),
@@ -177,6 +225,12 @@ impl Procedure {
 }
 
 impl Procedure {
+    /// Whether every step declares its up face (`false` for a
+    /// free-positions procedure, [`FreePositions`]).
+    pub fn declares_faces(&self) -> bool {
+        self.free.is_none()
+    }
+
     /// The same procedure with its sweep axis moved: every step's face on
     /// the axis of the first step's face `F₀` is mapped `F₀ → up` and
     /// `−F₀ → −up` (so `heading-sweep-30-flip` re-oriented to `+x` is the
@@ -190,6 +244,15 @@ impl Procedure {
     /// axis to move.
     pub fn reoriented(&self, up: Face) -> Result<Procedure> {
         let loc = || Location::field("up");
+        if self.free.is_some() {
+            return Err(Error::input(
+                loc(),
+                format!(
+                    "procedure '{}' has free positions without declared faces: there is nothing to re-orient",
+                    self.name
+                ),
+            ));
+        }
         let f0 = self
             .steps
             .first()
@@ -257,6 +320,7 @@ impl Procedure {
                 format!("{} (re-oriented: {up} in place of {f0})", self.description)
             },
             steps,
+            free: None,
         };
         p.validate(Path::new(&format!("procedures/{}.toml", self.name)))?;
         Ok(p)
@@ -284,6 +348,11 @@ pub const BUILTIN: &[(&str, &str)] = &[
         include_str!("../../procedures/rate-table.toml"),
     ),
     ("ferraris", include_str!("../../procedures/ferraris.toml")),
+    (
+        "free-positions",
+        include_str!("../../procedures/free-positions.toml"),
+    ),
+    ("static", include_str!("../../procedures/static.toml")),
 ];
 
 /// Names of the shipped procedures.

@@ -386,6 +386,24 @@ pub fn read_header(path: &Path, delimiter: Delimiter) -> Result<Header> {
     Ok(header)
 }
 
+/// The number of fields of the first data line of a file without header
+/// (the first line that is not a comment), with that line's number.
+///
+/// # Errors
+/// No data line; a quoting error in it; unreadable file.
+pub fn count_fields(path: &Path, delimiter: Delimiter) -> Result<(u64, usize)> {
+    let Some((line_no, line)) = preview(path, 1)?.into_iter().next() else {
+        return Err(Error::input(
+            Location::file(path),
+            "empty file: expected data rows",
+        ));
+    };
+    let text = String::from_utf8_lossy(strip_line_end(&line));
+    let cells = split_cells(&text, delimiter)
+        .map_err(|(c, m)| Error::input(Location::file(path).at(line_no, c), m))?;
+    Ok((line_no, cells.len()))
+}
+
 /// What to read: the file, its delimiter, its header (if any) and which
 /// columns (0-based field indices) in which order.
 #[derive(Debug, Clone)]
@@ -401,6 +419,10 @@ pub struct Selection {
     pub nfields: usize,
     /// Field indices (0-based) of the columns to return, in output order.
     pub columns: Vec<usize>,
+    /// One field (0-based index) read as text instead of a number
+    /// ([`Selection::with_label`]): each row's cell is returned as a label
+    /// ([`Block::label`]). `None`: every selected field is numeric.
+    pub label: Option<usize>,
 }
 
 impl Selection {
@@ -417,6 +439,7 @@ impl Selection {
             nfields: header.names.len(),
             header: Some(header),
             columns,
+            label: None,
         }
     }
 
@@ -433,7 +456,16 @@ impl Selection {
             header: None,
             nfields,
             columns,
+            label: None,
         }
+    }
+
+    /// Also read field `field` (0-based) as text: every row's cell becomes
+    /// its label ([`Block::label`]), padding removed and quotes undone by
+    /// the cell rules. The field must not also be in `columns`.
+    pub fn with_label(mut self, field: usize) -> Self {
+        self.label = Some(field);
+        self
     }
 
     /// Lines before the first data line (the header and what precedes it).
@@ -464,6 +496,10 @@ pub struct Block {
     /// Relative indices (0-based, within the block) of skipped lines
     /// (blank or comment), ascending.
     skipped: Vec<u32>,
+    /// With a label field: per row, an index into `label_texts`.
+    labels: Vec<u32>,
+    /// The distinct labels of this block, in order of first appearance.
+    label_texts: Vec<String>,
 }
 
 impl Block {
@@ -487,6 +523,13 @@ impl Block {
             }
         }
         self.first_line + rel
+    }
+    /// The text of row `r`'s label field (`None` without a label field,
+    /// [`Selection::with_label`]).
+    pub fn label(&self, r: usize) -> Option<&str> {
+        self.labels
+            .get(r)
+            .map(|&i| self.label_texts[i as usize].as_str())
     }
     /// The 1-based file line of every row, in order.
     pub fn lines(&self) -> impl Iterator<Item = u64> + '_ {
@@ -753,6 +796,16 @@ struct LineParser {
     stride: usize,
     /// What the field count is compared with, for messages.
     reference: &'static str,
+    /// The text (label) field, or `usize::MAX`.
+    label: usize,
+}
+
+/// Where a row's label cell is: a byte range of the block (plain cells)
+/// or its unquoted text.
+enum LabelCell {
+    None,
+    Range(usize, usize),
+    Owned(String),
 }
 
 impl LineParser {
@@ -773,6 +826,7 @@ impl LineParser {
             } else {
                 "the first line"
             },
+            label: sel.label.filter(|&l| l < sel.nfields).unwrap_or(usize::MAX),
         }
     }
 
@@ -803,6 +857,8 @@ impl LineParser {
         // and divided in one vectorisable pass at the end of the block.
         let mut divisors = vec![1.0f64; initial];
         let mut skipped = Vec::new();
+        let mut labels: Vec<u32> = Vec::new();
+        let mut label_texts: Vec<String> = Vec::new();
         let mut rows = 0usize;
         let mut rel_line = 0u64;
         let mut pos = 0usize;
@@ -824,19 +880,35 @@ impl LineParser {
                 }
                 let out = &mut values[at..at + stride];
                 let divs = &mut divisors[at..at + stride];
+                let mut cell = LabelCell::None;
                 let fast = match self.delimiter.byte() {
-                    Some(d) => self.parse_row_fast(bytes, pos, d, out, divs),
+                    Some(d) => self.parse_row_fast(bytes, pos, d, out, divs, &mut cell),
                     None => None,
                 };
                 let parsed = match fast {
                     Some(next) => Ok(next),
                     None => {
                         divs.fill(1.0);
-                        self.parse_row(bytes, pos, out, divs)
+                        self.parse_row(bytes, pos, out, divs, &mut cell)
                     }
                 };
                 match parsed {
                     Ok(next) => {
+                        if self.label != usize::MAX {
+                            let text: std::borrow::Cow<'_, str> = match &cell {
+                                LabelCell::Range(a, b) => String::from_utf8_lossy(&bytes[*a..*b]),
+                                LabelCell::Owned(t) => t.as_str().into(),
+                                LabelCell::None => "".into(),
+                            };
+                            let i = match label_texts.iter().rposition(|l| *l == *text) {
+                                Some(i) => i,
+                                None => {
+                                    label_texts.push(text.into_owned());
+                                    label_texts.len() - 1
+                                }
+                            };
+                            labels.push(i as u32);
+                        }
                         rows += 1;
                         pos = next;
                     }
@@ -866,6 +938,8 @@ impl LineParser {
                 first_row: 0,
                 first_line: 0,
                 skipped,
+                labels,
+                label_texts,
             },
             lines: rel_line,
             error,
@@ -883,6 +957,7 @@ impl LineParser {
         delim: u8,
         out: &mut [f64],
         divs: &mut [f64],
+        cell: &mut LabelCell,
     ) -> Option<usize> {
         let n = b.len();
         let divs = &mut divs[..out.len()];
@@ -909,8 +984,21 @@ impl LineParser {
                 divs[slot] = d;
                 pos += len;
             } else {
+                let start = pos;
                 while pos < n && b[pos] != delim && b[pos] != b'\n' && b[pos] != b'\r' {
                     pos += 1;
+                }
+                if field == self.label {
+                    // Plain labels only: quotes, padding and empty cells
+                    // take the general path.
+                    let text = &b[start..pos];
+                    let plain = |c: &u8| *c != b'"' && *c != b' ' && *c != b'\t';
+                    if !(text.first().is_some_and(plain) && text.last().is_some_and(plain))
+                        || text.contains(&b'"')
+                    {
+                        return None;
+                    }
+                    *cell = LabelCell::Range(start, pos);
                 }
             }
             if field < last {
@@ -940,6 +1028,7 @@ impl LineParser {
         mut pos: usize,
         out: &mut [f64],
         divs: &mut [f64],
+        cell: &mut LabelCell,
     ) -> std::result::Result<usize, (usize, String)> {
         let n = b.len();
         let d = self.delimiter;
@@ -998,6 +1087,10 @@ impl LineParser {
                 }
                 out[slot] = v;
                 divs[slot] = div;
+            } else if field == self.label {
+                let (text, next) = label_text(b, pos, d).map_err(|m| (field + 1, m))?;
+                *cell = LabelCell::Owned(text);
+                pos = next;
             } else {
                 while pos < n && !d.is(b[pos]) && !is_eol(b[pos]) {
                     pos += 1;
@@ -1053,6 +1146,56 @@ impl LineParser {
         }
         Ok(pos)
     }
+}
+
+/// The text cell starting at `pos` (padding skipped): unquoted (`""`
+/// inside quotes is one `"`) and trimmed; returns it and the position of
+/// the delimiter or line end after it.
+fn label_text(
+    b: &[u8],
+    mut pos: usize,
+    d: Delimiter,
+) -> std::result::Result<(String, usize), String> {
+    let n = b.len();
+    let is_eol = |c: u8| c == b'\n' || c == b'\r';
+    let text = if pos < n && b[pos] == b'"' {
+        pos += 1;
+        let mut t = Vec::new();
+        loop {
+            match b.get(pos) {
+                Some(b'"') if b.get(pos + 1) == Some(&b'"') => {
+                    t.push(b'"');
+                    pos += 2;
+                }
+                Some(b'"') => {
+                    pos += 1;
+                    break;
+                }
+                Some(&c) if !is_eol(c) => {
+                    t.push(c);
+                    pos += 1;
+                }
+                _ => return Err("unterminated quote in a label: expected a closing '\"'".into()),
+            }
+        }
+        while pos < n && d.is_pad(b[pos]) && !d.is(b[pos]) {
+            pos += 1;
+        }
+        if pos < n && !d.is(b[pos]) && !is_eol(b[pos]) {
+            return Err("text after a closing quote: expected a delimiter".into());
+        }
+        String::from_utf8_lossy(&t).into_owned()
+    } else {
+        let start = pos;
+        while pos < n && !d.is(b[pos]) && !is_eol(b[pos]) {
+            pos += 1;
+        }
+        String::from_utf8_lossy(&b[start..pos]).trim().to_string()
+    };
+    if text.is_empty() {
+        return Err("empty label cell: expected a text label".into());
+    }
+    Ok((text, pos))
 }
 
 fn cell_text(line: &[u8], start: usize, d: Delimiter) -> String {

@@ -1104,8 +1104,11 @@ pub fn manifest(cfg: &SimConfig, files: &[(String, String)]) -> Manifest {
     let chan = |unit: &str, cols: [&str; 3]| ChannelSpec {
         output: cfg.output,
         unit: unit.to_string(),
-        columns: cols.iter().map(|c| c.to_string()).collect(),
+        columns: cols.iter().map(|&c| c.into()).collect(),
         counts_scale: None,
+        counts_offset: None,
+        file: None,
+        time_column: None,
         absent: false,
         saturation: None,
     };
@@ -1125,6 +1128,8 @@ pub fn manifest(cfg: &SimConfig, files: &[(String, String)]) -> Manifest {
         samples: SamplesSpec {
             rate_hz: Some(cfg.rate_hz),
             time_column: Some("t".into()),
+            header: None,
+            label_column: None,
             delimiter: None,
             layout: Layout::PerStep,
             file: None,
@@ -1137,6 +1142,7 @@ pub fn manifest(cfg: &SimConfig, files: &[(String, String)]) -> Manifest {
                 file: Some(file.clone()),
                 rows: None,
                 time_s: None,
+                column_label: None,
             })
             .collect(),
     }

@@ -32,6 +32,7 @@ pub fn procedure(name: &str, steps: Vec<Step>) -> Procedure {
         name: name.into(),
         description: String::new(),
         steps,
+        free: None,
     }
 }
 
