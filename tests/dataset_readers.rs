@@ -41,7 +41,14 @@ const HEAD: &str = "format_version = 1\nimu = \"t\"\n[site]\ngravity_m_s2 = 9.81
 /// mrad/s; rows `t gx gy gz ax ay az` separated by `sep`.
 fn six_faces_rows(n: usize, sep: &str) -> String {
     let mut s = String::new();
-    let faces = [(3, 1.0), (3, -1.0), (4, 1.0), (4, -1.0), (5, 1.0), (5, -1.0)];
+    let faces = [
+        (3, 1.0),
+        (3, -1.0),
+        (4, 1.0),
+        (4, -1.0),
+        (5, 1.0),
+        (5, -1.0),
+    ];
     let mut k = 0;
     for (c, sign) in faces {
         for _ in 0..n {
@@ -131,7 +138,10 @@ fn headerless_column_errors_are_located_at_the_manifest_key() {
     );
     let (msg, e) = err_of(d.path());
     assert_eq!(loc(&e).2.as_deref(), Some("gyro.columns"), "{msg}");
-    assert!(msg.contains("column name 'gx' given but samples.header = false"), "{msg}");
+    assert!(
+        msg.contains("column name 'gx' given but samples.header = false"),
+        "{msg}"
+    );
     // A time index for a file with a header.
     write(
         d.path(),
@@ -161,7 +171,10 @@ fn counts_offset_and_scale_give_si_and_saturation_stays_in_units() {
     // +z up: az = 32768 + 400 · 9.81 = 36692; ω = 0.01 rad/s → 50 counts.
     let mut s = String::from("t,gx,gy,gz,ax,ay,az\n");
     for k in 0..50 {
-        s.push_str(&format!("{},32818,32768,32768,32768,32768,36692\n", k as f64 * 0.01));
+        s.push_str(&format!(
+            "{},32818,32768,32768,32768,32768,36692\n",
+            k as f64 * 0.01
+        ));
     }
     write(d.path(), "log.csv", &s);
     let manifest = |sat: &str| {
@@ -185,7 +198,10 @@ fn counts_offset_and_scale_give_si_and_saturation_stays_in_units() {
     let (msg, e) = err_of(d.path());
     assert_eq!(loc(&e).0, Some(2), "{msg}");
     assert_eq!(loc(&e).2.as_deref(), Some("az"), "{msg}");
-    assert!(msg.contains("saturation limit") && msg.contains("counts_offset 32768"), "{msg}");
+    assert!(
+        msg.contains("saturation limit") && msg.contains("counts_offset 32768"),
+        "{msg}"
+    );
     // Just above: no clipping (the raw 36692 alone would be far beyond).
     write(d.path(), "dataset.toml", &manifest("saturation = 9.82\n"));
     try_load(d.path()).unwrap();
@@ -239,7 +255,8 @@ fn label_manifest(steps: &str) -> String {
     )
 }
 
-const TWO_FACES: &str = "name = \"two\"\n[[step]]\nkind = \"static\"\nlabel = \"+z\"\nface = \"+z\"\n\
+const TWO_FACES: &str =
+    "name = \"two\"\n[[step]]\nkind = \"static\"\nlabel = \"+z\"\nface = \"+z\"\n\
                          [[step]]\nkind = \"static\"\nlabel = \"-z\"\nface = \"-z\"\n";
 
 #[test]
@@ -251,7 +268,12 @@ fn a_label_column_cuts_the_steps_and_skips_unmapped_labels() {
     write(
         d.path(),
         "log.csv",
-        &labelled(&[("junk", 3, 100.0), ("z_p", 5, 9.8), ("junk", 2, 100.0), ("-z", 4, -9.8)]),
+        &labelled(&[
+            ("junk", 3, 100.0),
+            ("z_p", 5, 9.8),
+            ("junk", 2, 100.0),
+            ("-z", 4, -9.8),
+        ]),
     );
     write(
         d.path(),
@@ -301,7 +323,10 @@ fn label_column_errors_name_the_step_or_the_second_run() {
     );
     let (msg, e) = err_of(d.path());
     assert_eq!(loc(&e), (Some(7), Some(1), Some("part".into())), "{msg}");
-    assert!(msg.contains("second run") && msg.contains("line 4"), "{msg}");
+    assert!(
+        msg.contains("second run") && msg.contains("line 4"),
+        "{msg}"
+    );
     // Two steps on one label.
     write(
         d.path(),
@@ -367,7 +392,11 @@ fn separate_triad_files_are_joined_on_the_accelerometer_stamps() {
     // first gyro stamp 0.025, 1.9 after the last 1.825). Mean ωx = mean of
     // t over 0.1 … 1.8 = 0.95 rad/s; ωy = 2.
     assert_eq!(a.count, 18);
-    assert!((a.omega_rad_s.x - 0.95).abs() < 1e-12, "{}", a.omega_rad_s.x);
+    assert!(
+        (a.omega_rad_s.x - 0.95).abs() < 1e-12,
+        "{}",
+        a.omega_rad_s.x
+    );
     assert!((a.omega_rad_s.y - 2.0).abs() < EXACT);
     assert!((a.f_m_s2.z - 9.81).abs() < EXACT);
     assert_eq!(ds.steps[0].sample_range, Some([1, 19]));
@@ -396,7 +425,10 @@ fn separate_triad_file_errors() {
     write(d.path(), "gyro.txt", &gyro);
     write(d.path(), "dataset.toml", &split_manifest(""));
     let (msg, e) = err_of(d.path());
-    assert!(msg.starts_with(&d.path().join("gyro.txt").display().to_string()), "{msg}");
+    assert!(
+        msg.starts_with(&d.path().join("gyro.txt").display().to_string()),
+        "{msg}"
+    );
     assert_eq!(loc(&e).0, Some(12), "{msg}");
     assert!(msg.contains("gap of"), "{msg}");
     // samples.file together with triad files.

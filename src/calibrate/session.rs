@@ -66,6 +66,19 @@ pub fn site_for(ds: &Dataset, latitude_deg: Option<f64>, need_known: bool) -> Re
 /// (latitude, height, gravity); the fit then shares one set of sensor
 /// errors and table nuisance angles between them.
 pub fn combine_sessions(mut sessions: Vec<Dataset>) -> Result<Dataset> {
+    // The table fixture needs each position's declared face: refuse free
+    // positions before anything else is asked of the session.
+    for ds in &sessions {
+        if !ds.procedure.declares_faces() {
+            return Err(Error::input(
+                Location::file(&ds.manifest_path).with_field("procedure"),
+                format!(
+                    "procedure '{}' has free positions without declared faces: the table fixture needs declared faces (a procedure with a face per step)",
+                    ds.procedure.name
+                ),
+            ));
+        }
+    }
     if sessions.len() == 1 {
         return Ok(sessions.remove(0));
     }

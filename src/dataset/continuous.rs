@@ -323,7 +323,9 @@ fn stream(
                         while cursor.pull().is_some() {}
                         drop(cursor);
                         reader.join().unwrap_or_else(|_| {
-                            Err(Error::Computation("the gyro reading thread panicked".into()))
+                            Err(Error::Computation(
+                                "the gyro reading thread panicked".into(),
+                            ))
                         })
                     }
                     Err(e) => {
@@ -643,8 +645,7 @@ fn collect_by_label(
     progress: &Progress<'_>,
 ) -> Result<(Vec<Option<Collected>>, StreamInfo)> {
     let plan = plans.main();
-    let (Some(label_field), Some(label_ref)) =
-        (plan.sel.label, &ctx.manifest.samples.label_column)
+    let (Some(label_field), Some(label_ref)) = (plan.sel.label, &ctx.manifest.samples.label_column)
     else {
         return Err(Error::input(
             manifest_loc(&ctx.mt, "samples", "segmentation"),
@@ -831,7 +832,9 @@ fn collect_auto(
     // Detector indices count delivered samples; file rows are offset by
     // the samples dropped before the first (joined files).
     let row0 = first_row.unwrap_or(0);
-    let n_steps = found.as_ref().map_or(procedure.steps.len(), |p| p.steps.len());
+    let n_steps = found
+        .as_ref()
+        .map_or(procedure.steps.len(), |p| p.steps.len());
     let mut out: Vec<Option<Collected>> = (0..n_steps).map(|_| None).collect();
     for l in &located {
         let (b0, b1) = l.blocks;

@@ -182,7 +182,12 @@ impl Context {
         let own = match which {
             Triads::Both => None,
             Triads::Gyro => self.manifest.gyro.time_column.as_ref().map(|c| (c, "gyro")),
-            Triads::Accel => self.manifest.accel.time_column.as_ref().map(|c| (c, "accel")),
+            Triads::Accel => self
+                .manifest
+                .accel
+                .time_column
+                .as_ref()
+                .map(|c| (c, "accel")),
         };
         own.or_else(|| {
             self.manifest

@@ -751,7 +751,6 @@ fn missing_step(mt: &ManifestText, label: &str, p: &Procedure) -> Error {
     )
 }
 
-
 fn static_gyro_noise(
     procedure: &Procedure,
     collected: &[Option<Collected>],
