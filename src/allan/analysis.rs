@@ -417,6 +417,129 @@ pub fn analyse_log(
         },
         |bytes| progress(0, bytes, file_len),
     )?;
+    let names: Vec<String> = layout.values.iter().map(|v| v.1.clone()).collect();
+    let time_name = layout.time.as_ref().map(|t| t.1.clone());
+    analyse_read(
+        path,
+        opts,
+        Read {
+            sums,
+            selected,
+            names,
+            time_name,
+            tc,
+            rows,
+        },
+        progress,
+    )
+}
+
+/// What the reading phase of an analysis gathered.
+struct Read {
+    /// Running sums of the selected channels.
+    sums: Vec<CumulativeSum>,
+    /// The selected channels (indices in the order gx..az).
+    selected: Vec<usize>,
+    /// Column names in the order gx..az.
+    names: Vec<String>,
+    /// The time column's name, when there is one.
+    time_name: Option<String>,
+    tc: TimeCheck,
+    rows: u64,
+}
+
+/// The Allan deviation of a dataset's samples (`dataset.toml`), read by
+/// the dataset reader ([`crate::dataset::for_each_sample`]): SI values
+/// after unit and counts conversion, every layout of one recording (a log,
+/// or a file per triad joined on the accelerometer's stamps). `opts`'
+/// units, input kind and columns are replaced by the manifest's; its rate,
+/// when given, overrides the manifest's.
+///
+/// # Errors
+/// The dataset reader's errors; a per-step or averages layout; triads of
+/// different output kinds; as [`analyse_log`].
+pub fn analyse_dataset(
+    manifest_path: &Path,
+    opts: &Options,
+    progress: &(dyn Fn(u8, u64, u64) + Sync),
+) -> Result<Analysis> {
+    let info = crate::dataset::sample_source(manifest_path)?;
+    let mut opts = opts.clone();
+    opts.kind = if info.increment {
+        InputKind::Increment
+    } else {
+        InputKind::Rate
+    };
+    let (g, a) = match opts.kind {
+        InputKind::Rate => ("rad/s", "m/s2"),
+        InputKind::Increment => ("rad", "m/s"),
+    };
+    opts.gyro_unit = (1.0, g.to_string());
+    opts.accel_unit = (1.0, a.to_string());
+    opts.rate_hz = opts.rate_hz.or(info.rate_hz);
+    let selected: Vec<usize> = if opts.axes.is_empty() {
+        if info.gyro_present {
+            (0..6).collect()
+        } else {
+            (3..6).collect()
+        }
+    } else {
+        opts.axes.iter().map(|a| a.index()).collect()
+    };
+    if !info.gyro_present && selected.iter().any(|&c| c < 3) {
+        return Err(Error::input(
+            Location::argument("axes"),
+            "the dataset has no gyro ([gyro] absent = true): expected accelerometer axes only",
+        ));
+    }
+    let mut sums: Vec<CumulativeSum> = selected.iter().map(|_| CumulativeSum::new()).collect();
+    let mut tc = TimeCheck::default();
+    let mut rows = 0u64;
+    crate::dataset::for_each_sample(
+        manifest_path,
+        &|done, total| progress(0, done, total),
+        |s| {
+            for (sum, &i) in sums.iter_mut().zip(&selected) {
+                sum.push(s.x[i]);
+            }
+            if let (Some(t), Some(name)) = (s.t, s.time_name) {
+                tc.push(s.path, s.line, t, name)?;
+            }
+            rows += 1;
+            Ok(())
+        },
+    )?;
+    analyse_read(
+        &info.path,
+        &opts,
+        Read {
+            sums,
+            selected,
+            names: info.names.to_vec(),
+            time_name: info.time_name,
+            tc,
+            rows,
+        },
+        progress,
+    )
+}
+
+/// The analysis once the samples are read (shared by [`analyse_log`] and
+/// [`analyse_dataset`]).
+fn analyse_read(
+    path: &Path,
+    opts: &Options,
+    read: Read,
+    progress: &(dyn Fn(u8, u64, u64) + Sync),
+) -> Result<Analysis> {
+    let Read {
+        mut sums,
+        selected,
+        names,
+        time_name,
+        tc,
+        rows,
+    } = read;
     let samples = rows as usize;
     if samples < 3 {
         return Err(Error::input(
@@ -430,8 +553,8 @@ pub fn analyse_log(
         s.shrink_to_fit();
     }
     let mut warnings = Vec::new();
-    let time = match &layout.time {
-        Some((_, name)) => tc.finish(name.clone()),
+    let time = match &time_name {
+        Some(name) => tc.finish(name.clone()),
         None => None,
     };
     let tau0_s = match (opts.rate_hz, &time) {
@@ -538,7 +661,7 @@ pub fn analyse_log(
             kind: opts.kind,
         }
         .deviation_factor(tau0_s);
-        let column = layout.values[col].1.clone();
+        let column = names[col].clone();
         let constant = sums[c].is_constant();
         let devs: Vec<(usize, f64, usize)> = match live.iter().position(|&l| l == c) {
             Some(li) => factors

@@ -2,7 +2,7 @@
 //! intervals, identified noise terms, and optional CSV, plot and Kalibr
 //! `imu.yaml` outputs. Field names and units: `docs/allan.md`.
 
-use crate::allan::analysis::{analyse_log, Analysis, AxisResult};
+use crate::allan::analysis::{analyse_dataset, analyse_log, Analysis, AxisResult};
 use crate::allan::identify::{fmt_g, TermKind, TermResult};
 use crate::allan::report::{dev_units, AllanDoc};
 use crate::allan::{kalibr, InputKind};
@@ -19,7 +19,13 @@ use std::path::PathBuf;
 pub struct Args {
     /// The log: one sample per line, comma/semicolon/tab/whitespace
     /// separated, optional header, optionally gzip-compressed.
-    pub log: PathBuf,
+    #[arg(required_unless_present = "manifest")]
+    pub log: Option<PathBuf>,
+    /// Read the samples through a dataset manifest (`dataset.toml` or its
+    /// folder) instead: its columns, units, counts scale and offset, and
+    /// its files (one continuous log, or a file per triad); SI values.
+    #[arg(long, conflicts_with_all = ["log", "columns", "time_column", "gyro_unit", "accel_unit", "input"])]
+    pub manifest: Option<PathBuf>,
     /// How to read and analyse the log.
     #[command(flatten)]
     pub log_options: LogArgs,
@@ -177,19 +183,34 @@ pub fn analysis_text(a: &Analysis) -> String {
 /// Run `strapcal allan`.
 pub fn run(a: &Args, quiet: bool) -> Result<()> {
     let opts = a.log_options.options()?;
+    let input = match (&a.manifest, &a.log) {
+        (Some(m), _) => m.clone(),
+        (None, Some(l)) => l.clone(),
+        (None, None) => {
+            return Err(crate::error::Error::input(
+                crate::error::Location::argument("log"),
+                "expected a log file or --manifest",
+            ))
+        }
+    };
     for (out, flag) in [(&a.csv, "csv"), (&a.plot, "plot"), (&a.kalibr, "kalibr")] {
         if let Some(p) = out {
-            ensure_not_input(p, &[a.log.as_path()], flag)?;
+            ensure_not_input(p, &[input.as_path()], flag)?;
         }
     }
     if let Some(p) = &a.plot {
         plot::check_path(p)?;
     }
-    let len = std::fs::metadata(&a.log).map(|m| m.len()).unwrap_or(0);
+    let len = std::fs::metadata(&input).map(|m| m.len()).unwrap_or(0);
     let read_bar = progress_bar(len, "reading", quiet);
     let calc_bar = std::sync::Mutex::new(None::<indicatif::ProgressBar>);
-    let analysis = analyse_log(&a.log, &opts, &|stage, done, total| match stage {
-        0 => read_bar.set_position(done),
+    let report = |stage: u8, done: u64, total: u64| match stage {
+        0 => {
+            if a.manifest.is_some() {
+                read_bar.set_length(total);
+            }
+            read_bar.set_position(done)
+        }
         _ => {
             if let Ok(mut g) = calc_bar.lock() {
                 let pb = g.get_or_insert_with(|| {
@@ -199,7 +220,11 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
                 pb.set_position(done);
             }
         }
-    });
+    };
+    let analysis = match &a.manifest {
+        Some(m) => analyse_dataset(m, &opts, &report),
+        None => analyse_log(&input, &opts, &report),
+    };
     read_bar.finish_and_clear();
     if let Ok(mut g) = calc_bar.lock() {
         if let Some(pb) = g.take() {

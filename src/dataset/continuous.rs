@@ -910,3 +910,100 @@ pub(super) fn files(m: &manifest::Manifest) -> Vec<&String> {
         .flatten()
         .collect()
 }
+
+/// A recording read sample by sample ([`crate::dataset::for_each_sample`]):
+/// where the samples come from and what they are.
+#[derive(Debug, Clone)]
+pub struct SampleSource {
+    /// The file whose rows are the samples (the accelerometer's when the
+    /// triads are in separate files).
+    pub path: std::path::PathBuf,
+    /// Column names in the order gx, gy, gz, ax, ay, az (empty for an
+    /// absent gyro).
+    pub names: [String; CHANNELS],
+    /// The time column's name, when there is one.
+    pub time_name: Option<String>,
+    /// Whether the recording has gyro data.
+    pub gyro_present: bool,
+    /// Whether the values are increments per sample (rad, m/s) rather than
+    /// rates (rad/s, m/s²).
+    pub increment: bool,
+    /// `samples.rate_hz`.
+    pub rate_hz: Option<f64>,
+}
+
+/// One sample of [`crate::dataset::for_each_sample`].
+#[derive(Debug)]
+pub struct SampleRow<'a> {
+    /// Its file.
+    pub path: &'a Path,
+    /// 1-based line.
+    pub line: u64,
+    /// Time stamp, s.
+    pub t: Option<f64>,
+    /// The time column's name.
+    pub time_name: Option<&'a str>,
+    /// SI values per sample, gx gy gz ax ay az (gyro zeros when absent).
+    pub x: [f64; CHANNELS],
+}
+
+pub(super) fn for_each_sample(
+    manifest_path: &Path,
+    progress: &(dyn Fn(u64, u64) + Sync),
+    mut each: Option<&mut dyn FnMut(&SampleRow<'_>) -> Result<()>>,
+) -> Result<SampleSource> {
+    let r = super::resolve(manifest_path)?;
+    let ctx = &r.ctx;
+    let m = &ctx.manifest;
+    if m.samples.layout != manifest::Layout::Continuous {
+        return Err(Error::input(
+            manifest_loc(&ctx.mt, "samples", "layout"),
+            "the samples are read as one recording: expected layout = \"continuous\" (one log, or a file per triad)",
+        ));
+    }
+    if ctx.gyro_present && ctx.gyro.increment != ctx.accel.increment {
+        return Err(Error::input(
+            manifest_loc(&ctx.mt, "gyro", "output"),
+            "the gyro and the accelerometer differ in output kind: expected both rates or both increments",
+        ));
+    }
+    let plans = plans(ctx, &r.dir, false)?;
+    let main = plans.main();
+    let mut names: [String; CHANNELS] = Default::default();
+    for c in 0..CHANNELS {
+        let plan = match &plans {
+            Plans::Split { gyro, .. } if c < 3 => gyro,
+            _ => main,
+        };
+        names[c] = plan.names[c].clone();
+    }
+    let source = SampleSource {
+        path: main.sel.path.clone(),
+        names,
+        time_name: main.time_name.clone(),
+        gyro_present: ctx.gyro_present,
+        increment: ctx.accel.increment,
+        rate_hz: ctx.rate_hz,
+    };
+    let Some(each) = each.as_mut() else {
+        return Ok(source);
+    };
+    let progress = Progress {
+        report: Some(progress),
+        total: super::file_sizes(m, &r.dir),
+        done: std::sync::atomic::AtomicU64::new(0),
+    };
+    let mut fp = Fingerprint::new();
+    let path = source.path.clone();
+    let time_name = source.time_name.clone();
+    stream(ctx, &plans, &mut fp, &progress, |s| {
+        each(&SampleRow {
+            path: &path,
+            line: s.line,
+            t: s.t,
+            time_name: time_name.as_deref(),
+            x: s.x,
+        })
+    })?;
+    Ok(source)
+}

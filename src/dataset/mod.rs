@@ -323,6 +323,39 @@ pub fn load(manifest_path: &Path, opts: &LoadOptions<'_>) -> Result<Dataset> {
     assemble(r, &collected, detection, warnings, opts)
 }
 
+pub use continuous::{SampleRow, SampleSource};
+
+/// Stream every sample of a dataset's recording in file order, in SI per
+/// sample (after `counts_offset`, `counts_scale` and the unit; increments
+/// stay increments), without cutting it into steps: for `allan
+/// --manifest`. [`sample_source`] says what the samples are before any is
+/// read; `progress` gets `(bytes read, total)`.
+///
+/// Layouts: `continuous`, one log or a file per triad (joined on the
+/// accelerometer's stamps as in [`load`]); the per-step and averages
+/// layouts are refused (a recording of several files has no one time
+/// line).
+///
+/// # Errors
+/// As [`load`] for the manifest and the sample files; another layout;
+/// triads of different output kinds.
+pub fn for_each_sample(
+    manifest_path: &Path,
+    progress: &(dyn Fn(u64, u64) + Sync),
+    mut each: impl FnMut(&SampleRow<'_>) -> Result<()>,
+) -> Result<SampleSource> {
+    continuous::for_each_sample(manifest_path, progress, Some(&mut each))
+}
+
+/// What [`for_each_sample`] would read (files, columns, kind, rate),
+/// checked, without reading a sample.
+///
+/// # Errors
+/// As [`for_each_sample`] before its first sample.
+pub fn sample_source(manifest_path: &Path) -> Result<SampleSource> {
+    continuous::for_each_sample(manifest_path, &|_, _| {}, None)
+}
+
 /// A manifest read and checked: everything but the samples.
 struct Resolved {
     manifest_path: PathBuf,
