@@ -57,7 +57,9 @@ struct Sample<'a> {
     label: Option<&'a str>,
 }
 
-/// The plans of a continuous recording's files.
+/// The plans of a continuous recording's files (made once per load, so
+/// the variants' size difference does not matter).
+#[allow(clippy::large_enum_variant)]
 enum Plans {
     /// One file with both triads.
     One(FilePlan),
@@ -947,10 +949,13 @@ pub struct SampleRow<'a> {
     pub x: [f64; CHANNELS],
 }
 
+/// The per-sample callback of [`for_each_sample`].
+type EachSample<'f> = &'f mut dyn FnMut(&SampleRow<'_>) -> Result<()>;
+
 pub(super) fn for_each_sample(
     manifest_path: &Path,
     progress: &(dyn Fn(u64, u64) + Sync),
-    mut each: Option<&mut dyn FnMut(&SampleRow<'_>) -> Result<()>>,
+    mut each: Option<EachSample<'_>>,
 ) -> Result<SampleSource> {
     let r = super::resolve(manifest_path)?;
     let ctx = &r.ctx;
@@ -969,13 +974,9 @@ pub(super) fn for_each_sample(
     }
     let plans = plans(ctx, &r.dir, false)?;
     let main = plans.main();
-    let mut names: [String; CHANNELS] = Default::default();
-    for c in 0..CHANNELS {
-        let plan = match &plans {
-            Plans::Split { gyro, .. } if c < 3 => gyro,
-            _ => main,
-        };
-        names[c] = plan.names[c].clone();
+    let mut names = main.names.clone();
+    if let Plans::Split { gyro, .. } = &plans {
+        names[..3].clone_from_slice(&gyro.names[..3]);
     }
     let source = SampleSource {
         path: main.sel.path.clone(),

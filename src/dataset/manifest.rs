@@ -7,7 +7,11 @@
 //! ranges, or one continuous log segmented automatically. The degenerate
 //! case is a per-position averages CSV (means only).
 //!
-//! Unknown keys are rejected. Paths are relative to the manifest's folder.
+//! Unknown keys are rejected. Paths are relative to the manifest's folder
+//! (absolute paths work too). Files without a header give columns by
+//! 0-based index; a text column can name each row's step; the two triads
+//! can come in separate files, joined on the accelerometer's time stamps
+//! (`docs/dataset.md`).
 //!
 //! ```toml
 //! format_version = 1
@@ -27,8 +31,11 @@
 //! [gyro]
 //! output = "rate"            # rate | increment
 //! unit = "deg/h"             # rate: deg/h, deg/s, rad/s; increment: rad, deg, arcsec
-//! columns = ["gx", "gy", "gz"]
+//! columns = ["gx", "gy", "gz"]   # or [1, 2, 3] with samples.header = false
 //! # counts_scale = 0.06     # raw counts: physical unit per count
+//! # counts_offset = 32768.0 # raw counts: subtracted first (unsigned ADC)
+//! # file = "gyro.txt"       # the triads in separate files (with [accel] file)
+//! # time_column = 0         # this triad's file's time column
 //!
 //! [accel]
 //! output = "rate"            # rate (specific force) | increment (velocity)
@@ -37,17 +44,20 @@
 //!
 //! [samples]
 //! rate_hz = 100.0
-//! # time_column = "t"        # optional, seconds
+//! # time_column = "t"        # optional, seconds (an index without header)
+//! # header = true            # false: no header line, columns by 0-based index
 //! # delimiter = ","
 //! layout = "per-step"        # per-step | continuous | averages
 //! # file = "log.csv.gz"      # continuous: the log; averages: the CSV
-//! # segmentation = "explicit" # continuous: explicit | auto
+//! # segmentation = "explicit" # continuous: explicit | auto | column
+//! # label_column = "part"    # column: the text column naming each row's step
 //!
 //! [[step]]
 //! label = "+y 000"           # must match the procedure's step labels
 //! file = "steps/y000.csv"    # per-step
 //! # rows = [0, 30000]        # continuous+explicit: 0-based sample range, end excluded
 //! # time_s = [0.0, 300.0]    # or a time range (needs time_column)
+//! # column_label = "x_p"     # column segmentation: the file's label (default: label)
 //! ```
 
 use crate::error::{Error, Location, Result};
