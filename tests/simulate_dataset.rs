@@ -291,7 +291,8 @@ fn cli_procedure_show_json() {
         .output()
         .unwrap();
     let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(doc["procedures"].as_array().unwrap().len(), 6);
+    // The shipped procedures (procedures/*.toml, dataset::procedure::BUILTIN).
+    assert_eq!(doc["procedures"].as_array().unwrap().len(), 8);
     let o = strapcal()
         .args(["procedure", "show", "tumble-24", "--up", "+x"])
         .output()
