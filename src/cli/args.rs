@@ -191,8 +191,9 @@ pub struct CheckArgs {
 /// `--units`: display units of text output.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum UnitsArg {
-    /// By magnitude: °/s and % at consumer/industrial MEMS magnitudes
-    /// (rates from 0.01 °/s, errors from 0.1 %), °/h and ppm below.
+    /// By the declared grade (`--grade` or the manifest's `imu_grade`), else
+    /// by magnitude: °/s and % at consumer/industrial MEMS magnitudes (rates
+    /// from 0.01 °/s, errors from 0.1 %), °/h and ppm below.
     Auto,
     /// °/h and ppm.
     Nav,
@@ -201,14 +202,24 @@ pub enum UnitsArg {
 }
 
 impl UnitsArg {
-    /// The units, `auto` deciding from the largest rate (rad/s) and the
-    /// largest dimensionless error shown.
-    pub fn resolve(self, max_rate_rad_s: f64, max_ratio: f64) -> crate::geo::units::DisplayUnits {
+    /// The units, `auto` deciding from the declared IMU grade when there is
+    /// one (navigation and tactical: °/h and ppm; industrial and consumer:
+    /// °/s and %), else from the largest rate (rad/s) and the largest
+    /// dimensionless error shown.
+    pub fn resolve(
+        self,
+        grade: Option<crate::latitude::estimate::Grade>,
+        max_rate_rad_s: f64,
+        max_ratio: f64,
+    ) -> crate::geo::units::DisplayUnits {
         use crate::geo::units::DisplayUnits;
-        match self {
-            UnitsArg::Auto => DisplayUnits::auto(max_rate_rad_s, max_ratio),
-            UnitsArg::Nav => DisplayUnits::Nav,
-            UnitsArg::Mems => DisplayUnits::Mems,
+        use crate::latitude::estimate::Grade;
+        match (self, grade) {
+            (UnitsArg::Auto, Some(Grade::Navigation | Grade::Tactical)) => DisplayUnits::Nav,
+            (UnitsArg::Auto, Some(_)) => DisplayUnits::Mems,
+            (UnitsArg::Auto, None) => DisplayUnits::auto(max_rate_rad_s, max_ratio),
+            (UnitsArg::Nav, _) => DisplayUnits::Nav,
+            (UnitsArg::Mems, _) => DisplayUnits::Mems,
         }
     }
 }

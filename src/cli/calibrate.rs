@@ -135,7 +135,11 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         let doc = CalibrateDoc::new(file, &cal, warnings).with_misfit(misfit);
         print!("{}", to_json(&doc)?);
     } else {
-        print!("{}", table(&cal, &ds, None, display_units(&cal, a.units)));
+        let grade = crate::cli::output::declared_grade(&ds, a.checks.grade);
+        print!(
+            "{}",
+            table(&cal, &ds, None, display_units(&cal, grade, a.units))
+        );
         print!("{}", misfit_table(&misfit));
         if let Some(out) = &a.out {
             println!("\nwrote {}", out.display());
@@ -146,7 +150,11 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
 
 /// The text units of a calibration: `--units`, `auto` deciding from the
 /// largest gyro bias and the largest scale or cross-axis term estimated.
-fn display_units(cal: &CalibrationResult, units: crate::cli::args::UnitsArg) -> DisplayUnits {
+fn display_units(
+    cal: &CalibrationResult,
+    grade: Option<crate::latitude::estimate::Grade>,
+    units: crate::cli::args::UnitsArg,
+) -> DisplayUnits {
     use crate::calibrate::model::ParamKind;
     let (mut rate, mut ratio) = (0.0f64, 0.0f64);
     for (k, p) in cal.model.params.iter().zip(&cal.parameters) {
@@ -159,7 +167,7 @@ fn display_units(cal: &CalibrationResult, units: crate::cli::args::UnitsArg) -> 
             _ => {}
         }
     }
-    units.resolve(rate, ratio)
+    units.resolve(grade, rate, ratio)
 }
 
 /// The human-readable calibration report, parameters in `units`.

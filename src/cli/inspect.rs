@@ -62,7 +62,8 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             st.average.omega_rad_s.norm().max(sd)
         })
         .fold(0.0f64, f64::max);
-    print!("{}", table(&ds, a.units.resolve(max_rate, 0.0)));
+    let grade = crate::cli::output::declared_grade(&ds, a.checks.grade);
+    print!("{}", table(&ds, a.units.resolve(grade, max_rate, 0.0)));
     Ok(())
 }
 

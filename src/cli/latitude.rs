@@ -360,7 +360,7 @@ fn run_dataset(path: &Path, a: &Args, opts: &LatitudeOptions, quiet: bool) -> Re
         let avg = &rep.average;
         // The declared face, unless --up-axis says otherwise.
         let face = a.up_axis.or(Some(step.face()));
-        let mut r = assess_in(
+        let r = assess_in(
             &avg.label,
             &avg.omega_rad_s,
             &avg.f_m_s2,
@@ -371,7 +371,9 @@ fn run_dataset(path: &Path, a: &Args, opts: &LatitudeOptions, quiet: bool) -> Re
             a.body_frame,
         )
         .map_err(|e| e.in_file(&ds.manifest_path))?;
-        r.warnings.extend(rep.warnings.iter().cloned());
+        // The step's own dataset warnings are on stderr and in the JSON
+        // `warnings` already.
+        let _ = rep;
         let sigma = match (avg.omega_sem_rad_s, avg.f_sem_m_s2) {
             (Some(ws), Some(fs)) => sensitivity(&avg.omega_rad_s, &avg.f_m_s2, &opts)
                 .ok()

@@ -153,3 +153,17 @@ pub fn other_imu(
     }
     Ok(out)
 }
+
+/// The grade a dataset's IMU is declared at: `--grade`, else the manifest's
+/// `imu_grade` (already checked when the dataset was read).
+pub fn declared_grade(
+    ds: &crate::dataset::Dataset,
+    flag: Option<crate::latitude::estimate::Grade>,
+) -> Option<crate::latitude::estimate::Grade> {
+    flag.or_else(|| {
+        ds.manifest
+            .imu_grade
+            .as_deref()
+            .and_then(|g| g.parse().ok())
+    })
+}
