@@ -1,15 +1,22 @@
 //! `strapcal apply DATASET --calibration cal.json --out DIR`: write a
-//! corrected dataset — the step averages with the calibration's sensor
-//! errors removed (`ω = (I + M_g)⁻¹(ω̃ − b_g − G_g f)`, `f = (I + M_a)⁻¹(f̃ − b_a)`),
-//! as an averages-layout dataset (`DIR/dataset.toml`, `DIR/averages.csv`,
-//! `DIR/procedure.toml`) that every other command reads. The averages
-//! layout has no integrated turn angles, so turn steps are left out (the
-//! written procedure lists the kept steps). Nothing is written on failure;
-//! the output folder must not be the input's.
+//! corrected dataset with the calibration's sensor errors removed
+//! (`ω = (I + M_g)⁻¹(ω̃ − b_g − G_g f)`, `f = (I + M_a)⁻¹(f̃ − b_a)`).
+//!
+//! By default the corrected **sample log**: the input's layout, files,
+//! columns, units, time stamps and compression, every sample corrected
+//! ([`crate::dataset::write_log`], [`crate::calibrate::correct::SampleCorrector`]),
+//! so every command reads it as it read the input. With `--averages-only`
+//! (and for an input that is itself an averages dataset) the corrected step
+//! averages as an averages-layout dataset (`DIR/dataset.toml`,
+//! `DIR/averages.csv`, `DIR/procedure.toml`; turn steps are left out, the
+//! averages layout having no integrated angles). Both are staged and
+//! published by one rename; nothing is written on failure; the output
+//! folder must not be the input's.
 
-use crate::calibrate::correct::corrected_dataset;
+use crate::calibrate::correct::{corrected_dataset, SampleCorrector};
 use crate::calibrate::file::CalibrationFile;
 use crate::cli::output::LazyBar;
+use crate::dataset::manifest::Layout;
 use crate::dataset::{load, LoadOptions};
 use crate::error::{Error, Location, Result};
 use crate::io::atomic::{ensure_not_input, StagedDir};
@@ -26,6 +33,10 @@ pub struct Args {
     /// Output folder (created; must not be the input dataset's folder).
     #[arg(long)]
     pub out: PathBuf,
+    /// Write only the corrected step averages (an averages-layout dataset)
+    /// instead of the corrected sample log.
+    #[arg(long)]
+    pub averages_only: bool,
     /// Print a JSON summary.
     #[arg(long)]
     pub json: bool,
@@ -75,12 +86,15 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         &[ds.manifest_path.as_path(), a.calibration.as_path()],
         "out",
     )?;
-    let out = corrected_dataset(&ds, &cal, &a.calibration)?;
+    let averages_only = a.averages_only || ds.manifest.samples.layout == Layout::Averages;
     // Replace an existing folder only when it holds nothing but an earlier
     // apply's files (never a user's other files).
-    let ours = |n: &std::ffi::OsStr| out.files.iter().any(|(f, _)| n == f.as_str());
+    let names = ["dataset.toml", "averages.csv", "procedure.toml", "samples"];
     let replace = std::fs::read_dir(out_dir)
-        .map(|d| d.flatten().all(|e| ours(&e.file_name())))
+        .map(|d| {
+            d.flatten()
+                .all(|e| names.iter().any(|n| e.file_name() == *n))
+        })
         .unwrap_or(true);
     let staged = StagedDir::new(
         out_dir,
@@ -91,33 +105,92 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         ],
         replace,
     )?;
-    for (name, bytes) in &out.files {
-        staged.write(name, bytes)?;
-    }
+    let summary = if averages_only {
+        let out = corrected_dataset(&ds, &cal, &a.calibration)?;
+        for (name, bytes) in &out.files {
+            staged.write(name, bytes)?;
+        }
+        Summary {
+            layout: "averages",
+            steps: out.procedure.steps.len(),
+            skipped: out.skipped,
+            files: Vec::new(),
+        }
+    } else {
+        let corrector = SampleCorrector::new(&cal.sensor_errors(), !cal.gyro_absent())?;
+        let separate = ds.manifest.gyro.file.is_some();
+        if separate && corrector.gyro_needs_accel() {
+            return Err(Error::input(
+                Location::argument("calibration"),
+                "the calibration has a gyro g-sensitivity, which needs the specific force of each gyro sample, but this dataset's triads are in separate files: use --averages-only",
+            ));
+        }
+        let map = |x: &mut [f64; 6], dt: Option<f64>| match dt {
+            Some(dt) => corrector.increments(x, dt),
+            None => corrector.rates(x),
+        };
+        let out = crate::dataset::write_log::rewrite_samples(&ds, staged.dir(), &map)?;
+        if let Some((name, bytes)) = &out.procedure_file {
+            staged.write(name, bytes)?;
+        }
+        staged.write("dataset.toml", out.manifest.to_toml_string()?.as_bytes())?;
+        Summary {
+            layout: match ds.manifest.samples.layout {
+                Layout::PerStep => "per-step",
+                _ => "continuous",
+            },
+            steps: ds.procedure.steps.len(),
+            skipped: Vec::new(),
+            files: out.files,
+        }
+    };
     staged.publish()?;
-    let (procedure, skipped) = (out.procedure, out.skipped);
     if a.json {
         let doc = serde_json::json!({
             "format": "strapcal-apply",
             "format_version": 1,
             "out": out_dir,
-            "steps_written": procedure.steps.len(),
-            "turn_steps_left_out": skipped,
+            "layout": summary.layout,
+            "steps_written": summary.steps,
+            "turn_steps_left_out": summary.skipped,
+            "sample_files": summary
+                .files
+                .iter()
+                .map(|(f, n)| serde_json::json!({"file": f, "rows": n}))
+                .collect::<Vec<_>>(),
             "calibration_model": cal.model.to_string(),
             "warnings": warnings,
         });
         print!("{}", crate::io::json::to_json(&doc)?);
-    } else {
+    } else if summary.layout == "averages" {
         println!(
-            "wrote {} ({} steps corrected{})",
+            "wrote {} ({} steps corrected, averages only{})",
             manifest_out.display(),
-            procedure.steps.len(),
-            if skipped.is_empty() {
+            summary.steps,
+            if summary.skipped.is_empty() {
                 String::new()
             } else {
-                format!("; turn steps left out: {}", skipped.join(", "))
+                format!("; turn steps left out: {}", summary.skipped.join(", "))
             }
+        );
+    } else {
+        let rows: u64 = summary.files.iter().map(|(_, n)| n).sum();
+        println!(
+            "wrote {} ({} layout, {} steps, {} corrected samples in {} file(s))",
+            manifest_out.display(),
+            summary.layout,
+            summary.steps,
+            rows,
+            summary.files.len()
         );
     }
     Ok(())
+}
+
+/// What `apply` wrote.
+struct Summary {
+    layout: &'static str,
+    steps: usize,
+    skipped: Vec<String>,
+    files: Vec<(String, u64)>,
 }

@@ -27,6 +27,7 @@ pub mod detect;
 pub mod manifest;
 pub mod procedure;
 pub mod write;
+pub mod write_log;
 
 use crate::dataset::procedure::{Procedure, Step};
 use crate::error::{Error, Location, Result};

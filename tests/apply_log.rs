@@ -1,0 +1,240 @@
+//! `apply` writes a corrected sample log (the real-data issue, item 7):
+//! the input's layout, columns, units, time stamps and compression, every
+//! sample corrected; `--averages-only` keeps the averages dataset.
+//!
+//! References: the correction is affine per sample, so the corrected log's
+//! step means must equal the corrected step means of `--averages-only`
+//! (the same calibration applied to the averages) to rounding; time stamps,
+//! headers and non-IMU cells must be the input's bytes; a simulated
+//! session corrected with a calibration fitted on itself reads its faces at
+//! the simulator's gravity.
+
+mod external;
+
+use assert_cmd::Command;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn ok(args: &[&std::ffi::OsStr]) -> String {
+    let o = Command::cargo_bin("strapcal")
+        .unwrap()
+        .current_dir(root())
+        .arg("--quiet")
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8(o.stdout).unwrap()
+}
+
+fn os(s: &str) -> &std::ffi::OsStr {
+    std::ffi::OsStr::new(s)
+}
+
+fn steps(dataset: &Path) -> Vec<Value> {
+    let out = ok(&[os("inspect"), dataset.as_os_str(), os("--json")]);
+    let doc: Value = serde_json::from_str(&out).unwrap();
+    doc["dataset"]["steps"].as_array().unwrap().clone()
+}
+
+fn vec3(v: &Value) -> [f64; 3] {
+    [0, 1, 2].map(|i| v[i].as_f64().unwrap())
+}
+
+#[test]
+fn corrected_sample_log_keeps_the_layout_and_equals_the_corrected_averages() {
+    let d = tempfile::tempdir().unwrap();
+    let sim = d.path().join("sim");
+    ok(&[
+        os("simulate"),
+        os("--imu"),
+        os("industrial-mems"),
+        os("--procedure"),
+        os("tumble-24"),
+        os("--latitude-deg"),
+        os("50.45"),
+        os("--dwell-s"),
+        os("20"),
+        os("--rate-hz"),
+        os("50"),
+        os("--gzip"),
+        os("--out"),
+        sim.as_os_str(),
+    ]);
+    let cal = d.path().join("cal.json");
+    ok(&[
+        os("calibrate"),
+        sim.as_os_str(),
+        os("--model"),
+        os("full"),
+        os("--g-sensitivity"),
+        os("--out"),
+        cal.as_os_str(),
+    ]);
+    let log = d.path().join("log");
+    let avg = d.path().join("avg");
+    let json = ok(&[
+        os("apply"),
+        sim.as_os_str(),
+        os("--calibration"),
+        cal.as_os_str(),
+        os("--out"),
+        log.as_os_str(),
+        os("--json"),
+    ]);
+    let doc: Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(doc["layout"], "per-step");
+    assert_eq!(doc["sample_files"].as_array().unwrap().len(), 24);
+    ok(&[
+        os("apply"),
+        sim.as_os_str(),
+        os("--calibration"),
+        cal.as_os_str(),
+        os("--out"),
+        avg.as_os_str(),
+        os("--averages-only"),
+    ]);
+    assert!(avg.join("averages.csv").exists());
+    // Same layout, same compression, same header and time stamps.
+    let manifest = std::fs::read_to_string(log.join("dataset.toml")).unwrap();
+    assert!(manifest.contains("per-step") && manifest.contains("(corrected)"));
+    let first = log.join("samples/step-01.csv.gz");
+    let bytes = std::fs::read(&first).unwrap();
+    assert_eq!(&bytes[..2], &[0x1f, 0x8b], "gzip like the input");
+    let text = |p: &Path| {
+        use std::io::Read;
+        let mut s = String::new();
+        flate2::read::MultiGzDecoder::new(std::fs::File::open(p).unwrap())
+            .read_to_string(&mut s)
+            .unwrap();
+        s
+    };
+    let (a, b) = (text(&sim.join("steps/step-01.csv.gz")), text(&first));
+    assert_eq!(a.lines().count(), b.lines().count());
+    assert_eq!(a.lines().next(), b.lines().next(), "header");
+    for (la, lb) in a.lines().zip(b.lines()).skip(1) {
+        assert_eq!(la.split(',').next(), lb.split(',').next(), "time stamp");
+    }
+    // The corrected log's step means = the corrected averages.
+    let (s_log, s_avg) = (steps(&log), steps(&avg));
+    assert_eq!(s_log.len(), 24);
+    for (x, y) in s_log.iter().zip(&s_avg) {
+        assert_eq!(x["average"]["label"], y["average"]["label"]);
+        for key in ["omega_rad_s", "f_m_s2"] {
+            let (p, q) = (vec3(&x["average"][key]), vec3(&y["average"][key]));
+            for k in 0..3 {
+                let tol = 1e-9 * q[k].abs().max(1e-3);
+                assert!(
+                    (p[k] - q[k]).abs() <= tol,
+                    "{key}[{k}]: {} vs {}",
+                    p[k],
+                    q[k]
+                );
+            }
+        }
+    }
+    // The corrected faces read the simulator's gravity on their up axis
+    // (within the table model's residual, 1 mg here).
+    let g: f64 = {
+        let t: Value =
+            serde_json::from_str(&std::fs::read_to_string(sim.join("truth.json")).unwrap())
+                .unwrap();
+        t["site"]["gravity_m_s2"].as_f64().unwrap()
+    };
+    for st in &s_log {
+        let f = vec3(&st["average"]["f_m_s2"]);
+        let norm = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+        assert!(
+            (norm - g).abs() < 0.01,
+            "{}: |f| {norm} vs {g}",
+            st["average"]["label"]
+        );
+    }
+    // The corrected log calibrates to (nearly) no error.
+    let json = ok(&[
+        os("calibrate"),
+        log.as_os_str(),
+        os("--model"),
+        os("full"),
+        os("--json"),
+    ]);
+    let doc: Value = serde_json::from_str(&json).unwrap();
+    for p in doc["calibration"]["parameters"].as_array().unwrap() {
+        let name = p["name"].as_str().unwrap();
+        if name.contains("bias") || name.contains("scale") {
+            let (v, s) = (p["value"].as_f64().unwrap(), p["sigma"].as_f64());
+            if let Some(s) = s {
+                assert!(v.abs() <= 4.0 * s + 1e-12, "{name}: {v} ± {s}");
+            }
+        }
+    }
+}
+
+#[test]
+fn whu_headerless_increments_gzip_log_is_corrected_in_its_own_format() {
+    let Some(gz) = external::external("whu_imu_course/six_position_acc_increments.csv.gz") else {
+        return;
+    };
+    let d = tempfile::tempdir().unwrap();
+    std::fs::copy(
+        root().join("tests/procedures/six-position-whu.toml"),
+        d.path().join("whu.toml"),
+    )
+    .unwrap();
+    let manifest = format!(
+        "format_version = 1\nimu = \"WHU course\"\n[site]\ngravity_m_s2 = 9.7936174\n\
+         [procedure]\npath = \"whu.toml\"\n[gyro]\nabsent = true\n\
+         [accel]\noutput = \"increment\"\nunit = \"m/s\"\ncolumns = [\"dv_x\", \"dv_y\", \"dv_z\"]\n\
+         [samples]\nrate_hz = 200.0\ntime_column = \"t_gps_sow\"\nlayout = \"continuous\"\n\
+         file = \"{}\"\nsegmentation = \"auto\"\n",
+        gz.display()
+    );
+    let ds = d.path().join("whu");
+    std::fs::create_dir_all(&ds).unwrap();
+    std::fs::copy(d.path().join("whu.toml"), ds.join("whu.toml")).unwrap();
+    std::fs::write(ds.join("dataset.toml"), manifest).unwrap();
+    let cal = d.path().join("cal.json");
+    ok(&[
+        os("calibrate"),
+        ds.as_os_str(),
+        os("--out"),
+        cal.as_os_str(),
+    ]);
+    let out = d.path().join("out");
+    ok(&[
+        os("apply"),
+        ds.as_os_str(),
+        os("--calibration"),
+        cal.as_os_str(),
+        os("--out"),
+        out.as_os_str(),
+    ]);
+    let m = std::fs::read_to_string(out.join("dataset.toml")).unwrap();
+    assert!(
+        m.contains("increment") && m.contains("procedure.toml"),
+        "{m}"
+    );
+    let log = out.join("samples/six_position_acc_increments.csv.gz");
+    assert_eq!(&std::fs::read(&log).unwrap()[..2], &[0x1f, 0x8b]);
+    // Read back: six faces, each at the local gravity within the table
+    // model's misfit on this hand-placed recording.
+    let s = steps(&out);
+    assert_eq!(s.len(), 6);
+    for st in &s {
+        let f = vec3(&st["average"]["f_m_s2"]);
+        let norm = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+        assert!(
+            (norm - 9.7936).abs() < 0.1,
+            "{}: {norm}",
+            st["average"]["label"]
+        );
+    }
+}
