@@ -238,3 +238,111 @@ fn whu_headerless_increments_gzip_log_is_corrected_in_its_own_format() {
         );
     }
 }
+
+/// Review findings: a log with rate gyro and increment accelerometer
+/// outputs, no `rate_hz` (the interval from the time column), a comment
+/// after the first data row, CRLF line ends and a BOM: every triad is
+/// corrected by its own kind and every other byte stays where it was.
+#[test]
+fn mixed_rate_and_increment_outputs_comments_and_crlf_stay_in_place() {
+    let d = tempfile::tempdir().unwrap();
+    let sim = d.path().join("sim");
+    ok(&[
+        os("simulate"),
+        os("--imu"),
+        os("industrial-mems"),
+        os("--procedure"),
+        os("tumble-24"),
+        os("--latitude-deg"),
+        os("50.45"),
+        os("--dwell-s"),
+        os("20"),
+        os("--rate-hz"),
+        os("20"),
+        os("--out"),
+        sim.as_os_str(),
+    ]);
+    // Accelerometer as velocity increments over 0.05 s; the manifest
+    // without rate_hz.
+    let m = std::fs::read_to_string(sim.join("dataset.toml")).unwrap();
+    let accel = m.find("[accel]").unwrap();
+    let m = format!(
+        "{}{}",
+        &m[..accel],
+        m[accel..]
+            .replacen("output = \"rate\"", "output = \"increment\"", 1)
+            .replacen("unit = \"m/s2\"", "unit = \"m/s\"", 1)
+    );
+    let m: String = m
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("rate_hz"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(sim.join("dataset.toml"), m).unwrap();
+    for k in 1..=24 {
+        let f = sim.join(format!("steps/step-{k:02}.csv"));
+        let text = std::fs::read_to_string(&f).unwrap();
+        let mut out = String::from("\u{feff}");
+        for (i, l) in text.lines().enumerate() {
+            if i == 0 {
+                out.push_str(l);
+            } else {
+                let mut c: Vec<String> = l.split(',').map(str::to_string).collect();
+                for j in 4..7 {
+                    let v: f64 = c[j].parse().unwrap();
+                    c[j] = format!("{:e}", v * 0.05);
+                }
+                out.push_str(&c.join(","));
+            }
+            out.push_str("\r\n");
+            if i == 1 {
+                out.push_str("# note after the first row\r\n");
+            }
+        }
+        std::fs::write(&f, out).unwrap();
+    }
+    let cal = d.path().join("cal.json");
+    ok(&[
+        os("calibrate"),
+        sim.as_os_str(),
+        os("--model"),
+        os("full"),
+        os("--out"),
+        cal.as_os_str(),
+    ]);
+    let out = d.path().join("out");
+    ok(&[
+        os("apply"),
+        sim.as_os_str(),
+        os("--calibration"),
+        cal.as_os_str(),
+        os("--out"),
+        out.as_os_str(),
+    ]);
+    let a = std::fs::read(sim.join("steps/step-01.csv")).unwrap();
+    let b = std::fs::read(out.join("samples/step-01.csv")).unwrap();
+    let (ta, tb) = (String::from_utf8(a).unwrap(), String::from_utf8(b).unwrap());
+    assert!(tb.starts_with('\u{feff}'), "BOM kept");
+    let la: Vec<&str> = ta.split("\r\n").collect();
+    let lb: Vec<&str> = tb.split("\r\n").collect();
+    assert_eq!(la.len(), lb.len(), "CRLF kept on every line");
+    assert_eq!(la[0], lb[0]);
+    assert_eq!(lb[2], "# note after the first row", "comment in place");
+    // Recalibrated, the corrected log has no gyro or accelerometer bias
+    // left (within 4σ): each triad was corrected by its own kind.
+    let json = ok(&[
+        os("calibrate"),
+        out.as_os_str(),
+        os("--model"),
+        os("full"),
+        os("--json"),
+    ]);
+    let doc: Value = serde_json::from_str(&json).unwrap();
+    for p in doc["calibration"]["parameters"].as_array().unwrap() {
+        let name = p["name"].as_str().unwrap();
+        if name.contains("bias") {
+            let (v, s) = (p["value"].as_f64().unwrap(), p["sigma"].as_f64().unwrap());
+            assert!(v.abs() <= 4.0 * s, "{name}: {v} ± {s}");
+        }
+    }
+}

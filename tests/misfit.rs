@@ -9,7 +9,7 @@
 //! errors is described by the `full` model (the simulator's error model);
 //! one step's accelerometer column offset by 0.05 m/s² is that step alone;
 //! imucal's hand-made Ferraris session leaves its z faces 0.013 m/s² from g
-//! (the model-free figure) against a few mm/s² of scatter.
+//! (the model-free figure) against about 2 mm/s² of scatter.
 
 mod external;
 
@@ -107,7 +107,7 @@ fn a_hand_held_tumble_is_a_misfit_with_its_causes() {
     assert_eq!(doc["misfit"]["flagged"], true);
     let accel = group(&doc, "accel");
     // Needed ≈ g·1.5° ≈ 0.26 m/s² (RMS over axes, less what the fit
-    // absorbs), supported ≈ 1e-3 m/s².
+    // absorbs), supported ≈ 7e-4 m/s².
     let ratio = accel["ratio"].as_f64().unwrap();
     assert!(ratio > 30.0, "accel ratio {ratio}");
     assert!(doc["warnings"].to_string().contains("misfit"));
@@ -221,7 +221,7 @@ fn imucal_hand_made_ferraris_session_is_flagged() {
     let doc: Value = serde_json::from_str(&json).unwrap();
     assert_eq!(doc["misfit"]["flagged"], true, "{}", doc["misfit"]);
     let r = group(&doc, "accel")["ratio"].as_f64().unwrap();
-    // Measured 5.0 (0.0167 m/s² needed, 0.0033 supported).
+    // Measured 10.2 (0.0167 m/s² needed, 0.0016 supported).
     assert!(r > 3.0, "accel ratio {r}");
     assert!(err.contains("hand-held"), "{err}");
 }

@@ -11,10 +11,13 @@
 //! * needed, per group: the RMS over the group's observations of the σ the
 //!   fit used, √(SEM² + floor²);
 //! * supported, per group: the RMS over the same observations of the
-//!   scatter a step mean shows by itself — the larger of its SEM and the
-//!   standard deviation of the step's sub-window means from the dataset's
-//!   static check (white noise and in-run drift together,
-//!   [`crate::dataset::StaticCheck`]), or, when an Allan analysis is given,
+//!   scatter a whole-step mean shows by itself. From the dataset's static
+//!   check ([`crate::dataset::StaticCheck`]): with `s` the standard
+//!   deviation of the step's `W` sub-window means and `SEM` the step
+//!   mean's white-noise standard error, √(SEM² + max(s² − W·SEM², 0)) —
+//!   the white part averages down over the step, the excess of the
+//!   sub-window scatter over white noise (in-run drift) does not. Or, when
+//!   an Allan analysis is given,
 //!   the Allan deviation of the axis at τ = the step's duration (IEEE Std
 //!   952-1997: the expected scatter of successive τ-means). Steps without
 //!   either figure (turns, rate segments, averages files) are left out.
@@ -36,10 +39,10 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 
 /// Ratio of the needed to the supported scatter above which the check
-/// reports a misfit. Sub-window scatter already holds √(windows)× the white
-/// noise of a whole-step mean and the in-run drift, so a fitting model
-/// stays near or below 1; 3 leaves room for the scatter estimate's own
-/// uncertainty (16 sub-windows: ±18 % at 1σ).
+/// reports a misfit. A model that describes the data reads about 1 (the
+/// shipped simulated tumbles with the `full` model: 0.7–1.2); 3 leaves room
+/// for the scatter estimate's own uncertainty (16 sub-windows: ±18 % at 1σ)
+/// and for drift between steps that a step's own sub-windows do not show.
 pub const MISFIT_RATIO_MAX: f64 = 3.0;
 
 /// A step is an outlier when its largest |standardized residual| exceeds
@@ -78,9 +81,26 @@ impl Supported {
                 continue;
             };
             let mut sc = StepScatter::default();
+            let w = c.windows as f64;
+            // The scatter of a whole-step mean: the white part averages
+            // down over the step (its SEM), the excess of the sub-window
+            // scatter over white noise (in-run drift) does not.
+            let whole = |scatter: f64, sem: Option<f64>| -> f64 {
+                match sem {
+                    Some(sem) if sem.is_finite() && sem > 0.0 => {
+                        (sem * sem + (scatter * scatter - w * sem * sem).max(0.0)).sqrt()
+                    }
+                    _ => scatter,
+                }
+            };
             for a in 0..3 {
-                sc.accel_m_s2[a] = Some(c.window_scatter_f_m_s2[a]);
-                sc.gyro_rad_s[a] = c.window_scatter_omega_rad_s.map(|w| w[a]);
+                sc.accel_m_s2[a] = Some(whole(
+                    c.window_scatter_f_m_s2[a],
+                    s.average.f_sem_m_s2.map(|v| v[a]),
+                ));
+                sc.gyro_rad_s[a] = c
+                    .window_scatter_omega_rad_s
+                    .map(|ws| whole(ws[a], s.average.omega_sem_rad_s.map(|v| v[a])));
             }
             steps.insert(s.average.label.clone(), sc);
         }

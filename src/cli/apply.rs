@@ -125,10 +125,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
                 "the calibration has a gyro g-sensitivity, which needs the specific force of each gyro sample, but this dataset's triads are in separate files: use --averages-only",
             ));
         }
-        let map = |x: &mut [f64; 6], dt: Option<f64>| match dt {
-            Some(dt) => corrector.increments(x, dt),
-            None => corrector.rates(x),
-        };
+        let map = |x: &mut [f64; 6]| corrector.rates(x);
         let out = crate::dataset::write_log::rewrite_samples(&ds, staged.dir(), &map)?;
         if let Some((name, bytes)) = &out.procedure_file {
             staged.write(name, bytes)?;

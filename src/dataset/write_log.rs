@@ -12,11 +12,12 @@
 //! columns) is copied as read. Each file is streamed: memory does not grow
 //! with its length.
 //!
-//! The map receives each row's values in SI (`[ωx ωy ωz fx fy fz]`, rad/s
-//! and m/s², or rad and m/s for increment outputs together with the sample
-//! interval `dt_s`, from `samples.rate_hz` or else the time column). In a
-//! file that holds one triad only (triads in separate files) the other
-//! triad's values are zero.
+//! The map receives each row's values as SI rates (`[ωx ωy ωz fx fy fz]`,
+//! rad/s and m/s²): a triad of increment outputs is divided by the sample
+//! interval (`samples.rate_hz`, else the time column) before the map and
+//! multiplied by it after, each triad by its own kind. In a file that holds
+//! one triad only (triads in separate files) the other triad's values are
+//! zero.
 //!
 //! Output files are named `samples/NAME` after their input file's name
 //! (numbered when two inputs share a name); the written manifest points at
@@ -78,7 +79,7 @@ enum FileKey {
 pub fn rewrite_samples(
     ds: &Dataset,
     out_dir: &Path,
-    map: &dyn Fn(&mut [f64; CHANNELS], Option<f64>),
+    map: &dyn Fn(&mut [f64; CHANNELS]),
 ) -> Result<Rewritten> {
     let m = &ds.manifest;
     if m.samples.layout == Layout::Averages {
@@ -245,6 +246,11 @@ struct Pending {
     line_no: u64,
     cells: Vec<String>,
     t: Option<f64>,
+    /// The row's line end (`\n` or `\r\n`) and a byte-order mark before it.
+    eol: &'static str,
+    bom: bool,
+    /// Comment and blank lines read after it, written after it.
+    trailing: Vec<u8>,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -255,7 +261,7 @@ fn rewrite_file(
     has_header: bool,
     decode: [ChannelDecode; 2],
     rate_hz: Option<f64>,
-    map: &dyn Fn(&mut [f64; CHANNELS], Option<f64>),
+    map: &dyn Fn(&mut [f64; CHANNELS]),
 ) -> Result<u64> {
     let input = crate::io::open::open(&job.source)?;
     let gzip = input.is_gzip();
@@ -298,9 +304,21 @@ fn rewrite_file(
             if !text::is_comment(content) {
                 header_seen = true;
             }
-            w.write_all(&buf).map_err(wio)?;
+            match pending.as_mut() {
+                // Kept in place: after the row still waiting for its interval.
+                Some(p) => p.trailing.extend_from_slice(&buf),
+                None => w.write_all(&buf).map_err(wio)?,
+            }
             continue;
         }
+        let eol = if buf.ends_with(b"\r\n") {
+            "\r\n"
+        } else if buf.ends_with(b"\n") {
+            "\n"
+        } else {
+            ""
+        };
+        let bom = line_no == 1 && body.len() != content.len();
         let line = std::str::from_utf8(content).map_err(|_| {
             Error::input(
                 Location::file(&src).line(line_no),
@@ -314,34 +332,54 @@ fn rewrite_file(
             None => None,
         };
         let needs_dt = increment.iter().any(|&i| i) && dt_nominal.is_none();
-        if needs_dt {
+        let dt = if needs_dt {
             if let Some(p) = pending.take() {
                 let dt = t.zip(p.t).map(|(b, a)| b - a);
-                let line = emit(job, p.cells, dt, decode, map, &src, p.line_no, delimiter)?;
-                w.write_all(line.as_bytes()).map_err(wio)?;
+                let row = emit(
+                    job, p.cells, dt, decode, map, &src, p.line_no, delimiter, p.eol,
+                )?;
+                if p.bom {
+                    w.write_all(b"\xEF\xBB\xBF").map_err(wio)?;
+                }
+                w.write_all(row.as_bytes()).map_err(wio)?;
+                w.write_all(&p.trailing).map_err(wio)?;
                 rows += 1;
             }
             if prev_t.is_none() {
-                pending = Some(Pending { line_no, cells, t });
+                pending = Some(Pending {
+                    line_no,
+                    cells,
+                    t,
+                    eol,
+                    bom,
+                    trailing: Vec::new(),
+                });
                 prev_t = t;
                 continue;
             }
             let dt = t.zip(prev_t).map(|(b, a)| b - a);
             prev_t = t;
-            let line = emit(job, cells, dt, decode, map, &src, line_no, delimiter)?;
-            w.write_all(line.as_bytes()).map_err(wio)?;
+            dt
         } else {
-            let line = emit(
-                job, cells, dt_nominal, decode, map, &src, line_no, delimiter,
-            )?;
-            w.write_all(line.as_bytes()).map_err(wio)?;
+            dt_nominal
+        };
+        let row = emit(job, cells, dt, decode, map, &src, line_no, delimiter, eol)?;
+        if bom {
+            w.write_all(b"\xEF\xBB\xBF").map_err(wio)?;
         }
+        w.write_all(row.as_bytes()).map_err(wio)?;
         rows += 1;
     }
     if let Some(p) = pending.take() {
-        // A single-row file: no interval to take; the rate outputs need none.
-        let line = emit(job, p.cells, None, decode, map, &src, p.line_no, delimiter)?;
-        w.write_all(line.as_bytes()).map_err(wio)?;
+        // A single-row file: no interval to take (an error for increments).
+        let row = emit(
+            job, p.cells, None, decode, map, &src, p.line_no, delimiter, p.eol,
+        )?;
+        if p.bom {
+            w.write_all(b"\xEF\xBB\xBF").map_err(wio)?;
+        }
+        w.write_all(row.as_bytes()).map_err(wio)?;
+        w.write_all(&p.trailing).map_err(wio)?;
         rows += 1;
     }
     w.flush().map_err(wio)?;
@@ -373,10 +411,11 @@ fn emit(
     mut cells: Vec<String>,
     dt: Option<f64>,
     decode: [ChannelDecode; 2],
-    map: &dyn Fn(&mut [f64; CHANNELS], Option<f64>),
+    map: &dyn Fn(&mut [f64; CHANNELS]),
     src: &Path,
     line_no: u64,
     delimiter: Delimiter,
+    eol: &str,
 ) -> Result<String> {
     let mut x = [0.0; CHANNELS];
     for c in 0..CHANNELS {
@@ -396,7 +435,23 @@ fn emit(
     } else {
         None
     };
-    map(&mut x, dt);
+    // Increment triads as rates over dt, each triad by its own kind.
+    let per = |c: usize| -> Option<f64> {
+        (job.fields[c].is_some() && decode[c / 3].increment)
+            .then_some(dt)
+            .flatten()
+    };
+    for c in 0..CHANNELS {
+        if let Some(dt) = per(c) {
+            x[c] /= dt;
+        }
+    }
+    map(&mut x);
+    for c in 0..CHANNELS {
+        if let Some(dt) = per(c) {
+            x[c] *= dt;
+        }
+    }
     for c in 0..CHANNELS {
         if let Some(k) = job.fields[c] {
             let d = decode[c / 3];
@@ -431,6 +486,6 @@ fn emit(
             line.push_str(c);
         }
     }
-    line.push('\n');
+    line.push_str(eol);
     Ok(line)
 }

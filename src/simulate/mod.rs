@@ -202,6 +202,15 @@ impl SimConfig {
     /// issue's R5: 1e300″ of mounting error wrote NaN into every sample).
     fn validate(&self) -> Result<()> {
         let bad = |option: &str, msg: String| Err(Error::input(Location::argument(option), msg));
+        if !self.procedure.declares_faces() {
+            return bad(
+                "procedure",
+                format!(
+                    "procedure '{}' has free positions without declared attitudes: the simulator needs a procedure with faces (e.g. tumble-24)",
+                    self.procedure.name
+                ),
+            );
+        }
         if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 1e5) {
             return bad(
                 "rate_hz",
@@ -273,11 +282,15 @@ impl SimConfig {
             ("placement_error_deg", t.placement_error_sigma_rad),
         ] {
             if v > MAX_TABLE_ERROR_RAD {
+                let given = if option == "placement_error_deg" {
+                    format!("{:.4e}°", v.to_degrees())
+                } else {
+                    format!("{:.4e}″", v.to_degrees() * 3600.0)
+                };
                 return bad(
                     option,
                     format!(
-                        "{:.4e}″ is not a table or mounting error: expected at most {arcsec}″ (10°) per angle",
-                        v.to_degrees() * 3600.0
+                        "{given} is not a table or mounting error: expected at most {arcsec}″ (10°) per angle"
                     ),
                 );
             }
