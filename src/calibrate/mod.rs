@@ -22,6 +22,7 @@
 pub mod correct;
 pub mod faces;
 pub mod file;
+pub mod free;
 pub mod misfit;
 pub mod model;
 pub mod observability;

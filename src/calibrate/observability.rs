@@ -78,7 +78,7 @@ const SVD_MAX_ITERATIONS: usize = 10_000;
 /// iteration does not converge within [`SVD_MAX_ITERATIONS`]. The
 /// tolerance is nalgebra's own default for `svd` (5 ε), so results are
 /// bit-identical to the unbounded call.
-fn bounded_svd(m: &DMatrix<f64>, vectors: bool) -> Option<nalgebra::SVD<f64, Dyn, Dyn>> {
+pub(crate) fn bounded_svd(m: &DMatrix<f64>, vectors: bool) -> Option<nalgebra::SVD<f64, Dyn, Dyn>> {
     if !m.iter().all(|v| v.is_finite()) {
         return None;
     }

@@ -1,0 +1,785 @@
+//! Accelerometer calibration without a precise table: the free-fixture
+//! ("multi-position, unknown attitude") model of Tedaldi, Pretto &
+//! Menegatti, "A robust and easy to implement method for IMU calibration
+//! without external equipments", ICRA 2014 (imu_tk), §III-A and §IV-A.
+//!
+//! **Groundwork only**: `calibrate --fixture free` does not use this module
+//! yet, no file format carries its result, and the gyro half of the method
+//! (integrating the gyro over the motions between positions, §IV-B) is not
+//! here.
+//!
+//! # Frames and units
+//! * *Sensor frame* (AF): the accelerometer's own, generally non-orthogonal,
+//!   axes; the measured mean specific force `f̃` of a position is in it, in
+//!   m/s² (SI, as everywhere inside the library).
+//! * *Calibrated frame* (BF): orthonormal, defined from the sensor axes by
+//!   the triangular misalignment below (x_B = x_AF, y_B in the plane of
+//!   x_AF and y_AF). The attitude of BF relative to the Earth at each
+//!   position is unknown and never estimated: only `|f|` is used.
+//! * Angles in rad (small-angle entries of `T`), scale factors
+//!   dimensionless, biases in m/s².
+//!
+//! # Model (paper eq. 8–10, with imu_tk's sign convention)
+//! ```text
+//! f_cal = T K (f̃ − b)
+//!
+//!     ⎡ 1  −α_yz   α_zy ⎤         ⎡ 1+s_x              ⎤
+//! T = ⎢ 0    1    −α_zx ⎥     K = ⎢       1+s_y        ⎥
+//!     ⎣ 0    0      1   ⎦         ⎣             1+s_z  ⎦
+//! ```
+//! Parameter vector (this order everywhere, [`PARAM_NAMES`]):
+//! `[α_yz, α_zy, α_zx, s_x, s_y, s_z, b_x, b_y, b_z]`.
+//!
+//! # Why three angles, and why this makes the model identifiable
+//! A general linear accelerometer error is `f_cal = M (f̃ − b)` with `M`
+//! any 3×3 matrix (9 entries). At a static position the true specific
+//! force is `R_k g_up` with an unknown rotation `R_k`, so the data fix
+//! only `|M (f̃ − b)| = g`; that is unchanged by `M → Q M` for any rotation
+//! `Q`, so 3 of the 9 entries of `M` are not observable. The QR
+//! decomposition `M = Q U` (`U` upper triangular with positive diagonal)
+//! is unique, so choosing `M` upper triangular removes exactly those 3
+//! degrees of freedom: `U = T K` with `T` unit upper triangular (the three
+//! angles α_yz, α_zy, α_zx) and `K` the positive diagonal. Geometrically,
+//! `T`'s first column `(1, 0, 0)` says the sensor x axis *is* the
+//! calibrated x axis, its second column says the sensor y axis lies in the
+//! calibrated x–y plane (one angle, α_yz, between them off 90°), and its
+//! third column gives the sensor z axis two angles (α_zy about y, α_zx
+//! about x). Fixing the frame this way is the paper's eq. 8: three
+//! rotations are absorbed by the unknown attitudes, leaving 3 + 3 + 3 = 9
+//! identifiable parameters, provided the positions span the sphere (see
+//! [`DesignCheck`]).
+//!
+//! # Cost (paper eq. 10)
+//! `χ² = Σ_k ((|f_cal,k| − g)/σ_k)²`, `σ_k` the standard error of `|f̃_k|`
+//! propagated from the per-axis SEMs of the position's mean, `σ_k² = Σ_i
+//! (f̃_k,i/|f̃_k|)² sem_k,i²` (the paper weights all positions equally; the
+//! SEM weighting is this crate's default, so that a short, noisy hold
+//! counts less; [`Weighting::Uniform`] gives the paper's cost).
+//! Fitted by [`crate::solver::lm`] with the analytic Jacobian of
+//! [`FreeAccelProblem::jacobian_matrix`], started at `b = 0`, `s = 0`,
+//! `T = I`.
+//!
+//! # Uncertainty
+//! Covariance `(JᵀJ)⁻¹ · χ²/dof` from the weighted Jacobian at the solution
+//! (`dof = N − 9`): the scaling by the reduced χ² makes the σ honest when
+//! the SEMs understate the scatter about the model (e.g. position-dependent
+//! errors the model lacks). Rank and condition number come from the SVD of
+//! the column-normalised Jacobian.
+
+use crate::calibrate::observability::{bounded_svd, RANK_TOL};
+use crate::dataset::Dataset;
+use crate::error::{Error, Location, Result};
+use crate::solver::lm::{minimize, LmError, LmOptions, Termination};
+use argmin::core::{Error as ArgminError, Jacobian, Operator};
+use nalgebra::{DMatrix, DVector, Matrix3, SymmetricEigen, Vector3};
+
+/// Number of parameters of the accelerometer model.
+pub const N_PARAMS: usize = 9;
+
+/// Names of the parameters, in the order of the parameter vector.
+pub const PARAM_NAMES: [&str; N_PARAMS] = [
+    "accel.misalignment.yz",
+    "accel.misalignment.zy",
+    "accel.misalignment.zx",
+    "accel.scale.x",
+    "accel.scale.y",
+    "accel.scale.z",
+    "accel.bias.x",
+    "accel.bias.y",
+    "accel.bias.z",
+];
+
+/// Smallest eigenvalue of the mean direction dyad `(1/N) Σ u_k u_kᵀ` (its
+/// eigenvalues sum to 1; 1/3 each for directions covering the sphere
+/// evenly) below which [`DesignCheck::warning`] is raised: 0.05 is a mean
+/// squared component of 0.05 along the weakest direction, as when every
+/// measured gravity direction lies within about 13° (asin √0.05) of one
+/// plane. Then the scale and bias along the plane's normal are determined
+/// only through small projections, and their σ grow accordingly.
+pub const DESIGN_MIN_EIGENVALUE: f64 = 0.05;
+
+/// Fewest positions for a fit: one more than the parameters, so that the
+/// reduced χ² (and hence the σ) is defined.
+pub const MIN_POSITIONS: usize = N_PARAMS + 1;
+
+/// One static position: the mean specific force in the sensor frame and
+/// the standard error of its norm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FreePosition {
+    /// Mean measured specific force `f̃`, sensor frame, m/s².
+    pub f_m_s2: Vector3<f64>,
+    /// Standard error of `|f̃|`, m/s² (positive).
+    pub sem_norm_m_s2: f64,
+}
+
+impl FreePosition {
+    /// A position from its mean and per-axis SEMs, `σ² = Σ (f̃_i/|f̃|)² sem_i²`.
+    ///
+    /// # Errors
+    /// Non-finite or zero `f`, or SEMs that are not finite and positive in
+    /// the norm.
+    pub fn from_mean(f_m_s2: Vector3<f64>, sem_m_s2: Vector3<f64>) -> Result<Self> {
+        let n = f_m_s2.norm();
+        if !(n.is_finite() && n > 0.0) {
+            return Err(Error::input(
+                Location::field("f_m_s2"),
+                format!("specific force {f_m_s2:?} is not a finite non-zero vector"),
+            ));
+        }
+        let u = f_m_s2 / n;
+        let s2: f64 = (0..3).map(|i| (u[i] * sem_m_s2[i]).powi(2)).sum();
+        let sem = s2.sqrt();
+        if !(sem.is_finite() && sem > 0.0) {
+            return Err(Error::input(
+                Location::field("f_sem_m_s2"),
+                format!("SEM {sem_m_s2:?} gives no positive finite SEM of |f|"),
+            ));
+        }
+        Ok(FreePosition {
+            f_m_s2,
+            sem_norm_m_s2: sem,
+        })
+    }
+}
+
+/// The static positions of a dataset (every step of kind `static`, in
+/// order), with their SEMs.
+///
+/// # Errors
+/// A static step without accelerometer SEMs (an averages dataset that
+/// gives none), or with a non-finite mean.
+pub fn positions_from_dataset(ds: &Dataset) -> Result<Vec<FreePosition>> {
+    let mut out = Vec::new();
+    for s in ds.steps.iter().filter(|s| s.kind == "static") {
+        let a = &s.average;
+        let sem = a.f_sem_m_s2.ok_or_else(|| {
+            Error::input(
+                Location::field(format!("step '{}'", a.label)),
+                "no accelerometer SEM: the free-fixture fit weights each position by it",
+            )
+        })?;
+        out.push(
+            FreePosition::from_mean(a.f_m_s2, sem)
+                .map_err(|e| relabel(e, &format!("step '{}'", a.label)))?,
+        );
+    }
+    Ok(out)
+}
+
+fn relabel(e: Error, field: &str) -> Error {
+    match e {
+        Error::Input { message, .. } => Error::input(Location::field(field), message),
+        other => other,
+    }
+}
+
+/// The nine parameters of [`FreeAccelParams::calibrate`]'s model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FreeAccelParams {
+    /// `[α_yz, α_zy, α_zx]`, rad (entries of `T`, see the module docs).
+    pub misalignment_rad: [f64; 3],
+    /// Scale errors `s` (`K = diag(1 + s)`), dimensionless.
+    pub scale: Vector3<f64>,
+    /// Bias `b`, sensor frame, m/s².
+    pub bias_m_s2: Vector3<f64>,
+}
+
+impl Default for FreeAccelParams {
+    /// The start of the fit: `T = I`, `s = 0`, `b = 0`.
+    fn default() -> Self {
+        FreeAccelParams {
+            misalignment_rad: [0.0; 3],
+            scale: Vector3::zeros(),
+            bias_m_s2: Vector3::zeros(),
+        }
+    }
+}
+
+impl FreeAccelParams {
+    /// From the parameter vector (order of [`PARAM_NAMES`]).
+    pub fn from_slice(x: &[f64; N_PARAMS]) -> Self {
+        FreeAccelParams {
+            misalignment_rad: [x[0], x[1], x[2]],
+            scale: Vector3::new(x[3], x[4], x[5]),
+            bias_m_s2: Vector3::new(x[6], x[7], x[8]),
+        }
+    }
+
+    /// The parameter vector (order of [`PARAM_NAMES`]).
+    pub fn to_array(&self) -> [f64; N_PARAMS] {
+        let [a, b, c] = self.misalignment_rad;
+        [
+            a,
+            b,
+            c,
+            self.scale.x,
+            self.scale.y,
+            self.scale.z,
+            self.bias_m_s2.x,
+            self.bias_m_s2.y,
+            self.bias_m_s2.z,
+        ]
+    }
+
+    /// The misalignment `T` (paper eq. 8, imu_tk's signs).
+    pub fn t(&self) -> Matrix3<f64> {
+        let [yz, zy, zx] = self.misalignment_rad;
+        Matrix3::new(1.0, -yz, zy, 0.0, 1.0, -zx, 0.0, 0.0, 1.0)
+    }
+
+    /// The scale matrix `K = diag(1 + s)`.
+    pub fn k(&self) -> Matrix3<f64> {
+        Matrix3::from_diagonal(&self.scale.add_scalar(1.0))
+    }
+
+    /// Calibrated specific force `f_cal = T K (f̃ − b)`, m/s² (paper eq. 9).
+    pub fn calibrate(&self, f_m_s2: &Vector3<f64>) -> Vector3<f64> {
+        self.t() * self.k() * (f_m_s2 - self.bias_m_s2)
+    }
+}
+
+/// How the positions are weighted in the cost.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Weighting {
+    /// By the SEM of each position's `|f̃|` (the default; see the module
+    /// docs).
+    #[default]
+    Sem,
+    /// All positions alike (σ_k = 1 m/s²), as the paper's eq. 10 and
+    /// imu_tk: minimises the RMS of `|f_cal| − g` itself. Preferable when
+    /// the misfit is dominated by model errors rather than by noise
+    /// (χ²/dof ≫ 1 under [`Weighting::Sem`]), since the SEMs then only
+    /// say which holds were long, not which fit the model better.
+    Uniform,
+}
+
+/// The weighted least-squares problem, for argmin: residuals
+/// `(|T K (f̃_k − b)| − g)/σ_k` and their analytic Jacobian.
+#[derive(Debug, Clone)]
+pub struct FreeAccelProblem<'a> {
+    positions: &'a [FreePosition],
+    gravity_m_s2: f64,
+    weighting: Weighting,
+}
+
+impl<'a> FreeAccelProblem<'a> {
+    /// The problem for these positions and local gravity (m/s²), weighted
+    /// by the SEMs.
+    pub fn new(positions: &'a [FreePosition], gravity_m_s2: f64) -> Self {
+        Self::with_weighting(positions, gravity_m_s2, Weighting::Sem)
+    }
+
+    /// The problem with a chosen [`Weighting`].
+    pub fn with_weighting(
+        positions: &'a [FreePosition],
+        gravity_m_s2: f64,
+        weighting: Weighting,
+    ) -> Self {
+        FreeAccelProblem {
+            positions,
+            gravity_m_s2,
+            weighting,
+        }
+    }
+
+    fn sigma(&self, q: &FreePosition) -> f64 {
+        match self.weighting {
+            Weighting::Sem => q.sem_norm_m_s2,
+            Weighting::Uniform => 1.0,
+        }
+    }
+
+    /// Weighted residuals at parameter vector `x` (length [`N_PARAMS`]).
+    pub fn residuals(&self, x: &[f64]) -> DVector<f64> {
+        let p = params_of(x);
+        DVector::from_iterator(
+            self.positions.len(),
+            self.positions
+                .iter()
+                .map(|q| (p.calibrate(&q.f_m_s2).norm() - self.gravity_m_s2) / self.sigma(q)),
+        )
+    }
+
+    /// Analytic Jacobian of [`Self::residuals`] (N × 9).
+    ///
+    /// # Formula
+    /// With `v = f̃ − b`, `w = K v`, `h = T w`, `û = h/|h|`:
+    /// `∂|h|/∂b = −ûᵀ T K`, `∂|h|/∂s_i = (ûᵀ T)_i v_i`,
+    /// `∂|h|/∂α_yz = −û_x w_y`, `∂|h|/∂α_zy = û_x w_z`,
+    /// `∂|h|/∂α_zx = −û_y w_z`; each row divided by `σ_k`. A position whose
+    /// calibrated force is zero (no direction) gets a zero row.
+    pub fn jacobian_matrix(&self, x: &[f64]) -> DMatrix<f64> {
+        let p = params_of(x);
+        let (t, k) = (p.t(), p.k());
+        let mut j = DMatrix::zeros(self.positions.len(), N_PARAMS);
+        for (r, q) in self.positions.iter().enumerate() {
+            let v = q.f_m_s2 - p.bias_m_s2;
+            let w = k * v;
+            let h = t * w;
+            let n = h.norm();
+            if !(n.is_finite() && n > 0.0) {
+                continue;
+            }
+            let u = h / n;
+            let ut = t.transpose() * u; // (ûᵀ T)ᵀ
+            let utk = k * ut; // (ûᵀ T K)ᵀ, K diagonal
+            let row = [
+                -u.x * w.y,
+                u.x * w.z,
+                -u.y * w.z,
+                ut.x * v.x,
+                ut.y * v.y,
+                ut.z * v.z,
+                -utk.x,
+                -utk.y,
+                -utk.z,
+            ];
+            for (c, d) in row.iter().enumerate() {
+                j[(r, c)] = d / self.sigma(q);
+            }
+        }
+        j
+    }
+}
+
+fn params_of(x: &[f64]) -> FreeAccelParams {
+    let mut a = [0.0; N_PARAMS];
+    for (d, s) in a.iter_mut().zip(x) {
+        *d = *s;
+    }
+    FreeAccelParams::from_slice(&a)
+}
+
+impl Operator for FreeAccelProblem<'_> {
+    type Param = DVector<f64>;
+    type Output = DVector<f64>;
+    fn apply(&self, x: &DVector<f64>) -> std::result::Result<DVector<f64>, ArgminError> {
+        Ok(self.residuals(x.as_slice()))
+    }
+}
+
+impl Jacobian for FreeAccelProblem<'_> {
+    type Param = DVector<f64>;
+    type Jacobian = DMatrix<f64>;
+    fn jacobian(&self, x: &DVector<f64>) -> std::result::Result<DMatrix<f64>, ArgminError> {
+        Ok(self.jacobian_matrix(x.as_slice()))
+    }
+}
+
+/// One fitted parameter.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FreeParameter {
+    /// Name ([`PARAM_NAMES`]).
+    pub name: &'static str,
+    /// Value, SI (rad, dimensionless, m/s²).
+    pub value: f64,
+    /// 1σ, SI, scaled by √(χ²/dof); `None` when the Jacobian is rank
+    /// deficient (the parameter is then not determined by these positions).
+    pub sigma: Option<f64>,
+}
+
+/// How well the measured directions cover the sphere.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DesignCheck {
+    /// Eigenvalues of `(1/N) Σ u_k u_kᵀ`, ascending (sum 1).
+    pub eigenvalues: [f64; 3],
+    /// Unit eigenvector of the smallest eigenvalue, sensor frame: the
+    /// direction gravity was seen along least.
+    pub weakest_direction: Vector3<f64>,
+    /// Set when the smallest eigenvalue is below [`DESIGN_MIN_EIGENVALUE`].
+    pub warning: Option<String>,
+}
+
+/// The direction check of [`DesignCheck`] for these positions (`None` when
+/// there are none).
+pub fn design_check(positions: &[FreePosition]) -> Option<DesignCheck> {
+    if positions.is_empty() {
+        return None;
+    }
+    let mut m = Matrix3::zeros();
+    for q in positions {
+        let u = q.f_m_s2.normalize();
+        m += u * u.transpose();
+    }
+    m /= positions.len() as f64;
+    if !m.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let eig = SymmetricEigen::new(m);
+    let mut idx = [0usize, 1, 2];
+    idx.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+    let eigenvalues = idx.map(|i| eig.eigenvalues[i]);
+    let mut d: Vector3<f64> = eig.eigenvectors.column(idx[0]).into_owned();
+    // Sign: largest component positive, so the name is stable.
+    let big = d.iamax();
+    if d[big] < 0.0 {
+        d = -d;
+    }
+    let axis = ["x", "y", "z"][big];
+    let warning = (eigenvalues[0] < DESIGN_MIN_EIGENVALUE).then(|| {
+        format!(
+            "the {} positions do not span the sphere: gravity was hardly seen along \
+             ({:.3}, {:.3}, {:.3}) (near ±{axis} of the sensor; smallest eigenvalue of the \
+             direction dyad {:.4} < {DESIGN_MIN_EIGENVALUE}); add attitudes with ±{axis} up",
+            positions.len(),
+            d.x,
+            d.y,
+            d.z,
+            eigenvalues[0]
+        )
+    });
+    Some(DesignCheck {
+        eigenvalues,
+        weakest_direction: d,
+        warning,
+    })
+}
+
+/// The result of [`fit`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct FreeAccelCalibration {
+    /// The fitted parameters.
+    pub params: FreeAccelParams,
+    /// The same, each with its σ, in the order of [`PARAM_NAMES`].
+    pub estimates: Vec<FreeParameter>,
+    /// Covariance of the parameter vector (SI), scaled by χ²/dof; `None`
+    /// when rank deficient.
+    pub covariance: Option<DMatrix<f64>>,
+    /// Gravity the norms were fitted to, m/s².
+    pub gravity_m_s2: f64,
+    /// Numerical rank of the column-normalised weighted Jacobian (9 when
+    /// every parameter is determined).
+    pub rank: usize,
+    /// Its condition number (largest / smallest singular value); `None`
+    /// when the smallest is zero.
+    pub condition: Option<f64>,
+    /// Per position, `|f_cal| − g`, m/s² (unweighted), input order.
+    pub residuals_m_s2: Vec<f64>,
+    /// RMS of [`Self::residuals_m_s2`], m/s².
+    pub rms_m_s2: f64,
+    /// Weighted χ² at the solution.
+    pub chi2: f64,
+    /// Degrees of freedom, `N − 9`.
+    pub dof: usize,
+    /// Solver iterations.
+    pub iterations: u64,
+    /// Which convergence test ended the fit.
+    pub termination: Termination,
+    /// How the positions were weighted.
+    pub weighting: Weighting,
+    /// The coverage of the sphere.
+    pub design: DesignCheck,
+    /// Warnings (the design check's, rank deficiency).
+    pub warnings: Vec<String>,
+}
+
+/// Per position `|f_cal| − g` (m/s²) for `params`, and their RMS.
+pub fn norm_residuals(
+    params: &FreeAccelParams,
+    positions: &[FreePosition],
+    gravity_m_s2: f64,
+) -> (Vec<f64>, f64) {
+    let r: Vec<f64> = positions
+        .iter()
+        .map(|q| params.calibrate(&q.f_m_s2).norm() - gravity_m_s2)
+        .collect();
+    let rms = if r.is_empty() {
+        0.0
+    } else {
+        (r.iter().map(|v| v * v).sum::<f64>() / r.len() as f64).sqrt()
+    };
+    (r, rms)
+}
+
+fn check_inputs(positions: &[FreePosition], gravity_m_s2: f64) -> Result<()> {
+    if !(gravity_m_s2.is_finite() && gravity_m_s2 > 0.0) {
+        return Err(Error::input(
+            Location::argument("gravity_m_s2"),
+            format!("gravity {gravity_m_s2} m/s² is not finite and positive"),
+        ));
+    }
+    if positions.len() < MIN_POSITIONS {
+        return Err(Error::input(
+            Location::field("positions"),
+            format!(
+                "{} static positions: the free-fixture accelerometer fit needs at least \
+                 {MIN_POSITIONS} (9 parameters and one degree of freedom)",
+                positions.len()
+            ),
+        ));
+    }
+    for (i, q) in positions.iter().enumerate() {
+        let n = q.f_m_s2.norm();
+        if !(n.is_finite() && n > 0.0 && q.sem_norm_m_s2.is_finite() && q.sem_norm_m_s2 > 0.0) {
+            return Err(Error::input(
+                Location::field(format!("positions[{i}]")),
+                "mean not a finite non-zero vector, or SEM of |f| not finite and positive",
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Fit the nine accelerometer parameters to the norms of `positions`
+/// (Tedaldi et al. 2014, eq. 10), starting at `b = 0`, `s = 0`, `T = I`.
+///
+/// # Errors
+/// Fewer than [`MIN_POSITIONS`] positions, a non-finite or zero mean, a
+/// non-positive SEM or gravity ([`Error::Input`]); the solver not
+/// converging ([`Error::Computation`]).
+pub fn fit(positions: &[FreePosition], gravity_m_s2: f64) -> Result<FreeAccelCalibration> {
+    fit_weighted(positions, gravity_m_s2, Weighting::Sem)
+}
+
+/// [`fit`] with a chosen [`Weighting`].
+///
+/// # Errors
+/// Those of [`fit`].
+pub fn fit_weighted(
+    positions: &[FreePosition],
+    gravity_m_s2: f64,
+    weighting: Weighting,
+) -> Result<FreeAccelCalibration> {
+    check_inputs(positions, gravity_m_s2)?;
+    let design = design_check(positions)
+        .ok_or_else(|| Error::Computation("direction check not computable".into()))?;
+    let problem = FreeAccelProblem::with_weighting(positions, gravity_m_s2, weighting);
+    let x0 = DVector::zeros(N_PARAMS);
+    let out = minimize(problem.clone(), x0, &LmOptions::default()).map_err(|e| {
+        let why = match &e {
+            LmError::Invalid(_) | LmError::Problem(_) => e.to_string(),
+            _ => format!("the free-fixture accelerometer fit did not converge: {e}"),
+        };
+        Error::Computation(why)
+    })?;
+    let mut xa = [0.0; N_PARAMS];
+    xa.copy_from_slice(out.x.as_slice());
+    if !xa.iter().all(|v| v.is_finite()) {
+        return Err(Error::Computation(
+            "the free-fixture accelerometer fit gave non-finite parameters".into(),
+        ));
+    }
+    let params = FreeAccelParams::from_slice(&xa);
+    let dof = positions.len() - N_PARAMS;
+    let jw = problem.jacobian_matrix(out.x.as_slice());
+    let (rank, condition, covariance) = covariance_of(&jw, out.chi2, dof);
+    let mut warnings: Vec<String> = design.warning.iter().cloned().collect();
+    if rank < N_PARAMS {
+        warnings.push(format!(
+            "the weighted Jacobian has rank {rank} < {N_PARAMS}: these positions do not \
+             determine every parameter (no σ reported)"
+        ));
+    }
+    let estimates = xa
+        .iter()
+        .enumerate()
+        .map(|(i, &value)| FreeParameter {
+            name: PARAM_NAMES[i],
+            value,
+            sigma: covariance.as_ref().map(|c| c[(i, i)].max(0.0).sqrt()),
+        })
+        .collect();
+    let (residuals_m_s2, rms_m_s2) = norm_residuals(&params, positions, gravity_m_s2);
+    Ok(FreeAccelCalibration {
+        params,
+        estimates,
+        covariance,
+        gravity_m_s2,
+        rank,
+        condition,
+        residuals_m_s2,
+        rms_m_s2,
+        chi2: out.chi2,
+        dof,
+        iterations: out.iterations,
+        termination: out.termination,
+        weighting,
+        design,
+        warnings,
+    })
+}
+
+/// Rank and condition of the column-normalised `jw`, and the covariance
+/// `(JᵀJ)⁻¹ χ²/dof` when the rank is full.
+fn covariance_of(
+    jw: &DMatrix<f64>,
+    chi2: f64,
+    dof: usize,
+) -> (usize, Option<f64>, Option<DMatrix<f64>>) {
+    let n = jw.ncols();
+    let norms: Vec<f64> = (0..n)
+        .map(|c| {
+            let v = jw.column(c).norm();
+            if v > 0.0 && v.is_finite() {
+                v
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    let mut js = jw.clone();
+    for (c, &v) in norms.iter().enumerate() {
+        js.column_mut(c).scale_mut(1.0 / v);
+    }
+    let Some(svd) = bounded_svd(&js, true) else {
+        return (0, None, None);
+    };
+    let sv = &svd.singular_values;
+    let max = sv.max();
+    let min = sv.min();
+    let rank = if max > 0.0 {
+        sv.iter().filter(|&&v| v > RANK_TOL * max).count()
+    } else {
+        0
+    };
+    let condition = (min > 0.0).then(|| max / min).filter(|c| c.is_finite());
+    if rank < n || dof == 0 {
+        return (rank, condition, None);
+    }
+    let Some(vt) = svd.v_t.as_ref() else {
+        return (rank, condition, None);
+    };
+    // (JsᵀJs)⁻¹ = V Σ⁻² Vᵀ; then undo the column scaling.
+    let mut cov = DMatrix::zeros(n, n);
+    for a in 0..n {
+        for b in 0..n {
+            let s: f64 = (0..n)
+                .map(|k| vt[(k, a)] * vt[(k, b)] / (sv[k] * sv[k]))
+                .sum();
+            cov[(a, b)] = s / (norms[a] * norms[b]);
+        }
+    }
+    cov *= chi2 / dof as f64;
+    let ok = cov.iter().all(|v| v.is_finite());
+    (rank, condition, ok.then_some(cov))
+}
+
+/// The result of [`holdout`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Holdout {
+    /// The fit on the even-indexed positions (0, 2, 4, …).
+    pub fit: FreeAccelCalibration,
+    /// `|f_cal| − g` on the odd-indexed positions, m/s².
+    pub test_residuals_m_s2: Vec<f64>,
+    /// Their RMS, m/s².
+    pub test_rms_m_s2: f64,
+}
+
+/// Fit on the even-indexed positions, evaluate `|f_cal| − g` on the
+/// odd-indexed ones: an out-of-sample check of the nine parameters.
+///
+/// # Errors
+/// Those of [`fit`] (it needs [`MIN_POSITIONS`] even-indexed positions,
+/// i.e. at least `2·MIN_POSITIONS − 1` in all), or no odd position.
+pub fn holdout(positions: &[FreePosition], gravity_m_s2: f64) -> Result<Holdout> {
+    holdout_weighted(positions, gravity_m_s2, Weighting::Sem)
+}
+
+/// [`holdout`] with a chosen [`Weighting`].
+///
+/// # Errors
+/// Those of [`holdout`].
+pub fn holdout_weighted(
+    positions: &[FreePosition],
+    gravity_m_s2: f64,
+    weighting: Weighting,
+) -> Result<Holdout> {
+    let train: Vec<FreePosition> = positions.iter().step_by(2).copied().collect();
+    let test: Vec<FreePosition> = positions.iter().skip(1).step_by(2).copied().collect();
+    let fit = fit_weighted(&train, gravity_m_s2, weighting)?;
+    if test.is_empty() {
+        return Err(Error::input(
+            Location::field("positions"),
+            "no odd-indexed position to evaluate the holdout on",
+        ));
+    }
+    check_inputs_test(&test)?;
+    let (test_residuals_m_s2, test_rms_m_s2) = norm_residuals(&fit.params, &test, gravity_m_s2);
+    Ok(Holdout {
+        fit,
+        test_residuals_m_s2,
+        test_rms_m_s2,
+    })
+}
+
+fn check_inputs_test(test: &[FreePosition]) -> Result<()> {
+    for (i, q) in test.iter().enumerate() {
+        if !q.f_m_s2.iter().all(|v| v.is_finite()) {
+            return Err(Error::input(
+                Location::field(format!("positions[{}]", 2 * i + 1)),
+                "mean not finite",
+            ));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ring(n: usize) -> Vec<FreePosition> {
+        // Directions on a golden-angle spiral (nearly uniform on the sphere).
+        (0..n)
+            .map(|k| {
+                let z = 1.0 - 2.0 * (k as f64 + 0.5) / n as f64;
+                let r = (1.0 - z * z).sqrt();
+                let phi = 2.399_963_229_728_653 * k as f64;
+                FreePosition {
+                    f_m_s2: 9.8 * Vector3::new(r * phi.cos(), r * phi.sin(), z),
+                    sem_norm_m_s2: 1e-3,
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn ideal_sensor_fits_to_zero() {
+        let p = ring(20);
+        let c = fit(&p, 9.8).unwrap();
+        assert!(c.rms_m_s2 < 1e-12, "{}", c.rms_m_s2);
+        assert_eq!(c.rank, N_PARAMS);
+        assert!(c.warnings.is_empty(), "{:?}", c.warnings);
+        assert!(c.params.to_array().iter().all(|v| v.abs() < 1e-10));
+    }
+
+    #[test]
+    fn bad_inputs_are_errors_not_panics() {
+        let p = ring(20);
+        assert!(fit(&p[..5], 9.8).is_err());
+        assert!(fit(&p, f64::NAN).is_err());
+        assert!(fit(&p, -1.0).is_err());
+        let mut q = p.clone();
+        q[3].f_m_s2.x = f64::NAN;
+        assert!(fit(&q, 9.8).is_err());
+        let mut q = p.clone();
+        q[3].sem_norm_m_s2 = 0.0;
+        assert!(fit(&q, 9.8).is_err());
+        assert!(FreePosition::from_mean(Vector3::zeros(), Vector3::repeat(1e-3)).is_err());
+        assert!(FreePosition::from_mean(Vector3::x(), Vector3::zeros()).is_err());
+        assert!(holdout(&p[..12], 9.8).is_err());
+    }
+
+    #[test]
+    fn planar_design_is_warned_with_its_missing_direction() {
+        // Directions in the x–y plane only: z is never seen.
+        let p: Vec<FreePosition> = (0..12)
+            .map(|k| {
+                let a = k as f64 * std::f64::consts::TAU / 12.0;
+                FreePosition {
+                    f_m_s2: 9.8 * Vector3::new(a.cos(), a.sin(), 0.0),
+                    sem_norm_m_s2: 1e-3,
+                }
+            })
+            .collect();
+        let d = design_check(&p).unwrap();
+        let w = d.warning.expect("warning");
+        assert!(w.contains("±z"), "{w}");
+        assert!((d.weakest_direction.z - 1.0).abs() < 1e-9);
+        // The fit itself does not panic and reports no NaN.
+        if let Ok(c) = fit(&p, 9.8) {
+            assert!(c.rank < N_PARAMS);
+            assert!(c.estimates.iter().all(|e| e.value.is_finite()));
+        }
+    }
+}
