@@ -92,6 +92,14 @@ fn simulated_errors_are_recovered_within_three_sigma() {
     );
     assert!(c.rms_m_s2 < 2e-3, "{}", c.rms_m_s2);
     assert!(c.residuals_m_s2.iter().all(|r| r.is_finite()));
+    // With SEMs that describe the noise, the floor stays below the noise
+    // itself (χ²/dof ≈ 1.36 above: a floor of a fraction of the SEM).
+    let f = fit_weighted(&pos, G, Weighting::SemWithFloor).unwrap();
+    eprintln!("simulated: floor {:.3e} m/s²", f.noise_floor_m_s2);
+    assert!(f.noise_floor_m_s2 < 1e-3, "{}", f.noise_floor_m_s2);
+    for (e, &w) in f.estimates.iter().zip(&want) {
+        assert!((e.value - w).abs() <= 3.0 * e.sigma.unwrap(), "{}", e.name);
+    }
 }
 
 #[test]
@@ -138,7 +146,7 @@ fn imutk_xsens_norm_residuals() {
     let g = ds.site.gravity_m_s2;
     assert_eq!(g, 9.81744);
     let pos = positions_from_dataset(&ds).unwrap();
-    for weighting in [Weighting::Sem, Weighting::Uniform] {
+    for weighting in [Weighting::Sem, Weighting::SemWithFloor, Weighting::Uniform] {
         let c = fit_weighted(&pos, g, weighting).unwrap();
         let h = holdout_weighted(&pos, g, weighting).unwrap();
         eprintln!(
@@ -152,6 +160,7 @@ fn imutk_xsens_norm_residuals() {
             c.condition,
             c.chi2 / c.dof as f64
         );
+        eprintln!("  noise floor {:.4} mm/s²", c.noise_floor_m_s2 * 1e3);
         for e in &c.estimates {
             eprintln!(
                 "  {:<24} {:+.6e} ± {:.2e}",
@@ -177,6 +186,13 @@ fn imutk_xsens_norm_residuals() {
             // favours the long holds (the 50 s first position) over the
             // RMS. This asserts what is achieved, not the target.
             Weighting::Sem => assert!(c.rms_m_s2 <= 1.12e-3, "in-sample RMS {} m/s²", c.rms_m_s2),
+            // SEMs widened by a common floor (χ²/dof = 1, floor measured
+            // 1.064 mm/s²) meet the target: measured 1.022 in-sample,
+            // 1.066 holdout.
+            Weighting::SemWithFloor => {
+                assert!(c.rms_m_s2 <= 1.1e-3, "in-sample RMS {} m/s²", c.rms_m_s2);
+                assert!((c.chi2 / c.dof as f64 - 1.0).abs() < 0.05);
+            }
             // The paper's uniform cost meets the target: measured 1.017.
             Weighting::Uniform => {
                 assert!(c.rms_m_s2 <= 1.1e-3, "in-sample RMS {} m/s²", c.rms_m_s2)

@@ -251,7 +251,17 @@ pub enum Weighting {
     /// (χ²/dof ≫ 1 under [`Weighting::Sem`]), since the SEMs then only
     /// say which holds were long, not which fit the model better.
     Uniform,
+    /// By `√(sem_k² + floor²)`, one floor common to all positions, raised
+    /// until χ²/dof = 1 (zero when the SEMs already explain the misfit):
+    /// the SEMs still rank short holds below long ones, but a misfit that
+    /// is not noise no longer lets the longest holds dominate. The floor
+    /// is found by bisection at fixed residuals, then the fit is repeated
+    /// (at most [`FLOOR_ROUNDS`] times, until the floor changes by < 1 %).
+    SemWithFloor,
 }
+
+/// Rounds of refitting for [`Weighting::SemWithFloor`].
+pub const FLOOR_ROUNDS: usize = 8;
 
 /// The weighted least-squares problem, for argmin: residuals
 /// `(|T K (f̃_k − b)| − g)/σ_k` and their analytic Jacobian.
@@ -284,7 +294,7 @@ impl<'a> FreeAccelProblem<'a> {
 
     fn sigma(&self, q: &FreePosition) -> f64 {
         match self.weighting {
-            Weighting::Sem => q.sem_norm_m_s2,
+            Weighting::Sem | Weighting::SemWithFloor => q.sem_norm_m_s2,
             Weighting::Uniform => 1.0,
         }
     }
@@ -467,6 +477,9 @@ pub struct FreeAccelCalibration {
     pub termination: Termination,
     /// How the positions were weighted.
     pub weighting: Weighting,
+    /// The floor added in quadrature to every SEM, m/s²
+    /// ([`Weighting::SemWithFloor`]; 0 otherwise).
+    pub noise_floor_m_s2: f64,
     /// The coverage of the sphere.
     pub design: DesignCheck,
     /// Warnings (the design check's, rank deficiency).
@@ -541,6 +554,9 @@ pub fn fit_weighted(
     weighting: Weighting,
 ) -> Result<FreeAccelCalibration> {
     check_inputs(positions, gravity_m_s2)?;
+    if weighting == Weighting::SemWithFloor {
+        return fit_with_floor(positions, gravity_m_s2);
+    }
     let design = design_check(positions)
         .ok_or_else(|| Error::Computation("direction check not computable".into()))?;
     let problem = FreeAccelProblem::with_weighting(positions, gravity_m_s2, weighting);
@@ -594,9 +610,71 @@ pub fn fit_weighted(
         iterations: out.iterations,
         termination: out.termination,
         weighting,
+        noise_floor_m_s2: 0.0,
         design,
         warnings,
     })
+}
+
+/// [`Weighting::SemWithFloor`]: alternate the SEM-weighted fit and the
+/// floor that makes χ²/dof = 1 at its residuals.
+fn fit_with_floor(positions: &[FreePosition], gravity_m_s2: f64) -> Result<FreeAccelCalibration> {
+    let mut floor = 0.0_f64;
+    let mut c = fit_weighted(positions, gravity_m_s2, Weighting::Sem)?;
+    for _ in 0..FLOOR_ROUNDS {
+        let next = floor_for(positions, &c.residuals_m_s2, c.dof);
+        let done = (next - floor).abs() <= 0.01 * next.max(f64::MIN_POSITIVE);
+        floor = next;
+        if floor == 0.0 {
+            break;
+        }
+        let widened: Vec<FreePosition> = positions
+            .iter()
+            .map(|q| FreePosition {
+                f_m_s2: q.f_m_s2,
+                sem_norm_m_s2: q.sem_norm_m_s2.hypot(floor),
+            })
+            .collect();
+        c = fit_weighted(&widened, gravity_m_s2, Weighting::Sem)?;
+        if done {
+            break;
+        }
+    }
+    c.weighting = Weighting::SemWithFloor;
+    c.noise_floor_m_s2 = floor;
+    Ok(c)
+}
+
+/// The floor `φ ≥ 0` with `Σ r_k²/(sem_k² + φ²) = dof` (0 when already
+/// ≤ dof); the sum decreases monotonically in φ, so bisection on
+/// `[0, max |r|·√N]` finds it.
+fn floor_for(positions: &[FreePosition], r: &[f64], dof: usize) -> f64 {
+    let chi2 = |phi: f64| -> f64 {
+        positions
+            .iter()
+            .zip(r)
+            .map(|(q, r)| r * r / (q.sem_norm_m_s2.powi(2) + phi * phi))
+            .sum()
+    };
+    let target = dof as f64;
+    let at_zero = chi2(0.0);
+    if at_zero.is_nan() || at_zero <= target {
+        return 0.0;
+    }
+    let mut lo = 0.0;
+    let mut hi = r.iter().fold(0.0_f64, |m, v| m.max(v.abs())) * (r.len() as f64).sqrt();
+    if !(hi.is_finite() && hi > 0.0) {
+        return 0.0;
+    }
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if chi2(mid) > target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    hi
 }
 
 /// Rank and condition of the column-normalised `jw`, and the covariance
