@@ -288,9 +288,9 @@ fn mixed_rate_and_increment_outputs_comments_and_crlf_stay_in_place() {
                 out.push_str(l);
             } else {
                 let mut c: Vec<String> = l.split(',').map(str::to_string).collect();
-                for j in 4..7 {
-                    let v: f64 = c[j].parse().unwrap();
-                    c[j] = format!("{:e}", v * 0.05);
+                for cell in c.iter_mut().skip(4).take(3) {
+                    let v: f64 = cell.parse().unwrap();
+                    *cell = format!("{:e}", v * 0.05);
                 }
                 out.push_str(&c.join(","));
             }
