@@ -189,14 +189,7 @@ fn whu_headerless_increments_gzip_log_is_corrected_in_its_own_format() {
         d.path().join("whu.toml"),
     )
     .unwrap();
-    let manifest = format!(
-        "format_version = 1\nimu = \"WHU course\"\n[site]\ngravity_m_s2 = 9.7936174\n\
-         [procedure]\npath = \"whu.toml\"\n[gyro]\nabsent = true\n\
-         [accel]\noutput = \"increment\"\nunit = \"m/s\"\ncolumns = [\"dv_x\", \"dv_y\", \"dv_z\"]\n\
-         [samples]\nrate_hz = 200.0\ntime_column = \"t_gps_sow\"\nlayout = \"continuous\"\n\
-         file = \"{}\"\nsegmentation = \"auto\"\n",
-        gz.display()
-    );
+    let manifest = external::whu_six_position_manifest(&gz);
     let ds = d.path().join("whu");
     std::fs::create_dir_all(&ds).unwrap();
     std::fs::copy(d.path().join("whu.toml"), ds.join("whu.toml")).unwrap();

@@ -44,18 +44,7 @@ fn imucal_ferraris_session_calibrates_end_to_end() {
         d.path().join("ferraris.toml"),
     )
     .unwrap();
-    // Sections from example_ferraris_session_list.json (0-based, end excluded).
-    let sections = [
-        ("x_p", 540, 1271),
-        ("x_a", 1620, 2361),
-        ("y_p", 2814, 3298),
-        ("y_a", 3740, 4152),
-        ("z_p", 4522, 4975),
-        ("z_a", 5376, 5983),
-        ("x_rot", 6770, 7093),
-        ("y_rot", 8081, 8405),
-        ("z_rot", 9205, 9512),
-    ];
+    let sections = external::FERRARIS_SECTIONS;
     let mut m = format!(
         "format_version = 1\nimu = \"imucal example\"\n[site]\nlatitude = \"49.6\"\ngravity_m_s2 = 9.81\n[procedure]\npath = \"ferraris.toml\"\n\
          [gyro]\noutput = \"rate\"\nunit = \"deg/s\"\ncolumns = [\"gyr_x\", \"gyr_y\", \"gyr_z\"]\n\

@@ -182,14 +182,7 @@ fn whu_accelerometer_only_calibrate_apply_inspect() {
         d.path().join("whu.toml"),
     )
     .unwrap();
-    let manifest = format!(
-        "format_version = 1\nimu = \"WHU course\"\n[site]\ngravity_m_s2 = 9.7936174\n\
-         [procedure]\npath = \"whu.toml\"\n[gyro]\nabsent = true\n\
-         [accel]\noutput = \"increment\"\nunit = \"m/s\"\ncolumns = [\"dv_x\", \"dv_y\", \"dv_z\"]\n\
-         [samples]\nrate_hz = 200.0\ntime_column = \"t_gps_sow\"\nlayout = \"continuous\"\n\
-         file = \"{}\"\nsegmentation = \"auto\"\n",
-        gz.display()
-    );
+    let manifest = external::whu_six_position_manifest(&gz);
     std::fs::write(d.path().join("dataset.toml"), manifest).unwrap();
     let cal = d.path().join("cal.json");
     // No site latitude and no --latitude-deg: an accelerometer-only fit

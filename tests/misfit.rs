@@ -201,18 +201,7 @@ fn imucal_hand_made_ferraris_session_is_flagged() {
          [samples]\nrate_hz = 102.4\nlayout = \"continuous\"\nfile = \"{}\"\nsegmentation = \"explicit\"\n",
         csv.display()
     );
-    // Sections from example_ferraris_session_list.json (0-based, end excluded).
-    for (l, a, b) in [
-        ("x_p", 540, 1271),
-        ("x_a", 1620, 2361),
-        ("y_p", 2814, 3298),
-        ("y_a", 3740, 4152),
-        ("z_p", 4522, 4975),
-        ("z_a", 5376, 5983),
-        ("x_rot", 6770, 7093),
-        ("y_rot", 8081, 8405),
-        ("z_rot", 9205, 9512),
-    ] {
+    for (l, a, b) in external::FERRARIS_SECTIONS {
         m.push_str(&format!("[[step]]\nlabel = \"{l}\"\nrows = [{a}, {b}]\n"));
     }
     std::fs::write(d.path().join("dataset.toml"), m).unwrap();

@@ -285,6 +285,25 @@ fn rewrite_file(
     let mut rows = 0u64;
     let mut pending: Option<Pending> = None;
     let mut prev_t: Option<f64> = None;
+    // One data row out: its BOM, the corrected cells, the lines read after it.
+    let put = |w: &mut Box<dyn Write>, row: Pending, dt: Option<f64>| -> Result<()> {
+        let text = emit(
+            job,
+            row.cells,
+            dt,
+            decode,
+            map,
+            &src,
+            row.line_no,
+            delimiter,
+            row.eol,
+        )?;
+        if row.bom {
+            w.write_all(b"\xEF\xBB\xBF").map_err(wio)?;
+        }
+        w.write_all(text.as_bytes()).map_err(wio)?;
+        w.write_all(&row.trailing).map_err(wio)
+    };
     loop {
         buf.clear();
         let n = reader
@@ -335,14 +354,7 @@ fn rewrite_file(
         let dt = if needs_dt {
             if let Some(p) = pending.take() {
                 let dt = t.zip(p.t).map(|(b, a)| b - a);
-                let row = emit(
-                    job, p.cells, dt, decode, map, &src, p.line_no, delimiter, p.eol,
-                )?;
-                if p.bom {
-                    w.write_all(b"\xEF\xBB\xBF").map_err(wio)?;
-                }
-                w.write_all(row.as_bytes()).map_err(wio)?;
-                w.write_all(&p.trailing).map_err(wio)?;
+                put(&mut w, p, dt)?;
                 rows += 1;
             }
             if prev_t.is_none() {
@@ -363,23 +375,20 @@ fn rewrite_file(
         } else {
             dt_nominal
         };
-        let row = emit(job, cells, dt, decode, map, &src, line_no, delimiter, eol)?;
-        if bom {
-            w.write_all(b"\xEF\xBB\xBF").map_err(wio)?;
-        }
-        w.write_all(row.as_bytes()).map_err(wio)?;
+        let row = Pending {
+            line_no,
+            cells,
+            t,
+            eol,
+            bom,
+            trailing: Vec::new(),
+        };
+        put(&mut w, row, dt)?;
         rows += 1;
     }
     if let Some(p) = pending.take() {
         // A single-row file: no interval to take (an error for increments).
-        let row = emit(
-            job, p.cells, None, decode, map, &src, p.line_no, delimiter, p.eol,
-        )?;
-        if p.bom {
-            w.write_all(b"\xEF\xBB\xBF").map_err(wio)?;
-        }
-        w.write_all(row.as_bytes()).map_err(wio)?;
-        w.write_all(&p.trailing).map_err(wio)?;
+        put(&mut w, p, None)?;
         rows += 1;
     }
     w.flush().map_err(wio)?;

@@ -32,3 +32,33 @@ pub fn external(rel: &str) -> Option<PathBuf> {
     );
     None
 }
+
+/// The sections of imucal's `example_ferraris_session_list.json`: label,
+/// first row, end row (0-based, end excluded).
+#[allow(dead_code)]
+pub const FERRARIS_SECTIONS: [(&str, u64, u64); 9] = [
+    ("x_p", 540, 1271),
+    ("x_a", 1620, 2361),
+    ("y_p", 2814, 3298),
+    ("y_a", 3740, 4152),
+    ("z_p", 4522, 4975),
+    ("z_a", 5376, 5983),
+    ("x_rot", 6770, 7093),
+    ("y_rot", 8081, 8405),
+    ("z_rot", 9205, 9512),
+];
+
+/// The manifest of WHU's accelerometer-only six-position recording `gz`
+/// (velocity increments at 200 Hz, auto segmentation, the procedure file
+/// `whu.toml` beside the manifest, the README's local gravity).
+#[allow(dead_code)]
+pub fn whu_six_position_manifest(gz: &Path) -> String {
+    format!(
+        "format_version = 1\nimu = \"WHU course\"\n[site]\ngravity_m_s2 = 9.7936174\n\
+         [procedure]\npath = \"whu.toml\"\n[gyro]\nabsent = true\n\
+         [accel]\noutput = \"increment\"\nunit = \"m/s\"\ncolumns = [\"dv_x\", \"dv_y\", \"dv_z\"]\n\
+         [samples]\nrate_hz = 200.0\ntime_column = \"t_gps_sow\"\nlayout = \"continuous\"\n\
+         file = \"{}\"\nsegmentation = \"auto\"\n",
+        gz.display()
+    )
+}
