@@ -49,11 +49,9 @@ fn vec3(v: &Value) -> [f64; 3] {
     [0, 1, 2].map(|i| v[i].as_f64().unwrap())
 }
 
-#[test]
-fn corrected_sample_log_keeps_the_layout_and_equals_the_corrected_averages() {
-    let d = tempfile::tempdir().unwrap();
-    let sim = d.path().join("sim");
-    ok(&[
+/// A 20 s-dwell tumble of the industrial-MEMS preset at `rate_hz`.
+fn simulate_tumble(out: &Path, rate_hz: &str, gzip: bool) {
+    let mut args = vec![
         os("simulate"),
         os("--imu"),
         os("industrial-mems"),
@@ -64,11 +62,21 @@ fn corrected_sample_log_keeps_the_layout_and_equals_the_corrected_averages() {
         os("--dwell-s"),
         os("20"),
         os("--rate-hz"),
-        os("50"),
-        os("--gzip"),
+        os(rate_hz),
         os("--out"),
-        sim.as_os_str(),
-    ]);
+        out.as_os_str(),
+    ];
+    if gzip {
+        args.push(os("--gzip"));
+    }
+    ok(&args);
+}
+
+#[test]
+fn corrected_sample_log_keeps_the_layout_and_equals_the_corrected_averages() {
+    let d = tempfile::tempdir().unwrap();
+    let sim = d.path().join("sim");
+    simulate_tumble(&sim, "50", true);
     let cal = d.path().join("cal.json");
     ok(&[
         os("calibrate"),
@@ -184,16 +192,7 @@ fn whu_headerless_increments_gzip_log_is_corrected_in_its_own_format() {
         return;
     };
     let d = tempfile::tempdir().unwrap();
-    std::fs::copy(
-        root().join("tests/procedures/six-position-whu.toml"),
-        d.path().join("whu.toml"),
-    )
-    .unwrap();
-    let manifest = external::whu_six_position_manifest(&gz);
-    let ds = d.path().join("whu");
-    std::fs::create_dir_all(&ds).unwrap();
-    std::fs::copy(d.path().join("whu.toml"), ds.join("whu.toml")).unwrap();
-    std::fs::write(ds.join("dataset.toml"), manifest).unwrap();
+    let ds = external::whu_six_position_dataset(&d.path().join("whu"), &gz);
     let cal = d.path().join("cal.json");
     ok(&[
         os("calibrate"),
@@ -240,21 +239,7 @@ fn whu_headerless_increments_gzip_log_is_corrected_in_its_own_format() {
 fn mixed_rate_and_increment_outputs_comments_and_crlf_stay_in_place() {
     let d = tempfile::tempdir().unwrap();
     let sim = d.path().join("sim");
-    ok(&[
-        os("simulate"),
-        os("--imu"),
-        os("industrial-mems"),
-        os("--procedure"),
-        os("tumble-24"),
-        os("--latitude-deg"),
-        os("50.45"),
-        os("--dwell-s"),
-        os("20"),
-        os("--rate-hz"),
-        os("20"),
-        os("--out"),
-        sim.as_os_str(),
-    ]);
+    simulate_tumble(&sim, "20", false);
     // Accelerometer as velocity increments over 0.05 s; the manifest
     // without rate_hz.
     let m = std::fs::read_to_string(sim.join("dataset.toml")).unwrap();

@@ -177,13 +177,7 @@ fn whu_accelerometer_only_calibrate_apply_inspect() {
         return;
     };
     let d = tempfile::tempdir().unwrap();
-    std::fs::copy(
-        root().join("tests/procedures/six-position-whu.toml"),
-        d.path().join("whu.toml"),
-    )
-    .unwrap();
-    let manifest = external::whu_six_position_manifest(&gz);
-    std::fs::write(d.path().join("dataset.toml"), manifest).unwrap();
+    external::whu_six_position_dataset(d.path(), &gz);
     let cal = d.path().join("cal.json");
     // No site latitude and no --latitude-deg: an accelerometer-only fit
     // does not need one.

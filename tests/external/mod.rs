@@ -62,3 +62,17 @@ pub fn whu_six_position_manifest(gz: &Path) -> String {
         gz.display()
     )
 }
+
+/// WHU's six-position recording as a dataset folder `dir` (created): the
+/// procedure file and [`whu_six_position_manifest`]. Returns `dir`.
+#[allow(dead_code)]
+pub fn whu_six_position_dataset(dir: &Path, gz: &Path) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    std::fs::copy(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/procedures/six-position-whu.toml"),
+        dir.join("whu.toml"),
+    )
+    .unwrap();
+    std::fs::write(dir.join("dataset.toml"), whu_six_position_manifest(gz)).unwrap();
+    dir.to_path_buf()
+}
