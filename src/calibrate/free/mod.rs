@@ -3,10 +3,9 @@
 //! Menegatti, "A robust and easy to implement method for IMU calibration
 //! without external equipments", ICRA 2014 (imu_tk), §III-A and §IV-A.
 //!
-//! **Groundwork only**: `calibrate --fixture free` does not use this module
-//! yet, no file format carries its result, and the gyro half of the method
-//! (integrating the gyro over the motions between positions, §IV-B) is not
-//! here.
+//! The gyro half (integrating the gyro over the motions between positions,
+//! §IV-B) is [`gyro`]; [`fixture`] runs both on a dataset for
+//! `calibrate --fixture free`.
 //!
 //! # Frames and units
 //! * *Sensor frame* (AF): the accelerometer's own, generally non-orthogonal,
@@ -72,6 +71,9 @@ use crate::error::{Error, Location, Result};
 use crate::solver::lm::{minimize, LmError, LmOptions, Termination};
 use argmin::core::{Error as ArgminError, Jacobian, Operator};
 use nalgebra::{DMatrix, DVector, Matrix3, SymmetricEigen, Vector3};
+
+pub mod fixture;
+pub mod gyro;
 
 /// Number of parameters of the accelerometer model.
 pub const N_PARAMS: usize = 9;
@@ -270,6 +272,9 @@ pub struct FreeAccelProblem<'a> {
     positions: &'a [FreePosition],
     gravity_m_s2: f64,
     weighting: Weighting,
+    /// Which parameters are fitted; the others stay at 0 and the vectors
+    /// the problem takes and its Jacobian's columns are the fitted ones.
+    pub fitted: [bool; N_PARAMS],
 }
 
 impl<'a> FreeAccelProblem<'a> {
@@ -289,6 +294,7 @@ impl<'a> FreeAccelProblem<'a> {
             positions,
             gravity_m_s2,
             weighting,
+            fitted: [true; N_PARAMS],
         }
     }
 
@@ -299,9 +305,22 @@ impl<'a> FreeAccelProblem<'a> {
         }
     }
 
-    /// Weighted residuals at parameter vector `x` (length [`N_PARAMS`]).
+    /// The full parameter vector from the fitted entries `x`.
+    pub fn full(&self, x: &[f64]) -> [f64; N_PARAMS] {
+        let mut out = [0.0; N_PARAMS];
+        let mut it = x.iter();
+        for (o, &f) in out.iter_mut().zip(&self.fitted) {
+            if f {
+                *o = *it.next().unwrap_or(&0.0);
+            }
+        }
+        out
+    }
+
+    /// Weighted residuals at the fitted entries `x` (all [`N_PARAMS`] by
+    /// default).
     pub fn residuals(&self, x: &[f64]) -> DVector<f64> {
-        let p = params_of(x);
+        let p = params_of(&self.full(x));
         DVector::from_iterator(
             self.positions.len(),
             self.positions
@@ -319,7 +338,14 @@ impl<'a> FreeAccelProblem<'a> {
     /// `∂|h|/∂α_zx = −û_y w_z`; each row divided by `σ_k`. A position whose
     /// calibrated force is zero (no direction) gets a zero row.
     pub fn jacobian_matrix(&self, x: &[f64]) -> DMatrix<f64> {
-        let p = params_of(x);
+        let j = self.full_jacobian(x);
+        let cols: Vec<usize> = (0..N_PARAMS).filter(|&c| self.fitted[c]).collect();
+        DMatrix::from_fn(j.nrows(), cols.len(), |r, k| j[(r, cols[k])])
+    }
+
+    /// [`Self::jacobian_matrix`] with all nine columns.
+    fn full_jacobian(&self, x: &[f64]) -> DMatrix<f64> {
+        let p = params_of(&self.full(x));
         let (t, k) = (p.t(), p.k());
         let mut j = DMatrix::zeros(self.positions.len(), N_PARAMS);
         for (r, q) in self.positions.iter().enumerate() {
@@ -452,9 +478,15 @@ pub struct FreeAccelCalibration {
     pub params: FreeAccelParams,
     /// The same, each with its σ, in the order of [`PARAM_NAMES`].
     pub estimates: Vec<FreeParameter>,
-    /// Covariance of the parameter vector (SI), scaled by χ²/dof; `None`
-    /// when rank deficient.
+    /// Covariance of the fitted parameters (SI, the fitted entries in
+    /// [`PARAM_NAMES`] order), scaled by χ²/dof when dof > 0; `None` when
+    /// rank deficient.
     pub covariance: Option<DMatrix<f64>>,
+    /// Which parameters were fitted (the others are held at 0).
+    pub fitted: [bool; N_PARAMS],
+    /// `true` when dof = 0: the fit is exact and the σ come from the SEMs
+    /// alone, unscaled (no misfit can be seen).
+    pub sigma_from_sems_only: bool,
     /// Gravity the norms were fitted to, m/s².
     pub gravity_m_s2: f64,
     /// Numerical rank of the column-normalised weighted Jacobian (9 when
@@ -504,20 +536,21 @@ pub fn norm_residuals(
     (r, rms)
 }
 
-fn check_inputs(positions: &[FreePosition], gravity_m_s2: f64) -> Result<()> {
+fn check_inputs(positions: &[FreePosition], gravity_m_s2: f64, min: usize) -> Result<()> {
     if !(gravity_m_s2.is_finite() && gravity_m_s2 > 0.0) {
         return Err(Error::input(
             Location::argument("gravity_m_s2"),
             format!("gravity {gravity_m_s2} m/s² is not finite and positive"),
         ));
     }
-    if positions.len() < MIN_POSITIONS {
+    if positions.len() < min {
         return Err(Error::input(
             Location::field("positions"),
             format!(
                 "{} static positions: the free-fixture accelerometer fit needs at least \
-                 {MIN_POSITIONS} (9 parameters and one degree of freedom)",
-                positions.len()
+                 {min} ({} for all nine parameters with one degree of freedom)",
+                positions.len(),
+                MIN_POSITIONS
             ),
         ));
     }
@@ -553,14 +586,51 @@ pub fn fit_weighted(
     gravity_m_s2: f64,
     weighting: Weighting,
 ) -> Result<FreeAccelCalibration> {
-    check_inputs(positions, gravity_m_s2)?;
+    fit_subset(positions, gravity_m_s2, weighting, [true; N_PARAMS])
+}
+
+/// Which parameters [`fit_subset`] fits with `n` positions: all nine from
+/// [`MIN_POSITIONS`] on; below that (a six-face Ferraris session) the bias
+/// and scale only, the three angles held at 0 — `n` norms cannot determine
+/// nine parameters, and on faces near the sensor axes the angles enter the
+/// norms only at second order.
+pub fn fitted_for(n: usize) -> [bool; N_PARAMS] {
+    if n >= MIN_POSITIONS {
+        [true; N_PARAMS]
+    } else {
+        [false, false, false, true, true, true, true, true, true]
+    }
+}
+
+/// [`fit_weighted`] fitting only the parameters marked in `fitted` (the
+/// others held at 0). With as many positions as fitted parameters
+/// (dof = 0) the fit is exact and the σ rest on the SEMs alone
+/// ([`FreeAccelCalibration::sigma_from_sems_only`]).
+///
+/// # Errors
+/// Those of [`fit`], with "fewer positions than fitted parameters" in
+/// place of [`MIN_POSITIONS`] when not all nine are fitted.
+pub fn fit_subset(
+    positions: &[FreePosition],
+    gravity_m_s2: f64,
+    weighting: Weighting,
+    fitted: [bool; N_PARAMS],
+) -> Result<FreeAccelCalibration> {
+    let k = fitted.iter().filter(|&&f| f).count();
+    let min = if k == N_PARAMS {
+        MIN_POSITIONS
+    } else {
+        k.max(1)
+    };
+    check_inputs(positions, gravity_m_s2, min)?;
     if weighting == Weighting::SemWithFloor {
-        return fit_with_floor(positions, gravity_m_s2);
+        return fit_with_floor(positions, gravity_m_s2, fitted);
     }
     let design = design_check(positions)
         .ok_or_else(|| Error::Computation("direction check not computable".into()))?;
-    let problem = FreeAccelProblem::with_weighting(positions, gravity_m_s2, weighting);
-    let x0 = DVector::zeros(N_PARAMS);
+    let mut problem = FreeAccelProblem::with_weighting(positions, gravity_m_s2, weighting);
+    problem.fitted = fitted;
+    let x0 = DVector::zeros(k);
     let out = minimize(problem.clone(), x0, &LmOptions::default()).map_err(|e| {
         let why = match &e {
             LmError::Invalid(_) | LmError::Problem(_) => e.to_string(),
@@ -568,31 +638,34 @@ pub fn fit_weighted(
         };
         Error::Computation(why)
     })?;
-    let mut xa = [0.0; N_PARAMS];
-    xa.copy_from_slice(out.x.as_slice());
+    let xa = problem.full(out.x.as_slice());
     if !xa.iter().all(|v| v.is_finite()) {
         return Err(Error::Computation(
             "the free-fixture accelerometer fit gave non-finite parameters".into(),
         ));
     }
     let params = FreeAccelParams::from_slice(&xa);
-    let dof = positions.len() - N_PARAMS;
+    let dof = positions.len() - k;
     let jw = problem.jacobian_matrix(out.x.as_slice());
     let (rank, condition, covariance) = covariance_of(&jw, out.chi2, dof);
     let mut warnings: Vec<String> = design.warning.iter().cloned().collect();
-    if rank < N_PARAMS {
+    if rank < k {
         warnings.push(format!(
-            "the weighted Jacobian has rank {rank} < {N_PARAMS}: these positions do not \
+            "the weighted Jacobian has rank {rank} < {k}: these positions do not \
              determine every parameter (no σ reported)"
         ));
     }
+    let cols: Vec<usize> = (0..N_PARAMS).filter(|&c| fitted[c]).collect();
     let estimates = xa
         .iter()
         .enumerate()
         .map(|(i, &value)| FreeParameter {
             name: PARAM_NAMES[i],
             value,
-            sigma: covariance.as_ref().map(|c| c[(i, i)].max(0.0).sqrt()),
+            sigma: cols
+                .iter()
+                .position(|&c| c == i)
+                .and_then(|p| covariance.as_ref().map(|c| c[(p, p)].max(0.0).sqrt())),
         })
         .collect();
     let (residuals_m_s2, rms_m_s2) = norm_residuals(&params, positions, gravity_m_s2);
@@ -600,6 +673,8 @@ pub fn fit_weighted(
         params,
         estimates,
         covariance,
+        fitted,
+        sigma_from_sems_only: dof == 0,
         gravity_m_s2,
         rank,
         condition,
@@ -618,9 +693,13 @@ pub fn fit_weighted(
 
 /// [`Weighting::SemWithFloor`]: alternate the SEM-weighted fit and the
 /// floor that makes χ²/dof = 1 at its residuals.
-fn fit_with_floor(positions: &[FreePosition], gravity_m_s2: f64) -> Result<FreeAccelCalibration> {
+fn fit_with_floor(
+    positions: &[FreePosition],
+    gravity_m_s2: f64,
+    fitted: [bool; N_PARAMS],
+) -> Result<FreeAccelCalibration> {
     let mut floor = 0.0_f64;
-    let mut c = fit_weighted(positions, gravity_m_s2, Weighting::Sem)?;
+    let mut c = fit_subset(positions, gravity_m_s2, Weighting::Sem, fitted)?;
     for _ in 0..FLOOR_ROUNDS {
         let next = floor_for(positions, &c.residuals_m_s2, c.dof);
         let done = (next - floor).abs() <= 0.01 * next.max(f64::MIN_POSITIVE);
@@ -635,7 +714,7 @@ fn fit_with_floor(positions: &[FreePosition], gravity_m_s2: f64) -> Result<FreeA
                 sem_norm_m_s2: q.sem_norm_m_s2.hypot(floor),
             })
             .collect();
-        c = fit_weighted(&widened, gravity_m_s2, Weighting::Sem)?;
+        c = fit_subset(&widened, gravity_m_s2, Weighting::Sem, fitted)?;
         if done {
             break;
         }
@@ -678,7 +757,7 @@ fn floor_for(positions: &[FreePosition], r: &[f64], dof: usize) -> f64 {
 }
 
 /// Rank and condition of the column-normalised `jw`, and the covariance
-/// `(JᵀJ)⁻¹ χ²/dof` when the rank is full.
+/// `(JᵀJ)⁻¹ χ²/dof` when the rank is full (unscaled when dof = 0).
 fn covariance_of(
     jw: &DMatrix<f64>,
     chi2: f64,
@@ -711,7 +790,7 @@ fn covariance_of(
         0
     };
     let condition = (min > 0.0).then(|| max / min).filter(|c| c.is_finite());
-    if rank < n || dof == 0 {
+    if rank < n {
         return (rank, condition, None);
     }
     let Some(vt) = svd.v_t.as_ref() else {
@@ -727,7 +806,9 @@ fn covariance_of(
             cov[(a, b)] = s / (norms[a] * norms[b]);
         }
     }
-    cov *= chi2 / dof as f64;
+    if dof > 0 {
+        cov *= chi2 / dof as f64;
+    }
     let ok = cov.iter().all(|v| v.is_finite());
     (rank, condition, ok.then_some(cov))
 }

@@ -1,0 +1,771 @@
+//! `calibrate --fixture free` on a dataset: the accelerometer fit of
+//! [`super`] on the static positions, the gyro bias from their means, and
+//! the gyro fit of [`super::gyro`] on the motions between them (read again
+//! from a continuous recording) and on the procedure's known-angle turns;
+//! the result in the sensor-model form every other command applies, with
+//! its covariance, and the even/odd holdout check.
+//!
+//! # Frames and units
+//! Body frame = the calibrated accelerometer frame of [`super`] (x along
+//! the accelerometer x axis, y in its x–y plane). SI throughout: m/s²,
+//! rad/s, rad, dimensionless scale and cross-axis terms.
+//!
+//! # Sensor-model form
+//! The fitted `f = T K (f̃ − b_a)` and `ω = A (ω̃ − b_g)` are the sensor
+//! model of [`crate::sensor::errors`], `f̃ = b_a + (I + M_a) f`,
+//! `ω̃ = b_g + (I + M_g) ω`, with `M_a = (T K)⁻¹ − I` (upper triangular:
+//! the accelerometer's lower cross-axis terms are zero by the choice of
+//! frame, not estimated) and `M_g = A⁻¹ − I` (full). The covariance is
+//! carried over by the exact derivative `dM = −U⁻¹ dU U⁻¹`. The accelerometer
+//! and gyro stages are fitted one after the other (as imu_tk does): the
+//! gyro fit treats the calibrated gravity directions as data with their
+//! own σ, and the cross-covariance of the two stages is not carried.
+//!
+//! # Earth rate
+//! The gyro bias is the weighted mean of the static means. When the caller
+//! says the grade can see the Earth rate (navigation, tactical) and the
+//! latitude is known, each position's vertical component `Ω sin φ · u_k`
+//! is subtracted first; the horizontal part (unknown heading) stays in the
+//! bias σ through the scatter of the means.
+
+use super::gyro::{self, GyroData, KnownTurn};
+use super::{FreeAccelCalibration, FreePosition, Weighting};
+use crate::dataset::procedure::Step;
+use crate::dataset::Dataset;
+use crate::error::{Error, Location, Result};
+use crate::sensor::errors::{SensorErrors, TriadErrors};
+use nalgebra::{DMatrix, Matrix3, Vector3};
+
+/// Options of [`calibrate_free`].
+#[derive(Debug, Clone, Copy)]
+pub struct FreeOptions {
+    /// Weighting of the accelerometer positions (default: SEM with a
+    /// common floor, [`Weighting::SemWithFloor`]).
+    pub weighting: Weighting,
+    /// `Ω sin φ`, rad/s, when the vertical Earth rate is to be removed from
+    /// the static gyro means (see the module docs); `None` otherwise.
+    pub earth_vertical_rad_s: Option<f64>,
+    /// Fit on the even positions and even motions only and evaluate the
+    /// rest ([`FreeHoldout`]).
+    pub holdout: bool,
+}
+
+impl Default for FreeOptions {
+    fn default() -> Self {
+        FreeOptions {
+            weighting: Weighting::SemWithFloor,
+            earth_vertical_rad_s: None,
+            holdout: false,
+        }
+    }
+}
+
+/// One static position of the dataset.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PositionData {
+    /// Step label.
+    pub label: String,
+    /// The accelerometer mean and SEM.
+    pub accel: FreePosition,
+    /// Per-axis accelerometer SEM, m/s².
+    pub f_sem_m_s2: Vector3<f64>,
+    /// Gyro mean and SEM, rad/s (when the dataset has a gyro).
+    pub omega: Option<(Vector3<f64>, Vector3<f64>)>,
+    /// Duration, s.
+    pub duration_s: f64,
+    /// Rows `[first, end)` in the recording (continuous layouts).
+    pub sample_range: Option<[u64; 2]>,
+}
+
+/// A turn step's data.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TurnData {
+    /// Step label.
+    pub label: String,
+    /// Raw integrated gyro `θ̃`, rad, sensor frame.
+    pub integrated_rad: Vector3<f64>,
+    /// Its SEM, rad.
+    pub sem_rad: Vector3<f64>,
+    /// Duration, s.
+    pub duration_s: f64,
+    /// Mean specific force during the turn, m/s² (raw).
+    pub f_mean_m_s2: Vector3<f64>,
+    /// Declared body axis (unit) and angle, rad.
+    pub axis: Vector3<f64>,
+    /// Declared angle, rad.
+    pub angle_rad: f64,
+}
+
+/// The raw gyro samples of one motion (sensor frame).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RawMotion {
+    /// Index of the position it starts from (and ends at `from + 1`).
+    pub from: usize,
+    /// Time stamps, s (rates: one per sample, the first the last sample of
+    /// position `from`, the last the first of `from + 1`).
+    pub t_s: Vec<f64>,
+    /// Rates, rad/s, or increments, rad, per sample.
+    pub gyro: Vec<Vector3<f64>>,
+    /// `gyro` holds increments (over `dt_s`) rather than rates.
+    pub increments: bool,
+    /// Sample interval for increments, s.
+    pub dt_s: f64,
+}
+
+/// What the free fixture reads from a dataset.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FreeInput {
+    /// The static positions, in recording order.
+    pub positions: Vec<PositionData>,
+    /// Known-angle turns.
+    pub turns: Vec<TurnData>,
+    /// Motions between consecutive positions (empty when the layout has no
+    /// continuous recording).
+    pub motions: Vec<RawMotion>,
+    /// Gravity of the site, m/s².
+    pub gravity_m_s2: f64,
+}
+
+/// The static positions and turns of a dataset.
+///
+/// # Errors
+/// A static step without accelerometer SEMs, a non-finite mean.
+pub fn input_from_dataset(ds: &Dataset) -> Result<FreeInput> {
+    let mut positions = Vec::new();
+    let mut turns = Vec::new();
+    for (i, s) in ds.steps.iter().enumerate() {
+        let a = &s.average;
+        let field = || Location::file(&ds.manifest_path).with_field(format!("step '{}'", a.label));
+        if s.kind == "static" {
+            let sem = a.f_sem_m_s2.ok_or_else(|| {
+                Error::input(
+                    field(),
+                    "no accelerometer SEM: the free fixture weights each position by it",
+                )
+            })?;
+            let accel = FreePosition::from_mean(a.f_m_s2, sem)
+                .map_err(|e| Error::input(field(), crate::error::one_line(&e.to_string())))?;
+            let omega = match (ds.gyro_present, a.omega_sem_rad_s) {
+                (true, Some(se)) => Some((a.omega_rad_s, se)),
+                _ => None,
+            };
+            positions.push(PositionData {
+                label: a.label.clone(),
+                accel,
+                f_sem_m_s2: sem,
+                omega,
+                duration_s: a.duration_s,
+                sample_range: s.sample_range,
+            });
+        } else if let Some(Step::Turn {
+            axis, angle_deg, ..
+        }) = ds.procedure.steps.get(i)
+        {
+            if !ds.gyro_present {
+                continue;
+            }
+            let (Some(th), Some(se)) = (a.integrated_angle_rad, a.integrated_angle_sem_rad) else {
+                continue;
+            };
+            let mut e = Vector3::zeros();
+            e[axis.index()] = 1.0;
+            turns.push(TurnData {
+                label: a.label.clone(),
+                integrated_rad: th,
+                sem_rad: se,
+                duration_s: a.duration_s,
+                f_mean_m_s2: a.f_m_s2,
+                axis: e,
+                angle_rad: angle_deg.to_radians(),
+            });
+        }
+    }
+    Ok(FreeInput {
+        positions,
+        turns,
+        motions: Vec::new(),
+        gravity_m_s2: ds.site.gravity_m_s2,
+    })
+}
+
+/// Read the gyro samples of the motions between consecutive static
+/// positions from a continuous recording (a second pass over the file;
+/// `progress` gets bytes read and total). Leaves `input.motions` empty for
+/// other layouts, or without a gyro or sample ranges.
+///
+/// # Errors
+/// Those of [`crate::dataset::for_each_sample`].
+pub fn read_motions(
+    ds: &Dataset,
+    input: &mut FreeInput,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<()> {
+    use crate::dataset::manifest::Layout;
+    input.motions.clear();
+    if ds.manifest.samples.layout != Layout::Continuous || !ds.gyro_present {
+        return Ok(());
+    }
+    let ranges: Vec<[u64; 2]> = match input
+        .positions
+        .iter()
+        .map(|p| p.sample_range)
+        .collect::<Option<Vec<_>>>()
+    {
+        Some(r) if r.len() >= 2 => r,
+        _ => return Ok(()),
+    };
+    // Motion m covers rows [end_m − 1, start_{m+1}] (inclusive).
+    let spans: Vec<(u64, u64)> = ranges
+        .windows(2)
+        .map(|w| (w[0][1].saturating_sub(1), w[1][0]))
+        .collect();
+    if spans.iter().any(|&(a, b)| b <= a) {
+        return Ok(());
+    }
+    let src = crate::dataset::sample_source(&ds.manifest_path)?;
+    let rate = src.rate_hz;
+    let mut motions: Vec<RawMotion> = (0..spans.len())
+        .map(|m| RawMotion {
+            from: m,
+            t_s: Vec::new(),
+            gyro: Vec::new(),
+            increments: src.increment,
+            dt_s: rate.map_or(0.0, |r| 1.0 / r),
+        })
+        .collect();
+    let mut row: u64 = 0;
+    let mut cur = 0usize;
+    crate::dataset::for_each_sample(&ds.manifest_path, progress, |s| {
+        while cur < spans.len() && row > spans[cur].1 {
+            cur += 1;
+        }
+        let mut k = cur;
+        while k < spans.len() && spans[k].0 <= row {
+            if row <= spans[k].1 {
+                let t = match (rate, s.t) {
+                    (Some(r), _) if src.time_name.is_none() => row as f64 / r,
+                    (_, Some(t)) => t,
+                    (Some(r), None) => row as f64 / r,
+                    (None, None) => row as f64,
+                };
+                motions[k].t_s.push(t);
+                motions[k].gyro.push(Vector3::new(s.x[0], s.x[1], s.x[2]));
+            }
+            k += 1;
+        }
+        row += 1;
+        Ok(())
+    })?;
+    if src.increment && rate.is_none() {
+        // Increments need a sample interval: take the median step of the
+        // time stamps.
+        for m in &mut motions {
+            let mut d: Vec<f64> = m.t_s.windows(2).map(|w| w[1] - w[0]).collect();
+            d.sort_by(f64::total_cmp);
+            m.dt_s = d.get(d.len() / 2).copied().unwrap_or(0.0);
+        }
+    }
+    motions.retain(|m| m.gyro.len() >= 2);
+    input.motions = motions;
+    Ok(())
+}
+
+/// The gyro bias and its σ as estimated, rad/s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GyroBias {
+    /// Bias, sensor frame, rad/s.
+    pub bias_rad_s: Vector3<f64>,
+    /// Its 1σ per axis, rad/s.
+    pub sigma_rad_s: Vector3<f64>,
+}
+
+/// The holdout check (`calibrate --holdout`): fitted on the even-indexed
+/// positions and the even-indexed motions, evaluated on the rest.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FreeHoldout {
+    /// Labels of the held-out positions.
+    pub test_positions: Vec<String>,
+    /// `|f_cal| − g` at each held-out position, m/s².
+    pub test_norm_residuals_m_s2: Vec<f64>,
+    /// Their RMS, m/s².
+    pub test_norm_rms_m_s2: f64,
+    /// Held-out motions as (from label, to label).
+    pub test_motions: Vec<(String, String)>,
+    /// Gravity-direction error of each held-out motion, rad.
+    pub test_motion_errors_rad: Vec<f64>,
+    /// Their RMS, rad (`None` without motions).
+    pub test_motion_rms_rad: Option<f64>,
+    /// In-sample figures of the training fit: RMS `|f_cal| − g`, m/s², and
+    /// RMS direction error of the training motions, rad.
+    pub train_norm_rms_m_s2: f64,
+    /// See [`Self::train_norm_rms_m_s2`].
+    pub train_motion_rms_rad: Option<f64>,
+}
+
+/// A complete free-fixture calibration.
+#[derive(Debug, Clone)]
+pub struct FreeCalibration {
+    /// Position labels, in order.
+    pub labels: Vec<String>,
+    /// The accelerometer fit.
+    pub accel: FreeAccelCalibration,
+    /// The gyro bias (`None` without a gyro).
+    pub gyro_bias: Option<GyroBias>,
+    /// The gyro fit (`None` without a gyro, or without motions and turns).
+    pub gyro: Option<gyro::FreeGyroCalibration>,
+    /// The data the gyro fit saw.
+    pub gyro_data: Option<GyroData>,
+    /// Motions as (from label, to label), in [`Self::gyro_data`] order.
+    pub motion_labels: Vec<(String, String)>,
+    /// Turn labels and the calibrated integrated angle about the turn
+    /// axis, rad.
+    pub turn_angles_rad: Vec<(String, f64)>,
+    /// The sensor errors in the form every command applies.
+    pub errors: SensorErrors,
+    /// Sensor parameter names ([`crate::calibrate::model::ParamKind::name`])
+    /// and values, the order of [`sensor_param_names`].
+    pub values: Vec<(String, f64)>,
+    /// Covariance of [`Self::values`] (SI); rows of parameters without σ
+    /// are zero.
+    pub covariance: DMatrix<f64>,
+    /// Which of [`Self::values`] were determined (with a σ).
+    pub determined: Vec<bool>,
+    /// Warnings (design, rank, too few motions…).
+    pub warnings: Vec<String>,
+    /// The holdout check, when asked for.
+    pub holdout: Option<FreeHoldout>,
+}
+
+/// The sensor parameters a free-fixture calibration file carries, in file
+/// order: gyro bias, gyro scale, accelerometer bias, accelerometer scale,
+/// the accelerometer's upper cross-axis terms `(0,1), (0,2), (1,2)`, the
+/// six gyro cross-axis terms (the order of
+/// [`crate::calibrate::model::Model::new`]); without a gyro, the
+/// accelerometer's only.
+pub fn sensor_param_kinds(gyro: bool) -> Vec<crate::calibrate::model::ParamKind> {
+    use crate::calibrate::model::ParamKind as P;
+    let mut v = Vec::new();
+    if gyro {
+        v.extend((0..3).map(P::GyroBias));
+        v.extend((0..3).map(P::GyroScale));
+    }
+    v.extend((0..3).map(P::AccelBias));
+    v.extend((0..3).map(P::AccelScale));
+    v.extend([
+        P::AccelCross(0, 1),
+        P::AccelCross(0, 2),
+        P::AccelCross(1, 2),
+    ]);
+    if gyro {
+        for i in 0..3 {
+            for j in 0..3 {
+                if i != j {
+                    v.push(P::GyroCross(i, j));
+                }
+            }
+        }
+    }
+    v
+}
+
+/// Names of [`sensor_param_kinds`].
+pub fn sensor_param_names(gyro: bool) -> Vec<String> {
+    sensor_param_kinds(gyro).iter().map(|k| k.name()).collect()
+}
+
+/// `d vec(M)/d x` for `M = U(x)⁻¹ − I`: `dM = −U⁻¹ dU U⁻¹`, given the
+/// nine `dU/dx_p`.
+fn inverse_derivative(u: &Matrix3<f64>, du: &[Matrix3<f64>]) -> Option<Vec<Matrix3<f64>>> {
+    let ui = u.try_inverse()?;
+    Some(du.iter().map(|d| -(ui * d * ui)).collect())
+}
+
+fn accel_u_and_derivatives(p: &super::FreeAccelParams) -> (Matrix3<f64>, Vec<Matrix3<f64>>) {
+    let (t, k) = (p.t(), p.k());
+    let u = t * k;
+    let e = |r: usize, c: usize| {
+        let mut m = Matrix3::zeros();
+        m[(r, c)] = 1.0;
+        m
+    };
+    let mut du = vec![
+        e(0, 1) * -(1.0 + p.scale.y),
+        e(0, 2) * (1.0 + p.scale.z),
+        e(1, 2) * -(1.0 + p.scale.z),
+    ];
+    for c in 0..3 {
+        let mut m = Matrix3::zeros();
+        for r in 0..3 {
+            m[(r, c)] = t[(r, c)];
+        }
+        du.push(m);
+    }
+    (u, du)
+}
+
+/// Static positions as the training or test subset.
+fn subset<T: Clone>(v: &[T], even: bool) -> Vec<T> {
+    v.iter()
+        .skip(usize::from(!even))
+        .step_by(2)
+        .cloned()
+        .collect()
+}
+
+/// Fit the free fixture to `input` (positions, turns, motions).
+///
+/// # Errors
+/// Too few positions for the accelerometer fit (six for bias and scale,
+/// [`super::MIN_POSITIONS`] for all nine), no motions or turns for a gyro,
+/// non-finite data ([`Error::Input`]); a solver failure
+/// ([`Error::Computation`]).
+pub fn calibrate_free(input: &FreeInput, opts: &FreeOptions) -> Result<FreeCalibration> {
+    if opts.holdout {
+        return calibrate_with_holdout(input, opts);
+    }
+    fit_all(input, opts, None)
+}
+
+/// `which`: `None` all; `Some(true)` the even positions and motions.
+fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result<FreeCalibration> {
+    let g = input.gravity_m_s2;
+    let all_acc: Vec<FreePosition> = input.positions.iter().map(|p| p.accel).collect();
+    let train_idx: Vec<usize> = match which {
+        None => (0..input.positions.len()).collect(),
+        Some(even) => subset(&(0..input.positions.len()).collect::<Vec<_>>(), even),
+    };
+    let train: Vec<FreePosition> = train_idx.iter().map(|&i| all_acc[i]).collect();
+    let fitted = super::fitted_for(train.len());
+    let accel = super::fit_subset(&train, g, opts.weighting, fitted)?;
+    let mut warnings = accel.warnings.clone();
+    if !fitted.iter().all(|&f| f) {
+        warnings.push(format!(
+            "{} static positions: the free fixture fits the accelerometer bias and scale only \
+             (the three misalignment angles need at least {} positions spanning the sphere; \
+             they are held at 0 and marked not observable)",
+            train.len(),
+            super::MIN_POSITIONS
+        ));
+    }
+    // Calibrated gravity directions at every position (the held-out ones
+    // included: their directions are data for the held-out motions).
+    let dirs: Vec<Vector3<f64>> = all_acc
+        .iter()
+        .map(|q| accel.params.calibrate(&q.f_m_s2).normalize())
+        .collect();
+    let dir_sigma: Vec<f64> = input
+        .positions
+        .iter()
+        .map(|p| {
+            let f = p.accel.f_m_s2.norm();
+            let s = (p.f_sem_m_s2.norm_squared() / 3.0)
+                .sqrt()
+                .hypot(accel.noise_floor_m_s2);
+            s / f
+        })
+        .collect();
+    let gyro_present =
+        input.positions.iter().all(|p| p.omega.is_some()) && !input.positions.is_empty();
+    let (mut gyro_bias, mut gyro_fit, mut gyro_data) = (None, None, None);
+    let mut motion_labels = Vec::new();
+    let mut turn_angles_rad = Vec::new();
+    if gyro_present {
+        let means: Vec<Vector3<f64>> = train_idx
+            .iter()
+            .map(|&i| input.positions[i].omega.map(|o| o.0).unwrap_or_default())
+            .collect();
+        let sems: Vec<Vector3<f64>> = train_idx
+            .iter()
+            .map(|&i| input.positions[i].omega.map(|o| o.1).unwrap_or_default())
+            .collect();
+        let earth: Option<Vec<Vector3<f64>>> = opts
+            .earth_vertical_rad_s
+            .map(|w| train_idx.iter().map(|&i| dirs[i] * w).collect());
+        let (b, sb) = gyro::static_bias(&means, &sems, earth.as_deref())?;
+        gyro_bias = Some(GyroBias {
+            bias_rad_s: b,
+            sigma_rad_s: sb,
+        });
+        // Angle random walk: median over positions and axes of SEM·√T.
+        let mut arw: Vec<f64> = input
+            .positions
+            .iter()
+            .filter_map(|p| p.omega.map(|o| (o.1, p.duration_s)))
+            .flat_map(|(s, t)| {
+                s.iter()
+                    .map(move |v| v * t.max(0.0).sqrt())
+                    .collect::<Vec<_>>()
+            })
+            .filter(|v| v.is_finite())
+            .collect();
+        arw.sort_by(f64::total_cmp);
+        let arw = arw.get(arw.len() / 2).copied().unwrap_or(0.0);
+        let mut motions = Vec::new();
+        for (mi, m) in input.motions.iter().enumerate() {
+            if let Some(even) = which {
+                if (mi % 2 == 0) != even {
+                    continue;
+                }
+            }
+            let mo = if m.increments {
+                gyro::Motion::from_increments(m.from, m.from + 1, m.dt_s, &m.gyro[1..], &b)?
+            } else {
+                gyro::Motion::from_rates(m.from, m.from + 1, &m.t_s, &m.gyro, &b)?
+            };
+            motion_labels.push((
+                input.positions[m.from].label.clone(),
+                input.positions[m.from + 1].label.clone(),
+            ));
+            motions.push(mo);
+        }
+        let up = |t: &TurnData| {
+            // About the vertical: the measured mean force direction (with
+            // the declared axis's sign) is the rotation axis; otherwise the
+            // declared body axis.
+            let u = accel.params.calibrate(&t.f_mean_m_s2).normalize();
+            if u.dot(&t.axis).abs() > 15f64.to_radians().cos() {
+                u * u.dot(&t.axis).signum()
+            } else {
+                t.axis
+            }
+        };
+        let turns: Vec<KnownTurn> = if which.is_some() {
+            Vec::new()
+        } else {
+            input
+                .turns
+                .iter()
+                .map(|t| KnownTurn {
+                    label: t.label.clone(),
+                    integrated_rad: t.integrated_rad - b * t.duration_s,
+                    declared_rad: up(t) * t.angle_rad,
+                    sem_rad: t.sem_rad.map(|v| v.max(1e-9)),
+                })
+                .collect()
+        };
+        let data = GyroData {
+            directions: dirs.clone(),
+            direction_sigma_rad: dir_sigma.clone(),
+            motions,
+            arw_rad_sqrt_s: arw,
+            turns,
+        };
+        let gf = gyro::fit(&data, [true; gyro::N_PARAMS])?;
+        if gf.rank < gyro::N_PARAMS {
+            warnings.push(format!(
+                "the gyro residuals determine only {} of the 9 gyro scale and misalignment terms: \
+                 the motions (or turns) do not rotate about all three axes",
+                gf.rank
+            ));
+        }
+        let a = gf.a();
+        turn_angles_rad = input
+            .turns
+            .iter()
+            .zip(&data.turns)
+            .map(|(t, k)| (t.label.clone(), (a * k.integrated_rad).dot(&up(t))))
+            .collect();
+        gyro_fit = Some(gf);
+        gyro_data = Some(data);
+    }
+    let (errors, values, covariance, determined) =
+        sensor_form(&accel, gyro_bias.as_ref(), gyro_fit.as_ref())?;
+    Ok(FreeCalibration {
+        labels: input.positions.iter().map(|p| p.label.clone()).collect(),
+        accel,
+        gyro_bias,
+        gyro: gyro_fit,
+        gyro_data,
+        motion_labels,
+        turn_angles_rad,
+        errors,
+        values,
+        covariance,
+        determined,
+        warnings,
+        holdout: None,
+    })
+}
+
+fn calibrate_with_holdout(input: &FreeInput, opts: &FreeOptions) -> Result<FreeCalibration> {
+    let mut cal = fit_all(input, opts, Some(true))?;
+    let g = input.gravity_m_s2;
+    let test_idx: Vec<usize> = subset(&(0..input.positions.len()).collect::<Vec<_>>(), false);
+    if test_idx.is_empty() {
+        return Err(Error::input(
+            Location::argument("holdout"),
+            "a single static position: nothing to hold out",
+        ));
+    }
+    let test: Vec<FreePosition> = test_idx.iter().map(|&i| input.positions[i].accel).collect();
+    let (test_r, test_rms) = super::norm_residuals(&cal.accel.params, &test, g);
+    let (mut test_motions, mut test_err) = (Vec::new(), Vec::new());
+    if let (Some(b), Some(gf), Some(data)) = (&cal.gyro_bias, &cal.gyro, &cal.gyro_data) {
+        let mut held = Vec::new();
+        for (mi, m) in input.motions.iter().enumerate().filter(|(i, _)| i % 2 == 1) {
+            let mo = if m.increments {
+                gyro::Motion::from_increments(
+                    m.from,
+                    m.from + 1,
+                    m.dt_s,
+                    &m.gyro[1..],
+                    &b.bias_rad_s,
+                )?
+            } else {
+                gyro::Motion::from_rates(m.from, m.from + 1, &m.t_s, &m.gyro, &b.bias_rad_s)?
+            };
+            let _ = mi;
+            test_motions.push((
+                input.positions[m.from].label.clone(),
+                input.positions[m.from + 1].label.clone(),
+            ));
+            held.push(mo);
+        }
+        let test_data = GyroData {
+            motions: held,
+            turns: Vec::new(),
+            ..data.clone()
+        };
+        test_err = gyro::direction_errors(&gf.a(), &test_data);
+    }
+    let rms = |v: &[f64]| {
+        (!v.is_empty()).then(|| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt())
+    };
+    cal.holdout = Some(FreeHoldout {
+        test_positions: test_idx
+            .iter()
+            .map(|&i| input.positions[i].label.clone())
+            .collect(),
+        test_norm_residuals_m_s2: test_r,
+        test_norm_rms_m_s2: test_rms,
+        test_motion_rms_rad: rms(&test_err),
+        test_motions,
+        test_motion_errors_rad: test_err,
+        train_norm_rms_m_s2: cal.accel.rms_m_s2,
+        train_motion_rms_rad: cal.gyro.as_ref().and_then(|g| rms(&g.motion_errors_rad)),
+    });
+    Ok(cal)
+}
+
+type SensorForm = (SensorErrors, Vec<(String, f64)>, DMatrix<f64>, Vec<bool>);
+
+/// The sensor-model form of the fit (see the module docs), its covariance
+/// and which parameters have a σ.
+fn sensor_form(
+    accel: &FreeAccelCalibration,
+    bias: Option<&GyroBias>,
+    gyro_fit: Option<&gyro::FreeGyroCalibration>,
+) -> Result<SensorForm> {
+    use crate::calibrate::model::ParamKind as P;
+    let singular = || Error::Computation("the fitted scale matrix is singular".into());
+    let (u, du) = accel_u_and_derivatives(&accel.params);
+    let dma = inverse_derivative(&u, &du).ok_or_else(singular)?;
+    let ma = u.try_inverse().ok_or_else(singular)? - Matrix3::identity();
+    let mut errors = SensorErrors::zero();
+    errors.accel = TriadErrors {
+        bias: accel.params.bias_m_s2,
+        m: ma,
+    };
+    let mut mg = Matrix3::zeros();
+    let mut dmg = Vec::new();
+    if let (Some(b), Some(gf)) = (bias, gyro_fit) {
+        let a = gf.a();
+        mg = a.try_inverse().ok_or_else(singular)? - Matrix3::identity();
+        let da: Vec<Matrix3<f64>> = (0..9)
+            .map(|p| {
+                let mut m = Matrix3::zeros();
+                m[(p / 3, p % 3)] = 1.0;
+                m
+            })
+            .collect();
+        dmg = inverse_derivative(&a, &da).ok_or_else(singular)?;
+        errors.gyro = TriadErrors {
+            bias: b.bias_rad_s,
+            m: mg,
+        };
+    }
+    let kinds = sensor_param_kinds(bias.is_some() && gyro_fit.is_some());
+    let n = kinds.len();
+    // Jacobian of the file parameters with respect to the stacked fitted
+    // parameters: [accel fitted…, gyro bias 3, gyro Δ fitted…].
+    let acc_cols: Vec<usize> = (0..super::N_PARAMS).filter(|&c| accel.fitted[c]).collect();
+    let gy_cols: Vec<usize> = gyro_fit
+        .map(|g| (0..gyro::N_PARAMS).filter(|&c| g.fitted[c]).collect())
+        .unwrap_or_default();
+    let na = acc_cols.len();
+    let nb = if gyro_fit.is_some() { 3 } else { 0 };
+    let m_tot = na + nb + gy_cols.len();
+    let mut jac = DMatrix::zeros(n, m_tot);
+    let mut values = Vec::with_capacity(n);
+    for (r, k) in kinds.iter().enumerate() {
+        let v = match *k {
+            P::AccelBias(i) => {
+                if let Some(c) = acc_cols.iter().position(|&c| c == 6 + i) {
+                    jac[(r, c)] = 1.0;
+                }
+                errors.accel.bias[i]
+            }
+            P::AccelScale(i) | P::AccelCross(i, _) => {
+                let j = match *k {
+                    P::AccelCross(_, j) => j,
+                    _ => i,
+                };
+                for (c, &p) in acc_cols.iter().enumerate() {
+                    if p < 6 {
+                        jac[(r, c)] = dma[p][(i, j)];
+                    }
+                }
+                ma[(i, j)]
+            }
+            P::GyroBias(i) => {
+                jac[(r, na + i)] = 1.0;
+                errors.gyro.bias[i]
+            }
+            P::GyroScale(i) | P::GyroCross(i, _) => {
+                let j = match *k {
+                    P::GyroCross(_, j) => j,
+                    _ => i,
+                };
+                for (c, &p) in gy_cols.iter().enumerate() {
+                    jac[(r, na + nb + c)] = dmg[p][(i, j)];
+                }
+                mg[(i, j)]
+            }
+            _ => 0.0,
+        };
+        values.push((k.name(), v));
+    }
+    // Stacked covariance (block diagonal; zero blocks where a stage has no σ).
+    let mut cov_in = DMatrix::zeros(m_tot, m_tot);
+    let mut have = vec![false; m_tot];
+    if let Some(c) = &accel.covariance {
+        cov_in.view_mut((0, 0), (na, na)).copy_from(c);
+        have[..na].iter_mut().for_each(|h| *h = true);
+    }
+    if let Some(b) = bias {
+        if nb == 3 {
+            for i in 0..3 {
+                cov_in[(na + i, na + i)] = b.sigma_rad_s[i].powi(2);
+                have[na + i] = true;
+            }
+        }
+    }
+    if let Some(c) = gyro_fit.and_then(|g| g.covariance.as_ref()) {
+        let k = gy_cols.len();
+        cov_in.view_mut((na + nb, na + nb), (k, k)).copy_from(c);
+        have[na + nb..].iter_mut().for_each(|h| *h = true);
+    }
+    let covariance = &jac * cov_in * jac.transpose();
+    let determined: Vec<bool> = (0..n)
+        .map(|r| {
+            let uses: Vec<usize> = (0..m_tot).filter(|&c| jac[(r, c)] != 0.0).collect();
+            !uses.is_empty() && uses.iter().all(|&c| have[c])
+        })
+        .collect();
+    if !covariance.iter().all(|v| v.is_finite()) {
+        return Err(Error::Computation(
+            "the free-fixture covariance is not finite".into(),
+        ));
+    }
+    Ok((errors, values, covariance, determined))
+}
