@@ -77,12 +77,54 @@ pub struct FileParameter {
     pub held_at_prior: bool,
 }
 
+/// Which fixture model the calibration used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Fixture {
+    /// A rotation table: declared faces and table angles, with the table's
+    /// nuisance angles ([`crate::calibrate::model`]).
+    #[default]
+    Table,
+    /// Unknown static attitudes and the motions between them
+    /// ([`crate::calibrate::free`]): the body frame is the calibrated
+    /// accelerometer frame, the accelerometer's lower cross-axis terms are
+    /// zero by that definition and not in the file.
+    Free,
+}
+
+impl Fixture {
+    fn is_table(&self) -> bool {
+        *self == Fixture::Table
+    }
+}
+
+/// The free fixture's own figures (files of `fixture: "free"`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FileFree {
+    /// Static positions used.
+    pub positions: usize,
+    /// Motions between them integrated.
+    pub motions: usize,
+    /// Known-angle turns used.
+    pub turns: usize,
+    /// RMS over the positions of `|f_calibrated| − g`, m/s².
+    pub accel_norm_rms_m_s2: f64,
+    /// RMS over the motions of the angle between the gravity direction the
+    /// calibrated gyro predicts and the one measured, rad (`null` without
+    /// motions).
+    pub motion_direction_rms_rad: Option<f64>,
+    /// Accelerometer weighting (`sem`, `uniform`, `sem-with-floor`).
+    pub weighting: String,
+}
+
 /// The site of the calibration session.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FileSite {
-    /// Latitude, degrees.
-    pub latitude_deg: f64,
+    /// Latitude, degrees (`null`: not known and not needed, a free-fixture
+    /// session without a site latitude).
+    pub latitude_deg: Option<f64>,
     /// Height, m.
     pub height_m: f64,
     /// Gravity, m/s².
@@ -194,6 +236,9 @@ pub struct CalibrationFile {
     pub g_sensitivity: bool,
     /// `known` or `free`.
     pub latitude_mode: LatitudeMode,
+    /// `table` (omitted) or `free`.
+    #[serde(default, skip_serializing_if = "Fixture::is_table")]
+    pub fixture: Fixture,
     /// Units of the values.
     pub units: Units,
     /// Triads the calibration session did not record (`["gyro"]` for an
@@ -220,6 +265,9 @@ pub struct CalibrationFile {
     /// it was added: the sweep's after-curve σ are then noise-only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub covariance: Option<FileCovariance>,
+    /// The free fixture's figures (free-fixture files only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub free: Option<FileFree>,
     /// Program that wrote the file.
     pub created_by: String,
 }
@@ -291,6 +339,7 @@ impl CalibrationFile {
             model: o.kind,
             g_sensitivity: o.g_sensitivity,
             latitude_mode: o.latitude,
+            fixture: Fixture::Table,
             units: Units::si(),
             absent_triads: if r.model.gyro_absent {
                 vec!["gyro".into()]
@@ -301,7 +350,7 @@ impl CalibrationFile {
             procedure: procedure.into(),
             dataset_fingerprint: fingerprint.into(),
             site: FileSite {
-                latitude_deg: r.model.site.latitude_rad.to_degrees(),
+                latitude_deg: Some(r.model.site.latitude_rad.to_degrees()),
                 height_m: r.model.site.height_m,
                 gravity_m_s2: r.model.site.gravity_m_s2,
             },
@@ -326,6 +375,143 @@ impl CalibrationFile {
             },
             fit: fit_of(&r.statistics),
             covariance: Some(covariance_of(r)),
+            free: None,
+            created_by: format!("strapcal {}", env!("CARGO_PKG_VERSION")),
+        }
+    }
+
+    /// The file for a free-fixture calibration ([`crate::calibrate::free::fixture`]):
+    /// model `full` without g-sensitivity, `fixture: "free"`, the sensor
+    /// parameters of [`crate::calibrate::free::fixture::sensor_param_kinds`]
+    /// (those without σ flagged `observable: false` and held at 0) and
+    /// their covariance.
+    pub fn from_free(
+        cal: &crate::calibrate::free::fixture::FreeCalibration,
+        imu: &str,
+        procedure: &str,
+        fingerprint: &str,
+        site: &crate::geo::earth::Site,
+        latitude_known: bool,
+    ) -> Self {
+        use crate::calibrate::free::fixture::sensor_param_kinds;
+        let gyro = cal.gyro_bias.is_some();
+        let kinds = sensor_param_kinds(gyro);
+        let parameters: Vec<FileParameter> = kinds
+            .iter()
+            .zip(&cal.values)
+            .enumerate()
+            .map(|(i, (k, (name, v)))| FileParameter {
+                name: name.clone(),
+                unit: k.si_unit().into(),
+                value: *v,
+                sigma: cal.determined[i].then(|| cal.covariance[(i, i)].max(0.0).sqrt()),
+                observable: cal.determined[i],
+                held_at_prior: !cal.determined[i],
+            })
+            .collect();
+        let unobservable: Vec<String> = parameters
+            .iter()
+            .filter(|p| !p.observable)
+            .map(|p| p.name.clone())
+            .collect();
+        let a = &cal.accel;
+        let gf = cal.gyro.as_ref();
+        let n_acc = a.fitted.iter().filter(|&&f| f).count();
+        let n_gy =
+            gf.map_or(0, |g| g.fitted.iter().filter(|&&f| f).count()) + if gyro { 3 } else { 0 };
+        let n_obs_gyro = cal
+            .gyro_data
+            .as_ref()
+            .map_or(0, |d| 2 * d.motions.len() + 3 * d.turns.len());
+        let chi2 = a.chi2 + gf.map_or(0.0, |g| g.chi2);
+        let dof = a.dof + gf.map_or(0, |g| g.dof);
+        let conds: Vec<f64> = [a.condition, gf.and_then(|g| g.condition)]
+            .into_iter()
+            .flatten()
+            .collect();
+        let motion_rms = gf.and_then(|g| {
+            (!g.motion_errors_rad.is_empty()).then(|| {
+                (g.motion_errors_rad.iter().map(|e| e * e).sum::<f64>()
+                    / g.motion_errors_rad.len() as f64)
+                    .sqrt()
+            })
+        });
+        CalibrationFile {
+            format: FORMAT.into(),
+            format_version: FORMAT_VERSION,
+            model: ModelKind::Full,
+            g_sensitivity: false,
+            latitude_mode: LatitudeMode::Known,
+            fixture: Fixture::Free,
+            units: Units::si(),
+            absent_triads: if gyro {
+                Vec::new()
+            } else {
+                vec!["gyro".into()]
+            },
+            imu: imu.into(),
+            procedure: procedure.into(),
+            dataset_fingerprint: fingerprint.into(),
+            site: FileSite {
+                latitude_deg: latitude_known.then(|| site.latitude_rad.to_degrees()),
+                height_m: site.height_m,
+                gravity_m_s2: site.gravity_m_s2,
+            },
+            parameters,
+            observability: FileObservability {
+                n_params: kinds.len(),
+                rank: a.rank + gf.map_or(0, |g| g.rank) + if gyro { 3 } else { 0 },
+                condition: conds.into_iter().fold(0.0, f64::max),
+                unobservable,
+                combinations: Vec::new(),
+            },
+            fit: FileFit {
+                n_observations: a.residuals_m_s2.len() + n_obs_gyro,
+                n_fitted: n_acc + n_gy,
+                chi2,
+                dof: dof as i64,
+                sigma_scale: if dof > 0 {
+                    (chi2 / dof as f64).sqrt()
+                } else {
+                    1.0
+                },
+                iterations: a.iterations + gf.map_or(0, |g| g.iterations),
+                status: format!(
+                    "accelerometer {:?}{}",
+                    a.termination,
+                    gf.map_or(String::new(), |g| format!(", gyro {:?}", g.termination))
+                ),
+                default_sems_used: false,
+                noise_floor: crate::calibrate::NoiseFloors {
+                    gyro_rad_s: 0.0,
+                    accel_m_s2: a.noise_floor_m_s2,
+                    angle_rad: gf.map_or(0.0, |g| g.motion_floor_rad),
+                },
+            },
+            covariance: Some(FileCovariance {
+                names: cal.values.iter().map(|(n, _)| n.clone()).collect(),
+                matrix: (0..cal.values.len())
+                    .map(|r| {
+                        (0..cal.values.len())
+                            .map(|c| {
+                                if cal.determined[r] && cal.determined[c] {
+                                    cal.covariance[(r, c)]
+                                } else {
+                                    0.0
+                                }
+                            })
+                            .collect()
+                    })
+                    .collect(),
+            }),
+            free: Some(FileFree {
+                positions: cal.labels.len(),
+                motions: cal.gyro_data.as_ref().map_or(0, |d| d.motions.len()),
+                turns: cal.gyro_data.as_ref().map_or(0, |d| d.turns.len()),
+                accel_norm_rms_m_s2: a.rms_m_s2,
+                motion_direction_rms_rad: motion_rms,
+                weighting: a.weighting.name().into(),
+            }),
             created_by: format!("strapcal {}", env!("CARGO_PKG_VERSION")),
         }
     }
@@ -420,6 +606,12 @@ impl CalibrationFile {
                 ),
             ));
         }
+        if file.fixture == Fixture::Table && file.site.latitude_deg.is_none() {
+            return Err(Error::input(
+                loc().with_field("site.latitude_deg"),
+                "null in a table calibration: the table model always has a site latitude",
+            ));
+        }
         for (k, t) in file.absent_triads.iter().enumerate() {
             if t != "gyro" {
                 return Err(Error::input(
@@ -479,7 +671,7 @@ impl CalibrationFile {
 
     fn model_template(&self) -> Model {
         let site = crate::geo::earth::Site {
-            latitude_rad: self.site.latitude_deg.to_radians(),
+            latitude_rad: self.site.latitude_deg.unwrap_or(0.0).to_radians(),
             height_m: self.site.height_m,
             gravity_m_s2: self.site.gravity_m_s2,
         };
@@ -493,11 +685,15 @@ impl CalibrationFile {
             Vec::new(),
             site,
         );
-        if self.gyro_absent() {
+        let mut model = if self.gyro_absent() {
             model.without_gyro()
         } else {
             model
+        };
+        if self.fixture == Fixture::Free {
+            model.params = crate::calibrate::free::fixture::sensor_param_kinds(!self.gyro_absent());
         }
+        model
     }
 
     /// `true` when the calibration session had no gyro: the file corrects

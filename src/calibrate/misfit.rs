@@ -215,6 +215,10 @@ pub struct Misfit {
     /// The model was `bias-scale` (the warning then suggests `full`).
     #[serde(skip)]
     pub bias_scale_model: bool,
+    /// The check is of a free-fixture fit (the warning then names the
+    /// causes that fixture can have).
+    #[serde(skip)]
+    pub free_fixture: bool,
 }
 
 /// Assess a calibration against what the data support.
@@ -304,6 +308,7 @@ pub fn assess(cal: &CalibrationResult, supported: &Supported) -> Misfit {
         worst_steps,
         outliers,
         bias_scale_model: cal.model.options.kind == super::model::ModelKind::BiasScale,
+        free_fixture: false,
     }
 }
 
@@ -378,8 +383,13 @@ impl Misfit {
                 })
                 .collect::<Vec<_>>()
                 .join("; ");
+            let causes = if self.free_fixture {
+                "linear acceleration or vibration at the ends of the holds, a time offset between the gyro and accelerometer streams, gyro g-sensitivity or scale nonlinearity at the motion rates, a hold that was not static"
+            } else {
+                "a mislabelled face, a hand-held or imprecise fixture, an unmodelled error term"
+            };
             parts.push(format!(
-                "misfit: {worst}; the σ are inflated to cover it. Likely causes: a mislabelled face, a hand-held or imprecise fixture, an unmodelled error term{}. Worst steps: {}",
+                "misfit: {worst}; the σ are inflated to cover it. Likely causes: {causes}{}. Worst steps: {}",
                 if self.bias_scale_model {
                     " (the cross-axis terms of the full model)"
                 } else {

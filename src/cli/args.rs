@@ -223,3 +223,16 @@ impl UnitsArg {
         }
     }
 }
+
+/// `--fixture`: which fixture model `calibrate` and `plan` use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FixtureArg {
+    /// A rotation table: declared faces and table angles.
+    Table,
+    /// Unknown static attitudes and the motions between them (hand-held,
+    /// box or cube; Tedaldi et al. 2014).
+    Free,
+    /// The table first; the free fixture when the table fit's misfit check
+    /// flags it, or when the procedure declares no faces.
+    Auto,
+}

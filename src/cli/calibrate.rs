@@ -17,7 +17,7 @@ use crate::error::Result;
 use crate::geo::units::DisplayUnits;
 use crate::io::atomic::{ensure_not_input, write_atomic};
 use crate::io::json::to_json;
-use crate::report::documents::CalibrateDoc;
+use crate::report::documents::{CalibrateDoc, FixtureChoice};
 use std::path::PathBuf;
 
 /// Arguments of `strapcal calibrate`.
@@ -61,6 +61,17 @@ pub struct Args {
     /// Iteration limit of the solver (a fit that reaches it is an error).
     #[arg(long, default_value_t = 200)]
     pub max_iters: u64,
+    /// Fixture model: table (declared faces on a rotation table), free
+    /// (unknown static attitudes and the motions between them: hand-held,
+    /// box, cube) or auto (the table, then free when its misfit check
+    /// flags it or the procedure declares no faces).
+    #[arg(long, value_enum, default_value = "table")]
+    pub fixture: args::FixtureArg,
+    /// Free fixture: fit on the even static positions and motions, and
+    /// report |f_calibrated| − g and the gravity-direction error on the
+    /// others.
+    #[arg(long)]
+    pub holdout: bool,
 }
 
 /// Run `strapcal calibrate`.
@@ -70,7 +81,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         g_sensitivity: a.g_sensitivity,
         latitude: a.latitude,
     };
-    let mut sessions = Vec::with_capacity(a.dataset.len());
+    let mut sessions: Vec<Dataset> = Vec::with_capacity(a.dataset.len());
     for path in &a.dataset {
         let bar = LazyBar::new("reading samples", quiet);
         let ds = load(
@@ -93,7 +104,47 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             sessions.iter().map(|d| d.manifest_path.as_path()).collect();
         ensure_not_input(out, &inputs, "out")?;
     }
-    let ds = combine_sessions(sessions)?;
+    use args::FixtureArg;
+    if a.fixture == FixtureArg::Table && a.holdout {
+        return Err(crate::error::Error::input(
+            crate::error::Location::argument("holdout"),
+            "--holdout checks a free-fixture calibration: use it with --fixture free or auto",
+        ));
+    }
+    if a.fixture != FixtureArg::Table && sessions.len() > 1 {
+        return Err(crate::error::Error::input(
+            crate::error::Location::argument("fixture"),
+            "the free fixture takes one session (its attitudes and motions are per recording); \
+             --fixture table fits several together",
+        ));
+    }
+    let ds = if a.fixture == FixtureArg::Table || sessions.len() != 1 {
+        combine_sessions(sessions)?
+    } else {
+        // One session; the table's face checks of `combine_sessions` are
+        // not for the free fixture (auto runs them before the table fit).
+        let ds = sessions.remove(0);
+        if a.fixture == FixtureArg::Auto && ds.procedure.declares_faces() {
+            combine_sessions(vec![ds])?
+        } else {
+            ds
+        }
+    };
+    match a.fixture {
+        FixtureArg::Free => return super::calibrate_free::run(a, &ds, warnings, None, quiet),
+        FixtureArg::Auto if !ds.procedure.declares_faces() => {
+            let choice = FixtureChoice {
+                chosen: "free",
+                reason: format!(
+                    "procedure '{}' declares no faces: the table model cannot be fitted",
+                    ds.procedure.name
+                ),
+                table_misfit_ratio: None,
+            };
+            return super::calibrate_free::run(a, &ds, warnings, Some(choice), quiet);
+        }
+        _ => {}
+    }
     // Without a gyro the latitude is not part of the model.
     let need_known = mopts.latitude == LatitudeMode::Known && ds.gyro_present;
     args::require_site_latitude(&ds, a.latitude_deg.is_some(), need_known)?;
@@ -106,15 +157,41 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     };
     let cal = calibrate(&ds.procedure, site, &ds.averages(), &opts)
         .map_err(|e| e.in_file(&ds.manifest_path))?;
-    let supported = match &a.noise {
-        Some(p) => {
-            let text = crate::io::open::read_text(p)?;
-            let doc = crate::allan::report::AllanDoc::from_json_str(&text, p)?;
-            Supported::from_allan(&ds, &doc)
-        }
-        None => Supported::from_dataset(&ds),
-    };
+    let supported = supported_for(a, &ds)?;
     let misfit = assess(&cal, &supported);
+    let largest = misfit
+        .groups
+        .iter()
+        .filter_map(|g| g.ratio)
+        .fold(0.0, f64::max);
+    let mut choice = None;
+    if a.fixture == FixtureArg::Auto {
+        if misfit.flagged {
+            let c = FixtureChoice {
+                chosen: "free",
+                reason: format!(
+                    "the table fit's misfit check flagged it (largest ratio {largest:.1} > {}): \
+                     the attitudes are not the declared ones, so the free fixture was fitted{}",
+                    misfit.ratio_max,
+                    if a.model == ModelKind::BiasScale {
+                        " (with --model bias-scale the table misfit may instead be the cross-axis terms: try --fixture table --model full)"
+                    } else {
+                        ""
+                    }
+                ),
+                table_misfit_ratio: Some(largest),
+            };
+            return super::calibrate_free::run(a, &ds, warnings, Some(c), quiet);
+        }
+        choice = Some(FixtureChoice {
+            chosen: "table",
+            reason: format!(
+                "the table fit's misfit check passed (largest ratio {largest:.2} ≤ {})",
+                misfit.ratio_max
+            ),
+            table_misfit_ratio: Some(largest),
+        });
+    }
     if let Some(w) = misfit.warning() {
         if a.checks.strict {
             return Err(crate::error::Error::input(
@@ -132,9 +209,13 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         write_atomic(out, json.as_bytes(), "out")?;
     }
     if a.json {
-        let doc = CalibrateDoc::new(file, &cal, warnings).with_misfit(misfit);
+        let mut doc = CalibrateDoc::new(file, &cal, warnings).with_misfit(misfit);
+        doc.fixture_choice = choice;
         print!("{}", to_json(&doc)?);
     } else {
+        if let Some(c) = &choice {
+            println!("fixture       {} (auto: {})", c.chosen, c.reason);
+        }
         let grade = crate::cli::output::declared_grade(&ds, a.checks.grade);
         print!(
             "{}",
@@ -146,6 +227,19 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// What the data support for the misfit check: `--noise` (an Allan
+/// analysis) or the steps' own static checks.
+pub(crate) fn supported_for(a: &Args, ds: &Dataset) -> Result<Supported> {
+    Ok(match &a.noise {
+        Some(p) => {
+            let text = crate::io::open::read_text(p)?;
+            let doc = crate::allan::report::AllanDoc::from_json_str(&text, p)?;
+            Supported::from_allan(ds, &doc)
+        }
+        None => Supported::from_dataset(ds),
+    })
 }
 
 /// The text units of a calibration: `--units`, `auto` deciding from the
@@ -352,7 +446,7 @@ pub(crate) fn misfit_table(m: &Misfit) -> String {
     s
 }
 
-fn fmt_sig(v: f64) -> String {
+pub(crate) fn fmt_sig(v: f64) -> String {
     if !v.is_finite() {
         return "—".into();
     }

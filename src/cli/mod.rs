@@ -11,6 +11,7 @@ pub mod apply;
 pub mod args;
 pub mod budget;
 pub mod calibrate;
+pub mod calibrate_free;
 pub mod inspect;
 pub mod latitude;
 pub mod output;

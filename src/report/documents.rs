@@ -100,6 +100,133 @@ pub struct CalibrateDoc {
     /// ([`crate::calibrate::misfit`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub misfit: Option<crate::calibrate::misfit::Misfit>,
+    /// `--fixture auto`: which fixture was chosen and why (omitted
+    /// otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fixture_choice: Option<FixtureChoice>,
+}
+
+/// What `calibrate --fixture auto` chose.
+#[derive(Debug, Clone, Serialize)]
+pub struct FixtureChoice {
+    /// `table` or `free`.
+    pub chosen: &'static str,
+    /// Why, in words.
+    pub reason: String,
+    /// The table fit's largest misfit ratio, when it was fitted.
+    pub table_misfit_ratio: Option<f64>,
+}
+
+/// The document of `strapcal calibrate --fixture free --json`: the
+/// calibration file plus the per-position, per-motion and per-turn
+/// figures, the holdout check and the misfit check. SI units, named in the
+/// fields.
+#[derive(Debug, Clone, Serialize)]
+pub struct FreeCalibrateDoc {
+    /// `strapcal-calibrate`.
+    pub format: &'static str,
+    /// 1.
+    pub format_version: u32,
+    /// `free`.
+    pub fixture: &'static str,
+    /// The calibration file's document.
+    pub calibration: CalibrationFile,
+    /// Per static position.
+    pub positions: Vec<FreePositionDoc>,
+    /// Per motion between consecutive positions.
+    pub motions: Vec<FreeMotionDoc>,
+    /// Per known-angle turn.
+    pub turns: Vec<FreeTurnDoc>,
+    /// The accelerometer fit.
+    pub accel_fit: FreeStageDoc,
+    /// The gyro fit (absent without a gyro, motions or turns).
+    pub gyro_fit: Option<FreeStageDoc>,
+    /// `--holdout`: the out-of-sample figures.
+    pub holdout: Option<FreeHoldoutDoc>,
+    /// The misfit check.
+    pub misfit: crate::calibrate::misfit::Misfit,
+    /// `--fixture auto`: the choice and its reason.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fixture_choice: Option<FixtureChoice>,
+    /// Dataset warnings, the fit's warnings and the misfit warning.
+    pub warnings: Vec<String>,
+}
+
+/// One static position of [`FreeCalibrateDoc`].
+#[derive(Debug, Clone, Serialize)]
+pub struct FreePositionDoc {
+    /// Step label.
+    pub label: String,
+    /// `|f_calibrated| − g`, m/s².
+    pub norm_residual_m_s2: f64,
+    /// Calibrated gravity direction (unit, calibrated frame).
+    pub up_direction: [f64; 3],
+    /// Held out of the fit (`--holdout`).
+    pub held_out: bool,
+}
+
+/// One motion of [`FreeCalibrateDoc`].
+#[derive(Debug, Clone, Serialize)]
+pub struct FreeMotionDoc {
+    /// Label of the position it starts from.
+    pub from: String,
+    /// Label of the position it ends at.
+    pub to: String,
+    /// Angle between the gravity direction predicted by the calibrated
+    /// gyro and the measured one, degrees.
+    pub direction_error_deg: f64,
+    /// Held out of the fit (`--holdout`).
+    pub held_out: bool,
+}
+
+/// One turn of [`FreeCalibrateDoc`].
+#[derive(Debug, Clone, Serialize)]
+pub struct FreeTurnDoc {
+    /// Step label.
+    pub label: String,
+    /// Calibrated integrated angle about the turn axis, degrees.
+    pub angle_deg: f64,
+}
+
+/// One stage's fit statistics in [`FreeCalibrateDoc`].
+#[derive(Debug, Clone, Serialize)]
+pub struct FreeStageDoc {
+    /// Residuals.
+    pub n_residuals: usize,
+    /// Fitted parameters.
+    pub n_fitted: usize,
+    /// Weighted χ².
+    pub chi2: f64,
+    /// Degrees of freedom.
+    pub dof: usize,
+    /// Rank of the column-normalised weighted Jacobian.
+    pub rank: usize,
+    /// Its condition number (`null`: singular).
+    pub condition: Option<f64>,
+    /// The floor added to the σ (accel m/s², motions rad).
+    pub noise_floor: f64,
+    /// RMS of the model-free metric: `|f_cal| − g` (m/s²) for the
+    /// accelerometer, the gravity-direction error (degrees) for the gyro.
+    pub rms: f64,
+    /// Its unit (`m/s2`, `deg`).
+    pub rms_unit: &'static str,
+}
+
+/// The holdout figures of [`FreeCalibrateDoc`].
+#[derive(Debug, Clone, Serialize)]
+pub struct FreeHoldoutDoc {
+    /// Positions fitted.
+    pub train_positions: usize,
+    /// Positions held out.
+    pub test_positions: usize,
+    /// RMS `|f_cal| − g` over the fitted positions, m/s².
+    pub train_norm_rms_m_s2: f64,
+    /// RMS `|f_cal| − g` over the held-out positions, m/s².
+    pub test_norm_rms_m_s2: f64,
+    /// RMS gravity-direction error of the fitted motions, degrees.
+    pub train_motion_rms_deg: Option<f64>,
+    /// RMS gravity-direction error of the held-out motions, degrees.
+    pub test_motion_rms_deg: Option<f64>,
 }
 
 /// One parameter in its display unit (`deg/h`, `mg`, `ppm`, `arcsec`).
@@ -141,6 +268,7 @@ impl CalibrateDoc {
             max_abs_residual: cal.statistics.max_abs_residual,
             max_residual_step: cal.statistics.max_residual_step.clone(),
             misfit: None,
+            fixture_choice: None,
         }
     }
 

@@ -592,7 +592,7 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
             primary
                 .map(|d| d.manifest.site.name.clone())
                 .unwrap_or_default(),
-            c.site.latitude_deg,
+            c.site.latitude_deg.unwrap_or(f64::NAN),
             c.site.height_m,
             c.site.gravity_m_s2,
         ),

@@ -76,3 +76,29 @@ pub fn whu_six_position_dataset(dir: &Path, gz: &Path) -> PathBuf {
     std::fs::write(dir.join("dataset.toml"), whu_six_position_manifest(gz)).unwrap();
     dir.to_path_buf()
 }
+
+/// imucal's example Ferraris session (`csv`, 102.4 Hz, SI) as a dataset
+/// folder `dir` (created): the procedure `tests/procedures/ferraris-imucal.toml`
+/// (−360° turns) and a manifest cutting [`FERRARIS_SECTIONS`] by explicit
+/// rows (imucal's g = 9.81, Erlangen). Returns `dir`.
+#[allow(dead_code)]
+pub fn ferraris_example_dataset(dir: &Path, csv: &Path) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    std::fs::copy(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/procedures/ferraris-imucal.toml"),
+        dir.join("ferraris.toml"),
+    )
+    .unwrap();
+    let mut m = format!(
+        "format_version = 1\nimu = \"imucal example\"\n[site]\nlatitude = \"49.6\"\ngravity_m_s2 = 9.81\n[procedure]\npath = \"ferraris.toml\"\n\
+         [gyro]\noutput = \"rate\"\nunit = \"deg/s\"\ncolumns = [\"gyr_x\", \"gyr_y\", \"gyr_z\"]\n\
+         [accel]\noutput = \"rate\"\nunit = \"m/s2\"\ncolumns = [\"acc_x\", \"acc_y\", \"acc_z\"]\n\
+         [samples]\nrate_hz = 102.4\nlayout = \"continuous\"\nfile = \"{}\"\nsegmentation = \"explicit\"\n",
+        csv.display()
+    );
+    for (l, a, b) in FERRARIS_SECTIONS {
+        m.push_str(&format!("[[step]]\nlabel = \"{l}\"\nrows = [{a}, {b}]\n"));
+    }
+    std::fs::write(dir.join("dataset.toml"), m).unwrap();
+    dir.to_path_buf()
+}

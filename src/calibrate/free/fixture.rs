@@ -36,6 +36,13 @@ use crate::error::{Error, Location, Result};
 use crate::sensor::errors::{SensorErrors, TriadErrors};
 use nalgebra::{DMatrix, Matrix3, Vector3};
 
+/// A stretch between two holds is used as a motion only when the raw
+/// gyro (no calibration) carries the first hold's gravity direction to
+/// within this angle of the second's, degrees: real motions miss by the
+/// gyro's raw scale and misalignment errors (a few degrees for a MEMS
+/// part), a gap in the log by anything up to 180°.
+pub const MOTION_GATE_DEG: f64 = 20.0;
+
 /// Options of [`calibrate_free`].
 #[derive(Debug, Clone, Copy)]
 pub struct FreeOptions {
@@ -179,6 +186,10 @@ pub fn input_from_dataset(ds: &Dataset) -> Result<FreeInput> {
                 angle_rad: angle_deg.to_radians(),
             });
         }
+    }
+    // Recording order (the motions join consecutive holds).
+    if positions.iter().all(|p| p.sample_range.is_some()) {
+        positions.sort_by_key(|p| p.sample_range.map_or(0, |r| r[0]));
     }
     Ok(FreeInput {
         positions,
@@ -501,6 +512,7 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
         arw.sort_by(f64::total_cmp);
         let arw = arw.get(arw.len() / 2).copied().unwrap_or(0.0);
         let mut motions = Vec::new();
+        let mut skipped = Vec::new();
         for (mi, m) in input.motions.iter().enumerate() {
             if let Some(even) = which {
                 if (mi % 2 == 0) != even {
@@ -512,11 +524,39 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
             } else {
                 gyro::Motion::from_rates(m.from, m.from + 1, &m.t_s, &m.gyro, &b)?
             };
+            // A stretch whose raw gyro rotation misses the next hold's
+            // direction by more than MOTION_GATE_DEG was not recorded as a
+            // motion (a log of concatenated sections, a gap): not used.
+            let raw_err = {
+                let r = gyro::motion_rotation(&Matrix3::identity(), &mo);
+                let p = r.transpose() * dirs[m.from];
+                p.cross(&dirs[m.from + 1])
+                    .norm()
+                    .atan2(p.dot(&dirs[m.from + 1]))
+            };
+            if raw_err > MOTION_GATE_DEG.to_radians() {
+                skipped.push(format!(
+                    "'{}' → '{}' ({:.1}°)",
+                    input.positions[m.from].label,
+                    input.positions[m.from + 1].label,
+                    raw_err.to_degrees()
+                ));
+                continue;
+            }
             motion_labels.push((
                 input.positions[m.from].label.clone(),
                 input.positions[m.from + 1].label.clone(),
             ));
             motions.push(mo);
+        }
+        if !skipped.is_empty() {
+            warnings.push(format!(
+                "{} of the stretches between consecutive holds are not used as motions: the raw gyro's \
+                 rotation over them misses the next hold's gravity direction by more than {MOTION_GATE_DEG}° \
+                 (a log of concatenated sections or a gap in the recording): {}",
+                skipped.len(),
+                skipped.join(", ")
+            ));
         }
         let up = |t: &TurnData| {
             // About the vertical: the measured mean force direction (with
@@ -550,22 +590,31 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
             arw_rad_sqrt_s: arw,
             turns,
         };
-        let gf = gyro::fit(&data, [true; gyro::N_PARAMS])?;
-        if gf.rank < gyro::N_PARAMS {
-            warnings.push(format!(
-                "the gyro residuals determine only {} of the 9 gyro scale and misalignment terms: \
-                 the motions (or turns) do not rotate about all three axes",
-                gf.rank
-            ));
+        if data.motions.is_empty() && data.turns.is_empty() {
+            warnings.push(
+                "no motions between the static positions (the recording is not continuous) and no \
+                 known-angle turns: the gyro scale and misalignment are not observable and stay \
+                 uncorrected; only the gyro bias is estimated"
+                    .into(),
+            );
+        } else {
+            let gf = gyro::fit(&data, [true; gyro::N_PARAMS])?;
+            if gf.rank < gyro::N_PARAMS {
+                warnings.push(format!(
+                    "the gyro residuals determine only {} of the 9 gyro scale and misalignment \
+                     terms: the motions (or turns) do not rotate about all three axes",
+                    gf.rank
+                ));
+            }
+            let a = gf.a();
+            turn_angles_rad = input
+                .turns
+                .iter()
+                .zip(&data.turns)
+                .map(|(t, k)| (t.label.clone(), (a * k.integrated_rad).dot(&up(t))))
+                .collect();
+            gyro_fit = Some(gf);
         }
-        let a = gf.a();
-        turn_angles_rad = input
-            .turns
-            .iter()
-            .zip(&data.turns)
-            .map(|(t, k)| (t.label.clone(), (a * k.integrated_rad).dot(&up(t))))
-            .collect();
-        gyro_fit = Some(gf);
         gyro_data = Some(data);
     }
     let (errors, values, covariance, determined) =
@@ -667,8 +716,8 @@ fn sensor_form(
         m: ma,
     };
     let mut mg = Matrix3::zeros();
-    let mut dmg = Vec::new();
-    if let (Some(b), Some(gf)) = (bias, gyro_fit) {
+    let mut dmg = vec![Matrix3::zeros(); gyro::N_PARAMS];
+    if let Some(gf) = gyro_fit {
         let a = gf.a();
         mg = a.try_inverse().ok_or_else(singular)? - Matrix3::identity();
         let da: Vec<Matrix3<f64>> = (0..9)
@@ -679,12 +728,14 @@ fn sensor_form(
             })
             .collect();
         dmg = inverse_derivative(&a, &da).ok_or_else(singular)?;
+    }
+    if let Some(b) = bias {
         errors.gyro = TriadErrors {
             bias: b.bias_rad_s,
             m: mg,
         };
     }
-    let kinds = sensor_param_kinds(bias.is_some() && gyro_fit.is_some());
+    let kinds = sensor_param_kinds(bias.is_some());
     let n = kinds.len();
     // Jacobian of the file parameters with respect to the stacked fitted
     // parameters: [accel fitted…, gyro bias 3, gyro Δ fitted…].
@@ -693,7 +744,7 @@ fn sensor_form(
         .map(|g| (0..gyro::N_PARAMS).filter(|&c| g.fitted[c]).collect())
         .unwrap_or_default();
     let na = acc_cols.len();
-    let nb = if gyro_fit.is_some() { 3 } else { 0 };
+    let nb = if bias.is_some() { 3 } else { 0 };
     let m_tot = na + nb + gy_cols.len();
     let mut jac = DMatrix::zeros(n, m_tot);
     let mut values = Vec::with_capacity(n);
@@ -768,4 +819,143 @@ fn sensor_form(
         ));
     }
     Ok((errors, values, covariance, determined))
+}
+
+/// The misfit check of a free-fixture calibration, in the form of
+/// [`crate::calibrate::misfit`]: per group the RMS σ the fit needed
+/// (SEM ⊕ the floor it raised) against what the data support — for the
+/// accelerometer norms the whole-step scatter of each position's mean
+/// from its static check, projected on its direction; for the motions the
+/// direction σ and angle random walk alone; for turns their SEMs.
+pub fn misfit(
+    cal: &FreeCalibration,
+    input: &FreeInput,
+    supported: &crate::calibrate::misfit::Supported,
+) -> crate::calibrate::misfit::Misfit {
+    use crate::calibrate::misfit::{
+        GroupMisfit, Misfit, NamedStep, MISFIT_RATIO_MAX, OUTLIER_FACTOR, WORST_STEPS,
+    };
+    let rms = |v: &[f64]| -> f64 {
+        if v.is_empty() {
+            0.0
+        } else {
+            (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
+        }
+    };
+    let floor = cal.accel.noise_floor_m_s2;
+    let train: Vec<&PositionData> = if cal.holdout.is_some() {
+        input.positions.iter().step_by(2).collect()
+    } else {
+        input.positions.iter().collect()
+    };
+    let needed_a: Vec<f64> = train
+        .iter()
+        .map(|p| p.accel.sem_norm_m_s2.hypot(floor))
+        .collect();
+    let supported_a: Vec<f64> = train
+        .iter()
+        .map(|p| {
+            let u = p.accel.f_m_s2.normalize();
+            match supported.steps.get(&p.label) {
+                Some(s) if s.accel_m_s2.iter().all(Option::is_some) => (0..3)
+                    .map(|i| (u[i] * s.accel_m_s2[i].unwrap_or(0.0)).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+                    .max(p.accel.sem_norm_m_s2),
+                _ => p.accel.sem_norm_m_s2,
+            }
+        })
+        .collect();
+    let group = |name: &str, unit: &str, floor: f64, needed: &[f64], sup: &[f64]| {
+        let (n, s) = (rms(needed), rms(sup));
+        let ratio = (s > 0.0).then(|| n / s).filter(|r| r.is_finite());
+        GroupMisfit {
+            group: name.into(),
+            unit: unit.into(),
+            noise_floor: floor,
+            needed: n,
+            supported: (s > 0.0).then_some(s),
+            ratio,
+            n_observations: needed.len(),
+        }
+    };
+    let mut groups = vec![group("accel", "m/s2", floor, &needed_a, &supported_a)];
+    // Standardized residuals by step (positions; motions named by their
+    // end positions; turns).
+    let mut named: Vec<NamedStep> = train
+        .iter()
+        .zip(&cal.accel.residuals_m_s2)
+        .zip(&needed_a)
+        .map(|((p, r), s)| NamedStep {
+            step: p.label.clone(),
+            standardized_residual: (r / s).abs(),
+        })
+        .collect();
+    if let (Some(gf), Some(data)) = (&cal.gyro, &cal.gyro_data) {
+        let base: Vec<f64> = data
+            .motions
+            .iter()
+            .map(|m| gyro::motion_sigma(data, m))
+            .collect();
+        if !base.is_empty() {
+            let need: Vec<f64> = base.iter().map(|b| b.hypot(gf.motion_floor_rad)).collect();
+            groups.push(group("motion", "rad", gf.motion_floor_rad, &need, &base));
+            for ((lab, e), s) in cal
+                .motion_labels
+                .iter()
+                .zip(&gf.motion_errors_rad)
+                .zip(&need)
+            {
+                named.push(NamedStep {
+                    step: format!("motion {} → {}", lab.0, lab.1),
+                    standardized_residual: (e / s).abs(),
+                });
+            }
+        }
+        let tb: Vec<f64> = data
+            .turns
+            .iter()
+            .flat_map(|t| t.sem_rad.iter().copied())
+            .collect();
+        if !tb.is_empty() {
+            let need: Vec<f64> = tb.iter().map(|b| b.hypot(gf.turn_floor_rad)).collect();
+            groups.push(group("turn", "rad", gf.turn_floor_rad, &need, &tb));
+            for (t, e) in data.turns.iter().zip(&gf.turn_errors_rad) {
+                let s = rms(&t
+                    .sem_rad
+                    .iter()
+                    .map(|b| b.hypot(gf.turn_floor_rad))
+                    .collect::<Vec<_>>());
+                named.push(NamedStep {
+                    step: t.label.clone(),
+                    standardized_residual: if s > 0.0 { e / s } else { 0.0 },
+                });
+            }
+        }
+    }
+    named.retain(|n| n.standardized_residual.is_finite());
+    named.sort_by(|a, b| b.standardized_residual.total_cmp(&a.standardized_residual));
+    let mut mags: Vec<f64> = named.iter().map(|n| n.standardized_residual).collect();
+    mags.sort_by(f64::total_cmp);
+    let median = mags.get(mags.len() / 2).copied().unwrap_or(0.0);
+    let outliers = named
+        .iter()
+        .filter(|n| {
+            n.standardized_residual > OUTLIER_FACTOR * median && n.standardized_residual > 3.0
+        })
+        .cloned()
+        .collect();
+    let flagged = groups
+        .iter()
+        .any(|g| g.ratio.is_some_and(|r| r > MISFIT_RATIO_MAX));
+    Misfit {
+        source: supported.source.clone(),
+        ratio_max: MISFIT_RATIO_MAX,
+        groups,
+        flagged,
+        worst_steps: named.into_iter().take(WORST_STEPS).collect(),
+        outliers,
+        bias_scale_model: false,
+        free_fixture: true,
+    }
 }

@@ -262,6 +262,17 @@ pub enum Weighting {
     SemWithFloor,
 }
 
+impl Weighting {
+    /// `sem`, `uniform` or `sem-with-floor`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Weighting::Sem => "sem",
+            Weighting::Uniform => "uniform",
+            Weighting::SemWithFloor => "sem-with-floor",
+        }
+    }
+}
+
 /// Rounds of refitting for [`Weighting::SemWithFloor`].
 pub const FLOOR_ROUNDS: usize = 8;
 
