@@ -1,6 +1,9 @@
 //! `strapcal simulate`: write a simulated dataset (per-step CSVs,
 //! `dataset.toml`, `truth.json`) of a procedure run on an IMU instance, or
-//! draw an IMU instance from a preset (`--draw-instance FILE`).
+//! draw an IMU instance from a preset (`--draw-instance FILE`). With
+//! `--positions N` a free-positions procedure runs as a hand-held session
+//! (`simulate::handheld`: random attitudes, motions between them, one
+//! continuous log).
 
 use crate::cli::output::progress_bar;
 use crate::dataset::manifest::{OutputKind, ProcedureRef};
@@ -11,6 +14,7 @@ use crate::geo::units::{parse_angle_deg, parse_triple, RAD_PER_ARCSEC};
 use crate::io::atomic::write_atomic;
 use crate::io::json::to_json;
 use crate::sensor::imu::{resolve_imu, ImuSource};
+use crate::simulate::handheld::{Handheld, DEFAULT_MOTION_S};
 use crate::simulate::{total_samples, write_dataset, SimConfig, TableErrors};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -55,9 +59,17 @@ pub struct Args {
     /// Output dataset directory.
     #[arg(long, required_unless_present = "draw_instance")]
     pub out: Option<PathBuf>,
-    /// Dwell of every static step, s (default: the procedure's, else 60 s).
+    /// Dwell of every static step, s (default: the procedure's, else 60 s;
+    /// hand-held sessions 10 s).
     #[arg(long)]
     pub dwell_s: Option<f64>,
+    /// Hand-held session of a free-positions procedure: the number of
+    /// random static attitudes (one continuous log with motions between them).
+    #[arg(long)]
+    pub positions: Option<usize>,
+    /// Hand-held sessions: duration of each motion between two positions, s (default 3).
+    #[arg(long)]
+    pub motion_s: Option<f64>,
     /// Output rate, Hz.
     #[arg(long, default_value_t = 100.0)]
     pub rate_hz: f64,
@@ -74,22 +86,23 @@ pub struct Args {
     /// free space of the target's file system is checked in any case).
     #[arg(long)]
     pub allow_large: bool,
-    /// Table axis tilt about east and north, arcsec ("E,N").
-    #[arg(long, allow_hyphen_values = true, default_value = "0,0")]
-    pub table_tilt_arcsec: String,
-    /// Table zero-heading offset ψ₀, degrees (clockwise).
-    #[arg(long, allow_hyphen_values = true, default_value_t = 0.0)]
-    pub heading_offset_deg: f64,
-    /// IMU mounting misalignment on the table, small rotation in the platform frame, arcsec ("X,Y,Z").
-    #[arg(long, allow_hyphen_values = true, default_value = "0,0,0")]
-    pub mount_arcsec: String,
-    /// 1σ per-step heading (positioning) error of the table, arcsec.
-    #[arg(long, default_value_t = 0.0)]
-    pub heading_error_arcsec: f64,
+    /// Table axis tilt about east and north, arcsec ("E,N"; default 0,0).
+    #[arg(long, allow_hyphen_values = true)]
+    pub table_tilt_arcsec: Option<String>,
+    /// Table zero-heading offset ψ₀, degrees (clockwise; default 0).
+    #[arg(long, allow_hyphen_values = true)]
+    pub heading_offset_deg: Option<f64>,
+    /// IMU mounting misalignment on the table, small rotation in the platform frame, arcsec ("X,Y,Z"; default 0,0,0).
+    #[arg(long, allow_hyphen_values = true)]
+    pub mount_arcsec: Option<String>,
+    /// 1σ per-step heading (positioning) error of the table, arcsec (default 0).
+    #[arg(long)]
+    pub heading_error_arcsec: Option<f64>,
     /// 1σ per axis of a random placement error of every static position,
-    /// degrees: a session held or pressed by hand instead of a precise table.
-    #[arg(long, default_value_t = 0.0)]
-    pub placement_error_deg: f64,
+    /// degrees: a session held or pressed by hand instead of a precise
+    /// table (default 0).
+    #[arg(long)]
+    pub placement_error_deg: Option<f64>,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -109,6 +122,27 @@ struct Report {
     samples: Option<u64>,
     files: Vec<String>,
     steps: Vec<StepReport>,
+    /// `handheld` for a hand-held session (absent for table sessions).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    mode: Option<&'static str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    positions: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    dwell_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    motion_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    motions: Option<Vec<MotionReport>>,
+}
+
+#[derive(Debug, Serialize)]
+struct MotionReport {
+    from: String,
+    to: String,
+    samples: u64,
+    duration_s: f64,
+    angle_deg: f64,
+    axis_body: [f64; 3],
 }
 
 #[derive(Debug, Serialize)]
@@ -123,14 +157,32 @@ struct StepReport {
 /// README.md of a simulated dataset.
 fn readme(cfg: &SimConfig) -> String {
     let n: usize = cfg.procedure.steps.len();
+    let (what, files) = match &cfg.handheld {
+        Some(h) => (
+            format!(
+                "a hand-held session of {} random positions ({} s each, motions of {} s)",
+                h.positions,
+                cfg.dwell_s
+                    .unwrap_or(crate::simulate::handheld::DEFAULT_HANDHELD_DWELL_S),
+                h.motion_s
+            ),
+            "`log.csv` the continuous log (header `t,gx,gy,gz,ax,ay,az`, SI units; positions found by the detector),\n  \
+             `truth.json` every true parameter (constant errors, noise model, per-position attitude and sample range,\n  \
+             per-motion angle, axis and sample range)",
+        ),
+        None => (
+            format!("{n} steps"),
+            "`steps/` the per-step samples (header `t,gx,gy,gz,ax,ay,az`, SI units),\n  \
+             `truth.json` every true parameter (constant errors, noise model, table errors, per-step attitude and\n  \
+             expected outputs)",
+        ),
+    };
     format!(
         "# Simulated dataset: {proc} on {imu}\n\n\
          Generated by strapcal {ver} with:\n\n```sh\n{cmd}\n```\n\n\
-         * procedure `{proc}` ({n} steps), site {site} at latitude {lat}° (height {h} m), {rate} Hz, {out} output;\n\
+         * procedure `{proc}` ({what}), site {site} at latitude {lat}° (height {h} m), {rate} Hz, {out} output;\n\
          * IMU `{imu}` (preset `{preset}`, instance seed {iseed}), session seed {seed};\n\
-         * `dataset.toml` is the manifest, `steps/` the per-step samples (header `t,gx,gy,gz,ax,ay,az`, SI units),\n  \
-         `truth.json` every true parameter (constant errors, noise model, table errors, per-step attitude and\n  \
-         expected outputs), `imu-instance.toml` the unit (accepted by `--imu`).\n\n\
+         * `dataset.toml` is the manifest, {files}, `imu-instance.toml` the unit (accepted by `--imu`).\n\n\
          The same command and seeds give byte-identical files. See docs/simulate.md for the model.\n",
         proc = cfg.procedure.name,
         imu = cfg.imu.name,
@@ -148,6 +200,39 @@ fn readme(cfg: &SimConfig) -> String {
         iseed = cfg.imu.instance_seed.map_or("—".to_string(), |s| s.to_string()),
         seed = cfg.seed,
     )
+}
+
+/// The hand-held mode asked for (`--positions`, `--motion-s`), refusing the
+/// table-only flags with it and `--motion-s` without it.
+fn handheld_mode(a: &Args) -> Result<Option<Handheld>> {
+    let Some(positions) = a.positions else {
+        if a.motion_s.is_some() {
+            return Err(Error::input(
+                Location::argument("motion_s"),
+                "a motion duration is for a hand-held session: give --positions N with a free-positions procedure",
+            ));
+        }
+        return Ok(None);
+    };
+    for (option, given) in [
+        ("up", a.up.is_some()),
+        ("table_tilt_arcsec", a.table_tilt_arcsec.is_some()),
+        ("heading_offset_deg", a.heading_offset_deg.is_some()),
+        ("mount_arcsec", a.mount_arcsec.is_some()),
+        ("heading_error_arcsec", a.heading_error_arcsec.is_some()),
+        ("placement_error_deg", a.placement_error_deg.is_some()),
+    ] {
+        if given {
+            return Err(Error::input(
+                Location::argument(option),
+                "a table option makes no sense in a hand-held session (--positions): its attitudes are random and there is no table",
+            ));
+        }
+    }
+    Ok(Some(Handheld {
+        positions,
+        motion_s: a.motion_s.unwrap_or(DEFAULT_MOTION_S),
+    }))
 }
 
 fn base() -> PathBuf {
@@ -183,6 +268,11 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             samples: None,
             files: vec![path.display().to_string()],
             steps: vec![],
+            mode: None,
+            positions: None,
+            dwell_s: None,
+            motion_s: None,
+            motions: None,
         };
         if a.json {
             print!("{}", to_json(&r)?);
@@ -220,6 +310,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             up: None,
         }
     };
+    let handheld = handheld_mode(a)?;
     if let Some(u) = &a.up {
         let face: Face = u
             .parse()
@@ -237,24 +328,28 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             ))
         }
     };
+    let tilt_arcsec = a.table_tilt_arcsec.as_deref().unwrap_or("0,0");
     let tilt = parse_triple(
-        &format!("{},0", a.table_tilt_arcsec),
+        &format!("{tilt_arcsec},0"),
         &Location::argument("table_tilt_arcsec"),
     )
     .map_err(|_| {
         Error::input(
             Location::argument("table_tilt_arcsec"),
-            format!(
-                "'{}': expected two comma-separated numbers E,N (arcsec)",
-                a.table_tilt_arcsec
-            ),
+            format!("'{tilt_arcsec}': expected two comma-separated numbers E,N (arcsec)"),
         )
     })?;
-    let mount = parse_triple(&a.mount_arcsec, &Location::argument("mount_arcsec"))?;
+    let mount = parse_triple(
+        a.mount_arcsec.as_deref().unwrap_or("0,0,0"),
+        &Location::argument("mount_arcsec"),
+    )?;
+    let heading_offset_deg = a.heading_offset_deg.unwrap_or(0.0);
+    let heading_error_arcsec = a.heading_error_arcsec.unwrap_or(0.0);
+    let placement_error_deg = a.placement_error_deg.unwrap_or(0.0);
     for (flag, v) in [
-        ("--heading-offset-deg", a.heading_offset_deg),
-        ("--heading-error-arcsec", a.heading_error_arcsec),
-        ("--placement-error-deg", a.placement_error_deg),
+        ("--heading-offset-deg", heading_offset_deg),
+        ("--heading-error-arcsec", heading_error_arcsec),
+        ("--placement-error-deg", placement_error_deg),
     ] {
         if !v.is_finite() {
             return Err(Error::input(
@@ -263,13 +358,13 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             ));
         }
     }
-    if a.placement_error_deg < 0.0 {
+    if placement_error_deg < 0.0 {
         return Err(Error::input(
             Location::argument("placement_error_deg"),
             "expected a standard deviation >= 0",
         ));
     }
-    if a.heading_error_arcsec < 0.0 {
+    if heading_error_arcsec < 0.0 {
         return Err(Error::input(
             Location::argument("heading_error_arcsec"),
             "expected a standard deviation >= 0",
@@ -284,12 +379,13 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     cfg.dwell_s = a.dwell_s;
     cfg.output = output;
     cfg.gzip = a.gzip;
+    cfg.handheld = handheld;
     cfg.table = TableErrors {
         tilt_rad: [tilt[0] * RAD_PER_ARCSEC, tilt[1] * RAD_PER_ARCSEC],
-        heading_offset_rad: a.heading_offset_deg.to_radians(),
+        heading_offset_rad: heading_offset_deg.to_radians(),
         mount_rad: mount.map(|v| v * RAD_PER_ARCSEC),
-        heading_error_sigma_rad: a.heading_error_arcsec * RAD_PER_ARCSEC,
-        placement_error_sigma_rad: a.placement_error_deg.to_radians(),
+        heading_error_sigma_rad: heading_error_arcsec * RAD_PER_ARCSEC,
+        placement_error_sigma_rad: placement_error_deg.to_radians(),
     };
     let total = total_samples(&cfg)?;
     check_size(total, cfg.gzip, out, a.allow_large)?;
@@ -299,11 +395,13 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     }
     let proc_path = Path::new(pname);
     let custom_proc = cfg.procedure_ref.path.is_some();
+    // A hand-held dataset's procedure.toml is written by the library (its
+    // min_positions may be lowered to N).
     if custom_proc {
         inputs.push(proc_path);
     }
     let mut extra = vec![("README.md".to_string(), readme(&cfg).into_bytes())];
-    if custom_proc {
+    if custom_proc && handheld.is_none() {
         // The manifest names procedure.toml: copy the user's file in.
         let text = crate::io::open::read_all(proc_path)?;
         extra.push(("procedure.toml".into(), text));
@@ -336,20 +434,52 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         samples: Some(total),
         files: written.files.clone(),
         steps,
+        mode: handheld.map(|_| "handheld"),
+        positions: handheld.map(|h| h.positions),
+        dwell_s: session.truth.handheld.as_ref().map(|h| h.dwell_s),
+        motion_s: handheld.map(|h| h.motion_s),
+        motions: session.truth.handheld.as_ref().map(|h| {
+            h.motion
+                .iter()
+                .map(|m| MotionReport {
+                    from: m.from.clone(),
+                    to: m.to.clone(),
+                    samples: m.sample_range[1] - m.sample_range[0],
+                    duration_s: m.duration_s,
+                    angle_deg: m.angle_rad.to_degrees(),
+                    axis_body: m.axis_body,
+                })
+                .collect()
+        }),
     };
     if a.json {
         print!("{}", to_json(&r)?);
         return Ok(());
     }
-    println!(
-        "wrote {} ({} steps, {} samples at {} Hz, IMU '{}') to {}",
-        cfg.procedure.name,
-        r.steps.len(),
-        total,
-        a.rate_hz,
-        cfg.imu.name,
-        out.display()
-    );
+    if let Some(h) = &session.truth.handheld {
+        println!(
+            "wrote a hand-held {} session ({} positions of {} s, {} motions of {} s, {} samples at {} Hz, IMU '{}') to {}",
+            cfg.procedure.name,
+            h.positions,
+            h.dwell_s,
+            h.motion.len(),
+            h.motion_s,
+            total,
+            a.rate_hz,
+            cfg.imu.name,
+            out.display()
+        );
+    } else {
+        println!(
+            "wrote {} ({} steps, {} samples at {} Hz, IMU '{}') to {}",
+            cfg.procedure.name,
+            r.steps.len(),
+            total,
+            a.rate_hz,
+            cfg.imu.name,
+            out.display()
+        );
+    }
     println!(
         "{:<10} {:>9} {:>12} {:>12} {:>12} {:>10} {:>10} {:>10}",
         "step", "samples", "ωx deg/h", "ωy deg/h", "ωz deg/h", "fx m/s²", "fy m/s²", "fz m/s²"

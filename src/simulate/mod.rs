@@ -1,7 +1,9 @@
 //! IMU simulator: one session of a rotation-table procedure on one IMU
 //! instance ([`crate::sensor::imu`]), as averages in memory ([`simulate_session`],
 //! for Monte Carlo) or as a dataset on disk ([`write_dataset`]: per-step
-//! CSVs, `dataset.toml`, `truth.json`).
+//! CSVs, `dataset.toml`, `truth.json`). A free-positions procedure runs as
+//! a hand-held session ([`handheld`]: random attitudes joined by smooth
+//! motions, one continuous log for the static-interval detector).
 //!
 //! # Frames and model
 //! ENU navigation frame, body = accelerometer axes, SI units. The attitude
@@ -72,6 +74,8 @@ use std::f64::consts::PI;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+pub mod handheld;
+
 /// Dwell of a static step when neither the procedure nor the config gives one, s.
 pub const DEFAULT_DWELL_S: f64 = 60.0;
 /// Duration of a rate segment without one, s.
@@ -135,6 +139,10 @@ pub struct SimConfig {
     pub output: OutputKind,
     /// Write `.csv.gz` instead of `.csv`.
     pub gzip: bool,
+    /// A hand-held session of a free-positions procedure ([`handheld`]):
+    /// random attitudes with motions between them, one continuous log.
+    /// `None`: the procedure's steps on a table.
+    pub handheld: Option<handheld::Handheld>,
 }
 
 /// Gravity accepted by `--gravity-m-s2`, m/s² (wide enough for any
@@ -168,6 +176,7 @@ impl SimConfig {
             dwell_s: None,
             output: OutputKind::Rate,
             gzip: false,
+            handheld: None,
         }
     }
 
@@ -189,6 +198,7 @@ impl SimConfig {
             dwell_s: t.dwell_s,
             output: t.output,
             gzip: t.gzip,
+            handheld: t.handheld.as_ref().map(|h| h.config()),
         })
     }
 
@@ -202,11 +212,13 @@ impl SimConfig {
     /// issue's R5: 1e300″ of mounting error wrote NaN into every sample).
     fn validate(&self) -> Result<()> {
         let bad = |option: &str, msg: String| Err(Error::input(Location::argument(option), msg));
-        if !self.procedure.declares_faces() {
+        if let Some(h) = &self.handheld {
+            handheld::validate(self, h)?;
+        } else if !self.procedure.declares_faces() {
             return bad(
                 "procedure",
                 format!(
-                    "procedure '{}' has free positions without declared attitudes: the simulator needs a procedure with faces (e.g. tumble-24)",
+                    "procedure '{}' has free positions without declared attitudes: the simulator needs a procedure with faces (e.g. tumble-24) or a hand-held session (a number of positions)",
                     self.procedure.name
                 ),
             );
@@ -473,8 +485,13 @@ pub struct Truth {
     pub output: OutputKind,
     /// `true` when the step files are gzip-compressed.
     pub gzip: bool,
-    /// Per-step truth.
+    /// Per-step truth (hand-held sessions: one step per static position,
+    /// labelled as the detector labels them, `pos 01`, …).
     pub steps: Vec<StepTruth>,
+    /// Hand-held sessions only: the attitudes, motions and their sample
+    /// ranges ([`handheld::HandheldTruth`]). Absent for table sessions.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub handheld: Option<handheld::HandheldTruth>,
 }
 
 /// A simulated session: per-step averages and the truth.
@@ -863,6 +880,66 @@ fn build_motion(
     }
 }
 
+/// The sensor model applied to one segment: the constant errors and the
+/// in-run noise generator.
+struct SensorModel<'a> {
+    errors: &'a SensorErrors,
+    i_mg: Matrix3<f64>,
+    i_ma: Matrix3<f64>,
+    noise: &'a mut Noise,
+}
+
+/// Generate the `n` samples of one motion segment starting at session
+/// sample `t_session`: ideal inputs → sensor errors → noise, into `sink`;
+/// returns the segment's running statistics.
+fn emit<S: SampleSink>(
+    motion: &Motion,
+    n: u64,
+    dt: f64,
+    t_session: u64,
+    model: SensorModel<'_>,
+    sink: &mut S,
+) -> Result<Stats> {
+    let e = model.errors;
+    let (i_mg, i_ma) = (model.i_mg, model.i_ma);
+    let noise = model.noise;
+    let mut st = Stats::new();
+    let mut out = [0.0; 6];
+    let mut drift = [0.0; 6];
+    let (w_static, f_static) = match &motion.kind {
+        MotionKind::Static { w, f } => (Some(*w), Some(*f)),
+        _ => (None, None),
+    };
+    let static_ideal = w_static.zip(f_static).map(|(w, f)| {
+        let wm = e.gyro.bias + i_mg * w + e.gyro_g_sensitivity * f;
+        let fm = e.accel.bias + i_ma * f;
+        (
+            [wm.x, wm.y, wm.z, fm.x, fm.y, fm.z],
+            [w.x, w.y, w.z, f.x, f.y, f.z],
+        )
+    });
+    for i in 0..n {
+        let t = i as f64 * dt;
+        let (ideal, truth) = match static_ideal {
+            Some(v) => v,
+            None => {
+                let (dth, f) = motion.interval(t, dt);
+                let w = dth / dt;
+                let wm = e.gyro.bias + i_mg * w + e.gyro_g_sensitivity * f;
+                let fm = e.accel.bias + i_ma * f;
+                (
+                    [wm.x, wm.y, wm.z, fm.x, fm.y, fm.z],
+                    [w.x, w.y, w.z, f.x, f.y, f.z],
+                )
+            }
+        };
+        noise.apply(&ideal, &mut out, &mut drift);
+        st.push(&out, &drift, &truth);
+        sink.sample((t_session + i) as f64 * dt, &out)?;
+    }
+    Ok(st)
+}
+
 fn kind_name(s: &Step) -> &'static str {
     match s {
         Step::Static { .. } => "static",
@@ -912,40 +989,13 @@ fn run<S: SampleSink>(
         let duration = n as f64 * dt;
         let motion = build_motion(step, cfg, heading_err, placement, w_n, f_n, duration);
         sink.begin_step(k, step.label())?;
-        let mut st = Stats::new();
-        let mut out = [0.0; 6];
-        let mut drift = [0.0; 6];
-        let (w_static, f_static) = match &motion.kind {
-            MotionKind::Static { w, f } => (Some(*w), Some(*f)),
-            _ => (None, None),
+        let model = SensorModel {
+            errors: e,
+            i_mg,
+            i_ma,
+            noise: &mut noise,
         };
-        let static_ideal = w_static.zip(f_static).map(|(w, f)| {
-            let wm = e.gyro.bias + i_mg * w + e.gyro_g_sensitivity * f;
-            let fm = e.accel.bias + i_ma * f;
-            (
-                [wm.x, wm.y, wm.z, fm.x, fm.y, fm.z],
-                [w.x, w.y, w.z, f.x, f.y, f.z],
-            )
-        });
-        for i in 0..n {
-            let t = i as f64 * dt;
-            let (ideal, truth) = match static_ideal {
-                Some(v) => v,
-                None => {
-                    let (dth, f) = motion.interval(t, dt);
-                    let w = dth / dt;
-                    let wm = e.gyro.bias + i_mg * w + e.gyro_g_sensitivity * f;
-                    let fm = e.accel.bias + i_ma * f;
-                    (
-                        [wm.x, wm.y, wm.z, fm.x, fm.y, fm.z],
-                        [w.x, w.y, w.z, f.x, f.y, f.z],
-                    )
-                }
-            };
-            noise.apply(&ideal, &mut out, &mut drift);
-            st.push(&out, &drift, &truth);
-            sink.sample((t_session + i) as f64 * dt, &out)?;
-        }
+        let st = emit(&motion, n, dt, t_session, model, sink)?;
         sink.end_step()?;
         done += n;
         progress(done);
@@ -1028,6 +1078,7 @@ fn run<S: SampleSink>(
         output: cfg.output,
         gzip: cfg.gzip,
         steps,
+        handheld: None,
     };
     Ok(Session { averages, truth })
 }
@@ -1055,17 +1106,27 @@ fn run<S: SampleSink>(
 /// assert!((s.averages[0].f_m_s2.x - 9.81).abs() < 0.05);
 /// ```
 pub fn simulate_session(cfg: &SimConfig) -> Result<Session> {
+    if cfg.handheld.is_some() {
+        return handheld::run(cfg, &mut NoSink, &mut |_| {});
+    }
     run(cfg, &mut NoSink, &mut |_| {})
 }
 
 /// Total number of samples of a session.
 pub fn total_samples(cfg: &SimConfig) -> Result<u64> {
+    if let Some(h) = &cfg.handheld {
+        cfg.validate()?;
+        return Ok(handheld::segment_samples(cfg, h)?.iter().sum());
+    }
     Ok(cfg.step_samples()?.iter().sum())
 }
 
-/// Writes per-step CSVs into a directory.
+/// Writes per-step CSVs into a directory, or one continuous log
+/// (`single`: its name relative to `dir`, opened at the first step and
+/// closed by [`CsvSink::finish`]).
 struct CsvSink {
     dir: PathBuf,
+    single: Option<String>,
     gzip: bool,
     increment: bool,
     dt: f64,
@@ -1084,11 +1145,17 @@ impl CsvSink {
 
 impl SampleSink for CsvSink {
     fn begin_step(&mut self, index: usize, label: &str) -> Result<()> {
-        let name = format!(
-            "steps/step-{:02}.csv{}",
-            index + 1,
-            if self.gzip { ".gz" } else { "" }
-        );
+        if self.single.is_some() && self.writer.is_some() {
+            return Ok(());
+        }
+        let name = match &self.single {
+            Some(name) => name.clone(),
+            None => format!(
+                "steps/step-{:02}.csv{}",
+                index + 1,
+                if self.gzip { ".gz" } else { "" }
+            ),
+        };
         let path = self.dir.join(&name);
         let f = std::fs::File::create(&path).map_err(|e| Error::io(&path, e))?;
         let buf = std::io::BufWriter::with_capacity(1 << 16, f);
@@ -1132,6 +1199,32 @@ impl SampleSink for CsvSink {
     }
 
     fn end_step(&mut self) -> Result<()> {
+        if self.single.is_some() {
+            return Ok(());
+        }
+        self.finish()
+    }
+}
+
+impl CsvSink {
+    /// A sink writing into `dir` (per-step files, or the one log `single`).
+    fn new(dir: &Path, cfg: &SimConfig, single: Option<String>) -> CsvSink {
+        CsvSink {
+            dir: dir.to_path_buf(),
+            single,
+            gzip: cfg.gzip,
+            increment: cfg.output == OutputKind::Increment,
+            dt: 1.0 / cfg.rate_hz,
+            files: Vec::new(),
+            writer: None,
+            current: None,
+            line: String::with_capacity(160),
+            bytes: 0,
+        }
+    }
+
+    /// Flush and close the open file.
+    fn finish(&mut self) -> Result<()> {
         if let Some(mut w) = self.writer.take() {
             w.flush().map_err(|e| self.io(e))?;
             drop(w);
@@ -1230,20 +1323,21 @@ pub fn write_dataset(
     let staged = crate::io::atomic::StagedDir::new(out_dir, inputs, force)?;
     let tmp = staged.dir().to_path_buf();
     let result = (|| -> Result<(Session, Written)> {
-        std::fs::create_dir_all(tmp.join("steps")).map_err(|e| Error::io(&tmp, e))?;
-        let mut sink = CsvSink {
-            dir: tmp.clone(),
-            gzip: cfg.gzip,
-            increment: cfg.output == OutputKind::Increment,
-            dt: 1.0 / cfg.rate_hz,
-            files: Vec::new(),
-            writer: None,
-            current: None,
-            line: String::with_capacity(160),
-            bytes: 0,
+        let (session, m, generated) = if cfg.handheld.is_some() {
+            std::fs::create_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
+            let mut sink = CsvSink::new(&tmp, cfg, Some(handheld::log_name(cfg.gzip)));
+            let session = handheld::run(cfg, &mut sink, progress)?;
+            sink.finish()?;
+            let (m, generated) = handheld::manifest(cfg, &session.truth.procedure)?;
+            (session, m, (sink, generated))
+        } else {
+            std::fs::create_dir_all(tmp.join("steps")).map_err(|e| Error::io(&tmp, e))?;
+            let mut sink = CsvSink::new(&tmp, cfg, None);
+            let session = run(cfg, &mut sink, progress)?;
+            let m = manifest(cfg, &sink.files);
+            (session, m, (sink, Vec::new()))
         };
-        let session = run(cfg, &mut sink, progress)?;
-        let m = manifest(cfg, &sink.files);
+        let (sink, generated) = generated;
         let mut text = String::from(
             "# Simulated by `strapcal simulate`; the true parameters are in truth.json.\n",
         );
@@ -1263,7 +1357,7 @@ pub fn write_dataset(
             "truth.json".into(),
             "imu-instance.toml".into(),
         ];
-        for (name, bytes) in extra {
+        for (name, bytes) in extra.iter().chain(&generated) {
             write(name, bytes)?;
             files.push(name.clone());
         }
