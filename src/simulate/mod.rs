@@ -216,9 +216,9 @@ impl SimConfig {
             handheld::validate(self, h)?;
         } else if !self.procedure.declares_faces() {
             return bad(
-                "procedure",
+                "positions",
                 format!(
-                    "procedure '{}' has free positions without declared attitudes: the simulator needs a procedure with faces (e.g. tumble-24) or a hand-held session (a number of positions)",
+                    "procedure '{}' has free positions without declared attitudes: simulate it as a hand-held session of a number of random positions, or use a procedure with faces (e.g. tumble-24)",
                     self.procedure.name
                 ),
             );
