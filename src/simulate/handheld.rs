@@ -334,7 +334,7 @@ fn procedure_ref(cfg: &SimConfig, effective: &Procedure) -> ProcedureRef {
 pub(super) fn manifest(
     cfg: &SimConfig,
     procedure: &Procedure,
-) -> Result<(Manifest, Vec<(String, Vec<u8>)>)> {
+) -> Result<(Manifest, Vec<NamedFile>)> {
     let mut m = super::manifest(cfg, &[]);
     m.samples.layout = Layout::Continuous;
     m.samples.file = Some(log_name(cfg.gzip));
@@ -351,6 +351,9 @@ pub(super) fn manifest(
     }
     Ok((m, extra))
 }
+
+/// A file of a dataset: name relative to its folder, bytes.
+pub(super) type NamedFile = (String, Vec<u8>);
 
 /// Collects the samples of [`simulate_handheld`].
 struct RowSink {

@@ -1300,7 +1300,11 @@ pub struct Written {
 /// Write a session as a dataset: `dataset.toml`, `truth.json`,
 /// `imu-instance.toml`, and `steps/step-NN.csv[.gz]` (header
 /// `t,gx,gy,gz,ax,ay,az`; t in s; gyro rad/s or rad per sample, accel m/s²
-/// or m/s per sample; `{:.9e}`).
+/// or m/s per sample; `{:.9e}`). A hand-held session
+/// ([`SimConfig::handheld`]) writes one continuous `log.csv[.gz]` with the
+/// same header and formatting instead of `steps/` (manifest `layout =
+/// "continuous"`, `segmentation = "auto"`), and `procedure.toml` when the
+/// procedure is given by path or its `min_positions` was lowered to N.
 ///
 /// Atomic ([`crate::io::atomic::StagedDir`]): everything goes into a
 /// temporary directory next to `out_dir`, which is renamed into place at
@@ -1318,26 +1322,24 @@ pub fn write_dataset(
     extra: &[(String, Vec<u8>)],
     progress: &mut dyn FnMut(u64),
 ) -> Result<(Session, Written)> {
-    cfg.validate()?;
-    cfg.step_samples()?;
+    total_samples(cfg)?;
     let staged = crate::io::atomic::StagedDir::new(out_dir, inputs, force)?;
     let tmp = staged.dir().to_path_buf();
     let result = (|| -> Result<(Session, Written)> {
-        let (session, m, generated) = if cfg.handheld.is_some() {
+        let (session, m, sink, generated) = if cfg.handheld.is_some() {
             std::fs::create_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
             let mut sink = CsvSink::new(&tmp, cfg, Some(handheld::log_name(cfg.gzip)));
             let session = handheld::run(cfg, &mut sink, progress)?;
             sink.finish()?;
             let (m, generated) = handheld::manifest(cfg, &session.truth.procedure)?;
-            (session, m, (sink, generated))
+            (session, m, sink, generated)
         } else {
             std::fs::create_dir_all(tmp.join("steps")).map_err(|e| Error::io(&tmp, e))?;
             let mut sink = CsvSink::new(&tmp, cfg, None);
             let session = run(cfg, &mut sink, progress)?;
             let m = manifest(cfg, &sink.files);
-            (session, m, (sink, Vec::new()))
+            (session, m, sink, Vec::new())
         };
-        let (sink, generated) = generated;
         let mut text = String::from(
             "# Simulated by `strapcal simulate`; the true parameters are in truth.json.\n",
         );
