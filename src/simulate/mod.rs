@@ -48,7 +48,8 @@
 //!
 //! # Random streams
 //! `ChaCha8Rng::seed_from_u64(seed)`: stream 0 drives the noise and in-run
-//! drift, stream 1 the per-step heading errors. The instance's constant
+//! drift, stream 1 the per-step heading errors, stream 2 the attitudes of
+//! hand-held sessions ([`handheld`]). The instance's constant
 //! errors come from a separate instance seed ([`crate::sensor::imu`]). Same inputs
 //! and seeds → the same numbers and, with fixed formatting (`{:.9e}`),
 //! byte-identical files (sin/cos/exp/ln come from the platform libm, so
