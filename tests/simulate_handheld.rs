@@ -547,3 +547,29 @@ fn cli_json_and_inspect() {
         "{d}"
     );
 }
+
+/// `SimConfig::from_truth` rebuilds a hand-held session: the same
+/// attitudes and motions, and the same samples up to the instance file's
+/// 12-digit rounding of the constant errors (1e-9 relative).
+#[test]
+fn from_truth_rebuilds_the_session() {
+    let a = simulate_handheld(&cfg("industrial-mems", 31, 6)).unwrap();
+    let c = SimConfig::from_truth(&a.session.truth).unwrap();
+    assert_eq!(c.handheld, Some(Handheld::new(6)));
+    let b = simulate_handheld(&c).unwrap();
+    let (ha, hb) = (
+        a.session.truth.handheld.as_ref().unwrap(),
+        b.session.truth.handheld.as_ref().unwrap(),
+    );
+    assert_eq!(ha.position, hb.position);
+    assert_eq!(a.session.truth.procedure_ref, b.session.truth.procedure_ref);
+    assert_eq!(a.rows.len(), b.rows.len());
+    for (x, y) in a.rows.iter().zip(&b.rows) {
+        for c in 0..7 {
+            assert!(
+                (x[c] - y[c]).abs() <= 1e-9 * (1.0 + x[c].abs()),
+                "{x:?} {y:?}"
+            );
+        }
+    }
+}
