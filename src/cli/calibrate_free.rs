@@ -54,6 +54,7 @@ pub(crate) fn run(
     let opts = FreeOptions {
         earth_vertical_rad_s,
         holdout: a.holdout,
+        latitude_rad,
         ..FreeOptions::default()
     };
     let cal = calibrate_free(&input, &opts).map_err(|e| e.in_file(&ds.manifest_path))?;

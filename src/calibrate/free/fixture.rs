@@ -33,6 +33,7 @@ use super::{FreeAccelCalibration, FreePosition, Weighting};
 use crate::dataset::procedure::Step;
 use crate::dataset::Dataset;
 use crate::error::{Error, Location, Result};
+use crate::geo::earth::EARTH_RATE_RAD_S;
 use crate::sensor::errors::{SensorErrors, TriadErrors};
 use nalgebra::{DMatrix, Matrix3, Vector3};
 
@@ -55,6 +56,9 @@ pub struct FreeOptions {
     /// Fit on the even positions and even motions only and evaluate the
     /// rest ([`FreeHoldout`]).
     pub holdout: bool,
+    /// Site latitude, rad, when known (the Earth rate's horizontal part in
+    /// the motions' σ; `Ω` itself otherwise).
+    pub latitude_rad: Option<f64>,
 }
 
 impl Default for FreeOptions {
@@ -63,6 +67,7 @@ impl Default for FreeOptions {
             weighting: Weighting::SemWithFloor,
             earth_vertical_rad_s: None,
             holdout: false,
+            latitude_rad: None,
         }
     }
 }
@@ -480,6 +485,7 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
     let (mut gyro_bias, mut gyro_fit, mut gyro_data) = (None, None, None);
     let mut motion_labels = Vec::new();
     let mut turn_angles_rad = Vec::new();
+    let mut cross: Option<CrossBlocks> = None;
     if gyro_present {
         let means: Vec<Vector3<f64>> = train_idx
             .iter()
@@ -502,16 +508,13 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
             .positions
             .iter()
             .filter_map(|p| p.omega.map(|o| (o.1, p.duration_s)))
-            .flat_map(|(s, t)| {
-                s.iter()
-                    .map(move |v| v * t.max(0.0).sqrt())
-                    .collect::<Vec<_>>()
-            })
+            .flat_map(|(s, t)| s.iter().map(move |v| v * t.max(0.0).sqrt()).collect::<Vec<_>>())
             .filter(|v| v.is_finite())
             .collect();
         arw.sort_by(f64::total_cmp);
         let arw = arw.get(arw.len() / 2).copied().unwrap_or(0.0);
-        let mut motions = Vec::new();
+        // The motions to use: this subset's, through the gate.
+        let mut kept = Vec::new();
         let mut skipped = Vec::new();
         for (mi, m) in input.motions.iter().enumerate() {
             if let Some(even) = which {
@@ -519,20 +522,14 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
                     continue;
                 }
             }
-            let mo = if m.increments {
-                gyro::Motion::from_increments(m.from, m.from + 1, m.dt_s, &m.gyro[1..], &b)?
-            } else {
-                gyro::Motion::from_rates(m.from, m.from + 1, &m.t_s, &m.gyro, &b)?
-            };
+            let mo = motion_of(m, &b)?;
             // A stretch whose raw gyro rotation misses the next hold's
             // direction by more than MOTION_GATE_DEG was not recorded as a
             // motion (a log of concatenated sections, a gap): not used.
             let raw_err = {
                 let r = gyro::motion_rotation(&Matrix3::identity(), &mo);
                 let p = r.transpose() * dirs[m.from];
-                p.cross(&dirs[m.from + 1])
-                    .norm()
-                    .atan2(p.dot(&dirs[m.from + 1]))
+                p.cross(&dirs[m.from + 1]).norm().atan2(p.dot(&dirs[m.from + 1]))
             };
             if raw_err > MOTION_GATE_DEG.to_radians() {
                 skipped.push(format!(
@@ -547,7 +544,7 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
                 input.positions[m.from].label.clone(),
                 input.positions[m.from + 1].label.clone(),
             ));
-            motions.push(mo);
+            kept.push(mi);
         }
         if !skipped.is_empty() {
             warnings.push(format!(
@@ -558,38 +555,45 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
                 skipped.join(", ")
             ));
         }
-        let up = |t: &TurnData| {
-            // About the vertical: the measured mean force direction (with
-            // the declared axis's sign) is the rotation axis; otherwise the
-            // declared body axis.
-            let u = accel.params.calibrate(&t.f_mean_m_s2).normalize();
-            if u.dot(&t.axis).abs() > 15f64.to_radians().cos() {
-                u * u.dot(&t.axis).signum()
-            } else {
-                t.axis
-            }
-        };
-        let turns: Vec<KnownTurn> = if which.is_some() {
-            Vec::new()
-        } else {
-            input
-                .turns
+        let earth_h = opts
+            .latitude_rad
+            .map_or(EARTH_RATE_RAD_S, |l| EARTH_RATE_RAD_S * l.cos());
+        let turns_used = which.is_none();
+        // The gyro fit's data for accelerometer parameters `ap` and bias
+        // `bb` (rebuilt for the two-stage sensitivities below).
+        let make = |ap: &super::FreeAccelParams, bb: &Vector3<f64>| -> Result<GyroData> {
+            let d: Vec<Vector3<f64>> = all_acc
                 .iter()
-                .map(|t| KnownTurn {
-                    label: t.label.clone(),
-                    integrated_rad: t.integrated_rad - b * t.duration_s,
-                    declared_rad: up(t) * t.angle_rad,
-                    sem_rad: t.sem_rad.map(|v| v.max(1e-9)),
-                })
-                .collect()
+                .map(|q| ap.calibrate(&q.f_m_s2).normalize())
+                .collect();
+            let motions = kept
+                .iter()
+                .map(|&mi| motion_of(&input.motions[mi], bb))
+                .collect::<Result<Vec<_>>>()?;
+            let turns = if turns_used {
+                input
+                    .turns
+                    .iter()
+                    .map(|t| KnownTurn {
+                        label: t.label.clone(),
+                        integrated_rad: t.integrated_rad - bb * t.duration_s,
+                        declared_rad: turn_axis(ap, t) * t.angle_rad,
+                        sem_rad: t.sem_rad.map(|v| v.max(1e-9)),
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            };
+            Ok(GyroData {
+                directions: d,
+                direction_sigma_rad: dir_sigma.clone(),
+                motions,
+                arw_rad_sqrt_s: arw,
+                earth_horizontal_rad_s: earth_h,
+                turns,
+            })
         };
-        let data = GyroData {
-            directions: dirs.clone(),
-            direction_sigma_rad: dir_sigma.clone(),
-            motions,
-            arw_rad_sqrt_s: arw,
-            turns,
-        };
+        let data = make(&accel.params, &b)?;
         if data.motions.is_empty() && data.turns.is_empty() {
             warnings.push(
                 "no motions between the static positions (the recording is not continuous) and no \
@@ -598,7 +602,7 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
                     .into(),
             );
         } else {
-            let gf = gyro::fit(&data, [true; gyro::N_PARAMS])?;
+            let mut gf = gyro::fit(&data, [true; gyro::N_PARAMS])?;
             if gf.rank < gyro::N_PARAMS {
                 warnings.push(format!(
                     "the gyro residuals determine only {} of the 9 gyro scale and misalignment \
@@ -606,19 +610,20 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
                     gf.rank
                 ));
             }
+            cross = two_stage(&accel, &b, &sb, &data, &mut gf, &make)?;
             let a = gf.a();
             turn_angles_rad = input
                 .turns
                 .iter()
                 .zip(&data.turns)
-                .map(|(t, k)| (t.label.clone(), (a * k.integrated_rad).dot(&up(t))))
+                .map(|(t, k)| (t.label.clone(), (a * k.integrated_rad).dot(&turn_axis(&accel.params, t))))
                 .collect();
             gyro_fit = Some(gf);
         }
         gyro_data = Some(data);
     }
     let (errors, values, covariance, determined) =
-        sensor_form(&accel, gyro_bias.as_ref(), gyro_fit.as_ref())?;
+        sensor_form(&accel, gyro_bias.as_ref(), gyro_fit.as_ref(), cross.as_ref())?;
     Ok(FreeCalibration {
         labels: input.positions.iter().map(|p| p.label.clone()).collect(),
         accel,
@@ -696,6 +701,105 @@ fn calibrate_with_holdout(input: &FreeInput, opts: &FreeOptions) -> Result<FreeC
     Ok(cal)
 }
 
+/// Cross-covariance blocks of the two-stage fit: gyro Δ × accelerometer
+/// parameters (fitted order) and gyro Δ × gyro bias.
+#[derive(Debug, Clone)]
+struct CrossBlocks {
+    gyro_accel: DMatrix<f64>,
+    gyro_bias: DMatrix<f64>,
+}
+
+/// A raw motion with the bias `b` removed.
+fn motion_of(m: &RawMotion, b: &Vector3<f64>) -> Result<gyro::Motion> {
+    if m.increments {
+        gyro::Motion::from_increments(m.from, m.from + 1, m.dt_s, &m.gyro[1..], b)
+    } else {
+        gyro::Motion::from_rates(m.from, m.from + 1, &m.t_s, &m.gyro, b)
+    }
+}
+
+/// The body axis of a declared turn under accelerometer parameters `ap`:
+/// about the vertical (the calibrated mean force during the turn within
+/// 15° of the declared axis) the measured direction with the declared
+/// axis's sign, otherwise the declared axis.
+fn turn_axis(ap: &super::FreeAccelParams, t: &TurnData) -> Vector3<f64> {
+    let u = ap.calibrate(&t.f_mean_m_s2).normalize();
+    if u.dot(&t.axis).abs() > 15f64.to_radians().cos() {
+        u * u.dot(&t.axis).signum()
+    } else {
+        t.axis
+    }
+}
+
+/// The two-stage covariance (Murphy & Topel 1985): the gyro Δ depends on
+/// the accelerometer parameters (through the directions and turn axes) and
+/// on the static bias (through every motion's and turn's `b T`). Their
+/// sensitivities come from central differences of the weighted residuals
+/// at the fitted Δ (rebuilding the data with `make`, step 1e-7 in SI);
+/// `Σ_Δ += S_a Σ_a S_aᵀ + S_b Σ_b S_bᵀ`, and the cross blocks `S Σ` are
+/// returned. Leaves `gf` alone when it has no covariance.
+fn two_stage(
+    accel: &FreeAccelCalibration,
+    b: &Vector3<f64>,
+    sb: &Vector3<f64>,
+    data: &GyroData,
+    gf: &mut gyro::FreeGyroCalibration,
+    make: &dyn Fn(&super::FreeAccelParams, &Vector3<f64>) -> Result<GyroData>,
+) -> Result<Option<CrossBlocks>> {
+    let Some(cov_g) = gf.covariance.clone() else {
+        return Ok(None);
+    };
+    let p0 = gyro::problem_of(data, gf);
+    let n = p0.n_residuals();
+    let h = 1e-7;
+    let acc_cols: Vec<usize> = (0..super::N_PARAMS).filter(|&c| accel.fitted[c]).collect();
+    let xa = accel.params.to_array();
+    let mut dr_da = DMatrix::zeros(n, acc_cols.len());
+    for (c, &pi) in acc_cols.iter().enumerate() {
+        let mut cols = [DVectorF::zeros(n), DVectorF::zeros(n)];
+        for (k, sgn) in [1.0, -1.0].iter().enumerate() {
+            let mut x = xa;
+            x[pi] += sgn * h;
+            let d = make(&super::FreeAccelParams::from_slice(&x), b)?;
+            cols[k] = gyro::problem_of(&d, gf).residuals(&gf.x);
+        }
+        dr_da.set_column(c, &((&cols[0] - &cols[1]) / (2.0 * h)));
+    }
+    let mut dr_db = DMatrix::zeros(n, 3);
+    for i in 0..3 {
+        let mut cols = [DVectorF::zeros(n), DVectorF::zeros(n)];
+        for (k, sgn) in [1.0, -1.0].iter().enumerate() {
+            let mut bb = *b;
+            bb[i] += sgn * h;
+            let d = make(&accel.params, &bb)?;
+            cols[k] = gyro::problem_of(&d, gf).residuals(&gf.x);
+        }
+        dr_db.set_column(i, &((&cols[0] - &cols[1]) / (2.0 * h)));
+    }
+    let (Some(sa), Some(sbm)) = (p0.sensitivity(&gf.x, &dr_da), p0.sensitivity(&gf.x, &dr_db)) else {
+        return Ok(None);
+    };
+    let sig_b = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(3, sb.iter().map(|v| v * v)));
+    let mut total = cov_g;
+    let mut gyro_accel = DMatrix::zeros(total.nrows(), acc_cols.len());
+    if let Some(ca) = &accel.covariance {
+        total += &sa * ca * sa.transpose();
+        gyro_accel = &sa * ca;
+    }
+    total += &sbm * &sig_b * sbm.transpose();
+    let gyro_bias = &sbm * sig_b;
+    if !total.iter().all(|v| v.is_finite()) {
+        return Ok(None);
+    }
+    gf.covariance = Some(total);
+    Ok(Some(CrossBlocks {
+        gyro_accel,
+        gyro_bias,
+    }))
+}
+
+type DVectorF = nalgebra::DVector<f64>;
+
 type SensorForm = (SensorErrors, Vec<(String, f64)>, DMatrix<f64>, Vec<bool>);
 
 /// The sensor-model form of the fit (see the module docs), its covariance
@@ -704,6 +808,7 @@ fn sensor_form(
     accel: &FreeAccelCalibration,
     bias: Option<&GyroBias>,
     gyro_fit: Option<&gyro::FreeGyroCalibration>,
+    cross: Option<&CrossBlocks>,
 ) -> Result<SensorForm> {
     use crate::calibrate::model::ParamKind as P;
     let singular = || Error::Computation("the fitted scale matrix is singular".into());
@@ -805,6 +910,21 @@ fn sensor_form(
         let k = gy_cols.len();
         cov_in.view_mut((na + nb, na + nb), (k, k)).copy_from(c);
         have[na + nb..].iter_mut().for_each(|h| *h = true);
+        if let Some(x) = cross {
+            // Gyro × accelerometer and gyro × bias blocks (two-stage).
+            if x.gyro_accel.ncols() == na {
+                cov_in.view_mut((na + nb, 0), (k, na)).copy_from(&x.gyro_accel);
+                cov_in
+                    .view_mut((0, na + nb), (na, k))
+                    .copy_from(&x.gyro_accel.transpose());
+            }
+            if nb == 3 {
+                cov_in.view_mut((na + nb, na), (k, 3)).copy_from(&x.gyro_bias);
+                cov_in
+                    .view_mut((na, na + nb), (3, k))
+                    .copy_from(&x.gyro_bias.transpose());
+            }
+        }
     }
     let covariance = &jac * cov_in * jac.transpose();
     let determined: Vec<bool> = (0..n)

@@ -197,6 +197,12 @@ pub struct GyroData {
     pub motions: Vec<Motion>,
     /// Angle random walk of the gyro, rad/√s (from the static samples).
     pub arw_rad_sqrt_s: f64,
+    /// Horizontal Earth rate `Ω cos φ`, rad/s (`Ω` when the latitude is
+    /// not known): the gravity direction turns by it relative to the
+    /// inertial frame the gyro measures in, about an axis the unknown
+    /// heading hides, so it enters each motion's σ as `(Ω cos φ T)²/2`
+    /// per tangent component.
+    pub earth_horizontal_rad_s: f64,
     /// Known-angle turns.
     pub turns: Vec<KnownTurn>,
 }
@@ -294,7 +300,8 @@ pub fn tangent_basis(u: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
 pub fn motion_sigma(data: &GyroData, m: &Motion) -> f64 {
     (data.direction_sigma_rad[m.from].powi(2)
         + data.direction_sigma_rad[m.to].powi(2)
-        + data.arw_rad_sqrt_s.powi(2) * m.duration_s)
+        + data.arw_rad_sqrt_s.powi(2) * m.duration_s
+        + 0.5 * (data.earth_horizontal_rad_s * m.duration_s).powi(2))
         .sqrt()
 }
 
@@ -437,9 +444,27 @@ impl Jacobian for FreeGyroProblem<'_> {
     }
 }
 
+impl FreeGyroProblem<'_> {
+    /// The sensitivity `S = ∂Δ̂/∂e = −(JᵀJ)⁻¹ Jᵀ ∂r/∂e` of the fitted
+    /// parameters to external inputs `e` (the accelerometer parameters
+    /// behind the directions, the gyro bias), given `dr_de`, the weighted
+    /// residuals' derivative (N × n_e), at the fitted sub-vector `x`:
+    /// the first-order two-stage correction (Murphy & Topel 1985) that
+    /// carries the first stage's covariance into the second,
+    /// `Σ_Δ += S Σ_e Sᵀ`. `None` when `JᵀJ` is singular.
+    pub fn sensitivity(&self, x: &[f64], dr_de: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+        let j = self.jacobian_matrix(x);
+        let jtj = j.transpose() * &j;
+        let inv = jtj.try_inverse()?;
+        Some(-(inv * j.transpose() * dr_de))
+    }
+}
+
 /// The result of [`fit`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct FreeGyroCalibration {
+    /// The fitted sub-vector (solver order).
+    pub x: Vec<f64>,
     /// `Δ` (row-major), with the parameters not fitted at 0.
     pub delta: [f64; N_PARAMS],
     /// Which were fitted.
@@ -522,6 +547,17 @@ fn check_data(data: &GyroData) -> Result<()> {
     Ok(())
 }
 
+/// The problem with the floors and fitted set of a finished fit (to
+/// evaluate residuals or sensitivities at its solution).
+pub fn problem_of<'a>(data: &'a GyroData, fit: &FreeGyroCalibration) -> FreeGyroProblem<'a> {
+    FreeGyroProblem {
+        data,
+        motion_floor_rad: fit.motion_floor_rad,
+        turn_floor_rad: fit.turn_floor_rad,
+        fitted: fit.fitted,
+    }
+}
+
 /// Fit the fitted entries of `Δ` by Levenberg–Marquardt from `Δ = 0`, then
 /// raise a floor on the motions' (and turns') σ until χ²/dof ≤ 1 and refit
 /// (at most [`super::FLOOR_ROUNDS`] rounds) — the same rule as the
@@ -577,6 +613,7 @@ pub fn fit(data: &GyroData, fitted: [bool; N_PARAMS]) -> Result<FreeGyroCalibrat
         .map(|t| (a * t.integrated_rad - t.declared_rad).norm())
         .collect();
     Ok(FreeGyroCalibration {
+        x: out.x.as_slice().to_vec(),
         delta: x9,
         fitted,
         covariance,
@@ -755,6 +792,7 @@ mod tests {
             directions: dirs,
             motions,
             arw_rad_sqrt_s: 1e-4,
+            earth_horizontal_rad_s: 0.0,
             turns: vec![KnownTurn {
                 label: "x_rot".into(),
                 integrated_rad: Vector3::new(-6.2, 0.05, -0.02),
