@@ -26,7 +26,9 @@ use strapcal::simulate::SimConfig;
 
 fn cfg(preset: &str, seed: u64, positions: usize) -> SimConfig {
     let p = resolve("free-positions", Path::new(".")).unwrap();
-    let imu = ImuPreset::builtin(preset).unwrap().draw_instance(seed + 1000);
+    let imu = ImuPreset::builtin(preset)
+        .unwrap()
+        .draw_instance(seed + 1000);
     let mut c = SimConfig::new(p, imu, 50.45f64.to_radians(), seed);
     c.handheld = Some(Handheld::new(positions));
     c
@@ -67,12 +69,22 @@ fn input_of(c: &SimConfig) -> (FreeInput, strapcal::simulate::Truth) {
         .windows(2)
         .enumerate()
         .map(|(k, w)| {
-            let (a, b) = (w[0].sample_range[1] as usize - 1, w[1].sample_range[0] as usize);
+            let (a, b) = (
+                w[0].sample_range[1] as usize - 1,
+                w[1].sample_range[0] as usize,
+            );
             let rows = &s.rows[a..=b];
             RawMotion {
                 from: k,
                 t_s: rows.iter().map(|r| r[0]).collect(),
-                gyro: rows.iter().map(|r| Vector3::new(r[1], r[2], r[3])).collect(),
+                gyro: rows
+                    .iter()
+                    .map(|r| Vector3::new(r[1], r[2], r[3]))
+                    .collect(),
+                accel: rows
+                    .iter()
+                    .map(|r| Vector3::new(r[4], r[5], r[6]))
+                    .collect(),
                 increments: false,
                 dt_s: 1.0 / c.rate_hz,
             }
@@ -96,9 +108,13 @@ fn expected(t: &strapcal::simulate::Truth) -> Vec<(String, f64)> {
     let (l, q) = lq(&(Matrix3::identity() + e.accel.m));
     let ma = l - Matrix3::identity();
     let mg = (Matrix3::identity() + e.gyro.m) * q.transpose() - Matrix3::identity();
+    let gs = e.gyro_g_sensitivity * q.transpose();
     let n = t.steps.len() as f64;
     let mean = |f: &dyn Fn(&strapcal::simulate::StepTruth) -> [f64; 3]| -> Vector3<f64> {
-        t.steps.iter().fold(Vector3::zeros(), |s, st| s + Vector3::from(f(st))) / n
+        t.steps
+            .iter()
+            .fold(Vector3::zeros(), |s, st| s + Vector3::from(f(st)))
+            / n
     };
     let bg = e.gyro.bias + mean(&|s| s.gyro_drift_mean_rad_s);
     let ba = e.accel.bias + mean(&|s| s.accel_drift_mean_m_s2);
@@ -116,18 +132,20 @@ fn expected(t: &strapcal::simulate::Truth) -> Vec<(String, f64)> {
                     v.push((format!("accel.cross.{}{}", ax[i], ax[j]), ma[(i, j)]));
                 }
             }
+            v.push((format!("gyro.g_sensitivity.{}{}", ax[i], ax[j]), gs[(i, j)]));
         }
     }
     v
 }
 
 /// z-scores of every determined parameter of one session.
-fn z_scores(preset: &str, seed: u64) -> Vec<(String, f64)> {
+fn z_scores(preset: &str, seed: u64, g_sensitivity: bool) -> Vec<(String, f64)> {
     let n = 20 + (seed as usize * 7) % 21; // 20 … 40 positions
     let c = cfg(preset, seed, n);
     let (input, truth) = input_of(&c);
     let opts = FreeOptions {
         latitude_rad: Some(c.latitude_rad),
+        g_sensitivity,
         ..FreeOptions::default()
     };
     let cal = calibrate_free(&input, &opts).unwrap();
@@ -137,18 +155,28 @@ fn z_scores(preset: &str, seed: u64) -> Vec<(String, f64)> {
         .enumerate()
         .filter(|(i, _)| cal.determined[*i])
         .map(|(i, (name, v))| {
-            let want = exp.iter().find(|(n, _)| n == name).unwrap().1;
+            let want = exp
+                .iter()
+                .find(|(n, _)| n == name)
+                .unwrap_or_else(|| panic!("no truth for {name}"))
+                .1;
             let s = cal.covariance[(i, i)].sqrt();
             (name.clone(), (v - want) / s)
         })
         .collect()
 }
 
-fn coverage(preset: &str) {
+fn coverage(preset: &str, g_sensitivity: bool) {
     let mut all = Vec::new();
+    let want = if g_sensitivity { 30 } else { 21 };
     for seed in 0..200 {
-        let z = z_scores(preset, seed);
-        assert_eq!(z.len(), 21, "{preset} seed {seed}: {} determined", z.len());
+        let z = z_scores(preset, seed, g_sensitivity);
+        assert_eq!(
+            z.len(),
+            want,
+            "{preset} seed {seed}: {} determined",
+            z.len()
+        );
         all.extend(z.into_iter().map(|(n, z)| (seed, n, z)));
     }
     let within1 = all.iter().filter(|(_, _, z)| z.abs() <= 1.0).count() as f64 / all.len() as f64;
@@ -161,20 +189,39 @@ fn coverage(preset: &str) {
         e.0 += usize::from(z.abs() <= 1.0);
         e.1 += 1;
     }
-    eprintln!("{preset}: {:.1} % within 1σ; {} beyond 3σ of {}; by family {:?}", 100.0 * within1, beyond3.len(), all.len(), fam.iter().map(|(k, (a, b))| format!("{k} {:.0}%", 100.0 * *a as f64 / *b as f64)).collect::<Vec<_>>());
+    eprintln!(
+        "{preset}: {:.1} % within 1σ; {} beyond 3σ of {}; by family {:?}",
+        100.0 * within1,
+        beyond3.len(),
+        all.len(),
+        fam.iter()
+            .map(|(k, (a, b))| format!("{k} {:.0}%", 100.0 * *a as f64 / *b as f64))
+            .collect::<Vec<_>>()
+    );
     assert!((0.61..=0.75).contains(&within1), "{preset}: {within1}");
-    // 3σ: two-sided 0.27 % of 4200 values is 11; allow the Poisson spread.
-    assert!(beyond3.len() <= 25, "{preset}: {} beyond 3σ: {:?}", beyond3.len(), &beyond3[..beyond3.len().min(10)]);
+    // 3σ: two-sided 0.27 % of the values (11 of 4200) expected; allow twice
+    // that plus 5 for the Poisson spread.
+    let allowed = (all.len() as f64 * 0.0027 * 2.0).ceil() as usize + 5;
+    assert!(
+        beyond3.len() <= allowed,
+        "{preset}: {} beyond 3σ: {:?}",
+        beyond3.len(),
+        &beyond3[..beyond3.len().min(10)]
+    );
 }
 
+/// Consumer MEMS gyros have a g-sensitivity of 0.1 °/s/g (the preset's
+/// 1σ): during a 3 s motion it turns the predicted direction by up to
+/// 5 mrad, ten times the noise, so the fit needs `--g-sensitivity` here.
 #[test]
 fn consumer_mems_sessions_are_covered_honestly() {
-    coverage("consumer-mems");
+    coverage("consumer-mems", true);
 }
 
+/// The industrial preset's 1 °/h/g is below its noise: fitted without it.
 #[test]
 fn industrial_mems_sessions_are_covered_honestly() {
-    coverage("industrial-mems");
+    coverage("industrial-mems", false);
 }
 
 #[test]
@@ -183,11 +230,18 @@ fn diag() {
     for seed in 0..5 {
         let c = cfg("consumer-mems", seed, 30);
         let (input, _) = input_of(&c);
-        let opts = FreeOptions { latitude_rad: Some(c.latitude_rad), ..FreeOptions::default() };
+        let opts = FreeOptions {
+            latitude_rad: Some(c.latitude_rad),
+            ..FreeOptions::default()
+        };
         let cal = calibrate_free(&input, &opts).unwrap();
         let g = cal.gyro.as_ref().unwrap();
         let d = cal.gyro_data.as_ref().unwrap();
-        let ms: Vec<f64> = d.motions.iter().map(|m| strapcal::calibrate::free::gyro::motion_sigma(d, m)).collect();
+        let ms: Vec<f64> = d
+            .motions
+            .iter()
+            .map(|m| strapcal::calibrate::free::gyro::motion_sigma(d, m))
+            .collect();
         eprintln!("seed {seed}: gyro chi2 {:.1} dof {} floor {:.2e} median motion σ {:.2e} arw {:.2e} dirσ {:.2e}; accel chi2 {:.1} dof {} floor {:.2e}", g.chi2, g.dof, g.motion_floor_rad, ms[ms.len()/2], d.arw_rad_sqrt_s, d.direction_sigma_rad[0], cal.accel.chi2, cal.accel.dof, cal.accel.noise_floor_m_s2);
     }
 }

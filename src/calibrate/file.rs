@@ -393,9 +393,13 @@ impl CalibrationFile {
         site: &crate::geo::earth::Site,
         latitude_known: bool,
     ) -> Self {
-        use crate::calibrate::free::fixture::sensor_param_kinds;
+        use crate::calibrate::free::fixture::sensor_param_kinds_with;
         let gyro = cal.gyro_bias.is_some();
-        let kinds = sensor_param_kinds(gyro);
+        let gs = cal
+            .gyro_bias
+            .as_ref()
+            .is_some_and(|b| b.g_sensitivity.is_some());
+        let kinds = sensor_param_kinds_with(gyro, gs);
         let parameters: Vec<FileParameter> = kinds
             .iter()
             .zip(&cal.values)
@@ -417,8 +421,9 @@ impl CalibrationFile {
         let a = &cal.accel;
         let gf = cal.gyro.as_ref();
         let n_acc = a.fitted.iter().filter(|&&f| f).count();
-        let n_gy =
-            gf.map_or(0, |g| g.fitted.iter().filter(|&&f| f).count()) + if gyro { 3 } else { 0 };
+        let n_gy = gf.map_or(0, |g| g.fitted.iter().filter(|&&f| f).count())
+            + if gyro { 3 } else { 0 }
+            + if gs { 9 } else { 0 };
         let n_obs_gyro = cal
             .gyro_data
             .as_ref()
@@ -440,7 +445,7 @@ impl CalibrationFile {
             format: FORMAT.into(),
             format_version: FORMAT_VERSION,
             model: ModelKind::Full,
-            g_sensitivity: false,
+            g_sensitivity: gs,
             latitude_mode: LatitudeMode::Known,
             fixture: Fixture::Free,
             units: Units::si(),
@@ -460,7 +465,10 @@ impl CalibrationFile {
             parameters,
             observability: FileObservability {
                 n_params: kinds.len(),
-                rank: a.rank + gf.map_or(0, |g| g.rank) + if gyro { 3 } else { 0 },
+                rank: a.rank
+                    + gf.map_or(0, |g| g.rank)
+                    + if gyro { 3 } else { 0 }
+                    + if gs { 9 } else { 0 },
                 condition: conds.into_iter().fold(0.0, f64::max),
                 unobservable,
                 combinations: Vec::new(),
@@ -691,7 +699,10 @@ impl CalibrationFile {
             model
         };
         if self.fixture == Fixture::Free {
-            model.params = crate::calibrate::free::fixture::sensor_param_kinds(!self.gyro_absent());
+            model.params = crate::calibrate::free::fixture::sensor_param_kinds_with(
+                !self.gyro_absent(),
+                self.g_sensitivity,
+            );
         }
         model
     }

@@ -9,8 +9,8 @@
 use super::calibrate::{fmt_sig, misfit_table, supported_for, Args};
 use crate::calibrate::file::CalibrationFile;
 use crate::calibrate::free::fixture::{
-    calibrate_free, input_from_dataset, misfit, read_motions, sensor_param_kinds, FreeCalibration,
-    FreeOptions,
+    calibrate_free, input_from_dataset, misfit, read_motions, sensor_param_kinds_with,
+    FreeCalibration, FreeOptions,
 };
 use crate::cli::output::{fmt_num, LazyBar};
 use crate::dataset::Dataset;
@@ -55,6 +55,7 @@ pub(crate) fn run(
         earth_vertical_rad_s,
         holdout: a.holdout,
         latitude_rad,
+        g_sensitivity: a.g_sensitivity,
         ..FreeOptions::default()
     };
     let cal = calibrate_free(&input, &opts).map_err(|e| e.in_file(&ds.manifest_path))?;
@@ -117,9 +118,14 @@ fn units(
 ) -> DisplayUnits {
     use crate::calibrate::model::ParamKind as P;
     let (mut rate, mut ratio) = (0.0f64, 0.0f64);
-    for (k, (_, v)) in sensor_param_kinds(cal.gyro_bias.is_some())
-        .iter()
-        .zip(&cal.values)
+    for (k, (_, v)) in sensor_param_kinds_with(
+        cal.gyro_bias.is_some(),
+        cal.gyro_bias
+            .as_ref()
+            .is_some_and(|b| b.g_sensitivity.is_some()),
+    )
+    .iter()
+    .zip(&cal.values)
     {
         match k {
             P::GyroBias(_) => rate = rate.max(v.abs()),
@@ -383,9 +389,14 @@ fn text(
     }
     let _ = writeln!(s);
     let _ = writeln!(s, "{:<26} {:>16} {:>14}  unit", "parameter", "value", "1σ");
-    for (k, p) in sensor_param_kinds(cal.gyro_bias.is_some())
-        .iter()
-        .zip(&file.parameters)
+    for (k, p) in sensor_param_kinds_with(
+        cal.gyro_bias.is_some(),
+        cal.gyro_bias
+            .as_ref()
+            .is_some_and(|b| b.g_sensitivity.is_some()),
+    )
+    .iter()
+    .zip(&file.parameters)
     {
         if p.observable {
             let (unit, f) = k.display_in(units);

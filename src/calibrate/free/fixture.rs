@@ -59,6 +59,12 @@ pub struct FreeOptions {
     /// Site latitude, rad, when known (the Earth rate's horizontal part in
     /// the motions' σ; `Ω` itself otherwise).
     pub latitude_rad: Option<f64>,
+    /// Also fit the gyro g-sensitivity `G` (ω̃ = b + (I + M) ω + G f), from
+    /// the static means together with the bias
+    /// ([`gyro::static_bias_g_sensitivity`]); the motions' rates are then
+    /// corrected by `G f` sample by sample with the calibrated
+    /// accelerometer.
+    pub g_sensitivity: bool,
 }
 
 impl Default for FreeOptions {
@@ -68,6 +74,7 @@ impl Default for FreeOptions {
             earth_vertical_rad_s: None,
             holdout: false,
             latitude_rad: None,
+            g_sensitivity: false,
         }
     }
 }
@@ -118,6 +125,8 @@ pub struct RawMotion {
     pub t_s: Vec<f64>,
     /// Rates, rad/s, or increments, rad, per sample.
     pub gyro: Vec<Vector3<f64>>,
+    /// The accelerometer's samples alongside (m/s², or m/s increments).
+    pub accel: Vec<Vector3<f64>>,
     /// `gyro` holds increments (over `dt_s`) rather than rates.
     pub increments: bool,
     /// Sample interval for increments, s.
@@ -245,6 +254,7 @@ pub fn read_motions(
             from: m,
             t_s: Vec::new(),
             gyro: Vec::new(),
+            accel: Vec::new(),
             increments: src.increment,
             dt_s: rate.map_or(0.0, |r| 1.0 / r),
         })
@@ -266,6 +276,7 @@ pub fn read_motions(
                 };
                 motions[k].t_s.push(t);
                 motions[k].gyro.push(Vector3::new(s.x[0], s.x[1], s.x[2]));
+                motions[k].accel.push(Vector3::new(s.x[3], s.x[4], s.x[5]));
             }
             k += 1;
         }
@@ -287,12 +298,16 @@ pub fn read_motions(
 }
 
 /// The gyro bias and its σ as estimated, rad/s.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct GyroBias {
     /// Bias, sensor frame, rad/s.
     pub bias_rad_s: Vector3<f64>,
     /// Its 1σ per axis, rad/s.
     pub sigma_rad_s: Vector3<f64>,
+    /// The g-sensitivity `G` (rows, (rad/s)/(m/s²)) when fitted.
+    pub g_sensitivity: Option<Matrix3<f64>>,
+    /// Covariance of `[b, G row-major]` (3 × 3, or 12 × 12 with `G`).
+    pub covariance: DMatrix<f64>,
 }
 
 /// The holdout check (`calibrate --holdout`): fitted on the even-indexed
@@ -359,6 +374,15 @@ pub struct FreeCalibration {
 /// [`crate::calibrate::model::Model::new`]); without a gyro, the
 /// accelerometer's only.
 pub fn sensor_param_kinds(gyro: bool) -> Vec<crate::calibrate::model::ParamKind> {
+    sensor_param_kinds_with(gyro, false)
+}
+
+/// [`sensor_param_kinds`], followed by the nine gyro g-sensitivity terms
+/// when `g_sensitivity` (and a gyro).
+pub fn sensor_param_kinds_with(
+    gyro: bool,
+    g_sensitivity: bool,
+) -> Vec<crate::calibrate::model::ParamKind> {
     use crate::calibrate::model::ParamKind as P;
     let mut v = Vec::new();
     if gyro {
@@ -377,6 +401,13 @@ pub fn sensor_param_kinds(gyro: bool) -> Vec<crate::calibrate::model::ParamKind>
             for j in 0..3 {
                 if i != j {
                     v.push(P::GyroCross(i, j));
+                }
+            }
+        }
+        if g_sensitivity {
+            for i in 0..3 {
+                for j in 0..3 {
+                    v.push(P::GyroGSens(i, j));
                 }
             }
         }
@@ -495,20 +526,60 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
             .iter()
             .map(|&i| input.positions[i].omega.map(|o| o.1).unwrap_or_default())
             .collect();
-        let earth: Option<Vec<Vector3<f64>>> = opts
-            .earth_vertical_rad_s
-            .map(|w| train_idx.iter().map(|&i| dirs[i] * w).collect());
-        let (b, sb) = gyro::static_bias(&means, &sems, earth.as_deref())?;
+        // The vertical Earth rate is along f_k: with the g-sensitivity it
+        // would alias into G's diagonal, so it is removed whenever the
+        // latitude is known.
+        let vertical = opts.earth_vertical_rad_s.or(if opts.g_sensitivity {
+            opts.latitude_rad.map(|l| EARTH_RATE_RAD_S * l.sin())
+        } else {
+            None
+        });
+        let earth: Option<Vec<Vector3<f64>>> =
+            vertical.map(|w| train_idx.iter().map(|&i| dirs[i] * w).collect());
+        let (b, sb, gsens, bcov) = if opts.g_sensitivity {
+            let fk: Vec<Vector3<f64>> = train_idx
+                .iter()
+                .map(|&i| accel.params.calibrate(&all_acc[i].f_m_s2))
+                .collect();
+            let (b, g, covs) =
+                gyro::static_bias_g_sensitivity(&means, &sems, &fk, earth.as_deref())?;
+            // [b, G row-major]: per axis i, b_i ↔ 0 + i, G_i· ↔ 3 + 3i + j.
+            let mut c = DMatrix::zeros(12, 12);
+            for (i, ci) in covs.iter().enumerate() {
+                let idx = [i, 3 + 3 * i, 4 + 3 * i, 5 + 3 * i];
+                for (p, &a) in idx.iter().enumerate() {
+                    for (q, &bq) in idx.iter().enumerate() {
+                        c[(a, bq)] = ci[(p, q)];
+                    }
+                }
+            }
+            let sb = Vector3::new(c[(0, 0)].sqrt(), c[(1, 1)].sqrt(), c[(2, 2)].sqrt());
+            (b, sb, Some(g), c)
+        } else {
+            let (b, sb) = gyro::static_bias(&means, &sems, earth.as_deref())?;
+            let c = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
+                3,
+                sb.iter().map(|v| v * v),
+            ));
+            (b, sb, None, c)
+        };
+        let gmat = gsens.unwrap_or_else(Matrix3::zeros);
         gyro_bias = Some(GyroBias {
             bias_rad_s: b,
             sigma_rad_s: sb,
+            g_sensitivity: gsens,
+            covariance: bcov,
         });
         // Angle random walk: median over positions and axes of SEM·√T.
         let mut arw: Vec<f64> = input
             .positions
             .iter()
             .filter_map(|p| p.omega.map(|o| (o.1, p.duration_s)))
-            .flat_map(|(s, t)| s.iter().map(move |v| v * t.max(0.0).sqrt()).collect::<Vec<_>>())
+            .flat_map(|(s, t)| {
+                s.iter()
+                    .map(move |v| v * t.max(0.0).sqrt())
+                    .collect::<Vec<_>>()
+            })
             .filter(|v| v.is_finite())
             .collect();
         arw.sort_by(f64::total_cmp);
@@ -522,14 +593,16 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
                     continue;
                 }
             }
-            let mo = motion_of(m, &b)?;
+            let mo = motion_of(m, &b, &gmat, &accel.params)?;
             // A stretch whose raw gyro rotation misses the next hold's
             // direction by more than MOTION_GATE_DEG was not recorded as a
             // motion (a log of concatenated sections, a gap): not used.
             let raw_err = {
                 let r = gyro::motion_rotation(&Matrix3::identity(), &mo);
                 let p = r.transpose() * dirs[m.from];
-                p.cross(&dirs[m.from + 1]).norm().atan2(p.dot(&dirs[m.from + 1]))
+                p.cross(&dirs[m.from + 1])
+                    .norm()
+                    .atan2(p.dot(&dirs[m.from + 1]))
             };
             if raw_err > MOTION_GATE_DEG.to_radians() {
                 skipped.push(format!(
@@ -561,14 +634,17 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
         let turns_used = which.is_none();
         // The gyro fit's data for accelerometer parameters `ap` and bias
         // `bb` (rebuilt for the two-stage sensitivities below).
-        let make = |ap: &super::FreeAccelParams, bb: &Vector3<f64>| -> Result<GyroData> {
+        let make = |ap: &super::FreeAccelParams,
+                    bb: &Vector3<f64>,
+                    gg: &Matrix3<f64>|
+         -> Result<GyroData> {
             let d: Vec<Vector3<f64>> = all_acc
                 .iter()
                 .map(|q| ap.calibrate(&q.f_m_s2).normalize())
                 .collect();
             let motions = kept
                 .iter()
-                .map(|&mi| motion_of(&input.motions[mi], bb))
+                .map(|&mi| motion_of(&input.motions[mi], bb, gg, ap))
                 .collect::<Result<Vec<_>>>()?;
             let turns = if turns_used {
                 input
@@ -576,7 +652,9 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
                     .iter()
                     .map(|t| KnownTurn {
                         label: t.label.clone(),
-                        integrated_rad: t.integrated_rad - bb * t.duration_s,
+                        integrated_rad: t.integrated_rad
+                            - bb * t.duration_s
+                            - gg * ap.calibrate(&t.f_mean_m_s2) * t.duration_s,
                         declared_rad: turn_axis(ap, t) * t.angle_rad,
                         sem_rad: t.sem_rad.map(|v| v.max(1e-9)),
                     })
@@ -593,7 +671,7 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
                 turns,
             })
         };
-        let data = make(&accel.params, &b)?;
+        let data = make(&accel.params, &b, &gmat)?;
         if data.motions.is_empty() && data.turns.is_empty() {
             warnings.push(
                 "no motions between the static positions (the recording is not continuous) and no \
@@ -610,20 +688,30 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
                     gf.rank
                 ));
             }
-            cross = two_stage(&accel, &b, &sb, &data, &mut gf, &make)?;
+            let bias = gyro_bias.as_ref().expect("set above");
+            cross = two_stage(&accel, bias, &data, &mut gf, &make)?;
             let a = gf.a();
             turn_angles_rad = input
                 .turns
                 .iter()
                 .zip(&data.turns)
-                .map(|(t, k)| (t.label.clone(), (a * k.integrated_rad).dot(&turn_axis(&accel.params, t))))
+                .map(|(t, k)| {
+                    (
+                        t.label.clone(),
+                        (a * k.integrated_rad).dot(&turn_axis(&accel.params, t)),
+                    )
+                })
                 .collect();
             gyro_fit = Some(gf);
         }
         gyro_data = Some(data);
     }
-    let (errors, values, covariance, determined) =
-        sensor_form(&accel, gyro_bias.as_ref(), gyro_fit.as_ref(), cross.as_ref())?;
+    let (errors, values, covariance, determined) = sensor_form(
+        &accel,
+        gyro_bias.as_ref(),
+        gyro_fit.as_ref(),
+        cross.as_ref(),
+    )?;
     Ok(FreeCalibration {
         labels: input.positions.iter().map(|p| p.label.clone()).collect(),
         accel,
@@ -709,10 +797,35 @@ struct CrossBlocks {
     gyro_bias: DMatrix<f64>,
 }
 
-/// A raw motion with the bias `b` removed.
-fn motion_of(m: &RawMotion, b: &Vector3<f64>) -> Result<gyro::Motion> {
+/// A raw motion with the bias `b` and, when `g` is not zero, the
+/// g-sensitivity `g · f_cal` removed (f_cal: the accelerometer samples
+/// calibrated with `ap`).
+fn motion_of(
+    m: &RawMotion,
+    b: &Vector3<f64>,
+    g: &Matrix3<f64>,
+    ap: &super::FreeAccelParams,
+) -> Result<gyro::Motion> {
+    let with_g = *g != Matrix3::zeros() && m.accel.len() == m.gyro.len();
     if m.increments {
-        gyro::Motion::from_increments(m.from, m.from + 1, m.dt_s, &m.gyro[1..], b)
+        let inc: Vec<Vector3<f64>> = if with_g && m.dt_s > 0.0 {
+            m.gyro[1..]
+                .iter()
+                .zip(&m.accel[1..])
+                .map(|(w, v)| w - g * ap.calibrate(&(v / m.dt_s)) * m.dt_s)
+                .collect()
+        } else {
+            m.gyro[1..].to_vec()
+        };
+        gyro::Motion::from_increments(m.from, m.from + 1, m.dt_s, &inc, b)
+    } else if with_g {
+        let r: Vec<Vector3<f64>> = m
+            .gyro
+            .iter()
+            .zip(&m.accel)
+            .map(|(w, f)| w - g * ap.calibrate(f))
+            .collect();
+        gyro::Motion::from_rates(m.from, m.from + 1, &m.t_s, &r, b)
     } else {
         gyro::Motion::from_rates(m.from, m.from + 1, &m.t_s, &m.gyro, b)
     }
@@ -733,18 +846,18 @@ fn turn_axis(ap: &super::FreeAccelParams, t: &TurnData) -> Vector3<f64> {
 
 /// The two-stage covariance (Murphy & Topel 1985): the gyro Δ depends on
 /// the accelerometer parameters (through the directions and turn axes) and
-/// on the static bias (through every motion's and turn's `b T`). Their
-/// sensitivities come from central differences of the weighted residuals
-/// at the fitted Δ (rebuilding the data with `make`, step 1e-7 in SI);
-/// `Σ_Δ += S_a Σ_a S_aᵀ + S_b Σ_b S_bᵀ`, and the cross blocks `S Σ` are
-/// returned. Leaves `gf` alone when it has no covariance.
+/// on the static stage's bias and g-sensitivity (through every motion's and
+/// turn's correction). Their sensitivities come from central differences
+/// of the weighted residuals at the fitted Δ (rebuilding the data with
+/// `make`, step 1e-7 in SI); `Σ_Δ += S_a Σ_a S_aᵀ + S_b Σ_b S_bᵀ`, and the
+/// cross blocks `S Σ` are returned. Leaves `gf` alone when it has no
+/// covariance.
 fn two_stage(
     accel: &FreeAccelCalibration,
-    b: &Vector3<f64>,
-    sb: &Vector3<f64>,
+    bias: &GyroBias,
     data: &GyroData,
     gf: &mut gyro::FreeGyroCalibration,
-    make: &dyn Fn(&super::FreeAccelParams, &Vector3<f64>) -> Result<GyroData>,
+    make: &dyn Fn(&super::FreeAccelParams, &Vector3<f64>, &Matrix3<f64>) -> Result<GyroData>,
 ) -> Result<Option<CrossBlocks>> {
     let Some(cov_g) = gf.covariance.clone() else {
         return Ok(None);
@@ -752,42 +865,50 @@ fn two_stage(
     let p0 = gyro::problem_of(data, gf);
     let n = p0.n_residuals();
     let h = 1e-7;
+    let b = bias.bias_rad_s;
+    let g0 = bias.g_sensitivity.unwrap_or_else(Matrix3::zeros);
     let acc_cols: Vec<usize> = (0..super::N_PARAMS).filter(|&c| accel.fitted[c]).collect();
     let xa = accel.params.to_array();
+    let diff = |f: &dyn Fn(f64) -> Result<GyroData>| -> Result<DVectorF> {
+        let rp = gyro::problem_of(&f(h)?, gf).residuals(&gf.x);
+        let rm = gyro::problem_of(&f(-h)?, gf).residuals(&gf.x);
+        Ok((rp - rm) / (2.0 * h))
+    };
     let mut dr_da = DMatrix::zeros(n, acc_cols.len());
     for (c, &pi) in acc_cols.iter().enumerate() {
-        let mut cols = [DVectorF::zeros(n), DVectorF::zeros(n)];
-        for (k, sgn) in [1.0, -1.0].iter().enumerate() {
+        let col = diff(&|d| {
             let mut x = xa;
-            x[pi] += sgn * h;
-            let d = make(&super::FreeAccelParams::from_slice(&x), b)?;
-            cols[k] = gyro::problem_of(&d, gf).residuals(&gf.x);
-        }
-        dr_da.set_column(c, &((&cols[0] - &cols[1]) / (2.0 * h)));
+            x[pi] += d;
+            make(&super::FreeAccelParams::from_slice(&x), &b, &g0)
+        })?;
+        dr_da.set_column(c, &col);
     }
-    let mut dr_db = DMatrix::zeros(n, 3);
-    for i in 0..3 {
-        let mut cols = [DVectorF::zeros(n), DVectorF::zeros(n)];
-        for (k, sgn) in [1.0, -1.0].iter().enumerate() {
-            let mut bb = *b;
-            bb[i] += sgn * h;
-            let d = make(&accel.params, &bb)?;
-            cols[k] = gyro::problem_of(&d, gf).residuals(&gf.x);
-        }
-        dr_db.set_column(i, &((&cols[0] - &cols[1]) / (2.0 * h)));
+    let ne = bias.covariance.nrows();
+    let mut dr_db = DMatrix::zeros(n, ne);
+    for e in 0..ne {
+        let col = diff(&|d| {
+            let (mut bb, mut gg) = (b, g0);
+            if e < 3 {
+                bb[e] += d;
+            } else {
+                gg[((e - 3) / 3, (e - 3) % 3)] += d;
+            }
+            make(&accel.params, &bb, &gg)
+        })?;
+        dr_db.set_column(e, &col);
     }
-    let (Some(sa), Some(sbm)) = (p0.sensitivity(&gf.x, &dr_da), p0.sensitivity(&gf.x, &dr_db)) else {
+    let (Some(sa), Some(sbm)) = (p0.sensitivity(&gf.x, &dr_da), p0.sensitivity(&gf.x, &dr_db))
+    else {
         return Ok(None);
     };
-    let sig_b = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(3, sb.iter().map(|v| v * v)));
     let mut total = cov_g;
     let mut gyro_accel = DMatrix::zeros(total.nrows(), acc_cols.len());
     if let Some(ca) = &accel.covariance {
         total += &sa * ca * sa.transpose();
         gyro_accel = &sa * ca;
     }
-    total += &sbm * &sig_b * sbm.transpose();
-    let gyro_bias = &sbm * sig_b;
+    total += &sbm * &bias.covariance * sbm.transpose();
+    let gyro_bias = &sbm * &bias.covariance;
     if !total.iter().all(|v| v.is_finite()) {
         return Ok(None);
     }
@@ -839,8 +960,12 @@ fn sensor_form(
             bias: b.bias_rad_s,
             m: mg,
         };
+        if let Some(g) = b.g_sensitivity {
+            errors.gyro_g_sensitivity = g;
+        }
     }
-    let kinds = sensor_param_kinds(bias.is_some());
+    let gs = bias.is_some_and(|b| b.g_sensitivity.is_some());
+    let kinds = sensor_param_kinds_with(bias.is_some(), gs);
     let n = kinds.len();
     // Jacobian of the file parameters with respect to the stacked fitted
     // parameters: [accel fitted…, gyro bias 3, gyro Δ fitted…].
@@ -849,7 +974,7 @@ fn sensor_form(
         .map(|g| (0..gyro::N_PARAMS).filter(|&c| g.fitted[c]).collect())
         .unwrap_or_default();
     let na = acc_cols.len();
-    let nb = if bias.is_some() { 3 } else { 0 };
+    let nb = bias.map_or(0, |b| b.covariance.nrows());
     let m_tot = na + nb + gy_cols.len();
     let mut jac = DMatrix::zeros(n, m_tot);
     let mut values = Vec::with_capacity(n);
@@ -877,6 +1002,10 @@ fn sensor_form(
                 jac[(r, na + i)] = 1.0;
                 errors.gyro.bias[i]
             }
+            P::GyroGSens(i, j) => {
+                jac[(r, na + 3 + 3 * i + j)] = 1.0;
+                errors.gyro_g_sensitivity[(i, j)]
+            }
             P::GyroScale(i) | P::GyroCross(i, _) => {
                 let j = match *k {
                     P::GyroCross(_, j) => j,
@@ -899,12 +1028,8 @@ fn sensor_form(
         have[..na].iter_mut().for_each(|h| *h = true);
     }
     if let Some(b) = bias {
-        if nb == 3 {
-            for i in 0..3 {
-                cov_in[(na + i, na + i)] = b.sigma_rad_s[i].powi(2);
-                have[na + i] = true;
-            }
-        }
+        cov_in.view_mut((na, na), (nb, nb)).copy_from(&b.covariance);
+        have[na..na + nb].iter_mut().for_each(|h| *h = true);
     }
     if let Some(c) = gyro_fit.and_then(|g| g.covariance.as_ref()) {
         let k = gy_cols.len();
@@ -913,15 +1038,19 @@ fn sensor_form(
         if let Some(x) = cross {
             // Gyro × accelerometer and gyro × bias blocks (two-stage).
             if x.gyro_accel.ncols() == na {
-                cov_in.view_mut((na + nb, 0), (k, na)).copy_from(&x.gyro_accel);
+                cov_in
+                    .view_mut((na + nb, 0), (k, na))
+                    .copy_from(&x.gyro_accel);
                 cov_in
                     .view_mut((0, na + nb), (na, k))
                     .copy_from(&x.gyro_accel.transpose());
             }
-            if nb == 3 {
-                cov_in.view_mut((na + nb, na), (k, 3)).copy_from(&x.gyro_bias);
+            if nb > 0 && x.gyro_bias.ncols() == nb {
                 cov_in
-                    .view_mut((na, na + nb), (3, k))
+                    .view_mut((na + nb, na), (k, nb))
+                    .copy_from(&x.gyro_bias);
+                cov_in
+                    .view_mut((na, na + nb), (nb, k))
                     .copy_from(&x.gyro_bias.transpose());
             }
         }
