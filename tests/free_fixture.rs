@@ -90,7 +90,7 @@ fn xsens_free_fixture_meets_imu_tk() {
 }
 
 #[test]
-fn xsens_free_calibration_file_is_applied_by_every_command() {
+fn xsens_free_calibration_file_loads_back_and_applies() {
     if external("imutk_xsens").is_none() {
         return;
     }
@@ -119,6 +119,17 @@ fn xsens_free_calibration_file_is_applied_by_every_command() {
     }
     eprintln!("Xsens: worst corrected |f| − g {:.4} mm/s²", worst * 1e3);
     assert!(worst < 4e-3, "{worst}");
+    // `apply` writes the corrected recording in its own layout.
+    Command::cargo_bin("strapcal")
+        .unwrap()
+        .args(["apply", fixture("imutk_xsens").to_str().unwrap(), "--quiet"])
+        .arg("--calibration")
+        .arg(&cal)
+        .arg("--out")
+        .arg(dir.path().join("corrected"))
+        .assert()
+        .success();
+    assert!(dir.path().join("corrected/dataset.toml").exists());
 }
 
 /// |f| at the six faces and the three turns' angles of a free-fixture
