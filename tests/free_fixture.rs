@@ -328,3 +328,54 @@ fn free_fixture_flags_are_checked() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// imucal's own calibration of the annotated session
+/// (`upstream_snapshot_example_cal.json`, raw counts → SI: `K_a`, `b_a`,
+/// `K_g`, `b_g`) against strapcal's free fixture on the same file, read
+/// with the nominal 1/208 (m/s²)/count and −1/16.7 (°/s)/count of the
+/// manifest: the diagonal scale `K/nominal − 1` and the bias over the
+/// nominal scale. Measured differences: accelerometer scale ≤ 0.028 %,
+/// bias ≤ 2.5 mm/s²; gyro scale ≤ 0.027 %, bias ≤ 0.0002 °/s.
+#[test]
+fn annotated_session_agrees_with_imucal() {
+    let Some(up) = external("imucal_ferraris/upstream_snapshot_example_cal.json") else {
+        return;
+    };
+    let u: Value = serde_json::from_slice(&std::fs::read(up).unwrap()).unwrap();
+    let d = calibrate_json(&[
+        fixture("imucal_annotated_cw").to_str().unwrap(),
+        "--fixture",
+        "free",
+    ]);
+    let p = |n: &str| {
+        f(&d["calibration"]["parameters"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["name"] == n)
+            .unwrap()["value"])
+    };
+    let ax = ["x", "y", "z"];
+    for i in 0..3 {
+        let ka = f(&u["K_a"][i][i]) / 208.0 - 1.0;
+        let ba = f(&u["b_a"][i]) / 208.0;
+        let kg = f(&u["K_g"][i][i]) / 16.7 - 1.0;
+        let bg = -f(&u["b_g"][i]) / 16.7;
+        let (sa, sba) = (
+            p(&format!("accel.scale.{}", ax[i])),
+            p(&format!("accel.bias.{}", ax[i])),
+        );
+        let (sg, sbg) = (
+            p(&format!("gyro.scale.{}", ax[i])),
+            p(&format!("gyro.bias.{}", ax[i])).to_degrees(),
+        );
+        eprintln!(
+            "{}: accel scale imucal {:+.4} % strapcal {:+.4} %, bias {:+.4} / {:+.4} m/s²; gyro scale {:+.4} % / {:+.4} %, bias {:+.4} / {:+.4} °/s",
+            ax[i], ka * 100.0, sa * 100.0, ba, sba, kg * 100.0, sg * 100.0, bg, sbg
+        );
+        assert!((ka - sa).abs() < 5e-4, "accel scale {}", ax[i]);
+        assert!((ba - sba).abs() < 5e-3, "accel bias {}", ax[i]);
+        assert!((kg - sg).abs() < 5e-4, "gyro scale {}", ax[i]);
+        assert!((bg - sbg).abs() < 2e-3, "gyro bias {}", ax[i]);
+    }
+}
