@@ -414,7 +414,7 @@ fn text(
     }
     let _ = writeln!(
         s,
-        "\nframe         body = the calibrated accelerometer frame (x along accel x, y in the accel x–y plane): the accelerometer's lower cross-axis terms are zero by definition"
+        "\nframe         body = the calibrated accelerometer frame (z along the z accelerometer's sensitive axis, y in the plane of the y and z sensitive axes): the accelerometer's lower cross-axis terms are zero by definition"
     );
     s
 }

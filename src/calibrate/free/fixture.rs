@@ -6,8 +6,9 @@
 //! its covariance, and the even/odd holdout check.
 //!
 //! # Frames and units
-//! Body frame = the calibrated accelerometer frame of [`super`] (x along
-//! the accelerometer x axis, y in its x–y plane). SI throughout: m/s²,
+//! Body frame = the calibrated accelerometer frame of [`super`] (z along
+//! the z accelerometer's sensitive axis, y in the plane of the y and z
+//! sensitive axes: `M_a` upper triangular). SI throughout: m/s²,
 //! rad/s, rad, dimensionless scale and cross-axis terms.
 //!
 //! # Sensor-model form
@@ -857,7 +858,7 @@ fn two_stage(
     bias: &GyroBias,
     data: &GyroData,
     gf: &mut gyro::FreeGyroCalibration,
-    make: &dyn Fn(&super::FreeAccelParams, &Vector3<f64>, &Matrix3<f64>) -> Result<GyroData>,
+    make: &MakeData<'_>,
 ) -> Result<Option<CrossBlocks>> {
     let Some(cov_g) = gf.covariance.clone() else {
         return Ok(None);
@@ -920,6 +921,11 @@ fn two_stage(
 }
 
 type DVectorF = nalgebra::DVector<f64>;
+
+/// Rebuilds the gyro fit's data for accelerometer parameters, bias and
+/// g-sensitivity.
+type MakeData<'a> =
+    dyn Fn(&super::FreeAccelParams, &Vector3<f64>, &Matrix3<f64>) -> Result<GyroData> + 'a;
 
 type SensorForm = (SensorErrors, Vec<(String, f64)>, DMatrix<f64>, Vec<bool>);
 

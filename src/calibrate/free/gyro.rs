@@ -755,6 +755,78 @@ pub fn static_bias(
     Ok((b, s))
 }
 
+/// `(b, G, per-axis 4 × 4 covariance of (b_i, G_i·))` of
+/// [`static_bias_g_sensitivity`].
+pub type StaticFit = (Vector3<f64>, Matrix3<f64>, [nalgebra::Matrix4<f64>; 3]);
+
+/// The gyro bias and g-sensitivity from the static means: per gyro axis i
+/// the weighted linear least squares `ω̃_k,i = b_i + G_i · f_k` over the
+/// positions (`f_k` the calibrated specific force, m/s²), weights the
+/// SEMs, the covariance scaled by χ²/dof when it exceeds 1 (in-run drift
+/// and the Earth rate's projection at each attitude scatter the means
+/// beyond their SEM). Returns `b` (rad/s), `G` (rows, (rad/s)/(m/s²)) and
+/// per axis the 4 × 4 covariance of `(b_i, G_i,x, G_i,y, G_i,z)`.
+///
+/// # Errors
+/// Fewer than five positions, non-finite data, a singular design (the
+/// attitudes do not span the sphere).
+pub fn static_bias_g_sensitivity(
+    omega_rad_s: &[Vector3<f64>],
+    sem_rad_s: &[Vector3<f64>],
+    f_m_s2: &[Vector3<f64>],
+    earth_rad_s: Option<&[Vector3<f64>]>,
+) -> Result<StaticFit> {
+    let n = omega_rad_s.len();
+    if n < 5 || sem_rad_s.len() != n || f_m_s2.len() != n {
+        return Err(Error::input(
+            Location::field("positions"),
+            format!("{n} static positions: the gyro g-sensitivity needs at least five"),
+        ));
+    }
+    let mut b = Vector3::zeros();
+    let mut g = Matrix3::zeros();
+    let mut covs = [nalgebra::Matrix4::zeros(); 3];
+    for i in 0..3 {
+        let mut ata = nalgebra::Matrix4::<f64>::zeros();
+        let mut atb = nalgebra::Vector4::<f64>::zeros();
+        let mut rows = Vec::with_capacity(n);
+        for k in 0..n {
+            let s = sem_rad_s[k][i];
+            let y = omega_rad_s[k][i] - earth_rad_s.map_or(0.0, |e| e[k][i]);
+            let f = f_m_s2[k];
+            if !(s.is_finite() && s > 0.0 && y.is_finite() && f.iter().all(|v| v.is_finite())) {
+                return Err(Error::input(
+                    Location::field(format!("positions[{k}]")),
+                    "gyro mean or specific force not finite, or SEM not positive",
+                ));
+            }
+            let a = nalgebra::Vector4::new(1.0, f.x, f.y, f.z) / s;
+            ata += a * a.transpose();
+            atb += a * (y / s);
+            rows.push((a, y / s));
+        }
+        let inv = ata.try_inverse().ok_or_else(|| {
+            Error::Computation(
+                "the static attitudes do not determine the gyro g-sensitivity (singular design)"
+                    .into(),
+            )
+        })?;
+        let x = inv * atb;
+        let chi2: f64 = rows.iter().map(|(a, y)| (y - a.dot(&x)).powi(2)).sum();
+        let scale = if n > 4 {
+            (chi2 / (n - 4) as f64).max(1.0)
+        } else {
+            1.0
+        };
+        b[i] = x[0];
+        for j in 0..3 {
+            g[(i, j)] = x[1 + j];
+        }
+        covs[i] = inv * scale;
+    }
+    Ok((b, g, covs))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -847,72 +919,4 @@ mod tests {
         assert!(sb.iter().all(|v| v.is_finite() && *v > 0.0));
         assert!(static_bias(&[], &[], None).is_err());
     }
-}
-
-/// The gyro bias and g-sensitivity from the static means: per gyro axis i
-/// the weighted linear least squares `ω̃_k,i = b_i + G_i · f_k` over the
-/// positions (`f_k` the calibrated specific force, m/s²), weights the
-/// SEMs, the covariance scaled by χ²/dof when it exceeds 1 (in-run drift
-/// and the Earth rate's projection at each attitude scatter the means
-/// beyond their SEM). Returns `b` (rad/s), `G` (rows, (rad/s)/(m/s²)) and
-/// per axis the 4 × 4 covariance of `(b_i, G_i,x, G_i,y, G_i,z)`.
-///
-/// # Errors
-/// Fewer than five positions, non-finite data, a singular design (the
-/// attitudes do not span the sphere).
-pub fn static_bias_g_sensitivity(
-    omega_rad_s: &[Vector3<f64>],
-    sem_rad_s: &[Vector3<f64>],
-    f_m_s2: &[Vector3<f64>],
-    earth_rad_s: Option<&[Vector3<f64>]>,
-) -> Result<(Vector3<f64>, Matrix3<f64>, [nalgebra::Matrix4<f64>; 3])> {
-    let n = omega_rad_s.len();
-    if n < 5 || sem_rad_s.len() != n || f_m_s2.len() != n {
-        return Err(Error::input(
-            Location::field("positions"),
-            format!("{n} static positions: the gyro g-sensitivity needs at least five"),
-        ));
-    }
-    let mut b = Vector3::zeros();
-    let mut g = Matrix3::zeros();
-    let mut covs = [nalgebra::Matrix4::zeros(); 3];
-    for i in 0..3 {
-        let mut ata = nalgebra::Matrix4::<f64>::zeros();
-        let mut atb = nalgebra::Vector4::<f64>::zeros();
-        let mut rows = Vec::with_capacity(n);
-        for k in 0..n {
-            let s = sem_rad_s[k][i];
-            let y = omega_rad_s[k][i] - earth_rad_s.map_or(0.0, |e| e[k][i]);
-            let f = f_m_s2[k];
-            if !(s.is_finite() && s > 0.0 && y.is_finite() && f.iter().all(|v| v.is_finite())) {
-                return Err(Error::input(
-                    Location::field(format!("positions[{k}]")),
-                    "gyro mean or specific force not finite, or SEM not positive",
-                ));
-            }
-            let a = nalgebra::Vector4::new(1.0, f.x, f.y, f.z) / s;
-            ata += a * a.transpose();
-            atb += a * (y / s);
-            rows.push((a, y / s));
-        }
-        let inv = ata.try_inverse().ok_or_else(|| {
-            Error::Computation(
-                "the static attitudes do not determine the gyro g-sensitivity (singular design)"
-                    .into(),
-            )
-        })?;
-        let x = inv * atb;
-        let chi2: f64 = rows.iter().map(|(a, y)| (y - a.dot(&x)).powi(2)).sum();
-        let scale = if n > 4 {
-            (chi2 / (n - 4) as f64).max(1.0)
-        } else {
-            1.0
-        };
-        b[i] = x[0];
-        for j in 0..3 {
-            g[(i, j)] = x[1 + j];
-        }
-        covs[i] = inv * scale;
-    }
-    Ok((b, g, covs))
 }

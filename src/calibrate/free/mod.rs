@@ -12,9 +12,14 @@
 //!   axes; the measured mean specific force `f̃` of a position is in it, in
 //!   m/s² (SI, as everywhere inside the library).
 //! * *Calibrated frame* (BF): orthonormal, defined from the sensor axes by
-//!   the triangular misalignment below (x_B = x_AF, y_B in the plane of
-//!   x_AF and y_AF). The attitude of BF relative to the Earth at each
-//!   position is unknown and never estimated: only `|f|` is used.
+//!   the triangular misalignment below. In the paper's reading (the
+//!   readings are coordinates along skewed basis vectors) x_B is the first
+//!   basis vector and y_B lies in the plane of the first two; in terms of
+//!   the accelerometers' *sensitive* axes (the rows of `(T K)⁻¹`, which is
+//!   upper triangular) z_B lies along the z accelerometer's sensitive axis
+//!   and y_B in the plane of the y and z sensitive axes. The attitude of BF
+//!   relative to the Earth at each position is unknown and never
+//!   estimated: only `|f|` is used.
 //! * Angles in rad (small-angle entries of `T`), scale factors
 //!   dimensionless, biases in m/s².
 //!
@@ -38,12 +43,12 @@
 //! decomposition `M = Q U` (`U` upper triangular with positive diagonal)
 //! is unique, so choosing `M` upper triangular removes exactly those 3
 //! degrees of freedom: `U = T K` with `T` unit upper triangular (the three
-//! angles α_yz, α_zy, α_zx) and `K` the positive diagonal. Geometrically,
-//! `T`'s first column `(1, 0, 0)` says the sensor x axis *is* the
-//! calibrated x axis, its second column says the sensor y axis lies in the
-//! calibrated x–y plane (one angle, α_yz, between them off 90°), and its
-//! third column gives the sensor z axis two angles (α_zy about y, α_zx
-//! about x). Fixing the frame this way is the paper's eq. 8: three
+//! angles α_yz, α_zy, α_zx) and `K` the positive diagonal. Geometrically
+//! (skewed basis vectors, as the paper), `T`'s first column `(1, 0, 0)`
+//! says the first sensor basis vector *is* the calibrated x axis, its
+//! second column puts the second in the calibrated x–y plane (one angle,
+//! α_yz, off 90°), and its third gives the third two angles (α_zy about y,
+//! α_zx about x). Fixing the frame this way is the paper's eq. 8: three
 //! rotations are absorbed by the unknown attitudes, leaving 3 + 3 + 3 = 9
 //! identifiable parameters, provided the positions span the sphere (see
 //! [`DesignCheck`]).
