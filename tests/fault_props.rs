@@ -94,13 +94,15 @@ fn check(cwd: &Path, args: &[String]) -> (i32, String) {
     (code, stdout)
 }
 
-/// `NaN` or `inf` as a number in text (not inside a word like "info").
+/// `NaN` or `inf` as a number in text (not inside a word like "info",
+/// nor a quoted string such as an IMU named `"inf"` by the user).
 fn has_non_finite(text: &str) -> bool {
     let b = text.as_bytes();
     let word = |i: usize, n: usize| {
         let before = i == 0 || !b[i - 1].is_ascii_alphabetic();
         let after = i + n >= b.len() || !b[i + n].is_ascii_alphabetic();
-        before && after
+        let quoted = i > 0 && b[i - 1] == b'"' && i + n < b.len() && b[i + n] == b'"';
+        before && after && !quoted
     };
     (0..b.len()).any(|i| {
         (b[i..].starts_with(b"NaN") && word(i, 3)) || (b[i..].starts_with(b"inf") && word(i, 3))
