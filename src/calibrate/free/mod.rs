@@ -74,6 +74,7 @@ use nalgebra::{DMatrix, DVector, Matrix3, SymmetricEigen, Vector3};
 
 pub mod fixture;
 pub mod gyro;
+pub mod plan;
 
 /// Number of parameters of the accelerometer model.
 pub const N_PARAMS: usize = 9;
