@@ -8,7 +8,17 @@
 //! `σ² = N²/T + (0.664 B)² + K² T/3` — white noise N, the bias-instability
 //! floor 0.664 B treated as independent from step to step, rate random walk
 //! K. Turns: integrated angle `σ² = N² T + (0.664 B T)²`.
+//!
+//! `--fixture free` plans a free-fixture (hand-held) calibration instead:
+//! `--positions N` attitudes (golden-spiral up directions) or
+//! `--positions-file FILE` (rows `x,y,z`, the up direction in the body
+//! frame), `--dwell-s`, `--motion-s`, `--rate-hz`; the method is
+//! [`crate::calibrate::free::plan`]'s.
 
+use crate::calibrate::free::plan::{
+    golden_spiral, plan_free, read_directions_path, FreePlan, FreePlanOptions,
+    DEFAULT_PLAN_RATE_HZ,
+};
 use crate::calibrate::model::{LatitudeMode, ModelKind, ModelOptions};
 use crate::calibrate::{expected_averages, plan, CalibrationOptions};
 use crate::cli::output::fmt_num;
@@ -23,9 +33,26 @@ use serde::Serialize;
 /// Arguments of `strapcal plan`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Procedure: a shipped name (tumble-24, heading-sweep-30, …) or a path.
+    /// Fixture: table (a rotation-table procedure) or free (hand-held positions).
+    #[arg(long, value_enum, default_value = "table")]
+    pub fixture: FixtureArg,
+    /// Procedure: a shipped name (tumble-24, heading-sweep-30, …) or a path
+    /// (`--fixture table`, required there).
     #[arg(long)]
-    pub procedure: String,
+    pub procedure: Option<String>,
+    /// `--fixture free`: number of static positions (golden-spiral up directions).
+    #[arg(long)]
+    pub positions: Option<usize>,
+    /// `--fixture free`: a CSV of up directions, one `x,y,z` row per position
+    /// (body frame, normalised; header `x,y,z` optional).
+    #[arg(long, conflicts_with = "positions")]
+    pub positions_file: Option<std::path::PathBuf>,
+    /// `--fixture free`: duration of each motion between positions, s (default 3).
+    #[arg(long)]
+    pub motion_s: Option<f64>,
+    /// `--fixture free`: sample rate of the motions, Hz (default 100).
+    #[arg(long)]
+    pub rate_hz: Option<f64>,
     /// Re-orient a one-face procedure (+x … -z).
     #[arg(long, allow_hyphen_values = true)]
     pub up: Option<crate::geo::frames::Face>,
@@ -35,18 +62,28 @@ pub struct Args {
     /// Site latitude (degrees or D:M:S).
     #[arg(long, default_value = "45", allow_hyphen_values = true)]
     pub latitude_deg: String,
-    /// Dwell of every static position, s (default: the procedure's, else 300 s).
+    /// Dwell of every static position, s (default: the procedure's, else
+    /// 300 s; 10 s with `--fixture free`).
     #[arg(long)]
     pub dwell_s: Option<f64>,
-    /// Sensor-error model: bias-scale or full.
-    #[arg(long, default_value = "bias-scale")]
-    pub model: ModelKind,
+    /// Sensor-error model of the table fit: bias-scale (default) or full.
+    #[arg(long)]
+    pub model: Option<ModelKind>,
     /// Include the gyro g-sensitivity.
     #[arg(long)]
     pub g_sensitivity: bool,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
+}
+
+/// `--fixture`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FixtureArg {
+    /// A rotation table running a procedure.
+    Table,
+    /// Hand-held static positions joined by motions (Tedaldi et al. 2014).
+    Free,
 }
 
 #[derive(Serialize)]
@@ -72,10 +109,33 @@ struct PlanParam {
     observable: bool,
 }
 
+fn bad(flag: &str, m: impl Into<String>) -> Error {
+    Error::input(Location::argument(flag), m)
+}
+
 /// Run `strapcal plan`.
 pub fn run(a: &Args) -> Result<()> {
+    if a.fixture == FixtureArg::Free {
+        return run_free(a);
+    }
+    for (flag, set) in [
+        ("positions", a.positions.is_some()),
+        ("positions_file", a.positions_file.is_some()),
+        ("motion_s", a.motion_s.is_some()),
+        ("rate_hz", a.rate_hz.is_some()),
+    ] {
+        if set {
+            return Err(bad(flag, "applies to --fixture free only"));
+        }
+    }
+    let Some(name) = a.procedure.as_deref() else {
+        return Err(bad(
+            "procedure",
+            "required with --fixture table (or plan a hand-held calibration with --fixture free --positions N)",
+        ));
+    };
     let cwd = std::env::current_dir().map_err(|e| Error::io(".", e))?;
-    let mut procedure = resolve(&a.procedure, &cwd)?;
+    let mut procedure = resolve(name, &cwd)?;
     if let Some(f) = a.up {
         procedure = procedure.reoriented(f)?;
     }
@@ -101,7 +161,7 @@ pub fn run(a: &Args) -> Result<()> {
     let averages = expected_averages(&procedure, noise, a.dwell_s);
     let opts = CalibrationOptions {
         model: ModelOptions {
-            kind: a.model,
+            kind: a.model.unwrap_or(ModelKind::BiasScale),
             g_sensitivity: a.g_sensitivity,
             latitude: LatitudeMode::Known,
         },
@@ -184,6 +244,180 @@ pub fn run(a: &Args) -> Result<()> {
         ),
     }
     Ok(())
+}
+
+#[derive(Serialize)]
+struct FreePlanDoc<'a> {
+    format: &'static str,
+    format_version: u32,
+    fixture: &'static str,
+    imu: &'a str,
+    latitude_deg: f64,
+    positions: usize,
+    positions_source: String,
+    up_directions_body: Vec<[f64; 3]>,
+    dwell_s: f64,
+    motion_s: f64,
+    rate_hz: f64,
+    motions: usize,
+    accel_sem_m_s2: f64,
+    gyro_sem_rad_s: f64,
+    parameters: Vec<PlanParam>,
+    accel_rank: usize,
+    accel_n_params: usize,
+    accel_condition: Option<f64>,
+    gyro_rank: Option<usize>,
+    gyro_n_params: usize,
+    gyro_condition: Option<f64>,
+    design_eigenvalues: Option<[f64; 3]>,
+    design_weakest_direction: Option<[f64; 3]>,
+    warnings: &'a [String],
+}
+
+fn run_free(a: &Args) -> Result<()> {
+    for (flag, set) in [
+        ("procedure", a.procedure.is_some()),
+        ("up", a.up.is_some()),
+        ("model", a.model.is_some()),
+        ("g_sensitivity", a.g_sensitivity),
+    ] {
+        if set {
+            return Err(bad(flag, "applies to --fixture table only"));
+        }
+    }
+    let cwd = std::env::current_dir().map_err(|e| Error::io(".", e))?;
+    let (directions, source) = match (a.positions, &a.positions_file) {
+        (Some(0), _) => return Err(bad("positions", "0 positions: expected at least 1")),
+        (Some(n), None) => (golden_spiral(n), "golden-spiral".to_string()),
+        (None, Some(p)) => (read_directions_path(&cwd.join(p))?, p.display().to_string()),
+        _ => {
+            return Err(bad(
+                "positions",
+                "--fixture free needs --positions N or --positions-file FILE",
+            ))
+        }
+    };
+    let imu = resolve_imu(&a.imu, &cwd)?.instance(0);
+    let lat = parse_angle_deg(&a.latitude_deg).map_err(|m| bad("latitude_deg", m))?;
+    if !(-89.0..=89.0).contains(&lat) {
+        return Err(bad("latitude_deg", "latitude must be within ±89°"));
+    }
+    let site = Site::with_normal_gravity(lat.to_radians(), 0.0);
+    let opts = FreePlanOptions {
+        dwell_s: a.dwell_s.unwrap_or(10.0),
+        motion_s: a.motion_s.unwrap_or(3.0),
+        rate_hz: a.rate_hz.unwrap_or(DEFAULT_PLAN_RATE_HZ),
+        latitude_rad: lat.to_radians(),
+        gravity_m_s2: site.gravity_m_s2,
+    };
+    let p = plan_free(&directions, &imu.noise, &opts)?;
+    let params = free_params(&p);
+    if a.json {
+        let doc = FreePlanDoc {
+            format: "strapcal-plan",
+            format_version: 1,
+            fixture: "free",
+            imu: &imu.name,
+            latitude_deg: lat,
+            positions: p.directions.len(),
+            positions_source: source,
+            up_directions_body: p.directions.iter().map(|u| [u.x, u.y, u.z]).collect(),
+            dwell_s: opts.dwell_s,
+            motion_s: opts.motion_s,
+            rate_hz: opts.rate_hz,
+            motions: p.motions,
+            accel_sem_m_s2: p.accel_sem_m_s2,
+            gyro_sem_rad_s: p.gyro_sem_rad_s,
+            parameters: params,
+            accel_rank: p.accel.rank,
+            accel_n_params: p.accel.n_params,
+            accel_condition: p.accel.condition,
+            gyro_rank: p.gyro.map(|g| g.rank),
+            gyro_n_params: crate::calibrate::free::gyro::N_PARAMS,
+            gyro_condition: p.gyro.and_then(|g| g.condition),
+            design_eigenvalues: p.design.as_ref().map(|d| d.eigenvalues),
+            design_weakest_direction: p
+                .design
+                .as_ref()
+                .map(|d| [d.weakest_direction.x, d.weakest_direction.y, d.weakest_direction.z]),
+            warnings: &p.warnings,
+        };
+        print!("{}", to_json(&doc)?);
+        return Ok(());
+    }
+    let noise = &imu.noise;
+    println!(
+        "plan          free fixture, {} positions ({}), dwell {} s, motions {} s at {} Hz; IMU {} (preset {}), latitude {}°",
+        p.directions.len(),
+        source,
+        opts.dwell_s,
+        opts.motion_s,
+        opts.rate_hz,
+        imu.name,
+        imu.preset,
+        fmt_num(lat, 4)
+    );
+    println!(
+        "noise         gyro white {} rad/√s, bias instability {} rad/s; accel white {} m/s/√s, bias instability {} m/s²",
+        fmt_e(noise.gyro.white),
+        fmt_e(noise.gyro.bias_instability),
+        fmt_e(noise.accel.white),
+        fmt_e(noise.accel.bias_instability)
+    );
+    println!(
+        "static mean   expected SEM per axis: accel {} m/s², gyro {} rad/s",
+        fmt_e(p.accel_sem_m_s2),
+        fmt_e(p.gyro_sem_rad_s)
+    );
+    println!(
+        "accelerometer rank {} of {}; condition number {}",
+        p.accel.rank,
+        p.accel.n_params,
+        p.accel.condition.map_or("—".into(), |c| fmt_num(c, 1))
+    );
+    match p.gyro {
+        Some(g) => println!(
+            "gyro          {} motions; rank {} of {}; condition number {}",
+            p.motions,
+            g.rank,
+            g.n_params,
+            g.condition.map_or("—".into(), |c| fmt_num(c, 1))
+        ),
+        None => println!("gyro          no motion"),
+    }
+    println!();
+    println!("{:<26} {:>14}  unit", "parameter", "expected 1σ");
+    for q in &params {
+        match (q.observable, q.expected_sigma_display) {
+            (true, Some(s)) => println!("{:<26} {:>14}  {}", q.name, fmt_e(s), q.display_unit),
+            _ => println!("{:<26} {:>14}", q.name, "not observable"),
+        }
+    }
+    if !p.warnings.is_empty() {
+        println!();
+        println!("warnings:");
+        for w in &p.warnings {
+            println!("  - {w}");
+        }
+    }
+    Ok(())
+}
+
+fn free_params(p: &FreePlan) -> Vec<PlanParam> {
+    p.parameters
+        .iter()
+        .map(|q| {
+            let (du, k) = q.kind.display();
+            PlanParam {
+                name: q.kind.name(),
+                unit: q.kind.si_unit().into(),
+                expected_sigma: q.sigma,
+                display_unit: du.into(),
+                expected_sigma_display: q.sigma.map(|s| s * k),
+                observable: q.observable,
+            }
+        })
+        .collect()
 }
 
 fn fmt_e(v: f64) -> String {

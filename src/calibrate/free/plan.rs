@@ -253,17 +253,23 @@ fn profile_rates(
 /// null space (estimable). The covariance is `None` when the SVD fails.
 fn covariance(j: &DMatrix<f64>) -> (DesignRank, Option<(DMatrix<f64>, Vec<bool>)>) {
     let n = j.ncols();
-    let norms: Vec<f64> = (0..n)
-        .map(|c| {
-            let v = j.column(c).norm();
-            if v > 0.0 && v.is_finite() {
+    let raw: Vec<f64> = (0..n).map(|c| j.column(c).norm()).collect();
+    let biggest = raw.iter().copied().filter(|v| v.is_finite()).fold(0.0, f64::max);
+    // A column below RANK_TOL of the largest (rounding of a zero, e.g.
+    // cos 90°) is a zero column, not one to normalise up.
+    let mut js = j.clone();
+    let norms: Vec<f64> = raw
+        .iter()
+        .enumerate()
+        .map(|(c, &v)| {
+            if v.is_finite() && v > RANK_TOL * biggest && v > 0.0 {
                 v
             } else {
+                js.column_mut(c).fill(0.0);
                 1.0
             }
         })
         .collect();
-    let mut js = j.clone();
     for (c, &v) in norms.iter().enumerate() {
         js.column_mut(c).scale_mut(1.0 / v);
     }
@@ -431,7 +437,7 @@ pub fn plan_free(
     opts: &FreePlanOptions,
 ) -> Result<FreePlan> {
     check(directions, opts)?;
-    plan_free_attitudes(&attitudes(directions), noise, opts)
+    plan_with(directions, &attitudes(directions), noise, opts)
 }
 
 /// [`plan_free`] for given attitudes `R_k` (body → ENU, rotation
@@ -449,8 +455,17 @@ pub fn plan_free_attitudes(
         .iter()
         .map(|r| (r.transpose() * Vector3::z()).normalize())
         .collect();
-    let directions = &directions[..];
-    check(directions, opts)?;
+    check(&directions, opts)?;
+    plan_with(&directions, atts, noise, opts)
+}
+
+/// The plan for `directions` held at attitudes `atts` (`R_kᵀ e_U = u_k`).
+fn plan_with(
+    directions: &[Vector3<f64>],
+    atts: &[Matrix3<f64>],
+    noise: &NoiseModel,
+    opts: &FreePlanOptions,
+) -> Result<FreePlan> {
     let n = directions.len();
     let g = opts.gravity_m_s2;
     let sem_f = mean_sem(&noise.accel, opts.dwell_s).max(1e-12);
@@ -593,7 +608,16 @@ pub fn plan_free_attitudes(
                 if let (Some(sa), Some(sb)) =
                     (p.sensitivity(&x0, &dr_da), p.sensitivity(&x0, &dr_db))
                 {
-                    if let Some((ca, _)) = acc_cov.as_ref() {
+                    if let Some((ca, est_a)) = acc_cov.as_ref() {
+                        // Only the accelerometer parameters the design
+                        // determines (the others have no σ to carry).
+                        let mut ca = ca.clone();
+                        for (c, &e) in est_a.iter().enumerate() {
+                            if !e {
+                                ca.row_mut(c).fill(0.0);
+                                ca.column_mut(c).fill(0.0);
+                            }
+                        }
                         cov += &sa * ca * sa.transpose();
                     }
                     let cb = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
