@@ -16,8 +16,7 @@
 //! [`crate::calibrate::free::plan`]'s.
 
 use crate::calibrate::free::plan::{
-    golden_spiral, plan_free, read_directions_path, FreePlan, FreePlanOptions,
-    DEFAULT_PLAN_RATE_HZ,
+    golden_spiral, plan_free, read_directions_path, FreePlan, FreePlanOptions, DEFAULT_PLAN_RATE_HZ,
 };
 use crate::calibrate::model::{LatitudeMode, ModelKind, ModelOptions};
 use crate::calibrate::{expected_averages, plan, CalibrationOptions};
@@ -336,10 +335,13 @@ fn run_free(a: &Args) -> Result<()> {
             gyro_n_params: crate::calibrate::free::gyro::N_PARAMS,
             gyro_condition: p.gyro.and_then(|g| g.condition),
             design_eigenvalues: p.design.as_ref().map(|d| d.eigenvalues),
-            design_weakest_direction: p
-                .design
-                .as_ref()
-                .map(|d| [d.weakest_direction.x, d.weakest_direction.y, d.weakest_direction.z]),
+            design_weakest_direction: p.design.as_ref().map(|d| {
+                [
+                    d.weakest_direction.x,
+                    d.weakest_direction.y,
+                    d.weakest_direction.z,
+                ]
+            }),
             warnings: &p.warnings,
         };
         print!("{}", to_json(&doc)?);

@@ -193,7 +193,8 @@ pub fn attitudes(directions: &[Vector3<f64>]) -> Vec<Matrix3<f64>> {
         let tilt = Rotation3::rotation_between(u, &up).unwrap_or_else(|| {
             Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
         });
-        let with = |psi: f64| (Rotation3::from_axis_angle(&Vector3::z_axis(), psi) * tilt).into_inner();
+        let with =
+            |psi: f64| (Rotation3::from_axis_angle(&Vector3::z_axis(), psi) * tilt).into_inner();
         let Some(prev) = out.last().copied() else {
             out.push(with(0.0));
             continue;
@@ -251,10 +252,17 @@ fn profile_rates(
 /// Rank, condition and (pseudo-inverse) covariance `(JᵀJ)⁺` of the
 /// column-normalised `j`, and per column whether it is orthogonal to the
 /// null space (estimable). The covariance is `None` when the SVD fails.
-fn covariance(j: &DMatrix<f64>) -> (DesignRank, Option<(DMatrix<f64>, Vec<bool>)>) {
+/// A covariance and, per column, whether it is estimable.
+type CovEst = (DMatrix<f64>, Vec<bool>);
+
+fn covariance(j: &DMatrix<f64>) -> (DesignRank, Option<CovEst>) {
     let n = j.ncols();
     let raw: Vec<f64> = (0..n).map(|c| j.column(c).norm()).collect();
-    let biggest = raw.iter().copied().filter(|v| v.is_finite()).fold(0.0, f64::max);
+    let biggest = raw
+        .iter()
+        .copied()
+        .filter(|v| v.is_finite())
+        .fold(0.0, f64::max);
     // A column below RANK_TOL of the largest (rounding of a zero, e.g.
     // cos 90°) is a zero column, not one to normalise up.
     let mut js = j.clone();
@@ -365,7 +373,8 @@ fn check(directions: &[Vector3<f64>], opts: &FreePlanOptions) -> Result<()> {
         ));
     }
     for (k, u) in directions.iter().enumerate() {
-        if !((u.norm() - 1.0).abs() < 1e-9) {
+        let off = (u.norm() - 1.0).abs();
+        if off.is_nan() || off >= 1e-9 {
             return Err(Error::input(
                 Location::field(format!("positions[{k}]")),
                 "not a unit vector",
@@ -373,6 +382,19 @@ fn check(directions: &[Vector3<f64>], opts: &FreePlanOptions) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The σ and constants of the planned gyro data.
+#[derive(Clone, Copy)]
+struct GyroWeights {
+    /// Direction σ per tangent axis, rad.
+    dir_sigma: f64,
+    /// Angle random walk, rad/√s.
+    arw: f64,
+    /// Horizontal Earth rate, rad/s.
+    earth_h: f64,
+    /// Gravity, m/s².
+    g: f64,
 }
 
 /// The gyro data of the planned session for accelerometer parameters `ap`
@@ -383,11 +405,14 @@ fn gyro_data(
     rates: &[(Vec<f64>, Vec<Vector3<f64>>)],
     ap: &FreeAccelParams,
     b: &Vector3<f64>,
-    dir_sigma: f64,
-    arw: f64,
-    earth_h: f64,
-    g: f64,
+    w: &GyroWeights,
 ) -> Result<GyroData> {
+    let GyroWeights {
+        dir_sigma,
+        arw,
+        earth_h,
+        g,
+    } = *w;
     let motions = rates
         .iter()
         .enumerate()
@@ -533,19 +558,14 @@ fn plan_with(
             profile_rates(&axis, angle, opts.motion_s, opts.rate_hz)
         })
         .collect();
-    let dir_sigma = sem_f / g;
-    let arw = noise.gyro.white;
-    let zero_a = FreeAccelParams::from_slice(&[0.0; super::N_PARAMS]);
-    let data = gyro_data(
-        directions,
-        &rates,
-        &zero_a,
-        &Vector3::zeros(),
-        dir_sigma,
-        arw,
+    let gw = GyroWeights {
+        dir_sigma: sem_f / g,
+        arw: noise.gyro.white,
         earth_h,
         g,
-    )?;
+    };
+    let zero_a = FreeAccelParams::from_slice(&[0.0; super::N_PARAMS]);
+    let data = gyro_data(directions, &rates, &zero_a, &Vector3::zeros(), &gw)?;
     let mut gyro_rank = None;
     let mut gyro_sigma: Option<(Vec<Option<f64>>, Vec<bool>)> = None;
     if data.motions.is_empty() {
@@ -584,10 +604,7 @@ fn plan_with(
                             &rates,
                             &FreeAccelParams::from_slice(&x),
                             &Vector3::zeros(),
-                            dir_sigma,
-                            arw,
-                            earth_h,
-                            g,
+                            &gw,
                         )?;
                         col += resid(&d) * (sgn / (2.0 * h));
                     }
@@ -599,8 +616,7 @@ fn plan_with(
                     for sgn in [1.0, -1.0] {
                         let mut b = Vector3::zeros();
                         b[i] = sgn * h;
-                        let d =
-                            gyro_data(directions, &rates, &zero_a, &b, dir_sigma, arw, earth_h, g)?;
+                        let d = gyro_data(directions, &rates, &zero_a, &b, &gw)?;
                         col += resid(&d) * (sgn / (2.0 * h));
                     }
                     dr_db.set_column(i, &col);
@@ -643,9 +659,7 @@ fn plan_with(
             let sigma = match kind {
                 ParamKind::GyroBias(i) => Some(sigma_b[i]),
                 ParamKind::GyroScale(i) => gyro_sigma.as_ref().and_then(|(s, _)| s[4 * i]),
-                ParamKind::GyroCross(r, c) => {
-                    gyro_sigma.as_ref().and_then(|(s, _)| s[3 * r + c])
-                }
+                ParamKind::GyroCross(r, c) => gyro_sigma.as_ref().and_then(|(s, _)| s[3 * r + c]),
                 ParamKind::AccelBias(i) => acc_sigma(6 + i),
                 ParamKind::AccelScale(i) => acc_sigma(3 + i),
                 ParamKind::AccelCross(0, 1) => acc_sigma(0),
@@ -786,7 +800,11 @@ mod tests {
             let m = Motion::from_rates(k, k + 1, &t, &r, &Vector3::zeros()).unwrap();
             let rot = gyro::motion_rotation(&Matrix3::identity(), &m);
             let pred = rot.transpose() * u[k];
-            assert!((pred - u[k + 1]).norm() < 1e-3, "{k}: {}", (pred - u[k + 1]).norm());
+            assert!(
+                (pred - u[k + 1]).norm() < 1e-3,
+                "{k}: {}",
+                (pred - u[k + 1]).norm()
+            );
         }
     }
 }
