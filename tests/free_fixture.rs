@@ -379,3 +379,38 @@ fn annotated_session_agrees_with_imucal() {
         assert!((bg - sbg).abs() < 2e-3, "gyro bias {}", ax[i]);
     }
 }
+
+/// The held-out motions get the fit's g-sensitivity correction too: on a
+/// consumer session (0.1 °/s/g, about 0.3° of error over a 3 s motion when
+/// uncorrected) they read like the fitted ones, not several times worse.
+#[test]
+fn holdout_motions_get_the_g_sensitivity_correction() {
+    let dir = tempfile::tempdir().unwrap();
+    let free = simulate(
+        &dir.path().join("f"),
+        &[
+            "--procedure",
+            "free-positions",
+            "--positions",
+            "30",
+            "--imu",
+            "consumer-mems",
+            "--seed",
+            "8",
+        ],
+    );
+    let d = calibrate_json(&[
+        free.to_str().unwrap(),
+        "--fixture",
+        "free",
+        "--g-sensitivity",
+        "--holdout",
+    ]);
+    let ho = &d["holdout"];
+    let (train, test) = (
+        f(&ho["train_motion_rms_deg"]),
+        f(&ho["test_motion_rms_deg"]),
+    );
+    eprintln!("consumer holdout: motions in-sample {train:.4}°, held out {test:.4}°");
+    assert!(test < 3.0 * train.max(0.01), "{train} {test}");
+}

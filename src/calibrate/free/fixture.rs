@@ -598,13 +598,7 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
             // A stretch whose raw gyro rotation misses the next hold's
             // direction by more than MOTION_GATE_DEG was not recorded as a
             // motion (a log of concatenated sections, a gap): not used.
-            let raw_err = {
-                let r = gyro::motion_rotation(&Matrix3::identity(), &mo);
-                let p = r.transpose() * dirs[m.from];
-                p.cross(&dirs[m.from + 1])
-                    .norm()
-                    .atan2(p.dot(&dirs[m.from + 1]))
-            };
+            let raw_err = raw_direction_miss(&mo, &dirs);
             if raw_err > MOTION_GATE_DEG.to_radians() {
                 skipped.push(format!(
                     "'{}' → '{}' ({:.1}°)",
@@ -745,19 +739,14 @@ fn calibrate_with_holdout(input: &FreeInput, opts: &FreeOptions) -> Result<FreeC
     let (mut test_motions, mut test_err) = (Vec::new(), Vec::new());
     if let (Some(b), Some(gf), Some(data)) = (&cal.gyro_bias, &cal.gyro, &cal.gyro_data) {
         let mut held = Vec::new();
-        for (mi, m) in input.motions.iter().enumerate().filter(|(i, _)| i % 2 == 1) {
-            let mo = if m.increments {
-                gyro::Motion::from_increments(
-                    m.from,
-                    m.from + 1,
-                    m.dt_s,
-                    &m.gyro[1..],
-                    &b.bias_rad_s,
-                )?
-            } else {
-                gyro::Motion::from_rates(m.from, m.from + 1, &m.t_s, &m.gyro, &b.bias_rad_s)?
-            };
-            let _ = mi;
+        let g = b.g_sensitivity.unwrap_or_else(Matrix3::zeros);
+        for m in input.motions.iter().skip(1).step_by(2) {
+            // The held-out motions get the same corrections (bias,
+            // g-sensitivity) and the same gate as the fitted ones.
+            let mo = motion_of(m, &b.bias_rad_s, &g, &cal.accel.params)?;
+            if raw_direction_miss(&mo, &data.directions) > MOTION_GATE_DEG.to_radians() {
+                continue;
+            }
             test_motions.push((
                 input.positions[m.from].label.clone(),
                 input.positions[m.from + 1].label.clone(),
@@ -796,6 +785,15 @@ fn calibrate_with_holdout(input: &FreeInput, opts: &FreeOptions) -> Result<FreeC
 struct CrossBlocks {
     gyro_accel: DMatrix<f64>,
     gyro_bias: DMatrix<f64>,
+}
+
+/// The angle (rad) by which the uncalibrated gyro (`A = I`) misses the
+/// end hold's direction over motion `mo`: the [`MOTION_GATE_DEG`] test.
+fn raw_direction_miss(mo: &gyro::Motion, dirs: &[Vector3<f64>]) -> f64 {
+    let r = gyro::motion_rotation(&Matrix3::identity(), mo);
+    let p = r.transpose() * dirs[mo.from];
+    let to = dirs[mo.to];
+    p.cross(&to).norm().atan2(p.dot(&to))
 }
 
 /// A raw motion with the bias `b` and, when `g` is not zero, the
