@@ -21,7 +21,6 @@
 
 pub mod allan;
 pub mod calibrate;
-pub mod cli;
 pub mod dataset;
 pub mod error;
 pub mod geo;

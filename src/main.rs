@@ -1,6 +1,10 @@
-//! The `strapcal` command: a thin layer over the library (see `strapcal::cli`).
+//! The `strapcal` command: the command line (`cli`, one module per
+//! command) over the library. clap, indicatif and terminal handling live
+//! here only.
 
 use clap::FromArgMatches;
+
+mod cli;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
@@ -13,9 +17,9 @@ fn main() -> ExitCode {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     strapcal::io::atomic::install_signal_cleanup();
-    let parsed = strapcal::cli::command()
+    let parsed = cli::command()
         .try_get_matches()
-        .and_then(|m| strapcal::cli::Cli::from_arg_matches(&m));
+        .and_then(|m| cli::Cli::from_arg_matches(&m));
     let cli = match parsed {
         Ok(cli) => cli,
         Err(e) => {
@@ -31,14 +35,11 @@ fn main() -> ExitCode {
             }
             // One line: the message, what is missing or unexpected, and
             // clap's suggestion.
-            eprintln!(
-                "strapcal: error: {} (see --help)",
-                strapcal::cli::clap_error_line(&e)
-            );
+            eprintln!("strapcal: error: {} (see --help)", cli::clap_error_line(&e));
             return ExitCode::from(2);
         }
     };
-    match strapcal::cli::run(cli) {
+    match cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("strapcal: error: {e}");

@@ -34,6 +34,7 @@ pub mod analysis;
 pub mod edf;
 pub mod identify;
 pub mod kalibr;
+pub mod render;
 pub mod report;
 
 use crate::error::{Error, Result};

@@ -4,7 +4,7 @@
 //!
 //! By default the corrected **sample log**: the input's layout, files,
 //! columns, units, time stamps and compression, every sample corrected
-//! ([`crate::dataset::write_log`], [`crate::calibrate::correct::SampleCorrector`]),
+//! ([`strapcal::dataset::write_log`], [`strapcal::calibrate::correct::SampleCorrector`]),
 //! so every command reads it as it read the input. With `--averages-only`
 //! (and for an input that is itself an averages dataset) the corrected step
 //! averages as an averages-layout dataset (`DIR/dataset.toml`,
@@ -13,14 +13,14 @@
 //! published by one rename; nothing is written on failure; the output
 //! folder must not be the input's.
 
-use crate::calibrate::correct::{corrected_dataset, SampleCorrector};
-use crate::calibrate::file::CalibrationFile;
 use crate::cli::output::LazyBar;
-use crate::dataset::manifest::Layout;
-use crate::dataset::{load, LoadOptions};
-use crate::error::{Error, Location, Result};
-use crate::io::atomic::{ensure_not_input, StagedDir};
 use std::path::PathBuf;
+use strapcal::calibrate::correct::{corrected_dataset, SampleCorrector};
+use strapcal::calibrate::file::CalibrationFile;
+use strapcal::dataset::manifest::Layout;
+use strapcal::dataset::{load, LoadOptions};
+use strapcal::error::{Error, Location, Result};
+use strapcal::io::atomic::{ensure_not_input, StagedDir};
 
 /// Arguments of `strapcal apply`.
 #[derive(Debug, clap::Args)]
@@ -126,7 +126,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             ));
         }
         let map = |x: &mut [f64; 6]| corrector.rates(x);
-        let out = crate::dataset::write_log::rewrite_samples(&ds, staged.dir(), &map)?;
+        let out = strapcal::dataset::write_log::rewrite_samples(&ds, staged.dir(), &map)?;
         if let Some((name, bytes)) = &out.procedure_file {
             staged.write(name, bytes)?;
         }
@@ -158,7 +158,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             "calibration_model": cal.model.to_string(),
             "warnings": warnings,
         });
-        print!("{}", crate::io::json::to_json(&doc)?);
+        print!("{}", strapcal::io::json::to_json(&doc)?);
     } else if summary.layout == "averages" {
         println!(
             "wrote {} ({} steps corrected, averages only{})",

@@ -1,19 +1,14 @@
 //! Argument parsing shared by the commands: clap value parsers for the
 //! values several commands take (angles, latitudes), and the rule that maps
 //! the library's option names to this program's flags
-//! ([`crate::error::Location::argument`] `rate_hz` → `--rate-hz`).
+//! ([`strapcal::error::Location::argument`] `rate_hz` → `--rate-hz`).
 
-use crate::allan::analysis::{accel_unit_factor, gyro_unit_factor, Axis, Options};
-use crate::allan::{default_threads, InputKind, TauGrid};
-use crate::dataset::Dataset;
-use crate::error::{Error, Location, Result};
-use crate::geo::units::parse_angle_deg;
-use crate::io::text::TimeColumn;
-
-/// An angle in decimal degrees or D:M:S (`50.45`, `50:27:00`, `50°27'00"`).
-pub fn angle_deg(text: &str) -> std::result::Result<f64, String> {
-    parse_angle_deg(text)
-}
+use strapcal::allan::analysis::{accel_unit_factor, gyro_unit_factor, Axis, Options};
+use strapcal::allan::{default_threads, InputKind, TauGrid};
+use strapcal::dataset::Dataset;
+use strapcal::error::{Error, Location, Result};
+use strapcal::geo::units::parse_angle_deg;
+use strapcal::io::text::TimeColumn;
 
 /// A latitude in degrees or D:M:S, within ±90°.
 pub fn latitude_deg(text: &str) -> std::result::Result<f64, String> {
@@ -185,7 +180,7 @@ pub struct CheckArgs {
     /// IMU grade of the magnitude checks (navigation, tactical, industrial,
     /// consumer), overriding the manifest's `imu_grade`.
     #[arg(long)]
-    pub grade: Option<crate::latitude::estimate::Grade>,
+    pub grade: Option<strapcal::latitude::estimate::Grade>,
 }
 
 /// `--units`: display units of text output.
@@ -208,12 +203,12 @@ impl UnitsArg {
     /// dimensionless error shown.
     pub fn resolve(
         self,
-        grade: Option<crate::latitude::estimate::Grade>,
+        grade: Option<strapcal::latitude::estimate::Grade>,
         max_rate_rad_s: f64,
         max_ratio: f64,
-    ) -> crate::geo::units::DisplayUnits {
-        use crate::geo::units::DisplayUnits;
-        use crate::latitude::estimate::Grade;
+    ) -> strapcal::geo::units::DisplayUnits {
+        use strapcal::geo::units::DisplayUnits;
+        use strapcal::latitude::estimate::Grade;
         match (self, grade) {
             (UnitsArg::Auto, Some(Grade::Navigation | Grade::Tactical)) => DisplayUnits::Nav,
             (UnitsArg::Auto, Some(_)) => DisplayUnits::Mems,

@@ -1,10 +1,10 @@
 //! `strapcal budget`: the paper's requirements table (§4, eqs. 4.5 and 4.8).
 
 use crate::cli::output::fmt_num;
-use crate::error::{Error, Location, Result};
-use crate::geo::units::parse_angle_deg;
-use crate::io::json::to_json;
-use crate::latitude::budget::requirements;
+use strapcal::error::{Error, Location, Result};
+use strapcal::geo::units::parse_angle_deg;
+use strapcal::io::json::to_json;
+use strapcal::latitude::budget::requirements;
 
 /// Arguments of `strapcal budget`.
 #[derive(Debug, clap::Args)]
@@ -34,7 +34,7 @@ pub fn run(a: &Args) -> Result<()> {
     if a.json {
         let doc = serde_json::json!({
             "latitude_deg": lat,
-            "earth_rate_deg_h": crate::geo::earth::EARTH_RATE_RAD_S / crate::geo::units::RAD_S_PER_DEG_H,
+            "earth_rate_deg_h": strapcal::geo::earth::EARTH_RATE_RAD_S / strapcal::geo::units::RAD_S_PER_DEG_H,
             "formulas": "drift = dphi * Omega * cos(phi) (4.5); accel = dphi * cos(phi) [g] (4.8)",
             "rows": rows,
         });

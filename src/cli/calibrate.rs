@@ -5,20 +5,20 @@
 //! document plus the correlation matrix (SI units, see
 //! `docs/calibration.md`).
 
-use crate::calibrate::file::CalibrationFile;
-use crate::calibrate::misfit::{assess, Misfit, Supported};
-use crate::calibrate::model::{LatitudeMode, ModelKind, ModelOptions};
-use crate::calibrate::session::{combine_sessions, site_for};
-use crate::calibrate::{calibrate, CalibrationOptions, CalibrationResult};
 use crate::cli::args;
 use crate::cli::output::{fmt_num, LazyBar};
-use crate::dataset::{load, Dataset, LoadOptions};
-use crate::error::Result;
-use crate::geo::units::DisplayUnits;
-use crate::io::atomic::{ensure_not_input, write_atomic};
-use crate::io::json::to_json;
-use crate::report::documents::{CalibrateDoc, FixtureChoice};
 use std::path::PathBuf;
+use strapcal::calibrate::file::CalibrationFile;
+use strapcal::calibrate::misfit::{assess, Misfit, Supported};
+use strapcal::calibrate::model::{LatitudeMode, ModelKind, ModelOptions};
+use strapcal::calibrate::session::{combine_sessions, site_for};
+use strapcal::calibrate::{calibrate, CalibrationOptions, CalibrationResult};
+use strapcal::dataset::{load, Dataset, LoadOptions};
+use strapcal::error::Result;
+use strapcal::geo::units::DisplayUnits;
+use strapcal::io::atomic::{ensure_not_input, write_atomic};
+use strapcal::io::json::to_json;
+use strapcal::report::documents::{CalibrateDoc, FixtureChoice};
 
 /// Arguments of `strapcal calibrate`.
 #[derive(Debug, clap::Args)]
@@ -106,14 +106,14 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     }
     use args::FixtureArg;
     if a.fixture == FixtureArg::Table && a.holdout {
-        return Err(crate::error::Error::input(
-            crate::error::Location::argument("holdout"),
+        return Err(strapcal::error::Error::input(
+            strapcal::error::Location::argument("holdout"),
             "--holdout checks a free-fixture calibration: use it with --fixture free or auto",
         ));
     }
     if a.fixture != FixtureArg::Table && sessions.len() > 1 {
-        return Err(crate::error::Error::input(
-            crate::error::Location::argument("fixture"),
+        return Err(strapcal::error::Error::input(
+            strapcal::error::Location::argument("fixture"),
             "the free fixture takes one session (its attitudes and motions are per recording); \
              --fixture table fits several together",
         ));
@@ -194,12 +194,12 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     }
     if let Some(w) = misfit.warning() {
         if a.checks.strict {
-            return Err(crate::error::Error::input(
-                crate::error::Location::file(&ds.manifest_path),
+            return Err(strapcal::error::Error::input(
+                strapcal::error::Location::file(&ds.manifest_path),
                 format!("{w} (an error in strict mode)"),
             ));
         }
-        eprintln!("warning: {}", crate::error::one_line(&w));
+        eprintln!("warning: {}", strapcal::error::one_line(&w));
         warnings.push(w);
     }
     let file =
@@ -234,8 +234,8 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
 pub(crate) fn supported_for(a: &Args, ds: &Dataset) -> Result<Supported> {
     Ok(match &a.noise {
         Some(p) => {
-            let text = crate::io::open::read_text(p)?;
-            let doc = crate::allan::report::AllanDoc::from_json_str(&text, p)?;
+            let text = strapcal::io::open::read_text(p)?;
+            let doc = strapcal::allan::report::AllanDoc::from_json_str(&text, p)?;
             Supported::from_allan(ds, &doc)
         }
         None => Supported::from_dataset(ds),
@@ -246,10 +246,10 @@ pub(crate) fn supported_for(a: &Args, ds: &Dataset) -> Result<Supported> {
 /// largest gyro bias and the largest scale or cross-axis term estimated.
 fn display_units(
     cal: &CalibrationResult,
-    grade: Option<crate::latitude::estimate::Grade>,
+    grade: Option<strapcal::latitude::estimate::Grade>,
     units: crate::cli::args::UnitsArg,
 ) -> DisplayUnits {
-    use crate::calibrate::model::ParamKind;
+    use strapcal::calibrate::model::ParamKind;
     let (mut rate, mut ratio) = (0.0f64, 0.0f64);
     for (k, p) in cal.model.params.iter().zip(&cal.parameters) {
         match k {
@@ -326,9 +326,9 @@ pub(crate) fn table(
     let _ = writeln!(
         s,
         "noise floors  added in quadrature to the steps' standard errors (in-run drift, unmodelled errors): gyro {} deg/h, accel {} mg, turn angle {} arcsec",
-        fmt_num(nf.gyro_rad_s / crate::geo::units::RAD_S_PER_DEG_H, 4),
-        fmt_num(nf.accel_m_s2 * 1000.0 / crate::geo::units::STANDARD_GRAVITY_M_S2, 4),
-        fmt_num(nf.angle_rad / crate::geo::units::RAD_PER_ARCSEC, 3)
+        fmt_num(nf.gyro_rad_s / strapcal::geo::units::RAD_S_PER_DEG_H, 4),
+        fmt_num(nf.accel_m_s2 * 1000.0 / strapcal::geo::units::STANDARD_GRAVITY_M_S2, 4),
+        fmt_num(nf.angle_rad / strapcal::geo::units::RAD_PER_ARCSEC, 3)
     );
     if st.default_sems_used {
         let _ = writeln!(
@@ -387,8 +387,8 @@ pub(crate) fn table(
 /// The misfit check in words: per residual group the σ the fit needed,
 /// what the data support, their ratio; the worst steps; outliers.
 pub(crate) fn misfit_table(m: &Misfit) -> String {
-    use crate::geo::units::{RAD_PER_ARCSEC, RAD_S_PER_DEG_H, STANDARD_GRAVITY_M_S2};
     use std::fmt::Write;
+    use strapcal::geo::units::{RAD_PER_ARCSEC, RAD_S_PER_DEG_H, STANDARD_GRAVITY_M_S2};
     let mut s = String::new();
     let _ = writeln!(s);
     let _ = writeln!(

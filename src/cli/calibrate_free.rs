@@ -1,5 +1,5 @@
 //! `strapcal calibrate --fixture free` (and `auto` when it picks free):
-//! fit the free fixture of [`crate::calibrate::free::fixture`] to one
+//! fit the free fixture of [`strapcal::calibrate::free::fixture`] to one
 //! session, write the calibration file (`fixture: "free"`), print the
 //! parameters, the model-free checks (|f_calibrated| − g per position, the
 //! gravity direction after each motion, the turns' angles), the holdout
@@ -7,20 +7,20 @@
 //! `docs/calibration.md`).
 
 use super::calibrate::{fmt_sig, misfit_table, supported_for, Args};
-use crate::calibrate::file::CalibrationFile;
-use crate::calibrate::free::fixture::{
+use crate::cli::output::{fmt_num, LazyBar};
+use strapcal::calibrate::file::CalibrationFile;
+use strapcal::calibrate::free::fixture::{
     calibrate_free, input_from_dataset, misfit, read_motions, sensor_param_kinds_with,
     FreeCalibration, FreeOptions,
 };
-use crate::cli::output::{fmt_num, LazyBar};
-use crate::dataset::Dataset;
-use crate::error::{Error, Location, Result};
-use crate::geo::earth::EARTH_RATE_RAD_S;
-use crate::geo::units::DisplayUnits;
-use crate::io::atomic::write_atomic;
-use crate::io::json::to_json;
-use crate::latitude::estimate::Grade;
-use crate::report::documents::{
+use strapcal::dataset::Dataset;
+use strapcal::error::{Error, Location, Result};
+use strapcal::geo::earth::EARTH_RATE_RAD_S;
+use strapcal::geo::units::DisplayUnits;
+use strapcal::io::atomic::write_atomic;
+use strapcal::io::json::to_json;
+use strapcal::latitude::estimate::Grade;
+use strapcal::report::documents::{
     FixtureChoice, FreeCalibrateDoc, FreeHoldoutDoc, FreeMotionDoc, FreePositionDoc, FreeStageDoc,
     FreeTurnDoc,
 };
@@ -72,7 +72,7 @@ pub(crate) fn run(
                 format!("{w} (an error in strict mode)"),
             ));
         }
-        eprintln!("warning: {}", crate::error::one_line(w));
+        eprintln!("warning: {}", strapcal::error::one_line(w));
     }
     warnings.extend(fit_warnings);
     let mut site = ds.site;
@@ -116,7 +116,7 @@ fn units(
     grade: Option<Grade>,
     units: crate::cli::args::UnitsArg,
 ) -> DisplayUnits {
-    use crate::calibrate::model::ParamKind as P;
+    use strapcal::calibrate::model::ParamKind as P;
     let (mut rate, mut ratio) = (0.0f64, 0.0f64);
     for (k, (_, v)) in sensor_param_kinds_with(
         cal.gyro_bias.is_some(),
@@ -145,7 +145,7 @@ fn held_out(cal: &FreeCalibration, i: usize) -> bool {
 fn document(
     file: CalibrationFile,
     cal: &FreeCalibration,
-    misfit: crate::calibrate::misfit::Misfit,
+    misfit: strapcal::calibrate::misfit::Misfit,
     choice: Option<FixtureChoice>,
     warnings: Vec<String>,
 ) -> FreeCalibrateDoc {

@@ -5,10 +5,10 @@
 //! report in SI units (field names in `docs/dataset.md`).
 
 use crate::cli::output::{fmt_num, LazyBar};
-use crate::dataset::{load, Dataset, LoadOptions};
-use crate::error::Result;
-use crate::io::json::to_json;
 use std::path::PathBuf;
+use strapcal::dataset::{load, Dataset, LoadOptions};
+use strapcal::error::Result;
+use strapcal::io::json::to_json;
 
 /// Arguments of `strapcal inspect`.
 #[derive(Debug, clap::Args)]
@@ -67,7 +67,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     Ok(())
 }
 
-fn table(ds: &Dataset, units: crate::geo::units::DisplayUnits) -> String {
+fn table(ds: &Dataset, units: strapcal::geo::units::DisplayUnits) -> String {
     let (rate_unit, rate_k) = units.rate();
     let rate_unit = rate_unit.replace("deg", "°");
     use std::fmt::Write;
@@ -85,7 +85,7 @@ fn table(ds: &Dataset, units: crate::geo::units::DisplayUnits) -> String {
     let lat = ds
         .reference_latitude_rad
         .map_or("not given".to_string(), |l| {
-            crate::geo::units::format_dms(l.to_degrees(), 1)
+            strapcal::geo::units::format_dms(l.to_degrees(), 1)
         });
     let _ = writeln!(
         s,

@@ -1,21 +1,21 @@
 //! `strapcal latitude`: latitude and coarse alignment from averaged outputs,
 //! either one measurement from flags, every row of an averages CSV, or every
-//! static step of a dataset (the computation is [`crate::latitude::assess`];
+//! static step of a dataset (the computation is [`strapcal::latitude::assess`];
 //! attitudes in the body-frame convention of `--body-frame`).
 
-use crate::dataset::averages_csv::read_averages_path;
-use crate::error::{Error, Location, Result};
-use crate::geo::frames::Face;
-use crate::geo::units::{format_dms, parse_triple, AccelUnit, RateUnit};
-use crate::io::json::to_json;
-use crate::latitude::alignment::BodyFrame;
-use crate::latitude::assess::{assess_in, LatitudeReport, ARCSEC_PER_RAD};
-use crate::latitude::estimate::{
-    published_warnings, sensitivity, Estimator, Grade, Gravity, LatitudeOptions,
-};
 use nalgebra::Vector3;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+use strapcal::dataset::averages_csv::read_averages_path;
+use strapcal::error::{Error, Location, Result};
+use strapcal::geo::frames::Face;
+use strapcal::geo::units::{format_dms, parse_triple, AccelUnit, RateUnit};
+use strapcal::io::json::to_json;
+use strapcal::latitude::alignment::BodyFrame;
+use strapcal::latitude::assess::{assess_in, LatitudeReport, ARCSEC_PER_RAD};
+use strapcal::latitude::estimate::{
+    published_warnings, sensitivity, Estimator, Grade, Gravity, LatitudeOptions,
+};
 
 /// Arguments of `strapcal latitude`.
 #[derive(Debug, clap::Args)]
@@ -313,9 +313,9 @@ fn run_averages(
 /// step means (the dataset's warnings on stderr and in the JSON).
 fn run_dataset(path: &Path, a: &Args, opts: &LatitudeOptions, quiet: bool) -> Result<()> {
     let bar = crate::cli::output::LazyBar::new("reading samples", quiet);
-    let ds = crate::dataset::load(
+    let ds = strapcal::dataset::load(
         path,
-        &crate::dataset::LoadOptions {
+        &strapcal::dataset::LoadOptions {
             strict: a.strict,
             grade: None,
             progress: Some(&|done, total| bar.report(done, total)),
@@ -437,10 +437,10 @@ fn run_dataset(path: &Path, a: &Args, opts: &LatitudeOptions, quiet: bool) -> Re
 }
 
 /// A vector given on the command line (SI) within the physical bound of
-/// its triad ([`crate::sensor::limits`]); the error names the flag.
+/// its triad ([`strapcal::sensor::limits`]); the error names the flag.
 fn bounded(v: Vector3<f64>, gyro: bool, option: &str) -> Result<Vector3<f64>> {
     for x in v.iter() {
-        crate::sensor::limits::check(gyro, *x)
+        strapcal::sensor::limits::check(gyro, *x)
             .map_err(|m| Error::input(Location::argument(option), m))?;
     }
     Ok(v)

@@ -3,8 +3,8 @@
 //! default and a stable JSON document with `--json` (field names carry
 //! their units; documented in the README).
 
-use crate::error::Result;
 use clap::{Parser, Subcommand};
+use strapcal::error::Result;
 
 pub mod allan;
 pub mod apply;
@@ -137,6 +137,6 @@ pub fn clap_error_line(e: &clap::Error) -> String {
     if out.is_empty() {
         "bad arguments".to_string()
     } else {
-        crate::error::one_line(&out)
+        strapcal::error::one_line(&out)
     }
 }

@@ -92,13 +92,13 @@ pub const WARNINGS_SHOWN: usize = 5;
 /// the first [`WARNINGS_SHOWN`], each naming its step — and return them
 /// all for the command's JSON `warnings`. Under `--strict` the dataset
 /// reader has already turned the first one into an error (exit 2).
-pub fn dataset_warnings(ds: &crate::dataset::Dataset) -> Vec<String> {
+pub fn dataset_warnings(ds: &strapcal::dataset::Dataset) -> Vec<String> {
     let all = ds.all_warnings();
     if !all.is_empty() {
         eprintln!(
             "warning: {} warning(s) on dataset {}{}",
             all.len(),
-            crate::error::one_line(&ds.manifest_path.display().to_string()),
+            strapcal::error::one_line(&ds.manifest_path.display().to_string()),
             if all.len() > WARNINGS_SHOWN {
                 format!(" (first {WARNINGS_SHOWN}; `strapcal inspect` lists them all)")
             } else {
@@ -106,7 +106,7 @@ pub fn dataset_warnings(ds: &crate::dataset::Dataset) -> Vec<String> {
             }
         );
         for w in all.iter().take(WARNINGS_SHOWN) {
-            eprintln!("warning: {}", crate::error::one_line(w));
+            eprintln!("warning: {}", strapcal::error::one_line(w));
         }
     }
     all
@@ -122,33 +122,33 @@ pub fn dataset_warnings(ds: &crate::dataset::Dataset) -> Vec<String> {
 /// # Errors
 /// Under `strict`, naming `--calibration`.
 pub fn other_imu(
-    cal: &crate::calibrate::file::CalibrationFile,
-    ds: &crate::dataset::Dataset,
+    cal: &strapcal::calibrate::file::CalibrationFile,
+    ds: &strapcal::dataset::Dataset,
     strict: bool,
     allow: bool,
-) -> crate::error::Result<Vec<String>> {
+) -> strapcal::error::Result<Vec<String>> {
     let mut out = Vec::new();
     if let Some(w) = cal.other_imu_warning(&ds.manifest.imu).filter(|_| !allow) {
         if strict {
-            return Err(crate::error::Error::input(
-                crate::error::Location::argument("calibration"),
+            return Err(strapcal::error::Error::input(
+                strapcal::error::Location::argument("calibration"),
                 format!("{w} (an error in strict mode; --allow-other-imu accepts it)"),
             ));
         }
         eprintln!(
             "warning: {} (--allow-other-imu accepts it)",
-            crate::error::one_line(&w)
+            strapcal::error::one_line(&w)
         );
         out.push(w);
     }
     if let Some(w) = cal.absent_triad_warning(ds.gyro_present) {
         if strict {
-            return Err(crate::error::Error::input(
-                crate::error::Location::argument("calibration"),
+            return Err(strapcal::error::Error::input(
+                strapcal::error::Location::argument("calibration"),
                 format!("{w} (an error in strict mode)"),
             ));
         }
-        eprintln!("warning: {}", crate::error::one_line(&w));
+        eprintln!("warning: {}", strapcal::error::one_line(&w));
         out.push(w);
     }
     Ok(out)
@@ -157,9 +157,9 @@ pub fn other_imu(
 /// The grade a dataset's IMU is declared at: `--grade`, else the manifest's
 /// `imu_grade` (already checked when the dataset was read).
 pub fn declared_grade(
-    ds: &crate::dataset::Dataset,
-    flag: Option<crate::latitude::estimate::Grade>,
-) -> Option<crate::latitude::estimate::Grade> {
+    ds: &strapcal::dataset::Dataset,
+    flag: Option<strapcal::latitude::estimate::Grade>,
+) -> Option<strapcal::latitude::estimate::Grade> {
     flag.or_else(|| {
         ds.manifest
             .imu_grade

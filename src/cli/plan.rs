@@ -13,21 +13,21 @@
 //! `--positions N` attitudes (golden-spiral up directions) or
 //! `--positions-file FILE` (rows `x,y,z`, the up direction in the body
 //! frame), `--dwell-s`, `--motion-s`, `--rate-hz`; the method is
-//! [`crate::calibrate::free::plan`]'s.
+//! [`strapcal::calibrate::free::plan`]'s.
 
-use crate::calibrate::free::plan::{
+use crate::cli::output::fmt_num;
+use serde::Serialize;
+use strapcal::calibrate::free::plan::{
     golden_spiral, plan_free, read_directions_path, FreePlan, FreePlanOptions, DEFAULT_PLAN_RATE_HZ,
 };
-use crate::calibrate::model::{LatitudeMode, ModelKind, ModelOptions};
-use crate::calibrate::{expected_averages, plan, CalibrationOptions};
-use crate::cli::output::fmt_num;
-use crate::dataset::procedure::resolve;
-use crate::error::{Error, Location, Result};
-use crate::geo::earth::Site;
-use crate::geo::units::parse_angle_deg;
-use crate::io::json::to_json;
-use crate::sensor::imu::resolve_imu;
-use serde::Serialize;
+use strapcal::calibrate::model::{LatitudeMode, ModelKind, ModelOptions};
+use strapcal::calibrate::{expected_averages, plan, CalibrationOptions};
+use strapcal::dataset::procedure::resolve;
+use strapcal::error::{Error, Location, Result};
+use strapcal::geo::earth::Site;
+use strapcal::geo::units::parse_angle_deg;
+use strapcal::io::json::to_json;
+use strapcal::sensor::imu::resolve_imu;
 
 /// Arguments of `strapcal plan`.
 #[derive(Debug, clap::Args)]
@@ -54,7 +54,7 @@ pub struct Args {
     pub rate_hz: Option<f64>,
     /// Re-orient a one-face procedure (+x … -z).
     #[arg(long, allow_hyphen_values = true)]
-    pub up: Option<crate::geo::frames::Face>,
+    pub up: Option<strapcal::geo::frames::Face>,
     /// IMU preset name or file.
     #[arg(long)]
     pub imu: String,
@@ -94,7 +94,7 @@ struct PlanDoc<'a> {
     latitude_deg: f64,
     model: String,
     parameters: Vec<PlanParam>,
-    observability: &'a crate::calibrate::ObservabilityReport,
+    observability: &'a strapcal::calibrate::ObservabilityReport,
     latitude_sigma_arcmin: Option<f64>,
 }
 
@@ -332,7 +332,7 @@ fn run_free(a: &Args) -> Result<()> {
             accel_n_params: p.accel.n_params,
             accel_condition: p.accel.condition,
             gyro_rank: p.gyro.map(|g| g.rank),
-            gyro_n_params: crate::calibrate::free::gyro::N_PARAMS,
+            gyro_n_params: strapcal::calibrate::free::gyro::N_PARAMS,
             gyro_condition: p.gyro.and_then(|g| g.condition),
             design_eigenvalues: p.design.as_ref().map(|d| d.eigenvalues),
             design_weakest_direction: p.design.as_ref().map(|d| {

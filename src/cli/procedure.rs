@@ -3,14 +3,14 @@
 //! would read at each step (true ω in deg/h, f in m/s²) at a latitude.
 
 use crate::cli::output::fmt_num;
-use crate::dataset::procedure::{resolve, Step, BUILTIN};
-use crate::error::{Error, Location, Result};
-use crate::geo::earth::normal_gravity_m_s2;
-use crate::geo::frames::Face;
-use crate::geo::units::{parse_angle_deg, RAD_S_PER_DEG_H};
-use crate::io::json::to_json;
 use serde::Serialize;
 use std::path::Path;
+use strapcal::dataset::procedure::{resolve, Step, BUILTIN};
+use strapcal::error::{Error, Location, Result};
+use strapcal::geo::earth::normal_gravity_m_s2;
+use strapcal::geo::frames::Face;
+use strapcal::geo::units::{parse_angle_deg, RAD_S_PER_DEG_H};
+use strapcal::io::json::to_json;
 
 /// Arguments of `strapcal procedure`.
 #[derive(Debug, clap::Args)]
@@ -149,7 +149,7 @@ fn show(name: &str, latitude: &str, height_m: f64, up: Option<&str>, json: bool)
     }
     let lat = lat_deg.to_radians();
     let g = normal_gravity_m_s2(lat, height_m);
-    let truth = crate::simulate::expected_true_outputs(&p, lat, g)?;
+    let truth = strapcal::simulate::expected_true_outputs(&p, lat, g)?;
     let mut steps = Vec::new();
     for (s, t) in p.steps.iter().zip(&truth) {
         let (rate, axis, angle, dur) = match s {

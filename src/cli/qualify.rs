@@ -1,17 +1,17 @@
 //! `strapcal qualify`: can this IMU find latitude with this procedure, and
-//! how long must it dwell? (see `crate::latitude::qualify` for the model).
+//! how long must it dwell? (see `strapcal::latitude::qualify` for the model).
 
-use crate::allan::report::AllanDoc;
-use crate::dataset::procedure::resolve;
-use crate::error::{Error, Location, Result};
-use crate::geo::units::{parse_angle_deg, RAD_PER_ARCMIN, RAD_PER_DEG};
-use crate::io::json::to_json;
-use crate::latitude::qualify::{qualify, Qualification, LINEAR_LIMIT_RAD};
-use crate::report::documents::QualifyDoc;
-use crate::sensor::imu::{
+use std::path::{Path, PathBuf};
+use strapcal::allan::report::AllanDoc;
+use strapcal::dataset::procedure::resolve;
+use strapcal::error::{Error, Location, Result};
+use strapcal::geo::units::{parse_angle_deg, RAD_PER_ARCMIN, RAD_PER_DEG};
+use strapcal::io::json::to_json;
+use strapcal::latitude::qualify::{qualify, Qualification, LINEAR_LIMIT_RAD};
+use strapcal::report::documents::QualifyDoc;
+use strapcal::sensor::imu::{
     accel_noise_si, gyro_noise_si, resolve_imu, ImuSource, NoiseModel, DEFAULT_GM_TAU_S,
 };
-use std::path::{Path, PathBuf};
 
 /// Arguments of `strapcal qualify`.
 #[derive(Debug, clap::Args)]
@@ -25,7 +25,7 @@ pub struct Args {
     pub procedure: String,
     /// Re-orient a one-face procedure to this up face (+x .. -z).
     #[arg(long, allow_hyphen_values = true)]
-    pub up: Option<crate::geo::frames::Face>,
+    pub up: Option<strapcal::geo::frames::Face>,
     /// Target latitude 1σ, arc-minutes.
     #[arg(long, allow_hyphen_values = true)]
     pub target_arcmin: f64,
@@ -116,13 +116,13 @@ pub fn noise_from_args(a: &Args) -> Result<(String, NoiseModel)> {
 
 /// `true` when a JSON file is an IMU instance file rather than `strapcal allan --json` output.
 fn looks_like_instance(path: &str) -> bool {
-    crate::io::open::read_text(Path::new(path)).is_ok_and(|t| !AllanDoc::is_allan_json(&t))
+    strapcal::io::open::read_text(Path::new(path)).is_ok_and(|t| !AllanDoc::is_allan_json(&t))
 }
 
 /// Noise terms from `strapcal allan --json` output ([`AllanDoc::noise_model`]),
 /// its notes on stderr.
 fn noise_from_allan_json(path: &Path) -> Result<(String, NoiseModel)> {
-    let text = crate::io::open::read_text(path)?;
+    let text = strapcal::io::open::read_text(path)?;
     let (noise, notes) = AllanDoc::from_json_str(&text, path)?.noise_model(path)?;
     for n in notes {
         eprintln!("strapcal: note: {n}");
@@ -169,13 +169,13 @@ pub fn run(a: &Args) -> Result<()> {
             .steps
             .iter()
             .find_map(|s| match s {
-                crate::dataset::procedure::Step::Static { dwell_s, .. } => *dwell_s,
+                strapcal::dataset::procedure::Step::Static { dwell_s, .. } => *dwell_s,
                 _ => None,
             })
             .unwrap_or(300.0),
     };
     if let Some(p) = &a.plot {
-        crate::plot::format_of(p, "plot")?;
+        strapcal::plot::format_of(p, "plot")?;
     }
     let q = qualify(
         &noise,
@@ -186,8 +186,8 @@ pub fn run(a: &Args) -> Result<()> {
         a.transition_s,
     )?;
     if let Some(p) = &a.plot {
-        let bytes = crate::plot::qualify::render(&q, &imu_name, &procedure.name, p)?;
-        crate::io::atomic::write_atomic(p, &bytes, "plot")?;
+        let bytes = strapcal::plot::qualify::render(&q, &imu_name, &procedure.name, p)?;
+        strapcal::io::atomic::write_atomic(p, &bytes, "plot")?;
     }
     if a.json {
         let doc = QualifyDoc {

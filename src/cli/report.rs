@@ -1,24 +1,24 @@
 //! `strapcal report`: one document per calibration run (HTML, Markdown,
 //! JSON, optionally PDF) from a heading sweep and a calibration — a file,
 //! or fitted here on the calibration session(s). The document is built by
-//! [`crate::report`]; this module loads the inputs and names the flags.
+//! [`strapcal::report`]; this module loads the inputs and names the flags.
 //! Sections and JSON fields in `docs/report.md`.
 
-use crate::allan::analysis::analyse_log;
-use crate::allan::report::AllanDoc;
-use crate::calibrate::file::CalibrationFile;
-use crate::calibrate::model::{LatitudeMode, ModelKind, ModelOptions};
-use crate::calibrate::session::{combine_sessions, site_for};
-use crate::calibrate::{calibrate, CalibrationOptions};
 use crate::cli::args::{self, LogArgs};
 use crate::cli::output::LazyBar;
-use crate::dataset::{load, LoadOptions};
-use crate::error::{Error, Location, Result};
-use crate::latitude::estimate::Estimator;
-use crate::report::spec::Spec;
-use crate::report::{build, CalibrationInput, Inputs, NoiseInput, QualificationInput, Session};
-use crate::sensor::imu::{resolve_imu, ImuSource};
 use std::path::{Path, PathBuf};
+use strapcal::allan::analysis::analyse_log;
+use strapcal::allan::report::AllanDoc;
+use strapcal::calibrate::file::CalibrationFile;
+use strapcal::calibrate::model::{LatitudeMode, ModelKind, ModelOptions};
+use strapcal::calibrate::session::{combine_sessions, site_for};
+use strapcal::calibrate::{calibrate, CalibrationOptions};
+use strapcal::dataset::{load, LoadOptions};
+use strapcal::error::{Error, Location, Result};
+use strapcal::latitude::estimate::Estimator;
+use strapcal::report::spec::Spec;
+use strapcal::report::{build, CalibrationInput, Inputs, NoiseInput, QualificationInput, Session};
+use strapcal::sensor::imu::{resolve_imu, ImuSource};
 
 /// Arguments of `strapcal report`.
 #[derive(Debug, clap::Args)]
@@ -105,11 +105,11 @@ fn noise_inputs(a: &Args) -> Result<Vec<NoiseInput>> {
     for p in &a.allan {
         // Fingerprinted in blocks; only a small file can be an `allan
         // --json` document, a log is streamed by the analysis.
-        let fingerprint = format!("{:016x}", crate::io::open::file_fingerprint(p)?);
+        let fingerprint = format!("{:016x}", strapcal::io::open::file_fingerprint(p)?);
         let small = std::fs::metadata(p)
-            .is_ok_and(|m| m.is_file() && m.len() <= crate::io::open::MAX_SMALL_FILE_BYTES);
+            .is_ok_and(|m| m.is_file() && m.len() <= strapcal::io::open::MAX_SMALL_FILE_BYTES);
         let text = if small {
-            crate::io::open::read_text(p).ok()
+            strapcal::io::open::read_text(p).ok()
         } else {
             None
         };
@@ -159,7 +159,7 @@ fn qualification_input(a: &Args, noise: &[NoiseInput]) -> Result<Option<Qualific
     let (source, model, notes) = match (&a.imu, noise.first()) {
         (Some(name), _) => {
             let path = Path::new(name);
-            let allan_json = crate::io::open::read_text(path)
+            let allan_json = strapcal::io::open::read_text(path)
                 .ok()
                 .filter(|t| AllanDoc::is_allan_json(t));
             match allan_json {
@@ -202,7 +202,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             "nothing to report: give --sweep and/or --calibrate-on (or --calibration)",
         ));
     }
-    if a.pdf && crate::report::pdf::find_chromium().is_none() {
+    if a.pdf && strapcal::report::pdf::find_chromium().is_none() {
         return Err(Error::io(
             "chromium",
             std::io::Error::new(
@@ -272,7 +272,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         None => None,
     };
     let cal_bytes = match &a.calibration {
-        Some(p) => Some(crate::io::open::read_all(p)?),
+        Some(p) => Some(strapcal::io::open::read_all(p)?),
         None => None,
     };
     let calibration = match (&fitted, &combined, &a.calibration, &cal_bytes) {
@@ -337,7 +337,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         .as_ref()
         .map(|(_, _, json)| vec![("calibration.json", json.as_bytes())])
         .unwrap_or_default();
-    crate::report::publish::write_report(&report, &extra, &a.out, &inputs, a.force, a.pdf)?;
+    strapcal::report::publish::write_report(&report, &extra, &a.out, &inputs, a.force, a.pdf)?;
     if let Some(q) = &report.qualification {
         for n in &q.notes {
             eprintln!("strapcal: note: {n}");

@@ -6,18 +6,18 @@
 //! continuous log).
 
 use crate::cli::output::progress_bar;
-use crate::dataset::manifest::{OutputKind, ProcedureRef};
-use crate::dataset::procedure::{resolve, BUILTIN};
-use crate::error::{Error, Location, Result};
-use crate::geo::frames::Face;
-use crate::geo::units::{parse_angle_deg, parse_triple, RAD_PER_ARCSEC};
-use crate::io::atomic::write_atomic;
-use crate::io::json::to_json;
-use crate::sensor::imu::{resolve_imu, ImuSource};
-use crate::simulate::handheld::{Handheld, DEFAULT_MOTION_S};
-use crate::simulate::{total_samples, write_dataset, SimConfig, TableErrors};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+use strapcal::dataset::manifest::{OutputKind, ProcedureRef};
+use strapcal::dataset::procedure::{resolve, BUILTIN};
+use strapcal::error::{Error, Location, Result};
+use strapcal::geo::frames::Face;
+use strapcal::geo::units::{parse_angle_deg, parse_triple, RAD_PER_ARCSEC};
+use strapcal::io::atomic::write_atomic;
+use strapcal::io::json::to_json;
+use strapcal::sensor::imu::{resolve_imu, ImuSource};
+use strapcal::simulate::handheld::{Handheld, DEFAULT_MOTION_S};
+use strapcal::simulate::{total_samples, write_dataset, SimConfig, TableErrors};
 
 /// Arguments of `strapcal simulate`.
 #[derive(Debug, clap::Args)]
@@ -163,7 +163,7 @@ fn readme(cfg: &SimConfig) -> String {
                 "a hand-held session of {} random positions ({} s each, motions of {} s)",
                 h.positions,
                 cfg.dwell_s
-                    .unwrap_or(crate::simulate::handheld::DEFAULT_HANDHELD_DWELL_S),
+                    .unwrap_or(strapcal::simulate::handheld::DEFAULT_HANDHELD_DWELL_S),
                 h.motion_s
             ),
             "`log.csv` the continuous log (header `t,gx,gy,gz,ax,ay,az`, SI units; positions found by the detector),\n  \
@@ -253,7 +253,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             ));
         }
         if let Some(i) = imu_input {
-            crate::io::atomic::ensure_not_input(path, &[i], "draw_instance")?;
+            strapcal::io::atomic::ensure_not_input(path, &[i], "draw_instance")?;
         }
         write_atomic(path, imu.to_toml_string()?.as_bytes(), "draw_instance")?;
         let r = Report {
@@ -403,7 +403,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     let mut extra = vec![("README.md".to_string(), readme(&cfg).into_bytes())];
     if custom_proc && handheld.is_none() {
         // The manifest names procedure.toml: copy the user's file in.
-        let text = crate::io::open::read_all(proc_path)?;
+        let text = strapcal::io::open::read_all(proc_path)?;
         extra.push(("procedure.toml".into(), text));
     }
     let pb = progress_bar(total, "simulating", quiet);
@@ -418,7 +418,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             label: s.label.clone(),
             samples: s.count,
             duration_s: s.duration_s,
-            omega_mean_deg_h: (s.omega_rad_s / crate::geo::units::RAD_S_PER_DEG_H).into(),
+            omega_mean_deg_h: (s.omega_rad_s / strapcal::geo::units::RAD_S_PER_DEG_H).into(),
             f_mean_m_s2: s.f_m_s2.into(),
         })
         .collect();

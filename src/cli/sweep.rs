@@ -4,24 +4,24 @@
 //! noise-limited σ of each point; optionally the paper's Fig. 3 as SVG/PNG.
 //! JSON field names in `docs/calibration.md`.
 
-use crate::calibrate::file::CalibrationFile;
-use crate::calibrate::model::{LatitudeMode, ModelKind, ModelOptions};
-use crate::calibrate::session::site_for;
-use crate::calibrate::sweep::{
+use crate::cli::args;
+use crate::cli::output::{fmt_num, LazyBar};
+use std::path::PathBuf;
+use strapcal::calibrate::file::CalibrationFile;
+use strapcal::calibrate::model::{LatitudeMode, ModelKind, ModelOptions};
+use strapcal::calibrate::session::site_for;
+use strapcal::calibrate::sweep::{
     heading_sweep_steps, holdout_errors, sweep, After, AfterKind, AfterSigma, Harmonic,
     ImpliedBasis, SweepReport,
 };
-use crate::calibrate::uncertainty::SensorCovariance;
-use crate::calibrate::CalibrationOptions;
-use crate::cli::args;
-use crate::cli::output::{fmt_num, LazyBar};
-use crate::dataset::{load, LoadOptions};
-use crate::error::Result;
-use crate::io::atomic::ensure_not_input;
-use crate::io::json::to_json;
-use crate::latitude::estimate::Estimator;
-use crate::report::documents::SweepDoc;
-use std::path::PathBuf;
+use strapcal::calibrate::uncertainty::SensorCovariance;
+use strapcal::calibrate::CalibrationOptions;
+use strapcal::dataset::{load, LoadOptions};
+use strapcal::error::Result;
+use strapcal::io::atomic::ensure_not_input;
+use strapcal::io::json::to_json;
+use strapcal::latitude::estimate::Estimator;
+use strapcal::report::documents::SweepDoc;
 
 /// Arguments of `strapcal sweep`.
 #[derive(Debug, clap::Args)]
@@ -65,7 +65,7 @@ pub struct Args {
 pub fn run(a: &Args, quiet: bool) -> Result<()> {
     let estimator = a.estimator;
     if let Some(p) = &a.plot {
-        crate::plot::format_of(p, "plot")?;
+        strapcal::plot::format_of(p, "plot")?;
     }
     let cal = match &a.calibration {
         Some(p) => Some(CalibrationFile::from_path(p)?),
@@ -140,7 +140,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             "Latitude error vs heading — {name}, IMU {} ({estimator})",
             ds.manifest.imu
         );
-        crate::plot::sweep::plot(&report, p, &title)?;
+        strapcal::plot::sweep::plot(&report, p, &title)?;
     }
     if a.json {
         let mut doc = SweepDoc::new(&ds, cal.as_ref().zip(a.calibration.as_deref()), report);
