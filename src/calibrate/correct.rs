@@ -114,6 +114,7 @@ pub fn corrected_dataset(
         format_version: crate::dataset::manifest::FORMAT_VERSION,
         imu: format!("{} (corrected)", m.imu),
         imu_grade: m.imu_grade.clone(),
+        tolerances: m.tolerances.clone(),
         site: SiteSpec {
             name: m.site.name.clone(),
             latitude: ds

@@ -75,6 +75,23 @@ pub struct FileParameter {
     pub observable: bool,
     /// Held at its prior (not fitted).
     pub held_at_prior: bool,
+    /// `false` when the data did not pin the term down
+    /// ([`crate::calibrate::determined`]): held at 0, never applied.
+    /// Written only when `false`; absent means `true`.
+    #[serde(default = "yes", skip_serializing_if = "is_true")]
+    pub determined: bool,
+    /// Why it is not determined: the σ it would have had, the limit, what
+    /// the procedure would need.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub undetermined: Option<crate::calibrate::determined::Undetermined>,
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn is_true(b: &bool) -> bool {
+    *b
 }
 
 /// Which fixture model the calibration used.
@@ -364,6 +381,8 @@ impl CalibrationFile {
                     sigma: p.sigma,
                     observable: p.observable,
                     held_at_prior: p.held_at_prior,
+                    determined: p.determined,
+                    undetermined: p.undetermined.clone(),
                 })
                 .collect(),
             observability: FileObservability {
@@ -411,6 +430,8 @@ impl CalibrationFile {
                 sigma: cal.determined[i].then(|| cal.covariance[(i, i)].max(0.0).sqrt()),
                 observable: cal.determined[i],
                 held_at_prior: !cal.determined[i],
+                determined: cal.undetermined[i].is_none(),
+                undetermined: cal.undetermined[i].clone(),
             })
             .collect();
         let unobservable: Vec<String> = parameters
@@ -726,11 +747,44 @@ impl CalibrationFile {
         let model = self.model_template();
         let mut theta = model.prior();
         for (j, n) in model.names().iter().enumerate() {
-            if let Some(p) = self.parameters.iter().find(|p| p.name == *n) {
+            // A term the data did not determine is never applied, whatever
+            // value a (hand-edited or older) file carries.
+            if let Some(p) = self
+                .parameters
+                .iter()
+                .find(|p| p.name == *n && p.determined)
+            {
                 theta[j] = p.value;
             }
         }
         model.decode(&theta).errors
+    }
+
+    /// The sensor terms the calibration did not determine (held at 0, not
+    /// applied), with their reasons.
+    pub fn undetermined_sensor_terms(&self) -> Vec<&FileParameter> {
+        self.parameters.iter().filter(|p| !p.determined).collect()
+    }
+
+    /// The one line `apply`, `sweep` and `report` print when the file holds
+    /// undetermined terms: they stay uncorrected.
+    pub fn undetermined_warning(&self) -> Option<String> {
+        let names: Vec<&str> = self
+            .undetermined_sensor_terms()
+            .iter()
+            .map(|p| p.name.as_str())
+            .collect();
+        (!names.is_empty()).then(|| {
+            format!(
+                "the calibration did not determine {} ({}): these terms are left uncorrected",
+                if names.len() == 1 {
+                    "one term"
+                } else {
+                    "some terms"
+                },
+                names.join(", ")
+            )
+        })
     }
 
     /// `true` when a parameter of the sensor model is flagged unobservable.

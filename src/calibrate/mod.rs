@@ -20,6 +20,7 @@
 //! `observable: false`, because only the combination is determined.
 
 pub mod correct;
+pub mod determined;
 pub mod faces;
 pub mod file;
 pub mod free;
@@ -61,6 +62,10 @@ pub struct CalibrationOptions {
     /// and turn angles are not observations, and the model has no gyro
     /// terms, heading offset or latitude ([`Model::without_gyro`]).
     pub gyro_absent: bool,
+    /// Plausible ranges of the sensor terms at the declared grade: a
+    /// fitted sensor term whose σ exceeds [`determined::DETERMINED_FRACTION`]
+    /// of its range is held at its prior ([`determined`]).
+    pub tolerances: determined::Tolerances,
 }
 
 impl Default for CalibrationOptions {
@@ -71,6 +76,7 @@ impl Default for CalibrationOptions {
             max_iters: 200,
             estimate_noise_floor: true,
             gyro_absent: false,
+            tolerances: determined::Tolerances::default(),
         }
     }
 }
@@ -90,6 +96,14 @@ pub struct ParameterEstimate {
     pub observable: bool,
     /// `true` when held at its prior (not fitted).
     pub held_at_prior: bool,
+    /// `false` when the procedure could separate the parameter but this
+    /// session's data did not pin it down ([`determined`]): held at its
+    /// prior and never applied. Serialized only when `false`.
+    #[serde(skip_serializing_if = "is_true")]
+    pub determined: bool,
+    /// Why it is not determined, with the σ it would have had.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub undetermined: Option<determined::Undetermined>,
     /// Display unit (`deg/h`, `mg`, `ppm`, `arcsec`, `deg`).
     pub display_unit: String,
     /// Value in the display unit.
@@ -216,6 +230,10 @@ impl CalibrationResult {
     }
 }
 
+fn is_true(b: &bool) -> bool {
+    *b
+}
+
 fn reports(
     model: &Model,
     theta: &DVector<f64>,
@@ -240,6 +258,8 @@ fn reports(
             sigma,
             observable,
             held_at_prior: held,
+            determined: true,
+            undetermined: None,
             display_unit: du.into(),
             display_value: value * k,
             display_sigma: sigma.map(|s| s * k),
@@ -340,7 +360,64 @@ fn hold_buried_angles(
 
 /// Calibrate with a precomputed structure (Monte-Carlo runs of one
 /// procedure reuse it).
+///
+/// After the fit every fitted sensor term is judged by
+/// [`determined::Tolerances::judge`]: those whose σ exceeds the limit of
+/// their kind at the declared grade are moved to the held set (value 0,
+/// never applied) and the fit is repeated without them, until every fitted
+/// sensor term is determined. Each held one keeps the σ it would have had
+/// and the reason.
 pub fn calibrate_with_structure(
+    model: Model,
+    obs: Vec<Observation>,
+    structure: Structure,
+    opts: &CalibrationOptions,
+) -> Result<CalibrationResult> {
+    let mut structure = structure;
+    let mut verdicts: Vec<(usize, determined::Undetermined)> = Vec::new();
+    // Each round removes at least one parameter, so this ends.
+    loop {
+        let mut r = fit_with_structure(model.clone(), obs.clone(), structure.clone(), opts)?;
+        let new: Vec<(usize, determined::Undetermined)> = r
+            .structure
+            .free
+            .iter()
+            .filter(|&&j| !r.structure.absorbing.contains(&j))
+            .filter_map(|&j| {
+                let kind = r.model.params[j];
+                let sigma = r.covariance.sigma(j).unwrap_or(f64::INFINITY);
+                opts.tolerances.judge(kind, sigma).map(|u| (j, u))
+            })
+            .collect();
+        if new.is_empty() {
+            for (j, u) in verdicts {
+                let p = &mut r.parameters[j];
+                p.determined = false;
+                p.undetermined = Some(u);
+            }
+            return Ok(r);
+        }
+        structure = r.structure;
+        for (j, u) in new {
+            structure.free.retain(|&k| k != j);
+            structure.held.push(j);
+            structure.combinations.push(Combination {
+                held: model.params[j].name(),
+                partners: Vec::new(),
+                description: format!("{}: not determined — {}", model.params[j].name(), u.reason),
+            });
+            verdicts.push((j, u));
+        }
+        structure.held.sort_unstable();
+        if structure.free.is_empty() {
+            return Err(Error::Computation(
+                "no parameter of the model is determined by this session's data".into(),
+            ));
+        }
+    }
+}
+
+fn fit_with_structure(
     model: Model,
     obs: Vec<Observation>,
     structure: Structure,

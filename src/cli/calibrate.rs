@@ -149,10 +149,15 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     let need_known = mopts.latitude == LatitudeMode::Known && ds.gyro_present;
     args::require_site_latitude(&ds, a.latitude_deg.is_some(), need_known)?;
     let site = site_for(&ds, a.latitude_deg, need_known)?;
+    let grade = crate::cli::output::declared_grade(&ds, a.checks.grade);
     let opts = CalibrationOptions {
         model: mopts,
         max_iters: a.max_iters,
         gyro_absent: !ds.gyro_present,
+        tolerances: strapcal::calibrate::determined::Tolerances::with_spec(
+            grade,
+            ds.manifest.tolerances.as_ref(),
+        ),
         ..CalibrationOptions::default()
     };
     let cal = calibrate(&ds.procedure, site, &ds.averages(), &opts)
@@ -216,7 +221,6 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         if let Some(c) = &choice {
             println!("fixture       {} (auto: {})", c.chosen, c.reason);
         }
-        let grade = crate::cli::output::declared_grade(&ds, a.checks.grade);
         print!(
             "{}",
             table(&cal, &ds, None, display_units(&cal, grade, a.units))
@@ -353,8 +357,14 @@ pub(crate) fn table(
                 "{:<26} {:>16} {:>14}  {}",
                 p.name,
                 fmt_sig(p.value * k),
-                p.sigma.map_or("—".into(), |v| fmt_sig(v * k)),
+                p.sigma.map_or("—".into(), |v| fmt_sigma(v * k)),
                 unit
+            );
+        } else if !p.determined {
+            let _ = writeln!(
+                s,
+                "{:<26} {:>31}  (held at prior 0, not applied)",
+                p.name, "NOT DETERMINED"
             );
         } else if p.held_at_prior {
             let _ = writeln!(
@@ -444,6 +454,11 @@ pub(crate) fn misfit_table(m: &Misfit) -> String {
         let _ = writeln!(s, "  {w}");
     }
     s
+}
+
+/// A σ: [`fmt_sig`] without the sign (a standard deviation has none).
+pub(crate) fn fmt_sigma(v: f64) -> String {
+    fmt_sig(v.abs()).trim_start_matches('+').to_string()
 }
 
 pub(crate) fn fmt_sig(v: f64) -> String {

@@ -6,7 +6,7 @@
 //! and the misfit check; `--json` prints [`FreeCalibrateDoc`] (SI, see
 //! `docs/calibration.md`).
 
-use super::calibrate::{fmt_sig, misfit_table, supported_for, Args};
+use super::calibrate::{fmt_sig, fmt_sigma, misfit_table, supported_for, Args};
 use crate::cli::output::{fmt_num, LazyBar};
 use strapcal::calibrate::file::CalibrationFile;
 use strapcal::calibrate::free::fixture::{
@@ -56,6 +56,10 @@ pub(crate) fn run(
         holdout: a.holdout,
         latitude_rad,
         g_sensitivity: a.g_sensitivity,
+        tolerances: strapcal::calibrate::determined::Tolerances::with_spec(
+            grade,
+            ds.manifest.tolerances.as_ref(),
+        ),
         ..FreeOptions::default()
     };
     let cal = calibrate_free(&input, &opts).map_err(|e| e.in_file(&ds.manifest_path))?;
@@ -405,11 +409,30 @@ fn text(
                 "{:<26} {:>16} {:>14}  {}",
                 p.name,
                 fmt_sig(p.value * f),
-                p.sigma.map_or("—".into(), |v| fmt_sig(v * f)),
+                p.sigma.map_or("—".into(), |v| fmt_sigma(v * f)),
                 unit
+            );
+        } else if !p.determined {
+            let _ = writeln!(
+                s,
+                "{:<26} {:>31}  (held at 0, not applied)",
+                p.name, "NOT DETERMINED"
             );
         } else {
             let _ = writeln!(s, "{:<26} {:>31}  (held at 0)", p.name, "not observable");
+        }
+    }
+    let undetermined: Vec<&strapcal::calibrate::file::FileParameter> =
+        file.undetermined_sensor_terms();
+    if !undetermined.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nnot determined by this session (held at 0, not applied):"
+        );
+        for p in undetermined {
+            if let Some(u) = &p.undetermined {
+                let _ = writeln!(s, "  - {}: {}", p.name, u.reason);
+            }
         }
     }
     let _ = writeln!(

@@ -323,13 +323,14 @@ fn run_dataset(path: &Path, a: &Args, opts: &LatitudeOptions, quiet: bool) -> Re
     );
     bar.finish();
     let ds = ds?;
-    let warnings = crate::cli::output::dataset_warnings(&ds);
+    let mut warnings = crate::cli::output::dataset_warnings(&ds);
     if !ds.gyro_present {
         return Err(Error::input(
             Location::file(&ds.manifest_path).with_field("gyro.absent"),
             "the dataset has no gyro: a latitude needs the Earth rate it measures",
         ));
     }
+    warnings.extend(crate::cli::output::earth_rate_sight(&ds, a.strict)?);
     // The manifest's site: its height for normal gravity, its gravity when
     // it gives one, its latitude as the reference.
     let mut opts = *opts;

@@ -151,7 +151,36 @@ pub fn other_imu(
         eprintln!("warning: {}", strapcal::error::one_line(&w));
         out.push(w);
     }
+    // Undetermined terms are the calibration's stated limit, not a
+    // suspicious result: said once, never an error.
+    if let Some(w) = cal.undetermined_warning() {
+        eprintln!("note: {}", strapcal::error::one_line(&w));
+        out.push(w);
+    }
     Ok(out)
+}
+
+/// The warning of [`strapcal::dataset::Dataset::earth_rate_sight_warning`]
+/// for a command that computes latitude: printed on stderr and returned,
+/// an error (exit 2) under `--strict`.
+///
+/// # Errors
+/// Under `strict`, naming the manifest.
+pub fn earth_rate_sight(
+    ds: &strapcal::dataset::Dataset,
+    strict: bool,
+) -> strapcal::error::Result<Vec<String>> {
+    let Some(w) = ds.earth_rate_sight_warning() else {
+        return Ok(Vec::new());
+    };
+    if strict {
+        return Err(strapcal::error::Error::input(
+            strapcal::error::Location::file(&ds.manifest_path),
+            format!("{w} (an error in strict mode)"),
+        ));
+    }
+    eprintln!("warning: {}", strapcal::error::one_line(&w));
+    Ok(vec![w])
 }
 
 /// The grade a dataset's IMU is declared at: `--grade`, else the manifest's

@@ -227,6 +227,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         Some(p) => {
             let ds = load(p, &opts)?;
             crate::cli::output::dataset_warnings(&ds);
+            crate::cli::output::earth_rate_sight(&ds, a.checks.strict)?;
             args::require_site_latitude(&ds, a.latitude_deg.is_some(), true)?;
             Some(ds)
         }

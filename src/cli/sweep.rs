@@ -83,10 +83,11 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     bar.finish();
     let ds = ds?;
     crate::cli::output::dataset_warnings(&ds);
-    let identity = match &cal {
+    let mut identity = crate::cli::output::earth_rate_sight(&ds, a.checks.strict)?;
+    identity.extend(match &cal {
         Some(c) => crate::cli::output::other_imu(c, &ds, a.checks.strict, a.allow_other_imu)?,
         None => Vec::new(),
-    };
+    });
     let procedure = heading_sweep_steps(&ds.procedure, a.positions.as_deref())?;
     if let Some(p) = &a.plot {
         let mut inputs = vec![ds.manifest_path.as_path()];

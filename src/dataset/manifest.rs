@@ -67,6 +67,64 @@ use std::path::Path;
 /// The newest manifest format this build understands.
 pub const FORMAT_VERSION: u32 = 1;
 
+/// `[tolerances]`: an IMU's datasheet tolerances (largest error of an
+/// uncalibrated part), each optional; the grade's value where absent.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TolerancesSpec {
+    /// Gyro zero-rate output (turn-on bias), °/s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gyro_bias_deg_s: Option<f64>,
+    /// Gyro scale-factor error, %.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gyro_scale_percent: Option<f64>,
+    /// Gyro cross-axis sensitivity or misalignment, %.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gyro_cross_axis_percent: Option<f64>,
+    /// Gyro g-sensitivity, (°/s)/g.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gyro_g_sensitivity_deg_s_per_g: Option<f64>,
+    /// Accelerometer zero-g offset, mg.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub accel_bias_mg: Option<f64>,
+    /// Accelerometer scale-factor error, %.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub accel_scale_percent: Option<f64>,
+    /// Accelerometer cross-axis sensitivity or misalignment, %.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub accel_cross_axis_percent: Option<f64>,
+}
+
+impl TolerancesSpec {
+    /// `Err` with the field's name and the reason when a declared value is
+    /// not finite and positive.
+    pub fn validate(&self) -> std::result::Result<(), (&'static str, String)> {
+        let fields = [
+            ("gyro_bias_deg_s", self.gyro_bias_deg_s),
+            ("gyro_scale_percent", self.gyro_scale_percent),
+            ("gyro_cross_axis_percent", self.gyro_cross_axis_percent),
+            (
+                "gyro_g_sensitivity_deg_s_per_g",
+                self.gyro_g_sensitivity_deg_s_per_g,
+            ),
+            ("accel_bias_mg", self.accel_bias_mg),
+            ("accel_scale_percent", self.accel_scale_percent),
+            ("accel_cross_axis_percent", self.accel_cross_axis_percent),
+        ];
+        for (name, v) in fields {
+            if let Some(v) = v {
+                if !(v.is_finite() && v > 0.0 && v < 1e6) {
+                    return Err((
+                        name,
+                        format!("expected a positive finite tolerance, got {v}"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 /// A dataset manifest.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -82,6 +140,11 @@ pub struct Manifest {
     /// 10 % of gravity for the accelerometer.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub imu_grade: Option<String>,
+    /// This IMU's own tolerances (its datasheet's), overriding the grade's
+    /// table in the magnitude checks and the determined-ness rule
+    /// (`docs/calibration.md`, "Determined means determined").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tolerances: Option<TolerancesSpec>,
     /// Where the recording was made.
     pub site: SiteSpec,
     /// The procedure run on the table.

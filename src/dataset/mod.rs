@@ -31,7 +31,7 @@ pub mod write_log;
 
 use crate::dataset::procedure::{Procedure, Step};
 use crate::error::{Error, Location, Result};
-use crate::geo::earth::Site;
+use crate::geo::earth::{Site, EARTH_RATE_RAD_S};
 use crate::geo::units::{parse_angle_deg, AccelUnit, RateUnit, RAD_PER_DEG};
 use crate::io::fingerprint::Fingerprint;
 use crate::io::text::{self, Block};
@@ -83,6 +83,14 @@ pub const ACCEL_DRIFT_FLOOR_M_S2: f64 = 2e-3;
 /// Largest plausible |ω| at a static position, rad/s (10 °/s: above any
 /// gyro bias, below a deg/h ↔ deg/s mix-up of the Earth rate, 15 °/s).
 pub const STATIC_RATE_MAX_RAD_S: f64 = 10.0 * RAD_PER_DEG;
+/// [`Dataset::earth_rate_sight_warning`]: the median |ω̄| at rest must be
+/// within this factor of the Earth rate for latitude to mean anything
+/// (a gyro whose bias exceeds Ω cannot find latitude at any grade).
+pub const EARTH_RATE_SIGHT_FACTOR: f64 = 2.0;
+/// [`Dataset::earth_rate_sight_warning`]: largest distance, degrees,
+/// between the latitude the static steps give and the site's before the
+/// result is called implausible.
+pub const LATITUDE_SIGHT_DEG: f64 = 5.0;
 /// Allowed relative deviation of |f| from gravity at a static position.
 pub const GRAVITY_TOLERANCE: f64 = 0.1;
 /// Allowed relative deviation of a turn's integrated angle.
@@ -138,6 +146,71 @@ impl Dataset {
     pub fn fingerprint(&self) -> u64 {
         self.fingerprint_value
     }
+    /// Whether this dataset's gyro can find latitude at all, whatever grade
+    /// is (or is not) declared: the commands that compute latitude
+    /// (`sweep`, `latitude DATASET`, `report`) warn with this. `Some` when
+    /// the median |ω̄| over the static steps is not within a factor of
+    /// [`EARTH_RATE_SIGHT_FACTOR`] of the Earth rate (a gyro that does not
+    /// see the Earth turn — a unit slip such as rad/s declared as deg/h, or
+    /// a bias larger than the Earth rate itself), or when the latitude the
+    /// static steps give (eq. 1.4, mean over the steps) is more than
+    /// [`LATITUDE_SIGHT_DEG`] from the manifest's reference latitude.
+    pub fn earth_rate_sight_warning(&self) -> Option<String> {
+        use crate::latitude::estimate::{estimate, unit_slip, Gravity, LatitudeOptions};
+        if !self.gyro_present {
+            return None;
+        }
+        let statics: Vec<&StepAverage> = self
+            .steps
+            .iter()
+            .filter(|s| s.kind == "static")
+            .map(|s| &s.average)
+            .collect();
+        if statics.is_empty() {
+            return None;
+        }
+        let mut norms: Vec<f64> = statics.iter().map(|a| a.omega_rad_s.norm()).collect();
+        norms.sort_by(f64::total_cmp);
+        let w = norms[norms.len() / 2];
+        let ratio = w / EARTH_RATE_RAD_S;
+        if !(ratio.is_finite()
+            && (1.0 / EARTH_RATE_SIGHT_FACTOR..=EARTH_RATE_SIGHT_FACTOR).contains(&ratio))
+        {
+            return Some(format!(
+                "the gyro does not see the Earth turn: median |omega| at rest = {:.4e} deg/h, {:.3e}x the Earth rate {:.4} deg/h{} — latitude computed from it is meaningless",
+                w / crate::geo::units::RAD_S_PER_DEG_H,
+                ratio,
+                EARTH_RATE_RAD_S / crate::geo::units::RAD_S_PER_DEG_H,
+                unit_slip(ratio).map_or(String::new(), |s| format!(" (looks like {s})"))
+            ));
+        }
+        let reference = self.reference_latitude_rad?;
+        let opts = LatitudeOptions {
+            estimator: crate::latitude::estimate::Estimator::Nominal,
+            gravity: Gravity::Fixed(self.site.gravity_m_s2),
+            earth_rate_rad_s: EARTH_RATE_RAD_S,
+        };
+        let lats: Vec<f64> = statics
+            .iter()
+            .filter_map(|a| estimate(&a.omega_rad_s, &a.f_m_s2, &opts).ok())
+            .map(|e| e.latitude_rad)
+            .filter(|v| v.is_finite())
+            .collect();
+        if lats.is_empty() {
+            return None;
+        }
+        let mean = lats.iter().sum::<f64>() / lats.len() as f64;
+        ((mean - reference).abs() > LATITUDE_SIGHT_DEG.to_radians()).then(|| {
+            format!(
+                "the static steps give latitude {:.4}° (mean of {}), {:.2}° from the site's {:.4}°: check the gyro unit and sign, the site, or the IMU's grade",
+                mean.to_degrees(),
+                lats.len(),
+                (mean - reference).to_degrees(),
+                reference.to_degrees()
+            )
+        })
+    }
+
     /// All warnings (dataset and steps).
     pub fn all_warnings(&self) -> Vec<String> {
         let mut w = self.warnings.clone();
@@ -446,6 +519,10 @@ fn resolve(manifest_path: &Path) -> Result<Resolved> {
         ),
         None => None,
     };
+    if let Some(t) = &manifest.tolerances {
+        t.validate()
+            .map_err(|(field, m)| Error::input(mt.key_location("tolerances", field), m))?;
+    }
     let ctx = Context {
         grade,
         mt,
@@ -911,19 +988,36 @@ fn report_step(
                 warnings.push(format!("position '{label}': {m}"));
             }
             if let Some(w) = norm_omega {
-                if w > STATIC_RATE_MAX_RAD_S {
+                // A datasheet zero-rate tolerance declared above 10 °/s
+                // raises the bound (the deg/h ↔ deg/s slip then stays to
+                // the ratio test).
+                let declared = ctx
+                    .manifest
+                    .tolerances
+                    .as_ref()
+                    .and_then(|t| t.gyro_bias_deg_s)
+                    .map(|d| d * RAD_PER_DEG);
+                let rate_max =
+                    declared.map_or(STATIC_RATE_MAX_RAD_S, |d| d.max(STATIC_RATE_MAX_RAD_S));
+                if w > rate_max {
                     magnitude.ok = false;
                     warnings.push(format!(
                         "position '{label}': |ω| = {:.4} °/s at rest exceeds {:.0} °/s: check the gyro unit, output kind or counts_scale",
                         w.to_degrees(),
-                        STATIC_RATE_MAX_RAD_S.to_degrees()
+                        rate_max.to_degrees()
                     ));
                 } else {
                     // The Earth rate within the grade (consumer without one).
+                    // A declared datasheet zero-rate tolerance replaces
+                    // the grade's.
                     let grade = ctx.grade.unwrap_or(Grade::Consumer);
-                    if let Some(m) =
-                        gyro_magnitude_warning(w, grade.raw_gyro_tolerance_rad_s(), ctx.grade)
-                    {
+                    let tol = ctx
+                        .manifest
+                        .tolerances
+                        .as_ref()
+                        .and_then(|t| t.gyro_bias_deg_s)
+                        .map_or(grade.raw_gyro_tolerance_rad_s(), |d| d * RAD_PER_DEG);
+                    if let Some(m) = gyro_magnitude_warning(w, tol, ctx.grade) {
                         magnitude.ok = false;
                         warnings.push(format!("position '{label}': {m}"));
                     }

@@ -286,14 +286,16 @@ impl Grade {
     /// the turn-on bias a unit of the grade may have before calibration
     /// (the datasets' magnitude check; [`Grade::gyro_tolerance_rad_s`] is
     /// for calibrated means). Navigation 0.1 °/h, tactical 10 °/h,
-    /// industrial 360 °/h (0.1 °/s), consumer 3 °/s.
+    /// industrial 360 °/h (0.1 °/s), consumer 25 °/s (the zero-rate output
+    /// consumer datasheets allow: ±20 °/s for the MPU-6050, ±25 °/s for the
+    /// L3GD20; table with sources in `docs/calibration.md`).
     pub fn raw_gyro_tolerance_rad_s(self) -> f64 {
         RAD_S_PER_DEG_H
             * match self {
                 Grade::Navigation => 0.1,
                 Grade::Tactical => 10.0,
                 Grade::Industrial => 360.0,
-                Grade::Consumer => 10800.0,
+                Grade::Consumer => 90000.0,
             }
     }
     /// Allowed | |ω| − Ω |, rad/s.
@@ -381,6 +383,15 @@ pub fn magnitude_warnings(
         Some(grade),
     ));
     out
+}
+
+/// The unit slip a ratio |ω|/Ω (or |f|/g) within 5 % of a unit factor
+/// points at, in words.
+pub fn unit_slip(ratio: f64) -> Option<&'static str> {
+    UNIT_SLIPS
+        .iter()
+        .find(|(r, _)| (ratio / r - 1.0).abs() < 0.05)
+        .map(|(_, s)| *s)
 }
 
 /// The gyro half of [`magnitude_warnings`]: |ω| = `wn` (rad/s) against the

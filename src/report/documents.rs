@@ -242,6 +242,15 @@ pub struct DisplayParam {
     pub sigma: Option<f64>,
     /// Determined individually by the procedure.
     pub observable: bool,
+    /// `false` when the procedure could separate it but the session's
+    /// data did not pin it down (held at 0, not applied); written only
+    /// when `false`.
+    #[serde(skip_serializing_if = "is_true")]
+    pub determined: bool,
+}
+
+fn is_true(b: &bool) -> bool {
+    *b
 }
 
 impl CalibrateDoc {
@@ -261,6 +270,7 @@ impl CalibrateDoc {
                     value: p.observable.then_some(p.display_value),
                     sigma: p.display_sigma,
                     observable: p.observable,
+                    determined: p.determined,
                 })
                 .collect(),
             correlation_names: cal.observability.correlation_names.clone(),

@@ -133,8 +133,10 @@ fn display_of(name: &str, unit: &str) -> (&'static str, f64) {
     }
 }
 
-fn status(observable: bool, held: bool) -> &'static str {
-    if observable {
+fn status(observable: bool, held: bool, determined: bool) -> &'static str {
+    if !determined {
+        "NOT DETERMINED: held at prior 0, not applied"
+    } else if observable {
         "observable"
     } else if held {
         "not observable: held at prior 0"
@@ -478,17 +480,15 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
                     .parameters_display
                     .iter()
                     .map(|q| {
-                        let held = f
-                            .parameters
-                            .iter()
-                            .find(|fp| fp.name == q.name)
-                            .is_some_and(|fp| fp.held_at_prior);
+                        let fp = f.parameters.iter().find(|fp| fp.name == q.name);
+                        let held = fp.is_some_and(|fp| fp.held_at_prior);
+                        let determined = fp.is_none_or(|fp| fp.determined);
                         vec![
                             q.name.clone(),
                             sig(q.value),
                             sig(q.sigma),
                             q.unit.clone(),
-                            status(q.observable, held).into(),
+                            status(q.observable, held, determined).into(),
                         ]
                     })
                     .collect(),
@@ -502,7 +502,7 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
                             sig(q.observable.then_some(q.value * k)),
                             sig(q.sigma.map(|s| s * k)),
                             u.into(),
-                            status(q.observable, q.held_at_prior).into(),
+                            status(q.observable, q.held_at_prior, q.determined).into(),
                         ]
                     })
                     .collect(),

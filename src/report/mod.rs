@@ -441,11 +441,16 @@ fn quality(role: &'static str, s: &Session<'_>) -> DatasetQuality {
             }
         })
         .collect();
+    let mut warnings = ds.warnings.clone();
+    // The sweep's latitudes need a gyro that sees the Earth turn.
+    if role == "sweep" {
+        warnings.extend(ds.earth_rate_sight_warning());
+    }
     DatasetQuality {
         role,
         path: s.path.to_path_buf(),
         steps,
-        warnings: ds.warnings.clone(),
+        warnings,
     }
 }
 

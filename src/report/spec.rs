@@ -229,7 +229,7 @@ pub fn evaluate(
     const AX: [&str; 3] = ["x", "y", "z"];
     let value = |name: &str, k: f64| -> Option<f64> {
         cal.and_then(|c| c.parameters.iter().find(|p| p.name == name))
-            .filter(|p| p.observable)
+            .filter(|p| p.observable && p.determined)
             .map(|p| p.value * k)
     };
     let mut lines = Vec::new();

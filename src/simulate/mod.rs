@@ -1255,6 +1255,7 @@ pub fn manifest(cfg: &SimConfig, files: &[(String, String)]) -> Manifest {
         format_version: FORMAT_VERSION,
         imu: cfg.imu.name.clone(),
         imu_grade: None,
+        tolerances: None,
         site: SiteSpec {
             name: cfg.site_name.clone(),
             latitude: Some(format!("{}", cfg.latitude_rad.to_degrees())),

@@ -45,6 +45,34 @@ use nalgebra::{DMatrix, Matrix3, Vector3};
 /// part), a gap in the log by anything up to 180°.
 pub const MOTION_GATE_DEG: f64 = 20.0;
 
+/// The gate of the first gyro fit when too few motions pass
+/// [`MOTION_GATE_DEG`] with the raw gyro, degrees: a nominal scale wrong
+/// by 30 % misses a 90° motion by 27°; a gap in the log by anything. The
+/// motions are then re-gated at [`MOTION_GATE_DEG`] with the gyro that
+/// first fit calibrated.
+pub const LOOSE_GATE_DEG: f64 = 60.0;
+
+/// The gyro fit's error when the gate left it too few motions: how many
+/// were rejected, by how much, and the likely cause.
+fn gate_error(e: Error, skipped: &[(usize, f64)], candidates: usize) -> Error {
+    if skipped.is_empty() {
+        return e;
+    }
+    let mut misses: Vec<f64> = skipped.iter().map(|s| s.1.to_degrees()).collect();
+    misses.sort_by(f64::total_cmp);
+    let median = misses[misses.len() / 2];
+    Error::input(
+        Location::field("motions"),
+        format!(
+            "{e}; {} of {candidates} motions were rejected by the {MOTION_GATE_DEG}° gate (median \
+             miss {median:.1}°, largest {:.1}°): when most motions miss, the gyro's declared scale \
+             or unit is likely far off (check `[gyro] unit` and the counts scale)",
+            skipped.len(),
+            misses[misses.len() - 1]
+        ),
+    )
+}
+
 /// Options of [`calibrate_free`].
 #[derive(Debug, Clone, Copy)]
 pub struct FreeOptions {
@@ -66,6 +94,12 @@ pub struct FreeOptions {
     /// corrected by `G f` sample by sample with the calibrated
     /// accelerometer.
     pub g_sensitivity: bool,
+    /// Plausible ranges of the sensor terms at the declared grade
+    /// ([`crate::calibrate::determined`]): a gyro scale or misalignment term
+    /// whose σ exceeds the limit is held at 0 and the gyro refitted without
+    /// it; an undetermined accelerometer or bias term is an input error
+    /// naming what the attitudes lack.
+    pub tolerances: crate::calibrate::determined::Tolerances,
 }
 
 impl Default for FreeOptions {
@@ -76,6 +110,7 @@ impl Default for FreeOptions {
             holdout: false,
             latitude_rad: None,
             g_sensitivity: false,
+            tolerances: crate::calibrate::determined::Tolerances::default(),
         }
     }
 }
@@ -362,6 +397,9 @@ pub struct FreeCalibration {
     pub covariance: DMatrix<f64>,
     /// Which of [`Self::values`] were determined (with a σ).
     pub determined: Vec<bool>,
+    /// Per value, why it is not determined when its σ was too large for
+    /// its range ([`crate::calibrate::determined`]); such a value is 0.
+    pub undetermined: Vec<Option<crate::calibrate::determined::Undetermined>>,
     /// Warnings (design, rank, too few motions…).
     pub warnings: Vec<String>,
     /// The holdout check, when asked for.
@@ -471,11 +509,157 @@ pub fn calibrate_free(input: &FreeInput, opts: &FreeOptions) -> Result<FreeCalib
     if opts.holdout {
         return calibrate_with_holdout(input, opts);
     }
-    fit_all(input, opts, None)
+    fit_determined(input, opts, None)
+}
+
+/// [`fit_all`], then the determined-ness rule
+/// ([`crate::calibrate::determined`]) on every sensor value: a gyro scale
+/// or misalignment term whose σ is too large for its range is held at 0
+/// and the gyro refitted without it (repeated until every fitted term is
+/// determined); an undetermined accelerometer term or bias is an input
+/// error that names the term, its σ and what the attitudes lack — the
+/// accelerometer model's terms cannot be held one by one without changing
+/// the frame the fit defines.
+fn fit_determined(
+    input: &FreeInput,
+    opts: &FreeOptions,
+    which: Option<bool>,
+) -> Result<FreeCalibration> {
+    use crate::calibrate::model::ParamKind as P;
+    let mut mask = [true; gyro::N_PARAMS];
+    let mut held: Vec<(usize, crate::calibrate::determined::Undetermined)> = Vec::new();
+    loop {
+        let mut cal = fit_all(input, opts, which, mask)?;
+        let gs = cal
+            .gyro_bias
+            .as_ref()
+            .is_some_and(|b| b.g_sensitivity.is_some());
+        let kinds = sensor_param_kinds_with(cal.gyro_bias.is_some(), gs);
+        let mut new_gyro = false;
+        for (r, k) in kinds.iter().enumerate() {
+            if !cal.determined[r] {
+                continue;
+            }
+            let sigma = cal.covariance[(r, r)].max(0.0).sqrt();
+            let Some(u) = opts.tolerances.judge(*k, sigma) else {
+                continue;
+            };
+            match *k {
+                P::GyroScale(i) | P::GyroCross(i, _) => {
+                    let j = match *k {
+                        P::GyroCross(_, j) => j,
+                        _ => i,
+                    };
+                    mask[3 * i + j] = false;
+                    held.push((r, u));
+                    new_gyro = true;
+                }
+                _ => return Err(undetermined_design_error(input, *k, &u)),
+            }
+        }
+        if new_gyro && mask.iter().any(|&f| f) {
+            continue;
+        }
+        if new_gyro {
+            // Nothing of the gyro's scale and misalignment is determined:
+            // fit its bias only.
+            cal = fit_all(input, opts, which, mask)?;
+        }
+        hold_values(&mut cal, &held);
+        return Ok(cal);
+    }
+}
+
+/// Set the held values to 0 (and their covariance rows and columns), mark
+/// them undetermined with their verdicts, and keep the sensor errors in
+/// step.
+fn hold_values(
+    cal: &mut FreeCalibration,
+    held: &[(usize, crate::calibrate::determined::Undetermined)],
+) {
+    use crate::calibrate::model::ParamKind as P;
+    let gs = cal
+        .gyro_bias
+        .as_ref()
+        .is_some_and(|b| b.g_sensitivity.is_some());
+    let kinds = sensor_param_kinds_with(cal.gyro_bias.is_some(), gs);
+    cal.undetermined = vec![None; cal.values.len()];
+    for (r, u) in held {
+        let r = *r;
+        if let P::GyroScale(i) | P::GyroCross(i, _) = kinds[r] {
+            let j = match kinds[r] {
+                P::GyroCross(_, j) => j,
+                _ => i,
+            };
+            cal.errors.gyro.m[(i, j)] = 0.0;
+        }
+        cal.values[r].1 = 0.0;
+        cal.determined[r] = false;
+        cal.covariance.row_mut(r).fill(0.0);
+        cal.covariance.column_mut(r).fill(0.0);
+        cal.undetermined[r] = Some(u.clone());
+    }
+    if !held.is_empty() {
+        let names: Vec<&str> = held
+            .iter()
+            .map(|(r, _)| cal.values[*r].0.as_str())
+            .collect();
+        cal.warnings.push(format!(
+            "not determined by this session and held at 0 (not applied): {} — {}",
+            names.join(", "),
+            crate::calibrate::determined::needs(kinds[held[0].0])
+        ));
+    }
+}
+
+/// The input error for an accelerometer or bias term the attitudes do not
+/// determine: the term, its σ, and the axis gravity never came near.
+fn undetermined_design_error(
+    input: &FreeInput,
+    kind: crate::calibrate::model::ParamKind,
+    u: &crate::calibrate::determined::Undetermined,
+) -> Error {
+    let ax = ["x", "y", "z"];
+    let mut reach = [0.0f64; 3];
+    for p in &input.positions {
+        let f = p.accel.f_m_s2;
+        let n = f.norm();
+        if n > 0.0 {
+            for (i, r) in reach.iter_mut().enumerate() {
+                *r = r.max((f[i] / n).abs());
+            }
+        }
+    }
+    let (worst, w) = reach
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .map(|(i, &v)| (i, v))
+        .unwrap_or((0, 0.0));
+    Error::input(
+        Location::field("positions"),
+        format!(
+            "the static holds do not determine {}: {}; gravity came no closer to the {} axis              than {:.1}° ({} holds) — add holds with {} up and {} down, or spread the attitudes              over the sphere",
+            kind.name(),
+            u.reason,
+            ax[worst],
+            w.clamp(-1.0, 1.0).acos().to_degrees(),
+            input.positions.len(),
+            ax[worst],
+            ax[worst]
+        ),
+    )
 }
 
 /// `which`: `None` all; `Some(true)` the even positions and motions.
-fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result<FreeCalibration> {
+/// `gyro_mask`: which of the nine gyro scale and misalignment terms are
+/// fitted (the others held at 0).
+fn fit_all(
+    input: &FreeInput,
+    opts: &FreeOptions,
+    which: Option<bool>,
+    gyro_mask: [bool; gyro::N_PARAMS],
+) -> Result<FreeCalibration> {
     let g = input.gravity_m_s2;
     let all_acc: Vec<FreePosition> = input.positions.iter().map(|p| p.accel).collect();
     let train_idx: Vec<usize> = match which {
@@ -585,43 +769,49 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
             .collect();
         arw.sort_by(f64::total_cmp);
         let arw = arw.get(arw.len() / 2).copied().unwrap_or(0.0);
-        // The motions to use: this subset's, through the gate.
-        let mut kept = Vec::new();
-        let mut skipped = Vec::new();
-        for (mi, m) in input.motions.iter().enumerate() {
-            if let Some(even) = which {
-                if (mi % 2 == 0) != even {
-                    continue;
+        // The motions to use: this subset's, through the gate — first with
+        // the raw gyro (identity scale), then with the gyro calibrated by
+        // that first fit (below), so that a nominal scale far off does not
+        // reject real motions.
+        let candidates: Vec<(usize, gyro::Motion)> = input
+            .motions
+            .iter()
+            .enumerate()
+            .filter(|(mi, _)| which.is_none_or(|even| (mi % 2 == 0) == even))
+            .map(|(mi, m)| motion_of(m, &b, &gmat, &accel.params).map(|mo| (mi, mo)))
+            .collect::<Result<Vec<_>>>()?;
+        let gate = |a: &Matrix3<f64>| -> (Vec<usize>, Vec<(usize, f64)>) {
+            let mut kept = Vec::new();
+            let mut skipped = Vec::new();
+            for (mi, mo) in &candidates {
+                // A stretch whose gyro rotation misses the next hold's
+                // direction by more than MOTION_GATE_DEG was not recorded
+                // as a motion (a log of concatenated sections, a gap).
+                let miss = direction_miss(a, mo, &dirs);
+                if miss > MOTION_GATE_DEG.to_radians() {
+                    skipped.push((*mi, miss));
+                } else {
+                    kept.push(*mi);
                 }
             }
-            let mo = motion_of(m, &b, &gmat, &accel.params)?;
-            // A stretch whose raw gyro rotation misses the next hold's
-            // direction by more than MOTION_GATE_DEG was not recorded as a
-            // motion (a log of concatenated sections, a gap): not used.
-            let raw_err = raw_direction_miss(&mo, &dirs);
-            if raw_err > MOTION_GATE_DEG.to_radians() {
-                skipped.push(format!(
-                    "'{}' → '{}' ({:.1}°)",
-                    input.positions[m.from].label,
-                    input.positions[m.from + 1].label,
-                    raw_err.to_degrees()
-                ));
-                continue;
+            (kept, skipped)
+        };
+        let (mut kept, mut skipped) = gate(&Matrix3::identity());
+        // With too few motions through the raw gate, a first fit on the
+        // motions that miss by less than LOOSE_GATE_DEG gives the gyro
+        // scale the strict gate is then judged with.
+        let needed = gyro_mask.iter().filter(|&&f| f).count();
+        if 2 * kept.len() + 3 * input.turns.len() < needed + 1 && !candidates.is_empty() {
+            let loose: Vec<usize> = candidates
+                .iter()
+                .filter(|(_, mo)| {
+                    direction_miss(&Matrix3::identity(), mo, &dirs) <= LOOSE_GATE_DEG.to_radians()
+                })
+                .map(|(mi, _)| *mi)
+                .collect();
+            if 2 * loose.len() + 3 * input.turns.len() > needed {
+                kept = loose;
             }
-            motion_labels.push((
-                input.positions[m.from].label.clone(),
-                input.positions[m.from + 1].label.clone(),
-            ));
-            kept.push(mi);
-        }
-        if !skipped.is_empty() {
-            warnings.push(format!(
-                "{} of the stretches between consecutive holds are not used as motions: the raw gyro's \
-                 rotation over them misses the next hold's gravity direction by more than {MOTION_GATE_DEG}° \
-                 (a log of concatenated sections or a gap in the recording): {}",
-                skipped.len(),
-                skipped.join(", ")
-            ));
         }
         let earth_h = opts
             .latitude_rad
@@ -629,9 +819,10 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
         let turns_used = which.is_none();
         // The gyro fit's data for accelerometer parameters `ap` and bias
         // `bb` (rebuilt for the two-stage sensitivities below).
-        let make = |ap: &super::FreeAccelParams,
-                    bb: &Vector3<f64>,
-                    gg: &Matrix3<f64>|
+        let make_with = |kept: &[usize],
+                         ap: &super::FreeAccelParams,
+                         bb: &Vector3<f64>,
+                         gg: &Matrix3<f64>|
          -> Result<GyroData> {
             let d: Vec<Vector3<f64>> = all_acc
                 .iter()
@@ -666,19 +857,73 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
                 turns,
             })
         };
-        let data = make(&accel.params, &b, &gmat)?;
-        if data.motions.is_empty() && data.turns.is_empty() {
-            warnings.push(
-                "no motions between the static positions (the recording is not continuous) and no \
-                 known-angle turns: the gyro scale and misalignment are not observable and stay \
-                 uncorrected; only the gyro bias is estimated"
-                    .into(),
-            );
-        } else {
-            let mut gf = gyro::fit(&data, [true; gyro::N_PARAMS])?;
-            if gf.rank < gyro::N_PARAMS {
+        let mut data = make_with(&kept, &accel.params, &b, &gmat)?;
+        let fit_mask = |data: &GyroData| -> Result<Option<gyro::FreeGyroCalibration>> {
+            if gyro_mask.iter().all(|&f| !f) || (data.motions.is_empty() && data.turns.is_empty()) {
+                return Ok(None);
+            }
+            gyro::fit(data, gyro_mask).map(Some)
+        };
+        let mut first = fit_mask(&data);
+        // Re-gate with the calibrated gyro and refit while the set of
+        // motions changes (a few rounds at most).
+        for _ in 0..4 {
+            let Ok(Some(gf)) = &first else {
+                break;
+            };
+            let (k2, s2) = gate(&gf.a());
+            if k2 == kept {
+                skipped = s2;
+                break;
+            }
+            kept = k2;
+            skipped = s2;
+            data = make_with(&kept, &accel.params, &b, &gmat)?;
+            first = fit_mask(&data);
+        }
+        if !skipped.is_empty() {
+            let listed: Vec<String> = skipped
+                .iter()
+                .map(|(mi, miss)| {
+                    let m = &input.motions[*mi];
+                    format!(
+                        "'{}' → '{}' ({:.1}°)",
+                        input.positions[m.from].label,
+                        input.positions[m.from + 1].label,
+                        miss.to_degrees()
+                    )
+                })
+                .collect();
+            warnings.push(format!(
+                "{} of {} stretches between consecutive holds are not used as motions: the gyro's \
+                 rotation over them (calibrated by a first fit where one was possible) misses the \
+                 next hold's gravity direction by more than {MOTION_GATE_DEG}° (a log of concatenated \
+                 sections or a gap in the recording; if most are rejected, a gyro scale or unit far \
+                 off): {}",
+                skipped.len(),
+                candidates.len(),
+                listed.join(", ")
+            ));
+        }
+        let make = |ap: &super::FreeAccelParams,
+                    bb: &Vector3<f64>,
+                    gg: &Matrix3<f64>|
+         -> Result<GyroData> { make_with(&kept, ap, bb, gg) };
+        let first = first.map_err(|e| gate_error(e, &skipped, candidates.len()))?;
+        if first.is_none() {
+            if gyro_mask.iter().any(|&f| f) {
+                warnings.push(
+                    "no motions between the static positions (the recording is not continuous) and no \
+                     known-angle turns: the gyro scale and misalignment are not observable and stay \
+                     uncorrected; only the gyro bias is estimated"
+                        .into(),
+                );
+            }
+        } else if let Some(mut gf) = first {
+            let n_fit = gyro_mask.iter().filter(|&&f| f).count();
+            if gf.rank < n_fit {
                 warnings.push(format!(
-                    "the gyro residuals determine only {} of the 9 gyro scale and misalignment \
+                    "the gyro residuals determine only {} of the {n_fit} gyro scale and misalignment \
                      terms: the motions (or turns) do not rotate about all three axes",
                     gf.rank
                 ));
@@ -699,6 +944,16 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
                 .collect();
             gyro_fit = Some(gf);
         }
+        motion_labels = kept
+            .iter()
+            .map(|&mi| {
+                let m = &input.motions[mi];
+                (
+                    input.positions[m.from].label.clone(),
+                    input.positions[m.from + 1].label.clone(),
+                )
+            })
+            .collect();
         gyro_data = Some(data);
     }
     let (errors, values, covariance, determined) = sensor_form(
@@ -717,6 +972,7 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
         turn_angles_rad,
         errors,
         values,
+        undetermined: vec![None; determined.len()],
         covariance,
         determined,
         warnings,
@@ -725,7 +981,7 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
 }
 
 fn calibrate_with_holdout(input: &FreeInput, opts: &FreeOptions) -> Result<FreeCalibration> {
-    let mut cal = fit_all(input, opts, Some(true))?;
+    let mut cal = fit_determined(input, opts, Some(true))?;
     let g = input.gravity_m_s2;
     let test_idx: Vec<usize> = subset(&(0..input.positions.len()).collect::<Vec<_>>(), false);
     if test_idx.is_empty() {
@@ -744,7 +1000,7 @@ fn calibrate_with_holdout(input: &FreeInput, opts: &FreeOptions) -> Result<FreeC
             // The held-out motions get the same corrections (bias,
             // g-sensitivity) and the same gate as the fitted ones.
             let mo = motion_of(m, &b.bias_rad_s, &g, &cal.accel.params)?;
-            if raw_direction_miss(&mo, &data.directions) > MOTION_GATE_DEG.to_radians() {
+            if direction_miss(&gf.a(), &mo, &data.directions) > MOTION_GATE_DEG.to_radians() {
                 continue;
             }
             test_motions.push((
@@ -789,8 +1045,8 @@ struct CrossBlocks {
 
 /// The angle (rad) by which the uncalibrated gyro (`A = I`) misses the
 /// end hold's direction over motion `mo`: the [`MOTION_GATE_DEG`] test.
-fn raw_direction_miss(mo: &gyro::Motion, dirs: &[Vector3<f64>]) -> f64 {
-    let r = gyro::motion_rotation(&Matrix3::identity(), mo);
+fn direction_miss(a: &Matrix3<f64>, mo: &gyro::Motion, dirs: &[Vector3<f64>]) -> f64 {
+    let r = gyro::motion_rotation(a, mo);
     let p = r.transpose() * dirs[mo.from];
     let to = dirs[mo.to];
     p.cross(&to).norm().atan2(p.dot(&to))
