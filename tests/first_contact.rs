@@ -33,11 +33,7 @@ fn ok(c: &mut Command) -> (String, String) {
 
 fn simulate(dir: &Path, args: &[&str]) -> PathBuf {
     let out = dir.join("ds");
-    ok(strapcal()
-        .arg("simulate")
-        .args(args)
-        .arg("--out")
-        .arg(&out));
+    ok(strapcal().arg("simulate").args(args).arg("--out").arg(&out));
     out
 }
 
@@ -92,7 +88,9 @@ fn consumer_six_position_holds_the_gyro_scale() {
         assert!((u["sigma_limit"].as_f64().unwrap() - 0.01).abs() < 1e-12);
         assert!(u["reason"].as_str().unwrap().contains("turn"), "{p}");
         // The bias is determined.
-        assert!(param(&cal, &format!("gyro.bias.{a}")).get("determined").is_none());
+        assert!(param(&cal, &format!("gyro.bias.{a}"))
+            .get("determined")
+            .is_none());
     }
     for c in ["xy", "xz", "yx", "yz", "zx", "zy"] {
         assert_eq!(param(&cal, &format!("gyro.cross.{c}"))["determined"], false);
@@ -116,7 +114,11 @@ fn consumer_six_position_holds_the_gyro_scale() {
     let corrected = strapcal::dataset::load(&out, &Default::default()).unwrap();
     let bias: Vec<f64> = ["x", "y", "z"]
         .iter()
-        .map(|a| param(&cal, &format!("gyro.bias.{a}"))["value"].as_f64().unwrap())
+        .map(|a| {
+            param(&cal, &format!("gyro.bias.{a}"))["value"]
+                .as_f64()
+                .unwrap()
+        })
         .collect();
     for (r, c) in raw.averages().iter().zip(corrected.averages()) {
         for i in 0..3 {
@@ -142,7 +144,11 @@ fn consumer_six_position_holds_the_gyro_scale() {
     let lines = json["lines"].as_array().unwrap();
     let scale: Vec<&Value> = lines
         .iter()
-        .filter(|l| l["parameter"].as_str().is_some_and(|n| n.starts_with("gyro.scale")))
+        .filter(|l| {
+            l["parameter"]
+                .as_str()
+                .is_some_and(|n| n.starts_with("gyro.scale"))
+        })
         .collect();
     assert_eq!(scale.len(), 3, "{json}");
     for l in scale {
@@ -157,7 +163,9 @@ fn consumer_six_position_holds_the_gyro_scale() {
 #[test]
 fn free_fixture_on_planar_holds_names_the_missing_axis() {
     use nalgebra::Vector3;
-    use strapcal::calibrate::free::fixture::{calibrate_free, FreeInput, FreeOptions, PositionData};
+    use strapcal::calibrate::free::fixture::{
+        calibrate_free, FreeInput, FreeOptions, PositionData,
+    };
     use strapcal::calibrate::free::FreePosition;
     let g = 9.80665;
     let sem = Vector3::repeat(2e-4);
@@ -199,7 +207,8 @@ fn free_fixture_on_planar_holds_names_the_missing_axis() {
                 // Held terms are allowed; a determined term with σ above its
                 // range is not.
                 let t = opts.tolerances;
-                let kinds = strapcal::calibrate::free::fixture::sensor_param_kinds_with(false, false);
+                let kinds =
+                    strapcal::calibrate::free::fixture::sensor_param_kinds_with(false, false);
                 for (r, k) in kinds.iter().enumerate() {
                     if c.determined[r] {
                         let s = c.covariance[(r, r)].sqrt();
@@ -233,7 +242,9 @@ fn xsens_from_imu_tk_initial_guesses() {
                 format!("counts_scale = {s_gyro:e}")
             } else if l.starts_with("counts_scale = 2.4154") {
                 format!("counts_scale = {s_acc:e}")
-            } else if let Some(rest) = l.strip_prefix("file = \"../../../../../shared/external/imutk_xsens/") {
+            } else if let Some(rest) =
+                l.strip_prefix("file = \"../../../../../shared/external/imutk_xsens/")
+            {
                 format!("file = \"{}/{rest}", ext.display())
             } else {
                 l.to_string()
@@ -280,10 +291,14 @@ fn xsens_from_imu_tk_initial_guesses() {
             }
         }
         let b = nalgebra::Vector3::from_fn(|i, _| {
-            param(cal, &format!("{triad}.bias.{}", ax[i]))["value"].as_f64().unwrap()
+            param(cal, &format!("{triad}.bias.{}", ax[i]))["value"]
+                .as_f64()
+                .unwrap()
         });
         let sb = nalgebra::Vector3::from_fn(|i, _| {
-            param(cal, &format!("{triad}.bias.{}", ax[i]))["sigma"].as_f64().unwrap()
+            param(cal, &format!("{triad}.bias.{}", ax[i]))["sigma"]
+                .as_f64()
+                .unwrap()
         });
         let inv = m.try_inverse().unwrap();
         (inv * s, inv * b, sig, sb)
@@ -295,14 +310,22 @@ fn xsens_from_imu_tk_initial_guesses() {
             for j in 0..3 {
                 let d = (gb[(i, j)] - ga[(i, j)]).abs() / sg;
                 if sig[(i, j)] > 0.0 {
-                    assert!(d <= 0.1 * sig[(i, j)], "{triad} ({i},{j}): {d} vs σ {}", sig[(i, j)]);
+                    assert!(
+                        d <= 0.1 * sig[(i, j)],
+                        "{triad} ({i},{j}): {d} vs σ {}",
+                        sig[(i, j)]
+                    );
                 } else {
                     // Terms zero by the frame's definition.
                     assert!(d < 1e-9, "{triad} ({i},{j}): {d}");
                 }
             }
             let d = (hb[i] - ha[i]).abs();
-            assert!(d <= 0.1 * sbias[i], "{triad} bias {i}: {d} vs σ {}", sbias[i]);
+            assert!(
+                d <= 0.1 * sbias[i],
+                "{triad} bias {i}: {d} vs σ {}",
+                sbias[i]
+            );
         }
     }
 }

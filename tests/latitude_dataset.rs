@@ -187,7 +187,14 @@ fn units_auto_follow_the_magnitude_and_the_grade() {
             .to_string()
     };
     assert!(line(&out, "gyro.bias.x").ends_with("deg/s"), "{out}");
-    assert!(line(&out, "gyro.scale.x").ends_with('%'), "{out}");
+    // (The gyro scale of a tumble without rotations is not determined at
+    // MEMS grade — σ ≈ 4 % against a 1 % limit — so the accelerometer's
+    // scale carries the unit check.)
+    assert!(
+        line(&out, "gyro.scale.x").contains("NOT DETERMINED"),
+        "{out}"
+    );
+    assert!(line(&out, "accel.scale.x").ends_with('%'), "{out}");
     let (_, out, _) = run(&[
         "calibrate",
         "data/sim/industrial-mems/tumble-24",
@@ -199,7 +206,7 @@ fn units_auto_follow_the_magnitude_and_the_grade() {
         "nav",
     ]);
     assert!(line(&out, "gyro.bias.x").ends_with("deg/h"), "{out}");
-    assert!(line(&out, "gyro.scale.x").ends_with("ppm"), "{out}");
+    assert!(line(&out, "accel.scale.x").ends_with("ppm"), "{out}");
     // A declared grade decides: navigation → °/h whatever the vibration.
     let (_, out, _) = run(&[
         "inspect",

@@ -38,7 +38,6 @@
 //!    and not at the curve's last point (a curve still falling there has
 //!    not reached its minimum).
 
-use super::edf::NoiseType;
 use super::{AllanCurve, AllanPoint, Sensor};
 use serde::Serialize;
 
@@ -593,16 +592,6 @@ pub fn upper_bound(kind: TermKind, curve: &AllanCurve) -> Option<f64> {
         .filter(|p| p.ci_high > 0.0 && p.ci_high.is_finite())
         .map(|p| kind.coefficient_from_line(p.ci_high / p.tau_s.powf(kind.slope())))
         .min_by(|a, b| a.total_cmp(b))
-}
-
-/// The noise type a point's EDF assumed, as the IMU term name.
-pub fn noise_label(n: NoiseType) -> &'static str {
-    match n {
-        NoiseType::WhitePm => "white PM (quantisation)",
-        NoiseType::WhiteFm => "white FM (random walk of angle/velocity)",
-        NoiseType::FlickerFm => "flicker FM (bias instability)",
-        NoiseType::RandomWalkFm => "random-walk FM (rate random walk)",
-    }
 }
 
 /// Compact number formatting for messages (4 significant digits).

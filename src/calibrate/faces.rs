@@ -84,7 +84,7 @@ pub fn check(procedure: &Procedure, averages: &[StepAverage]) -> Result<()> {
         return Err(Error::input(
             Location::field("procedure"),
             format!(
-                "procedure '{}' has free positions without declared faces: the table fixture needs declared faces (a procedure with a face per step); calibrate such a session with --fixture free",
+                "procedure '{}' has free positions without declared faces: the table fixture needs declared faces (a procedure with a face per step); calibrate such a session with the free fixture",
                 procedure.name
             ),
         ));

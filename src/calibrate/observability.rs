@@ -4,8 +4,9 @@
 //! the residual noise), σ and correlations.
 //!
 //! The *structure* (rank, held parameters) is computed at the prior (zero
-//! errors, nominal attitudes), as in the method (`docs/method.md`)' observability table:
-//! it is a property of the procedure, not of one noisy session. Columns of
+//! errors, nominal attitudes), as in the observability table of the method
+//! (`docs/method.md`): it is a property of the procedure, not of one noisy
+//! session. Columns of
 //! the weighted Jacobian are scaled to unit norm; the rank counts singular
 //! values above `RANK_TOL` × the largest. Parameters are taken greedily in
 //! the order of [`super::model::ParamKind::keep_priority`] (biases first), each kept when it

@@ -78,7 +78,7 @@ pub fn combine_sessions(mut sessions: Vec<Dataset>) -> Result<Dataset> {
             return Err(Error::input(
                 Location::file(&ds.manifest_path).with_field("procedure"),
                 format!(
-                    "procedure '{}' has free positions without declared faces: the table fixture needs declared faces (a procedure with a face per step); calibrate such a session with --fixture free",
+                    "procedure '{}' has free positions without declared faces: the table fixture needs declared faces (a procedure with a face per step); calibrate such a session with the free fixture",
                     ds.procedure.name
                 ),
             ));

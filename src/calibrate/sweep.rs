@@ -477,22 +477,6 @@ fn harmonic_of(fit: &HarmonicFit, cov_cal: Option<&DMatrix<f64>>, implied: Impli
     }
 }
 
-/// Weighted first-harmonic fit of `errors_rad` at `headings_rad` with 1σ
-/// `sigmas_rad` (unit weights when `None`), its implied errors read with
-/// the bias-only approximation. `None` with fewer than 4 points or
-/// headings that do not span a harmonic.
-pub fn first_harmonic(
-    headings_rad: &[f64],
-    errors_rad: &[f64],
-    sigmas_rad: Option<&[f64]>,
-    site: &Site,
-    estimator: Estimator,
-) -> Option<Harmonic> {
-    let fit = fit_harmonic(headings_rad, errors_rad, sigmas_rad)?;
-    let implied = implied_bias_only(&fit, site, estimator);
-    Some(harmonic_of(&fit, None, implied))
-}
-
 /// How the "after" curve is produced.
 pub enum After<'a> {
     /// No calibration.

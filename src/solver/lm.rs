@@ -48,7 +48,7 @@
 //! method", IMM-REP-1999-05, DTU). λ starts at 10⁻³ (Nielsen's τ for unit
 //! columns) and is kept ≥ 10⁻³² so that it never underflows.
 //!
-//! # Termination (the defaults are those of the calibration fit, `crate::fit`)
+//! # Termination (the defaults are those of the calibration fit, `crate::calibrate::problem`)
 //! * [`Termination::SmallStep`]: an accepted step with
 //!   `‖z‖∞ ≤ step_tol·(1 + ‖D x‖∞)` (default 10⁻⁹, scaled coordinates);
 //!   or a *rejected* step that small while λ ≤ 1, i.e. the Gauss–Newton
