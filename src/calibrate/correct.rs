@@ -114,6 +114,10 @@ pub fn corrected_dataset(
         format_version: crate::dataset::manifest::FORMAT_VERSION,
         imu: format!("{} (corrected)", m.imu),
         imu_grade: m.imu_grade.clone(),
+        serial: m.serial.clone(),
+        model: m.model.clone(),
+        lot: m.lot.clone(),
+        conditions: m.conditions.clone(),
         site: SiteSpec {
             name: m.site.name.clone(),
             latitude: ds

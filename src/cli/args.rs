@@ -231,3 +231,34 @@ pub enum FixtureArg {
     /// flags it, or when the procedure declares no faces.
     Auto,
 }
+
+/// The database option every recording command shares.
+#[derive(Debug, Clone, clap::Args)]
+pub struct DbArgs {
+    /// Records database: a SQLite path, sqlite:PATH, or postgres://… (default: env STRAPCAL_DB).
+    #[arg(long)]
+    pub db: Option<String>,
+}
+
+impl DbArgs {
+    /// The target, required.
+    pub fn target(&self) -> strapcal::error::Result<strapcal::records::Target> {
+        strapcal::records::Target::from_option_or_env(self.db.as_deref(), "db")?.ok_or_else(|| {
+            strapcal::error::Error::input(
+                strapcal::error::Location::argument("db"),
+                "no records database: pass --db PATH|URL or set STRAPCAL_DB",
+            )
+        })
+    }
+}
+
+
+/// What a recording did, in one line for stderr.
+pub fn recorded_line(r: strapcal::records::Inserted) -> String {
+    match r {
+        strapcal::records::Inserted::New(id) => format!("recorded as record {id}"),
+        strapcal::records::Inserted::Existing(id) => {
+            format!("already recorded as record {id} (same dataset and command): nothing new")
+        }
+    }
+}

@@ -72,6 +72,11 @@ pub struct Args {
     /// others.
     #[arg(long)]
     pub holdout: bool,
+    /// Record the run in the records database (--db or STRAPCAL_DB; table fixture).
+    #[arg(long)]
+    pub record: bool,
+    #[command(flatten)]
+    pub db: args::DbArgs,
 }
 
 /// Run `strapcal calibrate`.
@@ -105,6 +110,12 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         ensure_not_input(out, &inputs, "out")?;
     }
     use args::FixtureArg;
+    if a.record && a.fixture != FixtureArg::Table {
+        return Err(strapcal::error::Error::input(
+            strapcal::error::Location::argument("record"),
+            "--record records table-fixture calibrations (--fixture table) in this version",
+        ));
+    }
     if a.fixture == FixtureArg::Table && a.holdout {
         return Err(strapcal::error::Error::input(
             strapcal::error::Location::argument("holdout"),
@@ -205,11 +216,32 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     let file =
         CalibrationFile::from_result(&cal, &ds.manifest.imu, &ds.procedure.name, &ds.fingerprint);
     let json = file.to_json()?;
+    let unit_doc = || {
+        CalibrateDoc::new(file.clone(), &cal, warnings.clone())
+            .with_misfit(misfit.clone())
+            .with_unit(&ds.manifest)
+    };
+    if a.record {
+        let key = strapcal::records::batch::unit_key(&strapcal::records::batch::UnitOptions {
+            model: mopts,
+            latitude_deg: a.latitude_deg,
+            max_iters: a.max_iters,
+            strict: a.checks.strict,
+        });
+        let r = strapcal::records::record_calibration(
+            &a.db.target()?,
+            &unit_doc(),
+            &ds.manifest,
+            key,
+            crate::cli::output::command_line(),
+        )?;
+        eprintln!("{}", args::recorded_line(r));
+    }
     if let Some(out) = &a.out {
         write_atomic(out, json.as_bytes(), "out")?;
     }
     if a.json {
-        let mut doc = CalibrateDoc::new(file, &cal, warnings).with_misfit(misfit);
+        let mut doc = unit_doc();
         doc.fixture_choice = choice;
         print!("{}", to_json(&doc)?);
     } else {

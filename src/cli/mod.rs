@@ -9,15 +9,19 @@ use strapcal::error::Result;
 pub mod allan;
 pub mod apply;
 pub mod args;
+pub mod batch;
 pub mod budget;
 pub mod calibrate;
 pub mod calibrate_free;
+pub mod history;
 pub mod inspect;
 pub mod latitude;
+pub mod lot;
 pub mod output;
 pub mod plan;
 pub mod procedure;
 pub mod qualify;
+pub mod records;
 pub mod report;
 pub mod simulate;
 pub mod sweep;
@@ -62,6 +66,14 @@ pub enum Command {
     Plan(plan::Args),
     /// One report per calibration run: summary, provenance, data quality, calibration, Fig. 3 (HTML, Markdown, JSON, PDF).
     Report(report::Args),
+    /// The records database: apply its migrations, list its records.
+    Records(records::Args),
+    /// Every recorded calibration of one unit: values with U (k = 2), changes, z, drift per year, flags.
+    History(history::Args),
+    /// Lot qualification from the records: verdicts, yield, mean/SD/Cpk per parameter, outliers.
+    Lot(lot::Args),
+    /// Calibrate (and record) every dataset of a list on worker threads; resumable, shardable.
+    Batch(batch::Args),
 }
 
 /// Run a parsed command line.
@@ -83,6 +95,10 @@ fn run_command(cli: Cli) -> Result<()> {
         Command::Sweep(a) => sweep::run(&a, cli.quiet),
         Command::Plan(a) => plan::run(&a),
         Command::Report(a) => report::run(&a, cli.quiet),
+        Command::Records(a) => records::run(&a),
+        Command::History(a) => history::run(&a),
+        Command::Lot(a) => lot::run(&a),
+        Command::Batch(a) => batch::run(&a, cli.quiet),
     }
 }
 

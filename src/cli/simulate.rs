@@ -106,6 +106,137 @@ pub struct Args {
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
+    /// Simulate a lot of N units into --out (unit-0001 …, serials LOTNAME-0001 …), each its own instance of the preset.
+    #[arg(long, requires = "lot_name")]
+    pub lot: Option<usize>,
+    /// The lot's name (the serials' prefix, the manifests' `lot`).
+    #[arg(long, requires = "lot")]
+    pub lot_name: Option<String>,
+    /// Lots: sessions per unit (unit-0001-s1, -s2, …).
+    #[arg(long, default_value_t = 1)]
+    pub sessions: usize,
+    /// Lots: days between a unit's sessions.
+    #[arg(long, default_value_t = 90.0)]
+    pub interval_days: f64,
+    /// Lots: 1σ drift per year of every bias, in multiples of the preset's bias instability (0: none).
+    #[arg(long, default_value_t = 0.0)]
+    pub drift_per_year: f64,
+    /// Lots: date of every unit's first session (RFC 3339).
+    #[arg(long, default_value = "2024-01-01T00:00:00Z")]
+    pub lot_start: String,
+}
+
+/// `strapcal simulate --lot --json` output.
+#[derive(Debug, Serialize)]
+struct LotDoc {
+    out_dir: PathBuf,
+    lot: String,
+    preset: String,
+    procedure: String,
+    seed: u64,
+    datasets: Vec<LotDatasetDoc>,
+}
+
+#[derive(Debug, Serialize)]
+struct LotDatasetDoc {
+    folder: String,
+    serial: String,
+    session: usize,
+    date: Option<String>,
+    instance_seed: Option<u64>,
+}
+
+/// `--lot N`: one dataset per unit and session under `out`.
+fn run_lot(a: &Args, n: usize, cfg: &SimConfig, source: &ImuSource, out: &Path, quiet: bool) -> Result<()> {
+    let ImuSource::Preset(preset) = source else {
+        return Err(Error::input(
+            Location::argument("imu"),
+            "--lot draws every unit from a preset: give a preset, not an instance",
+        ));
+    };
+    if cfg.procedure_ref.path.is_some() {
+        return Err(Error::input(
+            Location::argument("procedure"),
+            "--lot takes a shipped procedure (its name), not a procedure file",
+        ));
+    }
+    if n == 0 || a.sessions == 0 {
+        return Err(Error::input(
+            Location::argument(if n == 0 { "lot" } else { "sessions" }),
+            "expected at least 1",
+        ));
+    }
+    if !(a.interval_days.is_finite() && a.interval_days >= 0.0) {
+        return Err(Error::input(Location::argument("interval_days"), "expected a finite number of days >= 0"));
+    }
+    if !(a.drift_per_year.is_finite() && a.drift_per_year >= 0.0) {
+        return Err(Error::input(Location::argument("drift_per_year"), "expected a finite multiple >= 0"));
+    }
+    let start = strapcal::dataset::conditions::Timestamp::parse(&a.lot_start)
+        .map_err(|m| Error::input(Location::argument("lot_start"), m))?;
+    let spec = strapcal::simulate::lot::LotSpec {
+        name: a.lot_name.clone().unwrap_or_default(),
+        units: n,
+        sessions: a.sessions,
+        interval_days: a.interval_days,
+        drift_per_year: a.drift_per_year,
+        start_unix_s: start.unix_s().floor() as i64,
+        seed: a.seed,
+        model: preset.name.clone(),
+    };
+    let sessions = strapcal::simulate::lot::sessions(cfg, preset, &spec);
+    if out.exists() && !a.force && std::fs::read_dir(out).map(|mut d| d.next().is_some()).unwrap_or(false) {
+        return Err(Error::input(
+            Location::argument("out"),
+            format!("{} is not empty (use --force to replace its unit folders)", out.display()),
+        ));
+    }
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let pb = progress_bar(sessions.len() as u64, "simulating lot", quiet);
+    let mut docs = Vec::new();
+    for (i, s) in sessions.iter().enumerate() {
+        let extra = vec![("README.md".to_string(), readme(&s.config).into_bytes())];
+        write_dataset(&s.config, &out.join(&s.folder), a.force, &[], &extra, &mut |_| {})?;
+        pb.set_position(i as u64 + 1);
+        docs.push(LotDatasetDoc {
+            folder: s.folder.clone(),
+            serial: s.serial.clone(),
+            session: s.session,
+            date: s
+                .config
+                .identity
+                .conditions
+                .as_ref()
+                .and_then(|c| c.date.as_ref())
+                .map(|d| d.as_str().to_string()),
+            instance_seed: s.config.imu.instance_seed,
+        });
+    }
+    pb.finish_and_clear();
+    if a.json {
+        print!(
+            "{}",
+            to_json(&LotDoc {
+                out_dir: out.to_path_buf(),
+                lot: spec.name.clone(),
+                preset: preset.name.clone(),
+                procedure: cfg.procedure.name.clone(),
+                seed: a.seed,
+                datasets: docs,
+            })?
+        );
+    } else {
+        println!(
+            "wrote lot {} ({} units × {} session(s) of {}, preset {}) to {}",
+            spec.name,
+            n,
+            a.sessions,
+            cfg.procedure.name,
+            preset.name,
+            out.display()
+        );
+    }
+    Ok(())
 }
 
 /// `strapcal simulate --json` output.
@@ -387,6 +518,9 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         heading_error_sigma_rad: heading_error_arcsec * RAD_PER_ARCSEC,
         placement_error_sigma_rad: placement_error_deg.to_radians(),
     };
+    if let Some(n) = a.lot {
+        return run_lot(a, n, &cfg, &source, out, quiet);
+    }
     let total = total_samples(&cfg)?;
     check_size(total, cfg.gzip, out, a.allow_large)?;
     let mut inputs: Vec<&Path> = Vec::new();

@@ -28,6 +28,11 @@
 //! # path = "my-procedure.toml"
 //! # up = "+y"                # optional: re-orient a one-face procedure
 //!
+//! # serial = "SN-0042"       # optional identity (top level, before the tables):
+//! # model = "ADIS16405"      # serial, model, lot
+//! # [conditions]             # optional: date (RFC 3339), temperature_c,
+//! # date = "2024-03-01T09:30:00Z"  # operator, station
+//!
 //! [gyro]
 //! output = "rate"            # rate | increment
 //! unit = "deg/h"             # rate: deg/h, deg/s, rad/s; increment: rad, deg, arcsec
@@ -82,6 +87,20 @@ pub struct Manifest {
     /// 10 % of gravity for the accelerometer.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub imu_grade: Option<String>,
+    /// The unit's serial number (optional; the key of its history in the
+    /// records database, [`crate::dataset::conditions`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub serial: Option<String>,
+    /// The unit's model or part number (optional).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model: Option<String>,
+    /// The production or qualification lot (optional).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lot: Option<String>,
+    /// When, by whom, on which station and at which temperature the data
+    /// were taken (optional).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub conditions: Option<crate::dataset::conditions::Conditions>,
     /// Where the recording was made.
     pub site: SiteSpec,
     /// The procedure run on the table.

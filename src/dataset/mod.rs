@@ -21,6 +21,7 @@
 
 pub mod accumulate;
 pub mod averages_csv;
+pub mod conditions;
 mod continuous;
 mod decode;
 pub mod detect;

@@ -104,6 +104,10 @@ pub struct CalibrateDoc {
     /// otherwise).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fixture_choice: Option<FixtureChoice>,
+    /// The unit's identity and conditions from the manifest (`serial`,
+    /// `model`, `lot`, `conditions`; omitted when it declares none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub unit: Option<crate::dataset::conditions::UnitIdentity>,
 }
 
 /// What `calibrate --fixture auto` chose.
@@ -269,7 +273,14 @@ impl CalibrateDoc {
             max_residual_step: cal.statistics.max_residual_step.clone(),
             misfit: None,
             fixture_choice: None,
+            unit: None,
         }
+    }
+
+    /// With the identity and conditions the session's manifest declares.
+    pub fn with_unit(mut self, manifest: &crate::dataset::manifest::Manifest) -> Self {
+        self.unit = crate::dataset::conditions::UnitIdentity::of(manifest);
+        self
     }
 
     /// With the misfit check.

@@ -296,6 +296,27 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
                 .unwrap_or_else(|| "not recorded in the inputs".into()),
         ),
     ];
+    if let Some(u) = &p.unit {
+        for (name, v) in [("Serial", &u.serial), ("Model", &u.model), ("Lot", &u.lot)] {
+            if let Some(v) = v {
+                k.push(kv(name, v.clone()));
+            }
+        }
+        if let Some(c) = &u.conditions {
+            if let Some(d) = &c.date {
+                k.push(kv("Data taken", d.as_str().to_string()));
+            }
+            if let Some(t) = c.temperature_c {
+                k.push(kv("Temperature", format!("{t} °C")));
+            }
+            if let Some(o) = &c.operator {
+                k.push(kv("Operator", o.clone()));
+            }
+            if let Some(s) = &c.station {
+                k.push(kv("Station", s.clone()));
+            }
+        }
+    }
     if let Some(f) = &p.calibration_file {
         k.push(kv(
             "Calibration file",

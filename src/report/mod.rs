@@ -268,6 +268,10 @@ pub struct Provenance {
     pub model: Option<String>,
     /// The IMU's grade, when an input records it (none does today).
     pub grade: Option<String>,
+    /// The unit's identity and conditions from the primary dataset's
+    /// manifest (omitted when it declares none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub unit: Option<crate::dataset::conditions::UnitIdentity>,
     /// Every dataset.
     pub datasets: Vec<DatasetRef>,
     /// The calibration file.
@@ -560,7 +564,9 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
                     .flat_map(|s| s.dataset.all_warnings())
                     .collect();
                 warnings.extend(misfit.warning());
-                CalibrateDoc::new(file.clone(), result, warnings).with_misfit(misfit)
+                CalibrateDoc::new(file.clone(), result, warnings)
+                    .with_misfit(misfit)
+                    .with_unit(&combined.manifest)
             }),
             file: None,
             residuals: Some(residuals(result)),
@@ -620,6 +626,7 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
         imu: imu.clone(),
         model: cal_file.map(|c| c.model.to_string()),
         grade: None,
+        unit: primary.and_then(|d| crate::dataset::conditions::UnitIdentity::of(&d.manifest)),
         datasets,
         calibration_file: inp.calibration.as_ref().map(|c| FileRef {
             path: c.path().to_path_buf(),

@@ -76,6 +76,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 pub mod handheld;
+pub mod lot;
 
 /// Dwell of a static step when neither the procedure nor the config gives one, s.
 pub const DEFAULT_DWELL_S: f64 = 60.0;
@@ -144,6 +145,9 @@ pub struct SimConfig {
     /// random attitudes with motions between them, one continuous log.
     /// `None`: the procedure's steps on a table.
     pub handheld: Option<handheld::Handheld>,
+    /// The unit's identity and conditions written to the manifest
+    /// (`serial`, `model`, `lot`, `[conditions]`; empty by default).
+    pub identity: crate::dataset::conditions::UnitIdentity,
 }
 
 /// Gravity accepted by `--gravity-m-s2`, m/s² (wide enough for any
@@ -178,6 +182,7 @@ impl SimConfig {
             output: OutputKind::Rate,
             gzip: false,
             handheld: None,
+            identity: Default::default(),
         }
     }
 
@@ -200,6 +205,7 @@ impl SimConfig {
             output: t.output,
             gzip: t.gzip,
             handheld: t.handheld.as_ref().map(|h| h.config()),
+            identity: Default::default(),
         })
     }
 
@@ -1255,6 +1261,10 @@ pub fn manifest(cfg: &SimConfig, files: &[(String, String)]) -> Manifest {
         format_version: FORMAT_VERSION,
         imu: cfg.imu.name.clone(),
         imu_grade: None,
+        serial: cfg.identity.serial.clone(),
+        model: cfg.identity.model.clone(),
+        lot: cfg.identity.lot.clone(),
+        conditions: cfg.identity.conditions.clone(),
         site: SiteSpec {
             name: cfg.site_name.clone(),
             latitude: Some(format!("{}", cfg.latitude_rad.to_degrees())),

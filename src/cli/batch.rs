@@ -1,0 +1,118 @@
+//! `strapcal batch LIST`: a table calibration of every dataset in LIST on
+//! `--jobs` worker threads, each recorded with `--record`, continuing past
+//! failed units (listed at the end; exit 1 if any failed), skipping units
+//! recorded before (resumable), `--shard I/N` for a deterministic share by
+//! serial (`strapcal::records::batch`, `docs/scale.md`).
+
+use crate::cli::output::progress_bar;
+use std::path::PathBuf;
+use strapcal::calibrate::model::{LatitudeMode, ModelKind, ModelOptions};
+use strapcal::error::{Error, Result};
+use strapcal::io::json::to_json;
+use strapcal::records::batch::{datasets, run as run_batch, Shard, UnitOptions};
+
+/// Arguments of `strapcal batch`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// A folder of dataset folders, or a text file listing dataset paths (one a line).
+    pub list: PathBuf,
+    /// Worker threads.
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Take shard I of N (0-based), by serial.
+    #[arg(long)]
+    pub shard: Option<Shard>,
+    /// Record every unit in the database (--db or STRAPCAL_DB).
+    #[arg(long)]
+    pub record: bool,
+    #[command(flatten)]
+    pub db: crate::cli::args::DbArgs,
+    /// Sensor-error model: bias-scale or full.
+    #[arg(long, default_value = "bias-scale")]
+    pub model: ModelKind,
+    /// Also fit the gyro g-sensitivity.
+    #[arg(long)]
+    pub g_sensitivity: bool,
+    /// Site latitude: known or free.
+    #[arg(long, default_value = "known")]
+    pub latitude: LatitudeMode,
+    /// Iteration limit of the solver.
+    #[arg(long, default_value_t = 200)]
+    pub max_iters: u64,
+    /// Dataset warnings are errors.
+    #[arg(long)]
+    pub strict: bool,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Run `strapcal batch`.
+pub fn run(a: &Args, quiet: bool) -> Result<()> {
+    if a.jobs == 0 {
+        return Err(Error::input(
+            strapcal::error::Location::argument("jobs"),
+            "expected at least 1 worker",
+        ));
+    }
+    let list = datasets(&a.list)?;
+    let db = if a.record { Some(a.db.target()?) } else { None };
+    let o = UnitOptions {
+        model: ModelOptions {
+            kind: a.model,
+            g_sensitivity: a.g_sensitivity,
+            latitude: a.latitude,
+        },
+        latitude_deg: None,
+        max_iters: a.max_iters,
+        strict: a.strict,
+    };
+    let bar = progress_bar(0, "calibrating", quiet);
+    let r = run_batch(
+        &list,
+        a.shard,
+        a.jobs,
+        &o,
+        db.as_ref(),
+        &crate::cli::output::command_line(),
+        &|done, total| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        },
+    )?;
+    bar.finish_and_clear();
+    if a.json {
+        print!("{}", to_json(&r)?);
+    } else {
+        for u in &r.units {
+            println!(
+                "{:<10} {:<16} {}{}",
+                u.status,
+                u.serial,
+                u.dataset.display(),
+                u.record_id.map_or(String::new(), |i| format!("  record {i}"))
+            );
+        }
+        println!(
+            "{} unit(s): {} recorded, {} already recorded, {} failed",
+            r.units.len(),
+            r.recorded,
+            r.skipped,
+            r.failed
+        );
+        for u in r.units.iter().filter(|u| u.status == "failed") {
+            eprintln!(
+                "failed: {}: {}",
+                u.dataset.display(),
+                u.error.as_deref().unwrap_or("unknown error")
+            );
+        }
+    }
+    if r.failed > 0 {
+        return Err(Error::io(
+            &a.list,
+            std::io::Error::other(format!("{} of {} unit(s) failed", r.failed, r.units.len())),
+        ));
+    }
+    Ok(())
+}
