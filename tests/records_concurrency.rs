@@ -28,7 +28,12 @@ fn four_shards_at_once_record_every_unit_once() {
         let mut taken = 0;
         for k in kids {
             let o = k.wait_with_output().unwrap();
-            assert!(o.status.success(), "{}: {}", b.name, String::from_utf8_lossy(&o.stderr));
+            assert!(
+                o.status.success(),
+                "{}: {}",
+                b.name,
+                String::from_utf8_lossy(&o.stderr)
+            );
             let d = json(&o);
             assert_eq!(d["failed"], 0);
             taken += d["units"].as_array().unwrap().len();
@@ -38,7 +43,8 @@ fn four_shards_at_once_record_every_unit_once() {
         assert_whole(&recs);
         let mut per: BTreeMap<String, usize> = BTreeMap::new();
         for r in &recs {
-            *per.entry(r["serial"].as_str().unwrap().to_string()).or_default() += 1;
+            *per.entry(r["serial"].as_str().unwrap().to_string())
+                .or_default() += 1;
         }
         assert_eq!(per.len(), 12, "{}: {per:?}", b.name);
         assert!(per.values().all(|&n| n == 1), "{}: {per:?}", b.name);
@@ -66,18 +72,27 @@ fn eight_concurrent_calibrate_record_give_eight_records() {
             .collect();
         for k in kids {
             let o = k.wait_with_output().unwrap();
-            assert!(o.status.success(), "{}: {}", b.name, String::from_utf8_lossy(&o.stderr));
+            assert!(
+                o.status.success(),
+                "{}: {}",
+                b.name,
+                String::from_utf8_lossy(&o.stderr)
+            );
             assert!(String::from_utf8_lossy(&o.stderr).contains("recorded as record"));
         }
         let recs = records(&b.db, &[]);
         assert_eq!(recs.len(), 8, "{}", b.name);
         assert_whole(&recs);
         // The same run again: nothing new.
-        let o = ok(bin().args(["calibrate", "--record", "--db", &b.db]).arg(&units[0]));
+        let o = ok(bin()
+            .args(["calibrate", "--record", "--db", &b.db])
+            .arg(&units[0]));
         assert!(String::from_utf8_lossy(&o.stderr).contains("already recorded"));
         assert_eq!(records(&b.db, &[]).len(), 8);
         // records migrate on an up-to-date database applies nothing.
-        let m = json(&ok(bin().args(["records", "migrate", "--json", "--db", &b.db])));
+        let m = json(&ok(
+            bin().args(["records", "migrate", "--json", "--db", &b.db])
+        ));
         assert_eq!(m["applied"].as_array().unwrap().len(), 0);
         assert_eq!(m["to_version"], 1);
     }

@@ -16,8 +16,14 @@ fn truth_biases(dir: &std::path::Path) -> Vec<(String, f64)> {
     let e = &t["errors"];
     let mut v = Vec::new();
     for (i, a) in ["x", "y", "z"].iter().enumerate() {
-        v.push((format!("gyro.bias.{a}"), e["gyro_bias_rad_s"][i].as_f64().unwrap()));
-        v.push((format!("accel.bias.{a}"), e["accel_bias_m_s2"][i].as_f64().unwrap()));
+        v.push((
+            format!("gyro.bias.{a}"),
+            e["gyro_bias_rad_s"][i].as_f64().unwrap(),
+        ));
+        v.push((
+            format!("accel.bias.{a}"),
+            e["accel_bias_m_s2"][i].as_f64().unwrap(),
+        ));
     }
     v
 }
@@ -28,11 +34,15 @@ fn flagged_changes_are_the_true_changes_beyond_three_sigma() {
     let lot = dir.path().join("lot");
     simulate_lot(&lot, "H", 4, 4, 100.0, 21);
     for b in backends("records_history", dir.path()) {
-        ok(bin().args(["batch", "--record", "--jobs", "2", "--db", &b.db]).arg(&lot));
+        ok(bin()
+            .args(["batch", "--record", "--jobs", "2", "--db", &b.db])
+            .arg(&lot));
         let (mut agree, mut total, mut flagged) = (0usize, 0usize, 0usize);
         for u in 1..=4 {
             let serial = format!("H-{u:04}");
-            let h = json(&ok(bin().args(["history", &serial, "--json", "--db", &b.db])));
+            let h = json(&ok(
+                bin().args(["history", &serial, "--json", "--db", &b.db])
+            ));
             assert_eq!(h["calibrations"].as_array().unwrap().len(), 4);
             let truths: Vec<Vec<(String, f64)>> = (1..=4)
                 .map(|k| truth_biases(&lot.join(format!("unit-{u:04}-s{k}"))))
@@ -52,7 +62,10 @@ fn flagged_changes_are_the_true_changes_beyond_three_sigma() {
                         assert!(!f, "{serial} {name} change {k}: flagged at true z {z_true}");
                     }
                     if z_true.abs() > 5.5 {
-                        assert!(f, "{serial} {name} change {k}: not flagged at true z {z_true}");
+                        assert!(
+                            f,
+                            "{serial} {name} change {k}: not flagged at true z {z_true}"
+                        );
                     }
                     total += 1;
                     flagged += usize::from(f);
@@ -68,6 +81,9 @@ fn flagged_changes_are_the_true_changes_beyond_three_sigma() {
         );
         assert_eq!(total, 4 * 3 * 6);
         assert!(rate >= 0.85, "agreement {rate}");
-        assert!(flagged > 0 && flagged < total, "the drift should flag some changes and not all");
+        assert!(
+            flagged > 0 && flagged < total,
+            "the drift should flag some changes and not all"
+        );
     }
 }

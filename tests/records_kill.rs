@@ -16,14 +16,19 @@ fn sigkill_leaves_only_whole_records_and_the_batch_resumes() {
     // A fixed LCG (Knuth's MMIX constants): the same moments every run.
     let mut state: u64 = 0x5eed;
     let mut next_ms = |max: u64| {
-        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (state >> 33) % max
     };
     for b in backends("records_kill", dir.path()) {
         // How long one full batch takes here bounds the kill moments.
         let t0 = std::time::Instant::now();
         let probe = dir.path().join(format!("probe-{}.db", b.name));
-        ok(bin().args(["batch", "--record", "--jobs", "2", "--db"]).arg(&probe).arg(&lot));
+        ok(bin()
+            .args(["batch", "--record", "--jobs", "2", "--db"])
+            .arg(&probe)
+            .arg(&lot));
         let full_ms = (t0.elapsed().as_millis() as u64).max(50);
         for _ in 0..30 {
             let mut child = bin()

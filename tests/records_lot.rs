@@ -8,7 +8,8 @@
 mod records_support;
 use records_support::*;
 
-const SPEC: &str = "[gyro]\nbias_deg_h = 30.0\nscale_ppm = 3000\n[accel]\nbias_mg = 30\nscale_ppm = 3000\n";
+const SPEC: &str =
+    "[gyro]\nbias_deg_h = 30.0\nscale_ppm = 3000\n[accel]\nbias_mg = 30\nscale_ppm = 3000\n";
 
 fn close(a: f64, b: f64, what: &str) {
     // Relative 1e-9: the two computations differ only in summation order.
@@ -24,8 +25,11 @@ fn lot_of_twenty_batch_records_and_statistics_match_the_reference() {
     let spec = dir.path().join("spec.toml");
     std::fs::write(&spec, SPEC).unwrap();
     let reference: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/reference/lot_stats.json"))
-            .unwrap(),
+        &std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tests/reference/lot_stats.json"
+        ))
+        .unwrap(),
     )
     .unwrap();
     for b in backends("records_lot", dir.path()) {
@@ -38,7 +42,11 @@ fn lot_of_twenty_batch_records_and_statistics_match_the_reference() {
         assert_eq!(first["recorded"], 20, "{}: {first}", b.name);
         assert_eq!(first["failed"], 0);
         let second = run();
-        assert_eq!(second["recorded"], 0, "{}: second run recorded again", b.name);
+        assert_eq!(
+            second["recorded"], 0,
+            "{}: second run recorded again",
+            b.name
+        );
         assert_eq!(second["skipped"], 20);
         let recs = records(&b.db, &["--lot", "L20"]);
         assert_eq!(recs.len(), 20, "{}", b.name);
@@ -60,7 +68,11 @@ fn lot_of_twenty_batch_records_and_statistics_match_the_reference() {
             let name = p["name"].as_str().unwrap();
             let r = &refp[name];
             for k in ["mean", "sd"] {
-                close(p[k].as_f64().unwrap(), r[k].as_f64().unwrap(), &format!("{} {name} {k}", b.name));
+                close(
+                    p[k].as_f64().unwrap(),
+                    r[k].as_f64().unwrap(),
+                    &format!("{} {name} {k}", b.name),
+                );
             }
             for k in ["cp", "cpk"] {
                 match r[k].as_f64() {

@@ -252,7 +252,6 @@ impl DbArgs {
     }
 }
 
-
 /// What a recording did, in one line for stderr.
 pub fn recorded_line(r: strapcal::records::Inserted) -> String {
     match r {

@@ -90,7 +90,8 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
                 u.status,
                 u.serial,
                 u.dataset.display(),
-                u.record_id.map_or(String::new(), |i| format!("  record {i}"))
+                u.record_id
+                    .map_or(String::new(), |i| format!("  record {i}"))
             );
         }
         println!(

@@ -33,7 +33,11 @@ pub fn run(a: &Args) -> Result<()> {
     if records.is_empty() {
         return Err(Error::input(
             Location::argument("serial"),
-            format!("no calibration of serial '{}' is recorded in {}", a.serial, t.display()),
+            format!(
+                "no calibration of serial '{}' is recorded in {}",
+                a.serial,
+                t.display()
+            ),
         ));
     }
     let h = history(&a.serial, &records);
@@ -57,7 +61,11 @@ fn text(h: &History) -> String {
         h.flag_z
     );
     for c in &h.calibrations {
-        let _ = writeln!(s, "  record {:>5}  {}  {}  fingerprint {}", c.record_id, c.date, c.procedure, c.fingerprint);
+        let _ = writeln!(
+            s,
+            "  record {:>5}  {}  {}  fingerprint {}",
+            c.record_id, c.date, c.procedure, c.fingerprint
+        );
     }
     for p in &h.parameters {
         if !p.points.iter().any(|x| x.observable) {
@@ -65,7 +73,9 @@ fn text(h: &History) -> String {
         }
         let _ = writeln!(s, "\n{} [{}]", p.name, p.unit);
         for (i, x) in p.points.iter().enumerate() {
-            let u = x.expanded_uncertainty.map_or("—".into(), |u| format!("{u:.4e}"));
+            let u = x
+                .expanded_uncertainty
+                .map_or("—".into(), |u| format!("{u:.4e}"));
             let ch = if i == 0 {
                 String::new()
             } else {

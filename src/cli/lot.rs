@@ -49,7 +49,11 @@ pub fn run(a: &Args) -> Result<()> {
     if records.is_empty() {
         return Err(Error::input(
             Location::argument("lot"),
-            format!("no calibration of lot '{}' is recorded in {}", a.lot, t.display()),
+            format!(
+                "no calibration of lot '{}' is recorded in {}",
+                a.lot,
+                t.display()
+            ),
         ));
     }
     let r = lot_report(&a.lot, &records, spec.as_ref(), a.decision);

@@ -2,10 +2,10 @@
 //! to date, and list its records (`--serial`, `--lot`, `--since`;
 //! `--json` the stable document, SI values with their units).
 
+use crate::cli::args::DbArgs;
 use crate::cli::output::fmt_num;
 use serde::Serialize;
 use strapcal::dataset::conditions::Timestamp;
-use crate::cli::args::DbArgs;
 use strapcal::error::{Error, Location, Result};
 use strapcal::io::json::to_json;
 use strapcal::records::{Filter, Migrated, Record, Target};

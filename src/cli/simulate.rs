@@ -147,7 +147,14 @@ struct LotDatasetDoc {
 }
 
 /// `--lot N`: one dataset per unit and session under `out`.
-fn run_lot(a: &Args, n: usize, cfg: &SimConfig, source: &ImuSource, out: &Path, quiet: bool) -> Result<()> {
+fn run_lot(
+    a: &Args,
+    n: usize,
+    cfg: &SimConfig,
+    source: &ImuSource,
+    out: &Path,
+    quiet: bool,
+) -> Result<()> {
     let ImuSource::Preset(preset) = source else {
         return Err(Error::input(
             Location::argument("imu"),
@@ -167,10 +174,16 @@ fn run_lot(a: &Args, n: usize, cfg: &SimConfig, source: &ImuSource, out: &Path, 
         ));
     }
     if !(a.interval_days.is_finite() && a.interval_days >= 0.0) {
-        return Err(Error::input(Location::argument("interval_days"), "expected a finite number of days >= 0"));
+        return Err(Error::input(
+            Location::argument("interval_days"),
+            "expected a finite number of days >= 0",
+        ));
     }
     if !(a.drift_per_year.is_finite() && a.drift_per_year >= 0.0) {
-        return Err(Error::input(Location::argument("drift_per_year"), "expected a finite multiple >= 0"));
+        return Err(Error::input(
+            Location::argument("drift_per_year"),
+            "expected a finite multiple >= 0",
+        ));
     }
     let start = strapcal::dataset::conditions::Timestamp::parse(&a.lot_start)
         .map_err(|m| Error::input(Location::argument("lot_start"), m))?;
@@ -185,10 +198,18 @@ fn run_lot(a: &Args, n: usize, cfg: &SimConfig, source: &ImuSource, out: &Path, 
         model: preset.name.clone(),
     };
     let sessions = strapcal::simulate::lot::sessions(cfg, preset, &spec);
-    if out.exists() && !a.force && std::fs::read_dir(out).map(|mut d| d.next().is_some()).unwrap_or(false) {
+    if out.exists()
+        && !a.force
+        && std::fs::read_dir(out)
+            .map(|mut d| d.next().is_some())
+            .unwrap_or(false)
+    {
         return Err(Error::input(
             Location::argument("out"),
-            format!("{} is not empty (use --force to replace its unit folders)", out.display()),
+            format!(
+                "{} is not empty (use --force to replace its unit folders)",
+                out.display()
+            ),
         ));
     }
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
@@ -196,7 +217,14 @@ fn run_lot(a: &Args, n: usize, cfg: &SimConfig, source: &ImuSource, out: &Path, 
     let mut docs = Vec::new();
     for (i, s) in sessions.iter().enumerate() {
         let extra = vec![("README.md".to_string(), readme(&s.config).into_bytes())];
-        write_dataset(&s.config, &out.join(&s.folder), a.force, &[], &extra, &mut |_| {})?;
+        write_dataset(
+            &s.config,
+            &out.join(&s.folder),
+            a.force,
+            &[],
+            &extra,
+            &mut |_| {},
+        )?;
         pb.set_position(i as u64 + 1);
         docs.push(LotDatasetDoc {
             folder: s.folder.clone(),

@@ -130,7 +130,9 @@ pub struct Conditions {
 
 /// A temperature, °C, checked where the parser stands (so the error has
 /// its line and column).
-fn temperature<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Option<f64>, D::Error> {
+fn temperature<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> std::result::Result<Option<f64>, D::Error> {
     let t = f64::deserialize(d)?;
     if !t.is_finite() || !(-273.15..=1000.0).contains(&t) {
         return Err(serde::de::Error::custom(format!(
@@ -226,7 +228,20 @@ fn parse_rfc3339(t: &str) -> std::result::Result<f64, String> {
         return Err(bad("month out of 01–12"));
     }
     let leap = (y % 4 == 0 && y % 100 != 0) || y % 400 == 0;
-    let mdays = [31, if leap { 29 } else { 28 }, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31];
+    let mdays = [
+        31,
+        if leap { 29 } else { 28 },
+        31,
+        30,
+        31,
+        30,
+        31,
+        31,
+        30,
+        31,
+        30,
+        31,
+    ];
     if d < 1 || d > mdays[m as usize - 1] {
         return Err(bad("no such day in that month"));
     }
@@ -293,7 +308,9 @@ mod tests {
     fn rfc3339_examples() {
         // RFC 3339 §5.8 examples; Unix times from `date -u -d … +%s`.
         assert_eq!(
-            Timestamp::parse("1985-04-12T23:20:50.52Z").unwrap().unix_s(),
+            Timestamp::parse("1985-04-12T23:20:50.52Z")
+                .unwrap()
+                .unix_s(),
             482_196_050.52
         );
         assert_eq!(

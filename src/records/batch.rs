@@ -40,8 +40,14 @@ impl std::str::FromStr for Shard {
         let (i, n) = s
             .split_once('/')
             .ok_or_else(|| format!("'{s}' is not I/N (e.g. 0/4)"))?;
-        let index: u32 = i.trim().parse().map_err(|_| format!("'{i}' is not a shard index"))?;
-        let count: u32 = n.trim().parse().map_err(|_| format!("'{n}' is not a shard count"))?;
+        let index: u32 = i
+            .trim()
+            .parse()
+            .map_err(|_| format!("'{i}' is not a shard index"))?;
+        let count: u32 = n
+            .trim()
+            .parse()
+            .map_err(|_| format!("'{n}' is not a shard count"))?;
         if count == 0 || index >= count {
             return Err(format!("shard {index}/{count}: expected 0 ≤ I < N"));
         }
@@ -94,7 +100,11 @@ pub fn datasets(list: &Path) -> Result<Vec<PathBuf>> {
                 continue;
             }
             let p = Path::new(l);
-            out.push(if p.is_absolute() { p.to_path_buf() } else { base.join(p) });
+            out.push(if p.is_absolute() {
+                p.to_path_buf()
+            } else {
+                base.join(p)
+            });
         }
     }
     if out.is_empty() {
@@ -116,7 +126,11 @@ pub fn serial_of(dataset: &Path) -> String {
         dataset.to_path_buf()
     };
     let folder = || {
-        let d = if dataset.is_dir() { dataset } else { dataset.parent().unwrap_or(dataset) };
+        let d = if dataset.is_dir() {
+            dataset
+        } else {
+            dataset.parent().unwrap_or(dataset)
+        };
         d.file_name()
             .map(|f| f.to_string_lossy().into_owned())
             .unwrap_or_else(|| dataset.display().to_string())
@@ -214,7 +228,8 @@ pub fn calibrate_unit(
     let misfit = assess(&cal, &Supported::from_dataset(&ds));
     let mut warnings = ds.all_warnings();
     warnings.extend(misfit.warning());
-    let file = CalibrationFile::from_result(&cal, &ds.manifest.imu, &ds.procedure.name, &ds.fingerprint);
+    let file =
+        CalibrationFile::from_result(&cal, &ds.manifest.imu, &ds.procedure.name, &ds.fingerprint);
     let doc = CalibrateDoc::new(file.clone(), &cal, warnings)
         .with_misfit(misfit)
         .with_unit(&ds.manifest);
@@ -289,14 +304,17 @@ pub fn run(
         .into_iter()
         .zip(&mine)
         .map(|(m, (p, s))| {
-            m.into_inner().ok().flatten().unwrap_or_else(|| UnitOutcome {
-                dataset: p.clone(),
-                serial: s.clone(),
-                status: "failed",
-                record_id: None,
-                fingerprint: None,
-                error: Some("the worker did not finish this unit".into()),
-            })
+            m.into_inner()
+                .ok()
+                .flatten()
+                .unwrap_or_else(|| UnitOutcome {
+                    dataset: p.clone(),
+                    serial: s.clone(),
+                    status: "failed",
+                    record_id: None,
+                    fingerprint: None,
+                    error: Some("the worker did not finish this unit".into()),
+                })
         })
         .collect();
     let count = |s: &str| units.iter().filter(|u| u.status == s).count();

@@ -120,7 +120,11 @@ pub fn history(serial: &str, records: &[Record]) -> History {
         .iter()
         .filter(|r| r.run.command == "calibrate" && r.run.serial.as_deref() == Some(serial))
         .collect();
-    runs.sort_by(|a, b| a.time_unix_s().total_cmp(&b.time_unix_s()).then(a.id.cmp(&b.id)));
+    runs.sort_by(|a, b| {
+        a.time_unix_s()
+            .total_cmp(&b.time_unix_s())
+            .then(a.id.cmp(&b.id))
+    });
     let calibrations = runs
         .iter()
         .map(|r| HistoryRun {
@@ -165,10 +169,7 @@ pub fn history(serial: &str, records: &[Record]) -> History {
                     })
                 })
                 .collect();
-            let changes: Vec<Change> = points
-                .windows(2)
-                .map(|w| change(&w[0], &w[1]))
-                .collect();
+            let changes: Vec<Change> = points.windows(2).map(|w| change(&w[0], &w[1])).collect();
             flagged_changes += changes.iter().filter(|c| c.flagged).count();
             let (drift_per_year, drift_per_year_sigma) = match weighted_slope(&points) {
                 Some((s, e)) => (Some(s), Some(e)),
@@ -222,9 +223,13 @@ fn weighted_slope(points: &[HistoryPoint]) -> Option<(f64, f64)> {
     let pts: Vec<(f64, f64, f64)> = points
         .iter()
         .filter_map(|p| {
-            p.sigma
-                .filter(|s| *s > 0.0)
-                .map(|s| (p.time_unix_s / (86_400.0 * DAYS_PER_YEAR), p.value, 1.0 / (s * s)))
+            p.sigma.filter(|s| *s > 0.0).map(|s| {
+                (
+                    p.time_unix_s / (86_400.0 * DAYS_PER_YEAR),
+                    p.value,
+                    1.0 / (s * s),
+                )
+            })
         })
         .collect();
     if pts.len() < 2 {

@@ -45,7 +45,9 @@ impl std::str::FromStr for DecisionRule {
         match s {
             "simple" => Ok(DecisionRule::Simple),
             "guarded" => Ok(DecisionRule::Guarded),
-            o => Err(format!("unknown decision rule '{o}': expected simple or guarded")),
+            o => Err(format!(
+                "unknown decision rule '{o}': expected simple or guarded"
+            )),
         }
     }
 }
@@ -141,7 +143,12 @@ pub fn limit_si(spec: &Spec, name: &str) -> Option<f64> {
 
 /// The lot report of `lot` from its records (`calibrate` records; a
 /// unit's last calibration counts).
-pub fn lot_report(lot: &str, records: &[Record], spec: Option<&Spec>, rule: DecisionRule) -> LotReport {
+pub fn lot_report(
+    lot: &str,
+    records: &[Record],
+    spec: Option<&Spec>,
+    rule: DecisionRule,
+) -> LotReport {
     let mut serials: Vec<String> = records
         .iter()
         .filter(|r| r.run.command == "calibrate" && r.run.lot.as_deref() == Some(lot))
@@ -153,8 +160,12 @@ pub fn lot_report(lot: &str, records: &[Record], spec: Option<&Spec>, rule: Deci
     let mut last: Vec<&Record> = Vec::new();
     for s in &serials {
         let h = history(s, records);
-        let Some(lr) = h.calibrations.last() else { continue };
-        let Some(rec) = records.iter().find(|r| r.id == lr.record_id) else { continue };
+        let Some(lr) = h.calibrations.last() else {
+            continue;
+        };
+        let Some(rec) = records.iter().find(|r| r.id == lr.record_id) else {
+            continue;
+        };
         let moved = h
             .parameters
             .iter()
@@ -233,7 +244,9 @@ fn verdict(rec: &Record, spec: Option<&Spec>, rule: DecisionRule) -> (String, Ve
     let mut failed = Vec::new();
     let mut undetermined = false;
     for p in &rec.run.parameters {
-        let Some(l) = limit_si(spec, &p.name) else { continue };
+        let Some(l) = limit_si(spec, &p.name) else {
+            continue;
+        };
         if !p.observable {
             undetermined = true;
             continue;
@@ -333,7 +346,7 @@ pub fn markdown(r: &LotReport) -> String {
         100.0 * r.yield_fraction,
         r.decision_rule
     );
-    let _ = writeln!(s, "## Units\n\n| serial | record | calibrations | verdict | failed | moved (|z| > {FLAG_Z}) |\n|---|---|---|---|---|---|");
+    let _ = writeln!(s, "## Units\n\n| serial | record | calibrations | verdict | failed | moved (z beyond ±{FLAG_Z}) |\n|---|---|---|---|---|---|");
     for u in &r.units {
         let _ = writeln!(
             s,

@@ -396,9 +396,21 @@ pub fn calibration_record(
         fig("fit.sigma_scale", fit.sigma_scale, "1"),
         fig("fit.iterations", fit.iterations as f64, "1"),
         fig("fit.n_observations", fit.n_observations as f64, "1"),
-        fig("fit.noise_floor.gyro_rad_s", fit.noise_floor.gyro_rad_s, "rad/s"),
-        fig("fit.noise_floor.accel_m_s2", fit.noise_floor.accel_m_s2, "m/s2"),
-        fig("fit.noise_floor.angle_rad", fit.noise_floor.angle_rad, "rad"),
+        fig(
+            "fit.noise_floor.gyro_rad_s",
+            fit.noise_floor.gyro_rad_s,
+            "rad/s",
+        ),
+        fig(
+            "fit.noise_floor.accel_m_s2",
+            fit.noise_floor.accel_m_s2,
+            "m/s2",
+        ),
+        fig(
+            "fit.noise_floor.angle_rad",
+            fit.noise_floor.angle_rad,
+            "rad",
+        ),
         fig("observability.rank", file.observability.rank as f64, "1"),
         fig("observability.condition", file.observability.condition, "1"),
     ];

@@ -34,7 +34,8 @@ impl PostgresStore {
     /// The server cannot be reached or refuses the login (I/O).
     pub fn connect(url: &str) -> Result<PostgresStore> {
         let name = redact(url);
-        let client = Client::connect(url, NoTls).map_err(|e| db_error(&name, "cannot connect", e))?;
+        let client =
+            Client::connect(url, NoTls).map_err(|e| db_error(&name, "cannot connect", e))?;
         Ok(PostgresStore { client, name })
     }
 }
@@ -92,10 +93,7 @@ impl Store for PostgresStore {
         tx.batch_execute(SCHEMA_TABLE)
             .map_err(|x| e("cannot create the schema table", x))?;
         let from: i32 = tx
-            .query_one(
-                "SELECT COALESCE(MAX(version), 0) FROM strapcal_schema",
-                &[],
-            )
+            .query_one("SELECT COALESCE(MAX(version), 0) FROM strapcal_schema", &[])
             .map_err(|x| e("cannot read the schema version", x))?
             .get(0);
         let from = from.max(0) as u32;
@@ -115,7 +113,8 @@ impl Store for PostgresStore {
             .map_err(|x| e("cannot record the migration", x))?;
             applied.push(format!("{}: {}", m.version, m.description));
         }
-        tx.commit().map_err(|x| e("cannot commit the migration", x))?;
+        tx.commit()
+            .map_err(|x| e("cannot commit the migration", x))?;
         Ok(Migrated {
             backend: "postgresql",
             from_version: from,
@@ -177,7 +176,8 @@ impl Store for PostgresStore {
                 )
                 .map_err(|x| e("cannot find the existing run", x))?
                 .get(0);
-            tx.commit().map_err(|x| e("cannot end the transaction", x))?;
+            tx.commit()
+                .map_err(|x| e("cannot end the transaction", x))?;
             return Ok(Inserted::Existing(existing));
         };
         let id: i64 = row.get(0);

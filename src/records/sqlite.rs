@@ -41,7 +41,11 @@ impl SqliteStore {
             .query_row("PRAGMA journal_mode = WAL", [], |r| r.get(0))
             .map_err(|e| db_error(&name, "cannot set WAL journal mode", e))?;
         if !mode.eq_ignore_ascii_case("wal") {
-            return Err(db_error(&name, "journal mode", format!("WAL refused ({mode})")));
+            return Err(db_error(
+                &name,
+                "journal mode",
+                format!("WAL refused ({mode})"),
+            ));
         }
         conn.execute_batch("PRAGMA foreign_keys = ON; PRAGMA synchronous = NORMAL;")
             .map_err(|e| db_error(&name, "pragmas", e))?;
@@ -117,7 +121,8 @@ impl Store for SqliteStore {
             .map_err(|x| e("cannot record the migration", x))?;
             applied.push(format!("{}: {}", m.version, m.description));
         }
-        tx.commit().map_err(|x| e("cannot commit the migration", x))?;
+        tx.commit()
+            .map_err(|x| e("cannot commit the migration", x))?;
         Ok(Migrated {
             backend: "sqlite",
             from_version: from,
@@ -179,7 +184,8 @@ impl Store for SqliteStore {
                     |row| row.get(0),
                 )
                 .map_err(|x| e("cannot find the existing run", x))?;
-            tx.commit().map_err(|x| e("cannot end the transaction", x))?;
+            tx.commit()
+                .map_err(|x| e("cannot end the transaction", x))?;
             return Ok(Inserted::Existing(existing));
         };
         {
@@ -338,9 +344,11 @@ impl Store for SqliteStore {
 
     fn document(&mut self, id: i64) -> Result<Option<String>> {
         self.conn
-            .query_row("SELECT document FROM runs WHERE id = ?1", params![id], |r| {
-                r.get(0)
-            })
+            .query_row(
+                "SELECT document FROM runs WHERE id = ?1",
+                params![id],
+                |r| r.get(0),
+            )
             .optional()
             .map_err(|x| self.err("cannot read the document", x))
     }

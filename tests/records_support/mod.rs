@@ -70,7 +70,8 @@ pub fn backends(test: &str, dir: &Path) -> Vec<Backend> {
 /// A new empty database `strapcal_<test>` on the server of `url`; its URL.
 fn fresh_postgres(url: &str, test: &str) -> String {
     let name = format!("strapcal_{}", test.replace('-', "_"));
-    let mut c = postgres::Client::connect(url, postgres::NoTls).expect("connect to the test server");
+    let mut c =
+        postgres::Client::connect(url, postgres::NoTls).expect("connect to the test server");
     c.batch_execute(&format!("DROP DATABASE IF EXISTS {name} WITH (FORCE)"))
         .expect("drop the test database");
     c.batch_execute(&format!("CREATE DATABASE {name}"))
@@ -82,33 +83,34 @@ fn fresh_postgres(url: &str, test: &str) -> String {
 /// Simulate lot `name` of `units` units × `sessions` into `out` (short
 /// dwells: six-position, 5 s, 50 Hz, industrial-mems).
 pub fn simulate_lot(out: &Path, name: &str, units: usize, sessions: usize, drift: f64, seed: u64) {
-    ok(bin().args([
-        "simulate",
-        "--imu",
-        "industrial-mems",
-        "--procedure",
-        "six-position",
-        "--latitude-deg",
-        "50.45",
-        "--dwell-s",
-        "5",
-        "--rate-hz",
-        "50",
-        "--seed",
-        &seed.to_string(),
-        "--lot",
-        &units.to_string(),
-        "--lot-name",
-        name,
-        "--sessions",
-        &sessions.to_string(),
-        "--interval-days",
-        "120",
-        "--drift-per-year",
-        &drift.to_string(),
-        "--out",
-    ])
-    .arg(out));
+    ok(bin()
+        .args([
+            "simulate",
+            "--imu",
+            "industrial-mems",
+            "--procedure",
+            "six-position",
+            "--latitude-deg",
+            "50.45",
+            "--dwell-s",
+            "5",
+            "--rate-hz",
+            "50",
+            "--seed",
+            &seed.to_string(),
+            "--lot",
+            &units.to_string(),
+            "--lot-name",
+            name,
+            "--sessions",
+            &sessions.to_string(),
+            "--interval-days",
+            "120",
+            "--drift-per-year",
+            &drift.to_string(),
+            "--out",
+        ])
+        .arg(out));
 }
 
 /// The unit folders of a simulated lot.
@@ -124,7 +126,9 @@ pub fn unit_dirs(lot: &Path) -> Vec<PathBuf> {
 
 /// `records list --json` records.
 pub fn records(db: &str, extra: &[&str]) -> Vec<serde_json::Value> {
-    let o = ok(bin().args(["records", "list", "--json", "--db", db]).args(extra));
+    let o = ok(bin()
+        .args(["records", "list", "--json", "--db", db])
+        .args(extra));
     json(&o)["records"].as_array().unwrap().clone()
 }
 
@@ -134,7 +138,12 @@ pub fn assert_whole(recs: &[serde_json::Value]) {
     for r in recs {
         let n = r["n_parameters"].as_u64().unwrap();
         assert!(n > 0, "record without parameters: {r}");
-        assert_eq!(r["parameters"].as_array().unwrap().len() as u64, n, "partial record {}", r["id"]);
+        assert_eq!(
+            r["parameters"].as_array().unwrap().len() as u64,
+            n,
+            "partial record {}",
+            r["id"]
+        );
         assert!(!r["figures"].as_array().unwrap().is_empty());
     }
 }
