@@ -246,7 +246,7 @@ fn weighted_slope(points: &[HistoryPoint]) -> Option<(f64, f64)> {
         sxy += w * x * y;
     }
     let d = sw * sxx - sx * sx;
-    if !(d > 0.0) || !d.is_finite() {
+    if d.is_nan() || d <= 0.0 || !d.is_finite() {
         return None;
     }
     let slope = (sw * sxy - sx * sy) / d;
