@@ -115,6 +115,10 @@ pub fn corrected_dataset(
         imu: format!("{} (corrected)", m.imu),
         imu_grade: m.imu_grade.clone(),
         tolerances: m.tolerances.clone(),
+        serial: m.serial.clone(),
+        model: m.model.clone(),
+        lot: m.lot.clone(),
+        conditions: m.conditions.clone(),
         site: SiteSpec {
             name: m.site.name.clone(),
             latitude: ds
