@@ -159,6 +159,7 @@ pub fn corrected_dataset(
             file: Some("averages.csv".into()),
             segmentation: None,
         },
+        detect: None,
         steps: Vec::new(),
     };
     // One comment line whatever the paths hold (escaped).

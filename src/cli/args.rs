@@ -20,6 +20,47 @@ pub fn latitude_deg(text: &str) -> std::result::Result<f64, String> {
     }
 }
 
+/// A duration on the command line: one value (`10`) or a range `MIN:MAX`
+/// (`2:9`), in seconds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Seconds {
+    /// One duration, s.
+    Fixed(f64),
+    /// A range `[min, max]`, s (each draw uniform within it).
+    Range([f64; 2]),
+}
+
+impl Seconds {
+    /// The single value, or `None` for a range.
+    pub fn fixed(self) -> Option<f64> {
+        match self {
+            Seconds::Fixed(v) => Some(v),
+            Seconds::Range(_) => None,
+        }
+    }
+    /// The range, or `None` for a single value.
+    pub fn range(self) -> Option<[f64; 2]> {
+        match self {
+            Seconds::Fixed(_) => None,
+            Seconds::Range(r) => Some(r),
+        }
+    }
+}
+
+/// Parse `T` or `MIN:MAX` (seconds) into [`Seconds`]; the values' ranges
+/// are checked by the library.
+pub fn seconds(text: &str) -> std::result::Result<Seconds, String> {
+    let num = |t: &str| {
+        t.trim()
+            .parse::<f64>()
+            .map_err(|_| format!("'{t}' is not a number: expected seconds, T or MIN:MAX"))
+    };
+    match text.split_once(':') {
+        None => num(text).map(Seconds::Fixed),
+        Some((lo, hi)) => Ok(Seconds::Range([num(lo)?, num(hi)?])),
+    }
+}
+
 /// The flag that sets the library option `name`: `--` and the name with
 /// `_` written as `-` (every command names its options after the library's
 /// fields).
@@ -160,6 +201,14 @@ mod tests {
         assert_eq!(flag_for("rate_hz"), "--rate-hz");
         assert_eq!(flag_for("gravity_m_s2"), "--gravity-m-s2");
         assert_eq!(flag_for("gyro/accel"), "--gyro/--accel");
+    }
+
+    #[test]
+    fn seconds_take_a_value_or_a_range() {
+        assert_eq!(seconds("2.5"), Ok(Seconds::Fixed(2.5)));
+        assert_eq!(seconds("2:9"), Ok(Seconds::Range([2.0, 9.0])));
+        assert!(seconds("2:").is_err());
+        assert!(seconds("abc").is_err());
     }
 
     #[test]

@@ -108,6 +108,29 @@ fn table(ds: &Dataset, units: strapcal::geo::units::DisplayUnits) -> String {
             d.block_len,
             fmt_num(d.accel_floor_m_s2, 5)
         );
+        let _ = writeln!(
+            s,
+            "            holds of at least {} s; quiet threshold {} m/s² from {}",
+            d.params.min_static_s,
+            fmt_num(d.floor.accel_threshold_m_s2, 5),
+            match d.floor.init_rest_s {
+                Some(t) => format!("the initial rest ({t} s)"),
+                None => format!(
+                    "the {:.0} % quantile of the block noise",
+                    100.0 * d.params.floor_quantile
+                ),
+            }
+        );
+        if !d.rejected.is_empty() {
+            let _ = writeln!(s, "rejected    {} candidate hold(s):", d.rejected.len());
+            for h in &d.rejected {
+                let _ = writeln!(
+                    s,
+                    "            {}",
+                    h.describe(d.dt_s, d.params.min_static_s)
+                );
+            }
+        }
     }
     let _ = writeln!(s);
     let _ = writeln!(

@@ -5,6 +5,7 @@
 //! (`simulate::handheld`: random attitudes, motions between them, one
 //! continuous log).
 
+use crate::cli::args::Seconds;
 use crate::cli::output::progress_bar;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -60,16 +61,18 @@ pub struct Args {
     #[arg(long, required_unless_present = "draw_instance")]
     pub out: Option<PathBuf>,
     /// Dwell of every static step, s (default: the procedure's, else 60 s;
-    /// hand-held sessions 10 s).
-    #[arg(long)]
-    pub dwell_s: Option<f64>,
+    /// hand-held sessions 10 s). Hand-held sessions also take a range
+    /// MIN:MAX: each hold's dwell drawn uniformly from it.
+    #[arg(long, value_parser = crate::cli::args::seconds)]
+    pub dwell_s: Option<Seconds>,
     /// Hand-held session of a free-positions procedure: the number of
     /// random static attitudes (one continuous log with motions between them).
     #[arg(long)]
     pub positions: Option<usize>,
-    /// Hand-held sessions: duration of each motion between two positions, s (default 3).
-    #[arg(long)]
-    pub motion_s: Option<f64>,
+    /// Hand-held sessions: duration of each motion between two positions, s
+    /// (default 3), or a range MIN:MAX (each motion's drawn uniformly from it).
+    #[arg(long, value_parser = crate::cli::args::seconds)]
+    pub motion_s: Option<Seconds>,
     /// Output rate, Hz.
     #[arg(long, default_value_t = 100.0)]
     pub rate_hz: f64,
@@ -131,6 +134,12 @@ struct Report {
     dwell_s: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     motion_s: Option<f64>,
+    /// Hand-held sessions with `--dwell-s MIN:MAX`: the range, s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    dwell_range_s: Option<[f64; 2]>,
+    /// Hand-held sessions with `--motion-s MIN:MAX`: the range, s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    motion_range_s: Option<[f64; 2]>,
     #[serde(skip_serializing_if = "Option::is_none")]
     motions: Option<Vec<MotionReport>>,
 }
@@ -162,9 +171,15 @@ fn readme(cfg: &SimConfig) -> String {
             format!(
                 "a hand-held session of {} random positions ({} s each, motions of {} s)",
                 h.positions,
-                cfg.dwell_s
-                    .unwrap_or(strapcal::simulate::handheld::DEFAULT_HANDHELD_DWELL_S),
-                h.motion_s
+                h.dwell_range_s.map_or_else(
+                    || cfg
+                        .dwell_s
+                        .unwrap_or(strapcal::simulate::handheld::DEFAULT_HANDHELD_DWELL_S)
+                        .to_string(),
+                    |[lo, hi]| format!("{lo}–{hi}")
+                ),
+                h.motion_range_s
+                    .map_or_else(|| h.motion_s.to_string(), |[lo, hi]| format!("{lo}–{hi}"))
             ),
             "`log.csv` the continuous log (header `t,gx,gy,gz,ax,ay,az`, SI units; positions found by the detector),\n  \
              `truth.json` every true parameter (constant errors, noise model, per-position attitude and sample range,\n  \
@@ -231,7 +246,12 @@ fn handheld_mode(a: &Args) -> Result<Option<Handheld>> {
     }
     Ok(Some(Handheld {
         positions,
-        motion_s: a.motion_s.unwrap_or(DEFAULT_MOTION_S),
+        motion_s: a
+            .motion_s
+            .and_then(Seconds::fixed)
+            .unwrap_or(DEFAULT_MOTION_S),
+        dwell_range_s: a.dwell_s.and_then(Seconds::range),
+        motion_range_s: a.motion_s.and_then(Seconds::range),
     }))
 }
 
@@ -272,6 +292,8 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             positions: None,
             dwell_s: None,
             motion_s: None,
+            dwell_range_s: None,
+            motion_range_s: None,
             motions: None,
         };
         if a.json {
@@ -376,7 +398,13 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     cfg.gravity_m_s2 = a.gravity_m_s2;
     cfg.site_name = a.site.clone();
     cfg.rate_hz = a.rate_hz;
-    cfg.dwell_s = a.dwell_s;
+    if a.dwell_s.is_some_and(|d| d.range().is_some()) && handheld.is_none() {
+        return Err(Error::input(
+            Location::argument("dwell_s"),
+            "a dwell range MIN:MAX is for a hand-held session (--positions N): a table procedure's steps take one dwell",
+        ));
+    }
+    cfg.dwell_s = a.dwell_s.and_then(Seconds::fixed);
     cfg.output = output;
     cfg.gzip = a.gzip;
     cfg.handheld = handheld;
@@ -438,6 +466,8 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         positions: handheld.map(|h| h.positions),
         dwell_s: session.truth.handheld.as_ref().map(|h| h.dwell_s),
         motion_s: handheld.map(|h| h.motion_s),
+        dwell_range_s: handheld.and_then(|h| h.dwell_range_s),
+        motion_range_s: handheld.and_then(|h| h.motion_range_s),
         motions: session.truth.handheld.as_ref().map(|h| {
             h.motion
                 .iter()
@@ -461,9 +491,11 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             "wrote a hand-held {} session ({} positions of {} s, {} motions of {} s, {} samples at {} Hz, IMU '{}') to {}",
             cfg.procedure.name,
             h.positions,
-            h.dwell_s,
+            h.dwell_range_s
+                .map_or_else(|| h.dwell_s.to_string(), |[lo, hi]| format!("{lo}–{hi}")),
             h.motion.len(),
-            h.motion_s,
+            h.motion_range_s
+                .map_or_else(|| h.motion_s.to_string(), |[lo, hi]| format!("{lo}–{hi}")),
             total,
             a.rate_hz,
             cfg.imu.name,

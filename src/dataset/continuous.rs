@@ -362,6 +362,24 @@ fn dropped_warning(info: &StreamInfo, plans: &Plans) -> Option<String> {
     })
 }
 
+/// The dataset warning listing the holds the detector rejected (free
+/// positions: each one is a position the fit does not get), if any.
+fn rejected_warning(det: &Detection) -> Option<String> {
+    (!det.rejected.is_empty()).then(|| {
+        let list: Vec<String> = det
+            .rejected
+            .iter()
+            .map(|h| h.describe(det.dt_s, det.params.min_static_s))
+            .collect();
+        format!(
+            "the detector rejected {} candidate hold(s) besides the {} positions kept: {}",
+            det.rejected.len(),
+            det.statics.len(),
+            list.join("; ")
+        )
+    })
+}
+
 /// What the continuous layouts return: per procedure step its statistics,
 /// the detection (auto), the procedure with its found steps (free
 /// positions), dataset warnings.
@@ -433,6 +451,12 @@ pub(super) fn collect(
         }
     };
     out.warnings.extend(dropped_warning(&info, &plans));
+    if let Some(det) = &out.detection {
+        out.warnings.extend(det.warnings.iter().cloned());
+        if procedure.free.is_some() {
+            out.warnings.extend(rejected_warning(det));
+        }
+    }
     Ok(out)
 }
 
@@ -772,7 +796,7 @@ fn collect_auto(
         ));
     };
     let dt = 1.0 / rate_hz;
-    let params = DetectParams::default();
+    let params = detect_params(ctx, procedure, rate_hz)?;
     let mut bb = BlockBuilder::new(rate_hz, ctx.gyro_present, &params);
     let mut first_t: Option<f64> = None;
     let mut first_row: Option<u64> = None;
@@ -807,6 +831,18 @@ fn collect_auto(
             Location::file(&path).line(plan.header_line + 1),
             "the log has no samples: expected data rows after the header",
         ));
+    }
+    if let Some(t) = params.init_rest_s {
+        let log_s = stats.samples() as f64 * dt;
+        if t > log_s {
+            return Err(Error::input(
+                manifest_loc(&ctx.mt, "detect", "init_rest_s"),
+                format!(
+                    "init_rest_s = {t} s but {} is {log_s:.2} s long: expected the initial rest inside the log",
+                    path.display()
+                ),
+            ));
+        }
     }
     let det = detect::static_intervals(&stats, &params);
     let (located, found) = match &procedure.free {
@@ -872,6 +908,42 @@ fn collect_auto(
         });
     }
     Ok((out, det, found, info))
+}
+
+/// The detector's parameters for this dataset: the defaults, holds down to
+/// [`detect::FREE_MIN_DWELL_S`] for free positions
+/// ([`DetectParams::free_positions`]), and the manifest's `[detect]`
+/// (`min_dwell_s`, `init_rest_s`), each checked.
+fn detect_params(ctx: &Context, procedure: &Procedure, rate_hz: f64) -> Result<DetectParams> {
+    let mut params = if procedure.free.is_some() {
+        DetectParams::free_positions()
+    } else {
+        DetectParams::default()
+    };
+    let Some(spec) = &ctx.manifest.detect else {
+        return Ok(params);
+    };
+    // Two blocks: the shortest stretch whose mean and noise are judged.
+    let block_s = ((params.block_s * rate_hz).round().max(4.0)) / rate_hz;
+    let check = |key: &str, v: f64, lo: f64| -> Result<f64> {
+        if v.is_finite() && v >= lo && v <= 1e7 {
+            Ok(v)
+        } else {
+            Err(Error::input(
+                manifest_loc(&ctx.mt, "detect", key),
+                format!(
+                    "{key} = {v}: expected a duration from {lo} s (two detector blocks) to 1e7 s"
+                ),
+            ))
+        }
+    };
+    if let Some(v) = spec.min_dwell_s {
+        params.min_static_s = check("min_dwell_s", v, 2.0 * block_s)?;
+    }
+    if let Some(v) = spec.init_rest_s {
+        params.init_rest_s = Some(check("init_rest_s", v, 2.0 * block_s)?);
+    }
+    Ok(params)
 }
 
 /// Free positions: every detected static interval is a step (`pos 01`,

@@ -82,13 +82,29 @@ pub struct DetectParams {
     pub merge_gap_s: f64,
     /// Largest gyro angle over a merged gap, rad.
     pub merge_max_angle_rad: f64,
+    /// The log starts at rest for this long, s: the noise floor is the
+    /// median block noise of that interval instead of the
+    /// `floor_quantile` quantile over the whole log (`None`: quantile).
+    pub init_rest_s: Option<f64>,
 }
+
+/// Default shortest hold of a free-positions recording, s (`[detect]
+/// min_dwell_s`): about imu_tk's 100-sample intervals at 100 Hz (Tedaldi,
+/// Pretto & Menegatti 2014 average each static interval over at least
+/// 100 samples).
+pub const FREE_MIN_DWELL_S: f64 = 1.0;
+/// Default shortest static interval matched to a table procedure, s: a
+/// pause inside a hand turn must not cut the turn into two motions.
+pub const TABLE_MIN_DWELL_S: f64 = 2.0;
+/// Shortest isolated quiet stretch reported as a rejected hold, s (shorter
+/// ones are not holds anyone made: single quiet blocks in a motion).
+pub const MIN_REPORTED_HOLD_S: f64 = 0.5;
 
 impl Default for DetectParams {
     fn default() -> Self {
         DetectParams {
             block_s: 0.25,
-            min_static_s: 2.0,
+            min_static_s: TABLE_MIN_DWELL_S,
             std_factor: 3.0,
             floor_quantile: 0.2,
             mean_tol_sigmas: 8.0,
@@ -98,6 +114,18 @@ impl Default for DetectParams {
             gyro_std_abs_rad_s: 1e-4,
             merge_gap_s: 1.5,
             merge_max_angle_rad: 2f64.to_radians(),
+            init_rest_s: None,
+        }
+    }
+}
+
+impl DetectParams {
+    /// The defaults for free positions (hand-held holds): holds down to
+    /// [`FREE_MIN_DWELL_S`].
+    pub fn free_positions() -> Self {
+        DetectParams {
+            min_static_s: FREE_MIN_DWELL_S,
+            ..DetectParams::default()
         }
     }
 }
@@ -238,6 +266,92 @@ pub struct Motion {
     block_range: (usize, usize),
 }
 
+/// Why a candidate hold was not kept ([`RejectedHold`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RejectReason {
+    /// Quiet with a steady mean, but shorter than `min_static_s`.
+    TooShort,
+    /// Quiet for at least `min_static_s`, but its mean kept moving: the
+    /// stable-mean test cut it into pieces each shorter than the minimum
+    /// (a slow motion, or a hold that sagged).
+    Drifting,
+    /// The accelerometer was quiet and steady for at least `min_static_s`
+    /// but the gyro was not (a turn about the direction of gravity).
+    GyroMoving,
+}
+
+impl RejectReason {
+    /// A short phrase for messages.
+    pub fn phrase(self) -> &'static str {
+        match self {
+            RejectReason::TooShort => "too short",
+            RejectReason::Drifting => "mean drifting",
+            RejectReason::GyroMoving => "gyro turning",
+        }
+    }
+}
+
+/// A stretch that looked like a hold but was not kept as a static interval.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RejectedHold {
+    /// First sample, 0-based.
+    pub start: u64,
+    /// One past the last sample.
+    pub end: u64,
+    /// Its duration, s.
+    pub duration_s: f64,
+    /// Why it was rejected.
+    pub reason: RejectReason,
+    /// Change of the accelerometer mean across it (first to last piece),
+    /// m/s² (`Drifting`; 0 otherwise).
+    pub accel_drift_m_s2: f64,
+    /// |mean gyro output| over it, rad/s (when the gyro is present).
+    pub rate_norm_rad_s: Option<f64>,
+}
+
+impl RejectedHold {
+    /// One line for a warning: where, how long, why.
+    pub fn describe(&self, dt_s: f64, min_static_s: f64) -> String {
+        let t0 = self.start as f64 * dt_s;
+        let t1 = self.end as f64 * dt_s;
+        let why = match self.reason {
+            RejectReason::TooShort => {
+                format!(
+                    "too short, {:.2} s < min_dwell_s {min_static_s} s",
+                    self.duration_s
+                )
+            }
+            RejectReason::Drifting => format!(
+                "mean drifting, the accelerometer moved {:.3} m/s² over {:.2} s",
+                self.accel_drift_m_s2, self.duration_s
+            ),
+            RejectReason::GyroMoving => format!(
+                "gyro turning at {:.2} °/s while the accelerometer was still",
+                self.rate_norm_rad_s.unwrap_or(0.0).to_degrees()
+            ),
+        };
+        format!("{t0:.2}–{t1:.2} s ({why})")
+    }
+}
+
+/// Where the quiet thresholds came from.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct NoiseFloorSource {
+    /// `"quantile"` (the `floor_quantile` quantile of the block noise over
+    /// the whole log) or `"initial_rest"` (the median block noise over the
+    /// first `init_rest_s`).
+    pub method: &'static str,
+    /// The initial rest used, s (`initial_rest`).
+    pub init_rest_s: Option<f64>,
+    /// Blocks the floor was taken from.
+    pub blocks: usize,
+    /// Quiet threshold of the accelerometer block noise, m/s².
+    pub accel_threshold_m_s2: f64,
+    /// Quiet threshold of the gyro block noise, rad/s (when present).
+    pub gyro_threshold_rad_s: Option<f64>,
+}
+
 /// The detector's result.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Detection {
@@ -249,6 +363,12 @@ pub struct Detection {
     pub accel_floor_m_s2: f64,
     /// Gyro noise floor, rad/s (when present).
     pub gyro_floor_rad_s: Option<f64>,
+    /// How the floors and thresholds were found.
+    pub floor: NoiseFloorSource,
+    /// Candidate holds not kept, in time order, with the reason.
+    pub rejected: Vec<RejectedHold>,
+    /// The detector's own warnings (an initial rest that was not at rest).
+    pub warnings: Vec<String>,
     /// Samples per block.
     pub block_len: u64,
     /// Sample interval, s.
@@ -281,59 +401,116 @@ fn dist(a: &[f64; CHANNELS], b: &[f64; CHANNELS], first: usize) -> f64 {
         .sqrt()
 }
 
+/// A run of quiet blocks with a stable mean, `[b0, b1)`; `split_after`:
+/// it ended because the next quiet block's mean differed (not because the
+/// next block was noisy).
+#[derive(Debug, Clone, Copy)]
+struct Run {
+    b0: usize,
+    b1: usize,
+    split_after: bool,
+}
+
+/// Grow runs of blocks that pass `quiet`, cut where a block's mean leaves
+/// the run's running mean (`stable`).
+fn grow_runs(
+    blocks: &[Moments],
+    quiet: impl Fn(&Moments) -> bool,
+    stable: impl Fn(&Moments, &Moments) -> bool,
+) -> Vec<Run> {
+    let mut runs = Vec::new();
+    let mut cur: Option<(usize, Moments)> = None;
+    for (i, b) in blocks.iter().enumerate() {
+        if quiet(b) {
+            if let Some((start, m)) = cur.as_mut() {
+                if stable(b, m) {
+                    m.merge(b);
+                    continue;
+                }
+                runs.push(Run {
+                    b0: *start,
+                    b1: i,
+                    split_after: true,
+                });
+            }
+            cur = Some((i, *b));
+        } else if let Some((start, _)) = cur.take() {
+            runs.push(Run {
+                b0: start,
+                b1: i,
+                split_after: false,
+            });
+        }
+    }
+    if let Some((start, _)) = cur {
+        runs.push(Run {
+            b0: start,
+            b1: blocks.len(),
+            split_after: false,
+        });
+    }
+    runs
+}
+
 /// Detect static intervals from per-block statistics.
 pub fn static_intervals(stats: &BlockStats, params: &DetectParams) -> Detection {
     let blocks = &stats.blocks;
+    let block_s = stats.block_len as f64 * stats.dt_s;
     let full: Vec<&Moments> = blocks.iter().filter(|b| b.n == stats.block_len).collect();
-    let floor_a = quantile(
-        full.iter().map(|b| triad_noise(b, 3)).collect(),
-        params.floor_quantile,
-    );
-    let floor_g = quantile(
-        full.iter().map(|b| triad_noise(b, 0)).collect(),
-        params.floor_quantile,
-    );
+    // The initial rest: whole blocks inside [0, init_rest_s).
+    let rest_blocks = params
+        .init_rest_s
+        .map(|t| ((t / block_s).floor() as usize).min(blocks.len()))
+        .filter(|&n| n > 0 && blocks[..n].iter().any(|b| b.n == stats.block_len));
+    let (floor_a, floor_g, method, floor_blocks) = match rest_blocks {
+        Some(n) => {
+            let rest: Vec<&Moments> = blocks[..n]
+                .iter()
+                .filter(|b| b.n == stats.block_len)
+                .collect();
+            (
+                quantile(rest.iter().map(|b| triad_noise(b, 3)).collect(), 0.5),
+                quantile(rest.iter().map(|b| triad_noise(b, 0)).collect(), 0.5),
+                "initial_rest",
+                rest.len(),
+            )
+        }
+        None => (
+            quantile(
+                full.iter().map(|b| triad_noise(b, 3)).collect(),
+                params.floor_quantile,
+            ),
+            quantile(
+                full.iter().map(|b| triad_noise(b, 0)).collect(),
+                params.floor_quantile,
+            ),
+            "quantile",
+            full.len(),
+        ),
+    };
     let thr_a = params.std_factor * floor_a + params.accel_std_abs_m_s2;
     let thr_g = params.std_factor * floor_g + params.gyro_std_abs_rad_s;
     let sqrt_l = (stats.block_len as f64).sqrt();
     let tol_a = (params.mean_tol_sigmas * floor_a / sqrt_l).max(params.accel_mean_tol_m_s2);
     let tol_g = (params.mean_tol_sigmas * floor_g / sqrt_l).max(params.gyro_mean_tol_rad_s);
-    let quiet = |b: &Moments| {
-        b.n >= 2 && triad_noise(b, 3) <= thr_a && (!stats.gyro || triad_noise(b, 0) <= thr_g)
+    let quiet_a = |b: &Moments| b.n >= 2 && triad_noise(b, 3) <= thr_a;
+    let quiet = |b: &Moments| quiet_a(b) && (!stats.gyro || triad_noise(b, 0) <= thr_g);
+    let stable_a = |b: &Moments, m: &Moments| dist(&b.mean, &m.mean, 3) <= tol_a;
+    let stable = |b: &Moments, m: &Moments| {
+        stable_a(b, m) && (!stats.gyro || dist(&b.mean, &m.mean, 0) <= tol_g)
     };
     // Grow intervals of quiet blocks with a stable mean.
-    let mut runs: Vec<(usize, usize)> = Vec::new();
-    let mut cur: Option<(usize, Moments)> = None;
-    for (i, b) in blocks.iter().enumerate() {
-        if quiet(b) {
-            if let Some((start, m)) = cur.as_mut() {
-                let stable = dist(&b.mean, &m.mean, 3) <= tol_a
-                    && (!stats.gyro || dist(&b.mean, &m.mean, 0) <= tol_g);
-                if stable {
-                    m.merge(b);
-                    continue;
-                }
-                runs.push((*start, i));
-            }
-            cur = Some((i, *b));
-        } else if let Some((start, _)) = cur.take() {
-            runs.push((start, i));
-        }
-    }
-    if let Some((start, _)) = cur {
-        runs.push((start, blocks.len()));
-    }
+    let runs = grow_runs(blocks, quiet, stable);
     // Merge runs separated by short glitches when nothing changed.
-    let max_gap_blocks =
-        (params.merge_gap_s / (stats.block_len as f64 * stats.dt_s)).floor() as usize;
-    let mut merged_runs: Vec<(usize, usize)> = Vec::new();
-    for (b0, b1) in runs {
+    let max_gap_blocks = (params.merge_gap_s / block_s).floor() as usize;
+    let mut merged_runs: Vec<Run> = Vec::new();
+    for run in runs {
         if let Some(last) = merged_runs.last_mut() {
-            let gap = b0 - last.1;
+            let gap = run.b0 - last.b1;
             if gap <= max_gap_blocks {
-                let a = stats.merged(last.0, last.1);
-                let b = stats.merged(b0, b1);
-                let g = stats.merged(last.1, b0);
+                let a = stats.merged(last.b0, last.b1);
+                let b = stats.merged(run.b0, run.b1);
+                let g = stats.merged(last.b1, run.b0);
                 let angle = (0..3)
                     .map(|c| (g.mean[c] * g.n as f64 * stats.dt_s).powi(2))
                     .sum::<f64>()
@@ -343,12 +520,13 @@ pub fn static_intervals(stats: &BlockStats, params: &DetectParams) -> Detection 
                         || (dist(&a.mean, &b.mean, 0) <= tol_g
                             && angle <= params.merge_max_angle_rad));
                 if same {
-                    last.1 = b1;
+                    last.b1 = run.b1;
+                    last.split_after = run.split_after;
                     continue;
                 }
             }
         }
-        merged_runs.push((b0, b1));
+        merged_runs.push(run);
     }
     let runs = merged_runs;
     // Sample offsets of blocks.
@@ -359,11 +537,13 @@ pub fn static_intervals(stats: &BlockStats, params: &DetectParams) -> Detection 
         acc += b.n;
         offset.push(acc);
     }
-    let min_samples = (params.min_static_s / stats.dt_s).ceil() as u64;
+    let min_samples = ((params.min_static_s / stats.dt_s).ceil() as u64).max(1);
+    let long_enough = |b0: usize, b1: usize| offset[b1] - offset[b0] >= min_samples;
     let mut statics = Vec::new();
-    for (b0, b1) in runs {
+    for r in &runs {
+        let (b0, b1) = (r.b0, r.b1);
         let (start, end) = (offset[b0], offset[b1]);
-        if end - start < min_samples.max(1) {
+        if !long_enough(b0, b1) {
             continue;
         }
         let m = stats.merged(b0, b1);
@@ -387,6 +567,24 @@ pub fn static_intervals(stats: &BlockStats, params: &DetectParams) -> Detection 
             mean_omega_rad_s: stats.gyro.then_some([m.mean[0], m.mean[1], m.mean[2]]),
             block_range: (b0, b1),
         });
+    }
+    let rejected = rejected_holds(stats, &runs, &statics, &offset, min_samples, |bs| {
+        grow_runs(bs, quiet_a, stable_a)
+    });
+    let mut warnings = Vec::new();
+    if let (Some(n), Some(t)) = (rest_blocks, params.init_rest_s) {
+        // The rest must be one hold from the start: else the threshold
+        // came from a moving interval.
+        let covered = statics
+            .iter()
+            .find(|s| s.block_range.0 <= 1)
+            .map_or(0, |s| s.block_range.1.min(n) - s.block_range.0);
+        if (covered as f64) < 0.9 * n as f64 {
+            warnings.push(format!(
+                "init_rest_s = {t} s: the first hold found covers {:.1} s of it (expected the whole initial rest at rest): the quiet threshold was taken from an interval with motion; shorten init_rest_s to the rest the recording starts with",
+                covered as f64 * block_s
+            ));
+        }
     }
     // Motions: gaps.
     let mut motions = Vec::new();
@@ -422,10 +620,107 @@ pub fn static_intervals(stats: &BlockStats, params: &DetectParams) -> Detection 
         motions,
         accel_floor_m_s2: floor_a,
         gyro_floor_rad_s: stats.gyro.then_some(floor_g),
+        floor: NoiseFloorSource {
+            method,
+            init_rest_s: rest_blocks.and(params.init_rest_s),
+            blocks: floor_blocks,
+            accel_threshold_m_s2: thr_a,
+            gyro_threshold_rad_s: stats.gyro.then_some(thr_g),
+        },
+        rejected,
+        warnings,
         block_len: stats.block_len,
         dt_s: stats.dt_s,
         params: *params,
     }
+}
+
+/// The candidate holds not kept (see [`RejectReason`]): stretches of
+/// touching runs (cut only by the stable-mean test) none of which was
+/// kept, `Drifting` when the stretch lasts `min_samples`, else `TooShort`
+/// when it lasts [`MIN_REPORTED_HOLD_S`]; and, with a gyro, stretches where
+/// the accelerometer alone was quiet and steady for `min_samples` that the
+/// kept statics cover less than half of (`GyroMoving`; the entries of the
+/// first kind inside one are dropped). `accel_runs` grows the
+/// accelerometer-only runs.
+fn rejected_holds(
+    stats: &BlockStats,
+    runs: &[Run],
+    statics: &[StaticInterval],
+    offset: &[u64],
+    min_samples: u64,
+    accel_runs: impl Fn(&[Moments]) -> Vec<Run>,
+) -> Vec<RejectedHold> {
+    let samples = |b0: usize, b1: usize| offset[b1] - offset[b0];
+    let min_reported = ((MIN_REPORTED_HOLD_S / stats.dt_s).ceil() as u64).max(1);
+    let kept = |b0: usize, b1: usize| samples(b0, b1) >= min_samples;
+    let rate_norm = |m: &Moments| {
+        stats
+            .gyro
+            .then(|| (0..3).map(|c| m.mean[c].powi(2)).sum::<f64>().sqrt())
+    };
+    let mut out = Vec::new();
+    let mut k = 0;
+    while k < runs.len() {
+        let mut j = k;
+        while j + 1 < runs.len() && runs[j].split_after && runs[j].b1 == runs[j + 1].b0 {
+            j += 1;
+        }
+        let stretch = &runs[k..=j];
+        k = j + 1;
+        if stretch.iter().any(|r| kept(r.b0, r.b1)) {
+            continue;
+        }
+        let (b0, b1) = (stretch[0].b0, stretch[stretch.len() - 1].b1);
+        let n = samples(b0, b1);
+        let reason = if n >= min_samples {
+            RejectReason::Drifting
+        } else if n >= min_reported {
+            RejectReason::TooShort
+        } else {
+            continue;
+        };
+        let first = stats.merged(stretch[0].b0, stretch[0].b1);
+        let last = stats.merged(stretch[stretch.len() - 1].b0, b1);
+        out.push(RejectedHold {
+            start: offset[b0],
+            end: offset[b1],
+            duration_s: n as f64 * stats.dt_s,
+            reason,
+            accel_drift_m_s2: if reason == RejectReason::Drifting {
+                dist(&first.mean, &last.mean, 3)
+            } else {
+                0.0
+            },
+            rate_norm_rad_s: rate_norm(&stats.merged(b0, b1)),
+        });
+    }
+    if stats.gyro {
+        for r in accel_runs(&stats.blocks) {
+            if !kept(r.b0, r.b1) {
+                continue;
+            }
+            let (s0, s1) = (offset[r.b0], offset[r.b1]);
+            let covered: u64 = statics
+                .iter()
+                .map(|s| s.end.min(s1).saturating_sub(s.start.max(s0)))
+                .sum();
+            if 2 * covered >= s1 - s0 {
+                continue;
+            }
+            out.retain(|h| !(h.start >= s0 && h.end <= s1));
+            out.push(RejectedHold {
+                start: s0,
+                end: s1,
+                duration_s: (s1 - s0) as f64 * stats.dt_s,
+                reason: RejectReason::GyroMoving,
+                accel_drift_m_s2: 0.0,
+                rate_norm_rad_s: rate_norm(&stats.merged(r.b0, r.b1)),
+            });
+        }
+        out.sort_by_key(|h| h.start);
+    }
+    out
 }
 
 /// Detect static intervals in sample arrays (rad/s and m/s², body frame)

@@ -52,6 +52,10 @@
 //! # segmentation = "explicit" # continuous: explicit | auto | column
 //! # label_column = "part"    # column: the text column naming each row's step
 //!
+//! # [detect]                 # automatic segmentation only (docs/dataset.md)
+//! # min_dwell_s = 1.0        # shortest hold kept, s (default 1 free positions, 2 table)
+//! # init_rest_s = 50.0       # the log starts at rest this long: threshold from its noise
+//!
 //! [[step]]
 //! label = "+y 000"           # must match the procedure's step labels
 //! file = "steps/y000.csv"    # per-step
@@ -92,10 +96,33 @@ pub struct Manifest {
     pub accel: ChannelSpec,
     /// Sample layout.
     pub samples: SamplesSpec,
+    /// Static-interval detector settings (`[detect]`; automatic
+    /// segmentation only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detect: Option<DetectSpec>,
     /// Where each step's samples are (may be empty for `auto` segmentation
     /// and for `averages`).
     #[serde(default, rename = "step")]
     pub steps: Vec<StepSpec>,
+}
+
+/// The `[detect]` table: what the static-interval detector
+/// ([`crate::dataset::detect`]) may assume about the recording.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DetectSpec {
+    /// Shortest static hold kept, s (default
+    /// [`crate::dataset::detect::FREE_MIN_DWELL_S`] for free positions,
+    /// [`crate::dataset::detect::TABLE_MIN_DWELL_S`] for a table
+    /// procedure).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_dwell_s: Option<f64>,
+    /// The log starts with the IMU at rest for this long, s: the quiet
+    /// threshold is taken from the noise of that interval (Tedaldi, Pretto
+    /// & Menegatti 2014, §IV-A, "initialization period") instead of a
+    /// quantile over the whole log.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_rest_s: Option<f64>,
 }
 
 /// The site.

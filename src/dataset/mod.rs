@@ -419,6 +419,26 @@ fn resolve(manifest_path: &Path) -> Result<Resolved> {
             "the accelerometer is required (it defines the body frame and the face up)",
         ));
     }
+    if manifest.detect.is_some()
+        && (manifest.samples.layout != Layout::Continuous
+            || manifest
+                .samples
+                .segmentation
+                .is_some_and(|s| s != manifest::Segmentation::Auto)
+            || (manifest.samples.segmentation.is_none() && !manifest.steps.is_empty()))
+    {
+        return Err(Error::input(
+            manifest_loc(
+                &mt,
+                "detect",
+                match &manifest.detect {
+                    Some(d) if d.min_dwell_s.is_none() => "init_rest_s",
+                    _ => "min_dwell_s",
+                },
+            ),
+            "[detect] sets the static-interval detector, which only automatic segmentation runs: expected layout = \"continuous\" with segmentation = \"auto\", or no [detect]",
+        ));
+    }
     if manifest.samples.layout != Layout::Continuous {
         for (table, spec) in [("gyro", &manifest.gyro), ("accel", &manifest.accel)] {
             if spec.file.is_some() {

@@ -69,6 +69,9 @@ pub const DEFAULT_MOTION_S: f64 = 3.0;
 pub const MIN_MOTION_ANGLE_DEG: f64 = 10.0;
 /// Random stream of the attitudes (stream 0: noise, 1: table heading errors).
 pub const ATTITUDE_STREAM: u64 = 2;
+/// Random stream of the hold and motion durations drawn from their ranges
+/// ([`Handheld::dwell_range_s`], [`Handheld::motion_range_s`]).
+pub const DURATION_STREAM: u64 = 3;
 /// Most positions of one session.
 pub const MAX_POSITIONS: usize = 100_000;
 /// Longest motion accepted, s.
@@ -76,13 +79,24 @@ pub const MAX_MOTION_S: f64 = 3600.0;
 
 /// The hand-held mode of a [`SimConfig`]: `positions` random attitudes,
 /// each held for the config's dwell (default [`DEFAULT_HANDHELD_DWELL_S`]),
-/// joined by motions of `motion_s` seconds.
+/// joined by motions of `motion_s` seconds; or, with ranges, each hold and
+/// each motion of its own duration drawn uniformly from the range (a
+/// person's holds and moves are not all alike).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Handheld {
     /// Number of static positions N.
     pub positions: usize,
-    /// Duration of each motion, s.
+    /// Duration of each motion, s (without `motion_range_s`).
     pub motion_s: f64,
+    /// Each position's dwell drawn uniformly from `[min, max]` s (stream
+    /// [`DURATION_STREAM`] of the session seed); `None`: the config's
+    /// dwell for every position.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dwell_range_s: Option<[f64; 2]>,
+    /// Each motion's duration drawn uniformly from `[min, max]` s (same
+    /// stream, in time order with the dwells); `None`: `motion_s`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motion_range_s: Option<[f64; 2]>,
 }
 
 impl Handheld {
@@ -91,6 +105,8 @@ impl Handheld {
         Handheld {
             positions,
             motion_s: DEFAULT_MOTION_S,
+            dwell_range_s: None,
+            motion_range_s: None,
         }
     }
 }
@@ -139,6 +155,14 @@ pub struct HandheldTruth {
     pub dwell_s: f64,
     /// Duration of every motion, s.
     pub motion_s: f64,
+    /// The range each position's dwell was drawn from, s (absent: every
+    /// position held `dwell_s`; each one's own in `position[].sample_range`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dwell_range_s: Option<[f64; 2]>,
+    /// The range each motion's duration was drawn from, s (absent: every
+    /// motion `motion_s`; each one's own in `motion[].duration_s`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motion_range_s: Option<[f64; 2]>,
     /// Smallest rotation between consecutive attitudes, rad.
     pub min_motion_angle_rad: f64,
     /// Random stream of the attitudes (of the session seed).
@@ -155,6 +179,8 @@ impl HandheldTruth {
         Handheld {
             positions: self.positions,
             motion_s: self.motion_s,
+            dwell_range_s: self.dwell_range_s,
+            motion_range_s: self.motion_range_s,
         }
     }
 }
@@ -199,6 +225,21 @@ pub(super) fn validate(cfg: &SimConfig, h: &Handheld) -> Result<()> {
             ),
         );
     }
+    for (option, range, max) in [
+        ("dwell_s", h.dwell_range_s, 1e10),
+        ("motion_s", h.motion_range_s, MAX_MOTION_S),
+    ] {
+        if let Some([lo, hi]) = range {
+            if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= hi && hi <= max) {
+                return bad(
+                    option,
+                    format!(
+                        "{lo}:{hi} is not a duration range: expected 0 < MIN <= MAX <= {max} s"
+                    ),
+                );
+            }
+        }
+    }
     if cfg.procedure_ref.up.is_some() {
         return bad(
             "up",
@@ -224,7 +265,11 @@ pub(super) fn validate(cfg: &SimConfig, h: &Handheld) -> Result<()> {
 }
 
 /// Samples of each segment in time order: position 1, motion 1–2,
-/// position 2, …, position N (`2N − 1` entries).
+/// position 2, …, position N (`2N − 1` entries). With a duration range
+/// ([`Handheld::dwell_range_s`], [`Handheld::motion_range_s`]) each
+/// segment's duration is drawn uniformly from it, in time order, from
+/// stream [`DURATION_STREAM`] of the session seed (no draw without a
+/// range, so sessions without ranges are unchanged).
 ///
 /// # Errors
 /// A dwell or motion shorter than two samples or longer than 1e10.
@@ -244,9 +289,20 @@ pub fn segment_samples(cfg: &SimConfig, h: &Handheld) -> Result<Vec<u64>> {
     };
     let dwell = count("dwell_s", dwell_s(cfg))?;
     let motion = count("motion_s", h.motion_s)?;
-    Ok((0..2 * h.positions - 1)
-        .map(|i| if i % 2 == 0 { dwell } else { motion })
-        .collect())
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    rng.set_stream(DURATION_STREAM);
+    let mut draw = |option: &str, [lo, hi]: [f64; 2]| -> Result<u64> {
+        let u: f64 = rand::Rng::gen(&mut rng);
+        count(option, lo + (hi - lo) * u)
+    };
+    (0..2 * h.positions - 1)
+        .map(|i| match (i % 2 == 0, h.dwell_range_s, h.motion_range_s) {
+            (true, Some(r), _) => draw("dwell_s", r),
+            (true, None, _) => Ok(dwell),
+            (false, _, Some(r)) => draw("motion_s", r),
+            (false, _, None) => Ok(motion),
+        })
+        .collect()
 }
 
 fn dwell_s(cfg: &SimConfig) -> f64 {
@@ -570,6 +626,8 @@ pub(super) fn run<S: SampleSink>(
             positions: h.positions,
             dwell_s: dwell_s(cfg),
             motion_s: h.motion_s,
+            dwell_range_s: h.dwell_range_s,
+            motion_range_s: h.motion_range_s,
             min_motion_angle_rad: MIN_MOTION_ANGLE_DEG.to_radians(),
             attitude_stream: ATTITUDE_STREAM,
             position: positions,

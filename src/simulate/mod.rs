@@ -1274,6 +1274,7 @@ pub fn manifest(cfg: &SimConfig, files: &[(String, String)]) -> Manifest {
             file: None,
             segmentation: None,
         },
+        detect: None,
         steps: files
             .iter()
             .map(|(label, file)| StepSpec {
