@@ -12,7 +12,12 @@
 //!    sum of the three axis variances, `s = √(σx² + σy² + σz²)`. The noise
 //!    floor is the `floor_quantile` (default 20 %) quantile of `s` over the
 //!    whole log — a calibration log is mostly static, so this is the sensor
-//!    noise at rest. A block is quiet when
+//!    noise at rest — or, with `init_rest_s`, the median of `s` over the
+//!    whole blocks of the log's first `init_rest_s` seconds, which the user
+//!    declares to be at rest (the initialization period of Tedaldi, Pretto
+//!    & Menegatti 2014, §IV-A, whose variance sets imu_tk's threshold; here
+//!    the block median, robust to a bump in it). A warning says so when the
+//!    first hold found covers less than 90 % of that rest. A block is quiet when
 //!    `s ≤ std_factor · floor + abs floor` for the accelerometer and (when
 //!    present) the gyro; defaults `std_factor = 3`, abs floors 1e-3 m/s²
 //!    and 1e-4 rad/s (guard against quantised, zero-variance logs).
@@ -27,13 +32,24 @@
 //! 4. Two intervals separated by at most `merge_gap_s` (1.5 s: a bump, a
 //!    burst of vibration) are merged when their means agree within the
 //!    tolerances above and the gyro turned by less than 2° in between.
-//!    Then intervals shorter than `min_static_s` (default 2 s) are dropped. The
+//!    Then intervals shorter than `min_static_s` are dropped (manifest
+//!    `[detect] min_dwell_s`; default [`FREE_MIN_DWELL_S`] = 1 s for free
+//!    positions, [`TABLE_MIN_DWELL_S`] = 2 s for a table procedure, where a
+//!    pause inside a hand turn must not cut the turn in two). The
 //!    face of each interval is the body axis closest to the mean specific
 //!    force ([`Face::closest_to`]); `off_face_deg` is the angle between the
 //!    two.
 //! 5. *Motions* are the gaps between consecutive static intervals (and
 //!    before the first / after the last); for each the gyro output is
 //!    integrated (`Σ ω·Δt`) to an angle vector.
+//! 6. *Rejected holds* ([`RejectedHold`], [`RejectReason`]): stretches of
+//!    quiet blocks cut only by the stable-mean test, none of whose pieces
+//!    was kept: `drifting` when the stretch lasts `min_static_s`, else
+//!    `too_short` when it lasts [`MIN_REPORTED_HOLD_S`] (0.5 s); and, with
+//!    a gyro, stretches of at least `min_static_s` where the accelerometer
+//!    alone was quiet and steady but the kept intervals cover less than
+//!    half of it (`gyro_moving`: a turn about the direction of gravity).
+//!    Rejections never change the intervals kept.
 //!
 //! # Matching to a procedure ([`match_procedure`])
 //! An order-preserving alignment (dynamic programming) of the procedure's
