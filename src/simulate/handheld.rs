@@ -41,6 +41,10 @@
 //!   instability, random walk, quantisation; stream 0 of the session seed),
 //!   running on continuously through positions and motions.
 //!
+//! * **Durations**: every hold `dwell_s` and every motion `motion_s`, or,
+//!   with [`Handheld::dwell_range_s`] / [`Handheld::motion_range_s`], each
+//!   drawn uniformly from its range (stream [`DURATION_STREAM`]).
+//!
 //! The detector needs no initial rest: its noise floor is a quantile of
 //! the block noise over the whole log, which is mostly static.
 
