@@ -1285,6 +1285,7 @@ pub fn manifest(cfg: &SimConfig, files: &[(String, String)]) -> Manifest {
             file: None,
             segmentation: None,
         },
+        detect: None,
         steps: files
             .iter()
             .map(|(label, file)| StepSpec {
