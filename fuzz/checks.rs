@@ -1,7 +1,7 @@
 //! The checks of every fuzz target, one public function per target, shared
 //! by the libFuzzer targets (`fuzz/fuzz_targets/*.rs`, nightly) and by the
 //! stable replay of the corpus in the main crate's test suite
-//! (`tests/fuzz_replay.rs`, `#[path = "../fuzz/checks.rs"] mod checks;`).
+//! (`tests/it/fuzz_replay.rs`, `#[path = "../../fuzz/checks.rs"] mod checks;`).
 //!
 //! Each function takes arbitrary bytes, calls the library's public parsing
 //! entry points, and panics (a libFuzzer crash) when

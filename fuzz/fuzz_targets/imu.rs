@@ -1,5 +1,5 @@
 //! Fuzz target `imu`: the checks are in `fuzz/checks.rs`, shared with
-//! the stable replay `tests/fuzz_replay.rs`.
+//! the stable replay `tests/it/fuzz_replay.rs`.
 #![no_main]
 
 #[path = "../checks.rs"]

@@ -22,7 +22,7 @@
 //! the same parameters (the standard law of propagation of uncertainty,
 //! JCGM 100:2008 (GUM) §5.2, in matrix form). The derivation of
 //! `d(A⁻¹)/dA = −A⁻¹ (dA) A⁻¹` is the textbook one (e.g. Petersen &
-//! Pedersen, *The Matrix Cookbook*, eq. 59). `tests/sweep_uncertainty.rs`
+//! Pedersen, *The Matrix Cookbook*, eq. 59). `tests/it/sweep_uncertainty.rs`
 //! checks J against central differences of the corrected latitude.
 
 use crate::calibrate::file::CalibrationFile;

@@ -16,7 +16,7 @@
 //! The algorithm, its scaling, the step computation and the termination
 //! tests are described in [`lm`] and in `docs/solver.md`; the solver is
 //! certified against NIST's Statistical Reference Datasets for nonlinear
-//! regression (`tests/nist_strd.rs`).
+//! regression (`tests/it/nist_strd.rs`).
 
 pub mod lm;
 

@@ -1,5 +1,5 @@
 """Writes the bad-input corpus: one folder per case, each a dataset whose
-load must fail with one Error::Input (see tests/dataset_corpus.rs).
+load must fail with one Error::Input (see tests/it/dataset_corpus.rs).
 Run from this folder: python3 make.py. Deterministic."""
 import os, shutil
 

@@ -1,4 +1,4 @@
-"""Generates the small reference dataset used by tests/dataset.rs and the
+"""Generates the small reference dataset used by tests/it/dataset.rs and the
 expected per-step statistics, computed independently with numpy.
 
 Run from this folder: python3 make.py  (writes *.csv, log.csv.gz,

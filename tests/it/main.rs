@@ -1,0 +1,71 @@
+//! strapcal's integration tests, as one test binary (`cargo test --test it`):
+//! one module per topic, linked once instead of once per file (ripgrep's
+//! `tests/tests.rs` layout). Test names read `it::<module>::<test>`, e.g.
+//! `cargo test --release --test it faults::` runs the fault tests only.
+//!
+//! Shared helpers: [`support`] (the checkout's root, the `strapcal` command,
+//! JSON), [`external`] (the real recordings in `../shared/external`, skipped
+//! with a notice when absent), [`calibrate_support`] and
+//! [`handheld_support`] (simulated sessions with known errors). A new test
+//! file is `tests/it/<topic>.rs` plus one `mod <topic>;` line below.
+
+mod support;
+
+#[allow(dead_code)]
+mod calibrate_support;
+mod external;
+#[allow(dead_code)]
+mod handheld_support;
+
+mod alignment;
+mod allan_cli;
+mod allan_correctness;
+mod allan_manifest;
+mod allan_properties;
+mod apply_log;
+mod budget_paper;
+mod calibrate_cli;
+mod calibrate_ferraris;
+mod calibrate_free;
+mod calibrate_joint;
+mod calibrate_model;
+mod calibrate_sim;
+mod calibration_roundtrip;
+mod cli_foundation;
+mod dataset;
+mod dataset_checks;
+mod dataset_corpus;
+mod dataset_props;
+mod dataset_readers;
+mod dataset_shipped;
+mod detect_real;
+mod fault_props;
+mod faults;
+mod fit_recovery;
+mod free_fixture;
+mod free_fixture_sim;
+mod fuzz_replay;
+#[cfg(unix)]
+mod kill;
+mod latitude_dataset;
+mod latitude_paper;
+mod misfit;
+mod nist_strd;
+mod plan_free;
+mod procedure_builtin;
+mod qualify_cli;
+mod qualify_model;
+mod qualify_monte_carlo;
+mod real_readers;
+mod report_browser;
+mod report_cli;
+mod shipped_calibration;
+mod simulate_dataset;
+mod simulate_handheld;
+mod simulate_model;
+mod simulate_roundtrip;
+mod simulate_shipped;
+mod sweep_harmonic;
+mod sweep_sim;
+mod sweep_uncertainty;
+mod text_ingest;
