@@ -392,12 +392,3 @@ fn cli_free_plan_json_and_errors() {
         assert!((x - y).abs() <= 1e-6 * y, "{}: {x} vs {y}", a["name"]);
     }
 }
-
-#[test]
-#[ignore]
-fn diag_monte_carlo() {
-    let preset = std::env::var("PRESET").unwrap_or("industrial-mems".into());
-    let white = std::env::var("WHITE").is_ok();
-    let n: usize = std::env::var("N").map_or(30, |v| v.parse().unwrap());
-    eprintln!("{}", table(&monte_carlo(&preset, n, 120, white)));
-}
