@@ -314,11 +314,13 @@ fn bad_averages_csv() {
         &["latitude", "--averages", f.path().to_str().unwrap()],
         "duplicated column",
     );
-    // Zero vector in a row.
+    // Zero vector in a row: the file and line 2 (the message names no
+    // column: the rate vector spans three).
     let f = csv_file(&format!("{header}\na,0,0,0,0,9.8,0\n"));
+    let p = f.path().to_str().unwrap();
     assert_bad(
-        &["latitude", "--averages", f.path().to_str().unwrap()],
-        ":2",
+        &["latitude", "--averages", p],
+        &format!("{p}:2: zero vector: its direction (and the latitude) is undefined"),
     );
     // A missing file is the file system refusing: exit 1 (the one rule
     // of docs/reliability.md), still one line naming the file.

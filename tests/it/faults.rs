@@ -271,16 +271,57 @@ fn r0_a_sample_past_the_physical_bound_is_refused_at_ingest_not_a_hang() {
             "{args:?}: {err}"
         );
     }
-    // Within the bound (a corrupt but finite 5e5 m/s²) the fit stays finite
-    // and terminates: the result is a misfit, not a hang.
+    // Within the bound (a corrupt but finite 5e5 m/s²) the reader cannot
+    // tell the sample from a jolt, so ingest accepts it: the fit terminates
+    // with finite numbers (exit 0, the calibration written) and the static
+    // check of the position holding it says so on stderr. Its |f| is the
+    // mean over the step file's 2400 rows with the corrupt sample
+    // (218.11592 m/s², computed with awk from the file, not by strapcal).
     let d = tumble_with_sample(t.path(), "5e5");
+    let cal = t.path().join("c.json");
     let (code, err) = run(strapcal_quiet_in(t.path())
         .args(["calibrate", "--out"])
-        .arg(t.path().join("c.json"))
+        .arg(&cal)
         .arg(&d)
         .timeout(std::time::Duration::from_secs(60)));
-    assert!(code == 0 || code == 2, "{code}: {err}");
+    assert_eq!(code, 0, "{err}");
     assert!(!err.contains("NaN") && !err.contains("inf"), "{err}");
+    assert!(
+        err.contains("warning: position '+x 180': |f| = 218.11592 m/s2 but gravity is"),
+        "{err}"
+    );
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&cal).unwrap()).unwrap();
+    let params = doc["parameters"].as_array().unwrap();
+    assert!(!params.is_empty());
+    for p in params {
+        for k in ["value", "sigma"] {
+            let v = p[k].as_f64();
+            assert!(
+                v.is_some_and(f64::is_finite),
+                "{}: {k} {:?}",
+                p["name"],
+                p[k]
+            );
+        }
+    }
+    // Under --strict the same warning is the error: exit 2, one line at the
+    // step's label in the manifest, and no calibration written.
+    let strict = t.path().join("strict.json");
+    let (code, err) = run(strapcal_quiet_in(t.path())
+        .args(["calibrate", "--strict", "--out"])
+        .arg(&strict)
+        .arg(&d)
+        .timeout(std::time::Duration::from_secs(60)));
+    assert_eq!(code, 2, "{err}");
+    one_line(&err);
+    assert!(
+        err.contains(
+            "dataset.toml:47:8: field 'step.label': position '+x 180': |f| = 218.11592 m/s2"
+        ) && err.contains("(an error in strict mode)"),
+        "{err}"
+    );
+    assert!(!strict.exists());
 }
 
 /// A copy of the shipped Kyiv tumble (manifest and step files) in `dir`.
