@@ -16,6 +16,8 @@ mod calibrate_support;
 mod external;
 #[allow(dead_code)]
 mod handheld_support;
+#[allow(dead_code)]
+mod records_support;
 
 mod alignment;
 mod allan_cli;
@@ -41,10 +43,12 @@ mod dataset_shipped;
 mod detect_real;
 mod fault_props;
 mod faults;
+mod first_contact;
 mod fit_recovery;
 mod free_fixture;
 mod free_fixture_sim;
 mod fuzz_replay;
+mod holds_detect;
 #[cfg(unix)]
 mod kill;
 mod latitude_dataset;
@@ -57,6 +61,11 @@ mod qualify_cli;
 mod qualify_model;
 mod qualify_monte_carlo;
 mod real_readers;
+mod records_concurrency;
+mod records_history;
+mod records_kill;
+mod records_lot;
+mod records_manifest;
 mod report_browser;
 mod report_cli;
 mod shipped_calibration;

@@ -11,10 +11,8 @@
 //! datasheet (InvenSense PS-MPU-6000A-00 rev. 3.4, table 6.1: initial
 //! zero-rate output tolerance ±20 °/s) for the consumer tolerance.
 
-mod external;
-
+use crate::external::external;
 use assert_cmd::Command;
-use external::external;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 

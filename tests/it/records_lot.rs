@@ -5,8 +5,7 @@
 //! computation by `tests/reference/lot_stats.py` from `records list
 //! --json` (its input and output committed under tests/reference/).
 
-mod records_support;
-use records_support::*;
+use crate::records_support::*;
 
 const SPEC: &str =
     "[gyro]\nbias_deg_h = 30.0\nscale_ppm = 3000\n[accel]\nbias_mg = 30\nscale_ppm = 3000\n";

@@ -10,10 +10,8 @@
 //! a notice when `../shared/external` is absent (fail under
 //! `STRAPCAL_REQUIRE_EXTERNAL=1`).
 
-mod external;
-
+use crate::external::external;
 use assert_cmd::Command;
-use external::external;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use strapcal::dataset::detect::{

@@ -2,8 +2,7 @@
 //! in the calibrate document, a bad value refused at its line and column
 //! with its field (exit 2).
 
-mod records_support;
-use records_support::*;
+use crate::records_support::*;
 
 fn unit(dir: &std::path::Path) -> std::path::PathBuf {
     let lot = dir.join("lot");

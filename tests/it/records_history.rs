@@ -7,8 +7,7 @@
 //! flag and truth agree on at least 85 % of all changes (docs/records.md
 //! gives the rate measured). Run on both backends.
 
-mod records_support;
-use records_support::*;
+use crate::records_support::*;
 
 fn truth_biases(dir: &std::path::Path) -> Vec<(String, f64)> {
     let t: serde_json::Value =

@@ -4,8 +4,7 @@
 //! the next run completes the batch with exactly one record per unit.
 #![cfg(unix)]
 
-mod records_support;
-use records_support::*;
+use crate::records_support::*;
 use std::time::Duration;
 
 #[test]

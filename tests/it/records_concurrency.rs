@@ -3,8 +3,7 @@
 //! eight concurrent `calibrate --record` processes give eight records; a
 //! repeated `calibrate --record` is idempotent.
 
-mod records_support;
-use records_support::*;
+use crate::records_support::*;
 use std::collections::BTreeMap;
 
 #[test]
