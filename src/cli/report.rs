@@ -17,7 +17,10 @@ use strapcal::dataset::{load, LoadOptions};
 use strapcal::error::{Error, Location, Result};
 use strapcal::latitude::estimate::Estimator;
 use strapcal::report::spec::Spec;
-use strapcal::report::{build, CalibrationInput, Inputs, NoiseInput, QualificationInput, Session};
+use strapcal::report::{
+    build, declared_grade, parameter_magnitudes, CalibrationInput, Inputs, NoiseInput,
+    QualificationInput, Session,
+};
 use strapcal::sensor::imu::{resolve_imu, ImuSource};
 
 /// Arguments of `strapcal report`.
@@ -69,6 +72,14 @@ pub struct Args {
     /// Also print the HTML to report.pdf with headless Chromium.
     #[arg(long)]
     pub pdf: bool,
+    /// Paper of the printed report (the HTML's `@page` size and the PDF):
+    /// a4 or letter.
+    #[arg(long, default_value = "a4")]
+    pub paper: strapcal::report::Paper,
+    /// Units of the parameter table: auto (by the declared grade, else by
+    /// magnitude), nav (°/h, ppm) or mems (°/s, %), as `calibrate --units`.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub units: crate::cli::args::UnitsArg,
     /// The report folder (created; an existing non-empty one needs --force).
     #[arg(long)]
     pub out: PathBuf,
@@ -275,6 +286,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         Some(p) => Some(strapcal::io::open::read_all(p)?),
         None => None,
     };
+    let mut identity = Vec::new();
     let calibration = match (&fitted, &combined, &a.calibration, &cal_bytes) {
         (Some((result, file, json)), Some(c), _, _) => Some(CalibrationInput::Fitted {
             sessions: a
@@ -295,7 +307,8 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         (_, _, Some(p), Some(bytes)) => {
             let file = CalibrationFile::from_path(p)?;
             if let Some(ds) = &sweep_ds {
-                crate::cli::output::other_imu(&file, ds, a.checks.strict, a.allow_other_imu)?;
+                identity =
+                    crate::cli::output::other_imu(&file, ds, a.checks.strict, a.allow_other_imu)?;
             }
             Some(CalibrationInput::File {
                 path: p.as_path(),
@@ -307,7 +320,21 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     };
     let noise = noise_inputs(a)?;
     let qualification = qualification_input(a, &noise)?;
+    let datasets: Vec<&strapcal::dataset::Dataset> =
+        sweep_ds.iter().chain(cal_sets.iter()).collect();
+    let grade = declared_grade(a.checks.grade, &datasets);
+    let (rate, ratio) = match &calibration {
+        Some(CalibrationInput::Fitted { file, .. } | CalibrationInput::File { file, .. }) => {
+            parameter_magnitudes(file)
+        }
+        None => (0.0, 0.0),
+    };
+    let units = a.units.resolve(grade.map(|g| g.grade), rate, ratio);
     let report = build(Inputs {
+        grade,
+        units,
+        paper: a.paper,
+        warnings: identity,
         noise,
         qualification,
         sweep: a
@@ -338,6 +365,11 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         .map(|(_, _, json)| vec![("calibration.json", json.as_bytes())])
         .unwrap_or_default();
     strapcal::report::publish::write_report(&report, &extra, &a.out, &inputs, a.force, a.pdf)?;
+    // The misfit warning, as `strapcal calibrate` prints it.
+    let attention = &report.summary.attention;
+    if let (Some(true), Some(w)) = (attention.misfit_flagged, &attention.misfit_summary) {
+        eprintln!("warning: {}", strapcal::error::one_line(w));
+    }
     if let Some(q) = &report.qualification {
         for n in &q.notes {
             eprintln!("strapcal: note: {n}");

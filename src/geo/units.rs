@@ -387,8 +387,9 @@ mod tests {
 ///
 /// Navigation-grade values read naturally in °/h and ppm; consumer and
 /// industrial MEMS values (biases of tens to thousands of °/h, scale errors
-/// of tenths of a percent) in °/s and %.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// of tenths of a percent) in °/s and %. Serialized as `nav` / `mems`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
 pub enum DisplayUnits {
     /// °/h, ppm.
     Nav,

@@ -21,9 +21,13 @@ h2 { font-size: 13.5pt; border-bottom: 1.5pt solid #333; padding-bottom: 1mm; ma
 h3 { font-size: 11pt; margin: 5mm 0 2mm 0; }
 p.sub { color: #444; margin: 0 0 4mm 0; }
 table { border-collapse: collapse; width: 100%; table-layout: fixed; margin: 2mm 0 4mm 0; font-size: 8.5pt; }
-th, td { border: 0.5pt solid #999; padding: 1.2mm 1.5mm; vertical-align: top; text-align: left; overflow-wrap: anywhere; word-break: break-word; hyphens: auto; }
+th, td { border: 0.5pt solid #999; padding: 1.2mm 1.5mm; vertical-align: top; text-align: left; overflow-wrap: anywhere; word-break: break-word; }
 th { background: #eee; }
-td.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; overflow-wrap: normal; word-break: normal; }
+td.num { text-align: right; font-variant-numeric: tabular-nums; }
+div.attention { border: 1.5pt solid #333; padding: 1mm 3mm; margin: 2mm 0 4mm 0; break-inside: auto; }
+div.attention h3 { margin: 1mm 0; }
+div.attention ul { margin: 1mm 0; padding-left: 5mm; }
+div.attention li { overflow-wrap: anywhere; }
 table.kv th { width: 34%; background: #f4f4f4; font-weight: normal; }
 tr, figure, img, svg { break-inside: avoid; page-break-inside: avoid; }
 thead { display: table-header-group; }
@@ -32,7 +36,7 @@ figure svg { width: 100%; height: auto; display: block; }
 figcaption { font-size: 8.5pt; color: #333; margin-top: 1mm; }
 code { font-family: "DejaVu Sans Mono", monospace; font-size: 8.5pt; }
 section.page { break-before: page; page-break-before: always; }
-@page { margin: 14mm 12mm; }
+@page { size: PAPER; margin: MARGINS; }
 @media print {
   body { max-width: none; margin: 0; padding: 0; font-size: 9.5pt; }
   h2 { margin-top: 0; }
@@ -97,6 +101,17 @@ fn block(out: &mut String, b: &Block) {
             }
             out.push_str("</tbody>\n</table>\n");
         }
+        Block::Callout { title, items } => {
+            let _ = writeln!(
+                out,
+                "<div class=\"attention\" role=\"note\">\n<h3>{}</h3>\n<ul>",
+                escape(title)
+            );
+            for i in items {
+                let _ = writeln!(out, "<li>{}</li>", escape(i));
+            }
+            out.push_str("</ul>\n</div>\n");
+        }
         Block::Figure { svg, caption, .. } => {
             let _ = writeln!(
                 out,
@@ -108,14 +123,29 @@ fn block(out: &mut String, b: &Block) {
     }
 }
 
+/// The style sheet, its `@page` rule for `paper` (margins
+/// [`super::paper::MARGIN_Y_MM`] × [`super::paper::MARGIN_X_MM`]).
+fn css(paper: super::Paper) -> String {
+    CSS.replace("size: PAPER;", &format!("size: {};", paper.css()))
+        .replace(
+            "margin: MARGINS;",
+            &format!(
+                "margin: {}mm {}mm;",
+                super::paper::MARGIN_Y_MM,
+                super::paper::MARGIN_X_MM
+            ),
+        )
+}
+
 /// Render the report as one HTML document.
 pub fn render(r: &Report, sections: &[Section]) -> String {
     let mut out = String::new();
     let _ = write!(
         out,
-        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n<meta name=\"generator\" content=\"strapcal {}\">\n<title>{}</title>\n<style>{CSS}</style>\n</head>\n<body>\n",
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n<meta name=\"generator\" content=\"strapcal {}\">\n<title>{}</title>\n<style>{}</style>\n</head>\n<body>\n",
         escape(r.provenance.strapcal_version),
-        escape(&r.title)
+        escape(&r.title),
+        css(r.paper)
     );
     let _ = writeln!(out, "<header>\n<h1>{}</h1>", escape(&r.title));
     let _ = writeln!(

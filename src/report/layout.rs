@@ -5,7 +5,9 @@
 use super::{num, sig, sig_plain, Report};
 use crate::calibrate::sweep::{AfterKind, AfterSigma, Harmonic, ImpliedBasis};
 use crate::error::Result;
-use crate::geo::units::{RAD_PER_ARCSEC, RAD_PER_DEG, RAD_S_PER_DEG_H, STANDARD_GRAVITY_M_S2};
+use crate::geo::units::{
+    DisplayUnits, RAD_PER_ARCSEC, RAD_PER_DEG, RAD_S_PER_DEG_H, STANDARD_GRAVITY_M_S2,
+};
 
 /// A table.
 #[derive(Debug, Clone)]
@@ -31,6 +33,14 @@ pub enum Block {
     KeyValues(Vec<(String, String)>),
     /// A table.
     Table(Table),
+    /// A highlighted box with a title and items (the first page's
+    /// "Attention" block).
+    Callout {
+        /// Title.
+        title: String,
+        /// One line each.
+        items: Vec<String>,
+    },
     /// A figure: file name (for Markdown), SVG text, caption.
     Figure {
         /// File name beside report.md.
@@ -120,12 +130,17 @@ fn implied_kv(h: &Harmonic) -> (String, String) {
     }
 }
 
-/// Display value of a calibration-file parameter (SI) and its unit.
-fn display_of(name: &str, unit: &str) -> (&'static str, f64) {
+/// Display unit of a calibration-file parameter (SI) in `units` and the
+/// factor SI → display (as `strapcal calibrate --units`: gyro biases °/h
+/// or °/s, scale and cross-axis terms ppm or %, g-sensitivity °/h/g or
+/// °/s/g; accelerometer biases mg, angles arcsec).
+fn display_of(name: &str, unit: &str, units: DisplayUnits) -> (&'static str, f64) {
+    let mems = units == DisplayUnits::Mems;
     match unit {
-        "rad/s" => ("deg/h", 1.0 / RAD_S_PER_DEG_H),
+        "rad/s" => units.rate(),
         "m/s2" => ("mg", 1.0 / (STANDARD_GRAVITY_M_S2 * 1e-3)),
-        "1" => ("ppm", 1e6),
+        "1" => units.ratio(),
+        "rad/s per m/s2" if mems => ("deg/s/g", STANDARD_GRAVITY_M_S2 / RAD_PER_DEG),
         "rad/s per m/s2" => ("deg/h/g", STANDARD_GRAVITY_M_S2 / RAD_S_PER_DEG_H),
         "rad" if name == "site.latitude" => ("deg", 1.0 / RAD_PER_DEG),
         "rad" => ("arcsec", 1.0 / RAD_PER_ARCSEC),
@@ -133,13 +148,69 @@ fn display_of(name: &str, unit: &str) -> (&'static str, f64) {
     }
 }
 
-fn status(observable: bool, held: bool) -> &'static str {
-    if observable {
-        "observable"
+fn status(determined: bool, held: bool) -> &'static str {
+    if determined {
+        "determined"
     } else if held {
-        "not observable: held at prior 0"
+        "not determined: held at prior 0"
     } else {
-        "combination only (see below)"
+        "not determined: combination only (see below)"
+    }
+}
+
+/// What Fig. 3's error bars are made of.
+fn error_bar_parts(a: AfterSigma) -> &'static str {
+    match a {
+        AfterSigma::None => "the noise of each position's averages (no after curve).",
+        AfterSigma::NoiseAndCalibration => "before, the noise of each position's averages; after, the root-sum-square of that noise and the calibration's σ (its covariance propagated to first order, correlated between positions).",
+        AfterSigma::NoiseOnlyNoCovariance => "before and after, the noise of each position's averages only (the calibration file carries no covariance, so the calibration's σ is not included).",
+        AfterSigma::NoiseOnlyHoldout => "before and after, the noise of each position's averages only (the leave-one-out calibrations are not propagated).",
+        AfterSigma::NoiseOnlyModelUndefined => "before and after, the noise of each position's averages only (the first-order latitude model is undefined at some position, so the calibration's σ is not propagated).",
+    }
+}
+
+/// The first page's "Attention" block: the misfit check, every warning,
+/// every parameter not determined; says so when there is none.
+fn attention_block(r: &Report) -> Block {
+    let a = &r.summary.attention;
+    let mut items = Vec::new();
+    match (&a.misfit_flagged, &a.misfit_summary) {
+        (Some(true), Some(t)) => items.push(format!("MISFIT: the misfit check flagged the calibration fit — {t}")),
+        (Some(false), Some(t)) => items.push(format!("Misfit check {t}")),
+        _ if r.calibration.as_ref().is_some_and(|c| c.source == "file") => items.push(
+            "Misfit check: not run (the calibration was read from a file, not fitted by this report)".into(),
+        ),
+        _ => {}
+    }
+    let misfit_text = a.misfit_summary.as_deref().filter(|_| a.misfit_flagged == Some(true));
+    let warnings: Vec<_> = a.warnings.iter().filter(|w| Some(w.text.as_str()) != misfit_text).collect();
+    if warnings.is_empty() {
+        items.push(format!(
+            "{}: none from the datasets' checks, the calibration or the analyses.",
+            if misfit_text.is_some() { "Other warnings" } else { "Warnings" }
+        ));
+    }
+    for w in warnings {
+        items.push(format!("Warning ({}): {}", w.source, w.text));
+    }
+    if r.calibration.is_some() {
+        if a.undetermined.is_empty() {
+            items.push("Every parameter of the calibration is determined.".into());
+        }
+        for u in &a.undetermined {
+            items.push(format!(
+                "Not determined: {} ({} term, {}{}) — {}",
+                u.name,
+                u.kind,
+                u.status,
+                if u.kind == "sensor" { "; not corrected" } else { "; a nuisance angle, never applied to the sensor" },
+                u.reason
+            ));
+        }
+    }
+    Block::Callout {
+        title: "Attention".into(),
+        items,
     }
 }
 
@@ -155,10 +226,11 @@ fn fig3(r: &Report, sr: &crate::calibrate::sweep::SweepReport) -> Result<Block> 
             ),
         )?,
         caption: format!(
-            "Latitude error versus table heading, before and after calibration ({}), estimator {}, site latitude {}°. Error bars ±1σ (noise-limited).",
+            "Latitude error versus table heading, before and after calibration ({}), estimator {}, site latitude {}°. Error bars ±1σ: {}",
             r.summary.after_description,
             sr.estimator,
-            num(Some(sr.site_latitude_deg), 6)
+            num(Some(sr.site_latitude_deg), 6),
+            error_bar_parts(sr.after_sigma)
         ),
     })
 }
@@ -173,7 +245,7 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
     let p = &r.provenance;
 
     // 1. Summary.
-    let mut b = Vec::new();
+    let mut b = vec![attention_block(r)];
     let mut k = Vec::new();
     if s.has_sweep {
         k.push(kv(
@@ -194,7 +266,12 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
             format!("{}′", num(s.harmonic_amplitude_before_arcmin, 3)),
         ));
         k.push(kv(
-            "Horizontal accelerometer bias it implies (bias-only approximation)",
+            match s.implied_basis {
+                Some(ImpliedBasis::FirstOrderModel) => {
+                    "Horizontal accelerometer bias it implies (first-order model, the calibration's scale and cross-axis terms removed)"
+                }
+                _ => "Horizontal accelerometer bias it implies (bias-only approximation)",
+            },
             format!("{} mg", num(s.implied_horizontal_accel_bias_mg, 4)),
         ));
         if s.after != AfterKind::None {
@@ -291,9 +368,11 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
         ),
         kv(
             "Grade",
-            p.grade
-                .clone()
-                .unwrap_or_else(|| "not recorded in the inputs".into()),
+            match (p.grade, p.grade_source) {
+                (Some(g), Some(src)) => format!("{} ({src})", super::grade_name(g)),
+                (Some(g), None) => super::grade_name(g).to_string(),
+                _ => "not declared (no --grade, no imu_grade in the manifests)".into(),
+            },
         ),
     ];
     if let Some(f) = &p.calibration_file {
@@ -342,7 +421,7 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
 
     // 3. Data quality.
     let mut b = vec![Block::Para(format!(
-        "Per step: samples averaged, duration, the static check's largest drift ratio over the six channels (≈ 1 at rest, flagged above {} with a large peak-to-peak), the magnitude checks |f| against gravity and |ω|, and the mark: ok, warning (the step has warnings or moved) or error (a magnitude check failed).",
+        "Per step: samples averaged, duration, the static check's largest drift ratio over the six channels (≈ 1 at rest; above {0} the step drifts, and with a large peak-to-peak it counts as moving), the magnitude checks |f| against gravity and |ω|, and the mark: ok (drift ratio at most {0}, checks passed), drift (drift ratio above {0} with a peak-to-peak below the motion floor: slow drift, not motion), warning (the step has warnings or moved) or error (a magnitude check failed).",
         crate::dataset::DRIFT_RATIO_MAX
     ))];
     for q in &r.data_quality {
@@ -449,10 +528,11 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
                 kv(
                     "Noise floors added to the step SEMs",
                     format!(
-                        "gyro {} deg/h, accel {} mg, angle {} arcsec",
-                        sig(Some(f.fit.noise_floor.gyro_rad_s / RAD_S_PER_DEG_H)),
-                        sig(Some(f.fit.noise_floor.accel_m_s2 / (STANDARD_GRAVITY_M_S2 * 1e-3))),
-                        sig(Some(f.fit.noise_floor.angle_rad / RAD_PER_ARCSEC))
+                        "gyro {} {}, accel {} mg, angle {} arcsec",
+                        sig_plain(Some(f.fit.noise_floor.gyro_rad_s * r.parameter_units.rate().1)),
+                        r.parameter_units.rate().0,
+                        sig_plain(Some(f.fit.noise_floor.accel_m_s2 / (STANDARD_GRAVITY_M_S2 * 1e-3))),
+                        sig_plain(Some(f.fit.noise_floor.angle_rad / RAD_PER_ARCSEC))
                     ),
                 ),
                 kv(
@@ -473,40 +553,21 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
                 )));
             }
             b.push(Block::Heading("Parameters".into()));
-            let rows: Vec<Vec<String>> = match &c.calibrate {
-                Some(d) => d
-                    .parameters_display
-                    .iter()
-                    .map(|q| {
-                        let held = f
-                            .parameters
-                            .iter()
-                            .find(|fp| fp.name == q.name)
-                            .is_some_and(|fp| fp.held_at_prior);
-                        vec![
-                            q.name.clone(),
-                            sig(q.value),
-                            sig(q.sigma),
-                            q.unit.clone(),
-                            status(q.observable, held).into(),
-                        ]
-                    })
-                    .collect(),
-                None => f
-                    .parameters
-                    .iter()
-                    .map(|q| {
-                        let (u, k) = display_of(&q.name, &q.unit);
-                        vec![
-                            q.name.clone(),
-                            sig(q.observable.then_some(q.value * k)),
-                            sig(q.sigma.map(|s| s * k)),
-                            u.into(),
-                            status(q.observable, q.held_at_prior).into(),
-                        ]
-                    })
-                    .collect(),
-            };
+            let rows: Vec<Vec<String>> = f
+                .parameters
+                .iter()
+                .map(|q| {
+                    let (u, k) = display_of(&q.name, &q.unit, r.parameter_units);
+                    let determined = super::attention::determined(q);
+                    vec![
+                        q.name.clone(),
+                        sig(determined.then_some(q.value * k)),
+                        sig_plain(q.sigma.map(|s| s * k)),
+                        u.into(),
+                        status(determined, q.held_at_prior).into(),
+                    ]
+                })
+                .collect();
             b.push(table(
                 &["parameter", "value", "1σ", "unit", "status"],
                 &[false, true, true, false, false],
@@ -603,8 +664,8 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
             b.push(Block::KeyValues(k));
             b.push(Block::Heading("Per position".into()));
             b.push(table(
-                &["position", "heading °", "latitude °", "error ′", "1σ ′", "latitude after °", "error after ′", "1σ after ′ (noise / calibration)"],
-                &[false, true, true, true, true, true, true, true],
+                &["position", "heading °", "latitude °", "error ′", "1σ ′", "latitude after °", "error after ′", "1σ after ′", "of which noise / calibration ′"],
+                &[false, true, true, true, true, true, true, true, true],
                 sr.positions
                     .iter()
                     .map(|q| {
@@ -616,9 +677,11 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
                             num(q.sigma_arcmin, 3),
                             num(q.latitude_after_deg, 6),
                             num(q.error_after_arcmin, 3),
-                            match (q.sigma_after_arcmin, q.sigma_after_noise_arcmin, q.sigma_after_calibration_arcmin) {
-                                (Some(t), Some(n), Some(c)) => format!("{} ({} / {})", num(Some(t), 3), num(Some(n), 3), num(Some(c), 3)),
-                                (t, _, _) => num(t, 3),
+                            num(q.sigma_after_arcmin, 3),
+                            match (q.sigma_after_noise_arcmin, q.sigma_after_calibration_arcmin) {
+                                (Some(n), Some(c)) => format!("{} / {}", num(Some(n), 3), num(Some(c), 3)),
+                                (Some(n), None) => format!("{} / —", num(Some(n), 3)),
+                                _ => "—".into(),
                             },
                         ]
                     })

@@ -86,6 +86,13 @@ pub fn render(r: &Report, sections: &[Section]) -> (String, Vec<(String, String)
                     }
                     out.push('\n');
                 }
+                Block::Callout { title, items } => {
+                    let _ = writeln!(out, "> **{}**\n>", escape(title));
+                    for i in items {
+                        let _ = writeln!(out, "> - {}", escape(i));
+                    }
+                    out.push('\n');
+                }
                 Block::Figure { file, svg, caption } => {
                     let _ = writeln!(out, "![{}]({file})\n", escape(caption));
                     let _ = writeln!(out, "*{}*\n", escape(caption));

@@ -15,10 +15,12 @@
 //! no number is printed as NaN (`—` instead). Publishing the folder is in
 //! [`publish`]; printing to PDF with headless Chromium in [`pdf`].
 
+pub mod attention;
 pub mod documents;
 pub mod html;
 pub mod layout;
 pub mod markdown;
+pub mod paper;
 pub mod pdf;
 pub mod publish;
 pub mod spec;
@@ -30,12 +32,14 @@ use crate::calibrate::sweep::{sweep, After, AfterKind};
 use crate::calibrate::CalibrationResult;
 use crate::dataset::Dataset;
 use crate::error::Result;
-use crate::geo::units::RAD_S_PER_DEG_H;
+use crate::geo::units::{DisplayUnits, RAD_S_PER_DEG_H};
 use crate::io::fingerprint::Fingerprint;
-use crate::latitude::estimate::Estimator;
+use crate::latitude::estimate::{Estimator, Grade};
 use crate::latitude::qualify::qualify;
 use crate::sensor::imu::NoiseModel;
+use attention::{Attention, WarningList};
 use documents::{CalibrateDoc, QualifyDoc, SweepDoc};
+pub use paper::Paper;
 use serde::Serialize;
 use spec::{Spec, SpecReport};
 use std::path::{Path, PathBuf};
@@ -134,9 +138,76 @@ pub struct QualificationInput {
     pub notes: Vec<String>,
 }
 
+/// The IMU's grade and where it was declared.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DeclaredGrade {
+    /// The grade.
+    pub grade: Grade,
+    /// `true`: given on the command line (`--grade`); `false`: the
+    /// manifest's `imu_grade`.
+    pub from_flag: bool,
+}
+
+/// The grade of a report: `flag` (`--grade`) when given, else the first
+/// `imu_grade` among the manifests of `datasets` (the sweep first, then
+/// the calibration sessions).
+pub fn declared_grade(flag: Option<Grade>, datasets: &[&Dataset]) -> Option<DeclaredGrade> {
+    match flag {
+        Some(grade) => Some(DeclaredGrade {
+            grade,
+            from_flag: true,
+        }),
+        None => datasets.iter().find_map(|d| {
+            d.manifest
+                .imu_grade
+                .as_deref()
+                .and_then(|g| g.parse::<Grade>().ok())
+                .map(|grade| DeclaredGrade {
+                    grade,
+                    from_flag: false,
+                })
+        }),
+    }
+}
+
+/// The name of a grade as the manifests write it.
+pub fn grade_name(g: Grade) -> &'static str {
+    match g {
+        Grade::Navigation => "navigation",
+        Grade::Tactical => "tactical",
+        Grade::Industrial => "industrial",
+        Grade::Consumer => "consumer",
+    }
+}
+
+/// The largest gyro bias (rad/s) and the largest scale or cross-axis term
+/// (dimensionless) of a calibration file: what `--units auto` decides from
+/// when no grade is declared (as `strapcal calibrate --units auto`).
+pub fn parameter_magnitudes(file: &CalibrationFile) -> (f64, f64) {
+    let (mut rate, mut ratio) = (0.0f64, 0.0f64);
+    for p in file.parameters.iter().filter(|p| p.value.is_finite()) {
+        if p.name.starts_with("gyro.bias.") {
+            rate = rate.max(p.value.abs());
+        } else if p.unit == "1" {
+            ratio = ratio.max(p.value.abs());
+        }
+    }
+    (rate, ratio)
+}
+
 /// Everything the report is made from.
 #[derive(Debug)]
 pub struct Inputs<'a> {
+    /// The IMU's grade (`--grade` or a manifest's `imu_grade`).
+    pub grade: Option<DeclaredGrade>,
+    /// Units of the parameter table: gyro biases °/h or °/s, scale and
+    /// cross-axis terms ppm or %.
+    pub units: DisplayUnits,
+    /// The paper the HTML is laid out for in print.
+    pub paper: Paper,
+    /// Warnings the command printed itself (the calibration file's
+    /// identity check), for the first page.
+    pub warnings: Vec<String>,
     /// Noise analyses (`--allan`), in the order given.
     pub noise: Vec<NoiseInput>,
     /// The qualification (`--target-arcmin`).
@@ -184,6 +255,11 @@ pub struct Report {
     pub specification: Option<SpecReport>,
     /// Sections not produced for this run, and why.
     pub not_included: Vec<String>,
+    /// Units of the calibration's parameter table (`nav`: °/h and ppm,
+    /// `mems`: °/s and %; `--units`).
+    pub parameter_units: DisplayUnits,
+    /// The paper `report.html`'s print CSS declares (`a4`, `letter`).
+    pub paper: Paper,
 }
 
 /// One noise analysis.
@@ -213,6 +289,9 @@ pub struct QualificationSection {
 /// The headline numbers.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
+    /// What the reader must see first: the misfit check, every warning,
+    /// every parameter not determined.
+    pub attention: Attention,
     /// `true` when the session has a heading sweep.
     pub has_sweep: bool,
     /// RMS latitude error over the sweep before calibration, arc-minutes.
@@ -227,9 +306,14 @@ pub struct Summary {
     pub noise_sigma_rms_arcmin: Option<f64>,
     /// First-harmonic amplitude of the error before calibration, arc-minutes.
     pub harmonic_amplitude_before_arcmin: Option<f64>,
-    /// Horizontal accelerometer bias that amplitude implies if it were the
-    /// only error (bias-only approximation), mg.
+    /// Horizontal accelerometer bias the before harmonic implies, mg:
+    /// with a calibration, through the first-order model once the
+    /// calibration's scale and cross-axis terms are removed; without one,
+    /// the bias-only approximation `A γ` (see `implied_basis`).
     pub implied_horizontal_accel_bias_mg: Option<f64>,
+    /// How `implied_horizontal_accel_bias_mg` was obtained
+    /// (`first-order-model` or `bias-only-approximation`).
+    pub implied_basis: Option<crate::calibrate::sweep::ImpliedBasis>,
     /// First-harmonic amplitude after calibration, arc-minutes.
     pub harmonic_amplitude_after_arcmin: Option<f64>,
     /// Qualification verdict of the sweep's estimator on the procedure as
@@ -266,8 +350,11 @@ pub struct Provenance {
     pub imu: String,
     /// Calibration model tag, when there is a calibration.
     pub model: Option<String>,
-    /// The IMU's grade, when an input records it (none does today).
-    pub grade: Option<String>,
+    /// The IMU's grade (`--grade`, else a manifest's `imu_grade`; `null`
+    /// when neither declares one).
+    pub grade: Option<Grade>,
+    /// Where the grade was declared: `--grade` or `manifest imu_grade`.
+    pub grade_source: Option<&'static str>,
     /// Every dataset.
     pub datasets: Vec<DatasetRef>,
     /// The calibration file.
@@ -340,7 +427,8 @@ pub struct StepQuality {
     pub norm_omega_deg_h: Option<f64>,
     /// Magnitude checks passed.
     pub magnitude_ok: bool,
-    /// `ok`, `warning` or `error`.
+    /// `ok`, `drift` (drift ratio above [`crate::dataset::DRIFT_RATIO_MAX`]
+    /// with a peak-to-peak below the motion floor), `warning` or `error`.
     pub mark: &'static str,
     /// Warnings about this step.
     pub warnings: Vec<String>,
@@ -422,6 +510,10 @@ fn quality(role: &'static str, s: &Session<'_>) -> DatasetQuality {
                 "error"
             } else if !st.warnings.is_empty() || moving {
                 "warning"
+            } else if drift.is_some_and(|d| d > crate::dataset::DRIFT_RATIO_MAX) {
+                // Above the legend's threshold but with a peak-to-peak
+                // below the motion floor: slow drift, not motion.
+                "drift"
             } else {
                 "ok"
             };
@@ -525,7 +617,10 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
             };
             let r = sweep(&ds.procedure, &site, &ds.averages(), inp.estimator, after)?;
             let cref = inp.calibration.as_ref().map(|c| (c.file(), c.path()));
-            Some(SweepDoc::new(ds, cref, r))
+            let mut doc = SweepDoc::new(ds, cref, r);
+            // As `strapcal sweep --json`: the identity check's warnings.
+            doc.warnings.extend(inp.warnings.iter().cloned());
+            Some(doc)
         }
         None => None,
     };
@@ -619,7 +714,14 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
         site_gravity_m_s2: g,
         imu: imu.clone(),
         model: cal_file.map(|c| c.model.to_string()),
-        grade: None,
+        grade: inp.grade.map(|g| g.grade),
+        grade_source: inp.grade.map(|g| {
+            if g.from_flag {
+                "--grade"
+            } else {
+                "manifest imu_grade"
+            }
+        }),
         datasets,
         calibration_file: inp.calibration.as_ref().map(|c| FileRef {
             path: c.path().to_path_buf(),
@@ -689,7 +791,15 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
         });
     }
     let sr = sweep_doc.as_ref().map(|s| &s.report);
+    let attention = attention_of(
+        &inp,
+        &data_quality,
+        calibration.as_ref(),
+        sweep_doc.as_ref(),
+        &noise,
+    );
     let summary = Summary {
+        attention,
         has_sweep: sr.is_some(),
         rms_before_arcmin: sr.map(|r| r.rms_before_arcmin),
         rms_after_arcmin: sr.and_then(|r| r.rms_after_arcmin),
@@ -705,6 +815,9 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
         implied_horizontal_accel_bias_mg: sr
             .and_then(|r| r.harmonic_before.as_ref())
             .map(|h| h.implied.horizontal_accel_bias_mg),
+        implied_basis: sr
+            .and_then(|r| r.harmonic_before.as_ref())
+            .map(|h| h.implied.basis),
         harmonic_amplitude_after_arcmin: sr
             .and_then(|r| r.harmonic_after.as_ref())
             .map(|h| h.amplitude_arcmin),
@@ -748,7 +861,52 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
         qualification,
         specification,
         not_included,
+        parameter_units: inp.units,
+        paper: inp.paper,
     })
+}
+
+/// The first page's block, from the documents the report embeds: each
+/// dataset's warnings (as the commands print them on loading), the
+/// calibration's (identity check, misfit), the sweep's, the noise
+/// analyses'; the misfit verdict; the parameters not determined.
+fn attention_of(
+    inp: &Inputs<'_>,
+    data_quality: &[DatasetQuality],
+    calibration: Option<&CalibrationSection>,
+    sweep: Option<&SweepDoc>,
+    noise: &[NoiseSection],
+) -> Attention {
+    let mut w = WarningList::default();
+    for q in data_quality {
+        let source = format!("{} dataset {}", q.role, q.path.display());
+        w.extend(&source, &q.warnings);
+        for s in &q.steps {
+            w.extend(&source, &s.warnings);
+        }
+    }
+    w.extend("calibration", &inp.warnings);
+    let doc = calibration.and_then(|c| c.calibrate.as_ref());
+    if let Some(d) = doc {
+        w.extend("calibration", &d.warnings);
+    }
+    if let Some(s) = sweep {
+        w.extend("sweep", &s.warnings);
+    }
+    for n in noise {
+        w.extend(&format!("noise {}", n.path.display()), &n.allan.warnings);
+    }
+    let misfit = doc.and_then(|d| d.misfit.as_ref());
+    Attention {
+        misfit_flagged: misfit.map(|m| m.flagged),
+        misfit_summary: misfit.map(attention::misfit_summary),
+        warnings: w.into_vec(),
+        undetermined: inp
+            .calibration
+            .as_ref()
+            .map(|c| attention::undetermined(c.file()))
+            .unwrap_or_default(),
+    }
 }
 
 /// The variant the summary quotes: the report's estimator, procedure as given.
