@@ -155,7 +155,10 @@ fn ferraris_first_page_shows_the_misfit_and_every_undetermined_term_calibrate_pr
     for page in [&html, &md] {
         assert!(page.contains("Attention") && page.contains("MISFIT"));
         for w in &warnings {
-            assert!(page.contains(w.as_str()), "warning not on the first page: {w}");
+            assert!(
+                page.contains(w.as_str()),
+                "warning not on the first page: {w}"
+            );
         }
         for n in &undetermined {
             assert!(
@@ -241,7 +244,10 @@ fn kyiv_labels_match_the_numbers() {
         assert!(line.contains(&mg), "{line}");
         // Fig. 3's caption names the parts of the error bars: the after
         // σ of report.json are noise ⊕ calibration.
-        assert!(page.contains("Error bars ±1σ: before, the noise"), "caption");
+        assert!(
+            page.contains("Error bars ±1σ: before, the noise"),
+            "caption"
+        );
         assert!(page.contains("the root-sum-square of that noise and the calibration's σ"));
         assert!(page.contains("Misfit check passed"));
         assert!(page.contains("Every parameter of the calibration is determined."));
@@ -267,7 +273,10 @@ fn kyiv_labels_match_the_numbers() {
         .iter()
         .filter(|s| s["drift_ratio_max"].as_f64().is_some_and(|v| v > 5.0))
         .collect();
-    assert!(!high.is_empty(), "the Kyiv sweep has steps with ratios 5.6–8.7");
+    assert!(
+        !high.is_empty(),
+        "the Kyiv sweep has steps with ratios 5.6–8.7"
+    );
     for s in high {
         assert_ne!(s["mark"], "ok", "{}", s["label"]);
     }
@@ -278,7 +287,9 @@ fn kyiv_labels_match_the_numbers() {
 /// The parameter rows of the Markdown report: name → (value, σ, unit, status).
 fn md_parameters(dir: &Path) -> Vec<(String, String, String, String, String)> {
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
-    let start = md.find("| parameter | value | 1σ | unit | status |").unwrap();
+    let start = md
+        .find("| parameter | value | 1σ | unit | status |")
+        .unwrap();
     md[start..]
         .lines()
         .skip(2)
@@ -407,7 +418,11 @@ fn tools() -> Option<PathBuf> {
 
 fn run(cmd: &str, args: &[&str]) -> String {
     let o = std::process::Command::new(cmd).args(args).output().unwrap();
-    assert!(o.status.success(), "{cmd}: {}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "{cmd}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     String::from_utf8(o.stdout).unwrap()
 }
 
@@ -498,7 +513,14 @@ fn both_shipped_examples_print_without_clipping_on_a4_and_letter() {
     let margin = pt(strapcal::report::paper::MARGIN_X_MM);
     for (paper, w_mm, h_mm) in [("a4", 210.0, 297.0), ("letter", 215.9, 279.4)] {
         let dirs = [
-            ("kyiv", kyiv(d.path(), &format!("kyiv-{paper}"), &["--pdf", "--paper", paper])),
+            (
+                "kyiv",
+                kyiv(
+                    d.path(),
+                    &format!("kyiv-{paper}"),
+                    &["--pdf", "--paper", paper],
+                ),
+            ),
             (
                 "ferraris",
                 ferraris(

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Regenerate the example reports (reproducible: SOURCE_DATE_EPOCH fixed;
-# report.pdf differs only in the PDF's own metadata). Needs chromium for
-# --pdf and poppler-utils (pdftoppm) for the first-page screenshot.
+# report.pdf differs only in the PDF's own metadata; A4, the default of
+# --paper). Needs chromium for --pdf and poppler-utils (pdftoppm) for the
+# first-page screenshots.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 export SOURCE_DATE_EPOCH=1781568000
@@ -18,3 +19,5 @@ cargo run --release -q -- report \
   --calibrate-on docs/report-example/ferraris-input \
   --spec docs/report-example/spec-example.toml \
   --pdf --force --out docs/report-example/ferraris
+pdftoppm -r 80 -f 1 -l 1 -singlefile -png \
+  docs/report-example/ferraris/report.pdf docs/report-example/ferraris/first-page

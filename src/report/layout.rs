@@ -182,12 +182,23 @@ fn attention_block(r: &Report) -> Block {
         ),
         _ => {}
     }
-    let misfit_text = a.misfit_summary.as_deref().filter(|_| a.misfit_flagged == Some(true));
-    let warnings: Vec<_> = a.warnings.iter().filter(|w| Some(w.text.as_str()) != misfit_text).collect();
+    let misfit_text = a
+        .misfit_summary
+        .as_deref()
+        .filter(|_| a.misfit_flagged == Some(true));
+    let warnings: Vec<_> = a
+        .warnings
+        .iter()
+        .filter(|w| Some(w.text.as_str()) != misfit_text)
+        .collect();
     if warnings.is_empty() {
         items.push(format!(
             "{}: none from the datasets' checks, the calibration or the analyses.",
-            if misfit_text.is_some() { "Other warnings" } else { "Warnings" }
+            if misfit_text.is_some() {
+                "Other warnings"
+            } else {
+                "Warnings"
+            }
         ));
     }
     for w in warnings {
@@ -203,7 +214,11 @@ fn attention_block(r: &Report) -> Block {
                 u.name,
                 u.kind,
                 u.status,
-                if u.kind == "sensor" { "; not corrected" } else { "; a nuisance angle, never applied to the sensor" },
+                if u.kind == "sensor" {
+                    "; not corrected"
+                } else {
+                    "; a nuisance angle, never applied to the sensor"
+                },
                 u.reason
             ));
         }
