@@ -572,6 +572,9 @@ fn both_shipped_examples_print_without_clipping_on_a4_and_letter() {
                 assert!(page1.contains("MISFIT") && page1.contains("table.tilt.y"));
             } else {
                 assert!(page1.contains("Misfit check passed"));
+                // Fig. 3 still fits under it (docs/report.md: the first
+                // page shows the result).
+                assert!(page1.contains("Latitude error vs heading"), "{paper}");
             }
         }
     }

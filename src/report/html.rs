@@ -33,6 +33,7 @@ tr, figure, img, svg { break-inside: avoid; page-break-inside: avoid; }
 thead { display: table-header-group; }
 figure { margin: 3mm 0; }
 figure svg { width: 100%; height: auto; display: block; }
+section#summary figure svg { width: SUMMARY_FIGURE; margin: 0 auto; }
 figcaption { font-size: 8.5pt; color: #333; margin-top: 1mm; }
 code { font-family: "DejaVu Sans Mono", monospace; font-size: 8.5pt; }
 section.page { break-before: page; page-break-before: always; }
@@ -126,7 +127,14 @@ fn block(out: &mut String, b: &Block) {
 /// The style sheet, its `@page` rule for `paper` (margins
 /// [`super::paper::MARGIN_Y_MM`] × [`super::paper::MARGIN_X_MM`]).
 fn css(paper: super::Paper) -> String {
+    // Fig. 3 on the first page under the Attention block and the summary:
+    // narrower on the shorter Letter page so that it still fits there.
+    let summary_figure = match paper {
+        super::Paper::A4 => "75%",
+        super::Paper::Letter => "60%",
+    };
     CSS.replace("size: PAPER;", &format!("size: {};", paper.css()))
+        .replace("SUMMARY_FIGURE", summary_figure)
         .replace(
             "margin: MARGINS;",
             &format!(
