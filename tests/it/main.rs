@@ -68,6 +68,7 @@ mod records_lot;
 mod records_manifest;
 mod report_browser;
 mod report_cli;
+mod report_first_page;
 mod shipped_calibration;
 mod simulate_dataset;
 mod simulate_handheld;
