@@ -37,7 +37,6 @@ use super::{
 };
 use crate::error::{Error, Location, Result};
 use crate::io::fingerprint::Fingerprint;
-use crate::io::text;
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::mpsc::{sync_channel, Receiver};
@@ -261,8 +260,7 @@ fn stream(
                     let mut dec = RowDecoder::new(gyro, ctx);
                     dec.dt_nominal = None;
                     let mut x = [0.0; CHANNELS];
-                    text::for_each_block(
-                        &gyro.sel,
+                    gyro.for_each_block(
                         |b| {
                             gfp.update(b);
                             progress.advance(b.len() as u64);

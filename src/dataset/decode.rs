@@ -7,11 +7,12 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::accumulate::CHANNELS;
-use super::manifest::{ChannelSpec, ColumnRef, Manifest, OutputKind};
+use super::manifest::{ChannelSpec, ColumnRef, Manifest, OutputKind, SampleFormat};
 use super::{manifest_loc, ManifestText};
 use crate::error::{Error, Location, Result};
 use crate::geo::units::{angle_increment_to_rad, velocity_increment_to_m_s, AccelUnit, RateUnit};
 use crate::io::text::{self, Block, Delimiter, Selection};
+use crate::io::{binary, ros};
 use std::path::Path;
 
 /// The longest interval an increment sample is assumed to span when the
@@ -148,11 +149,77 @@ pub(super) struct FilePlan {
     pub(super) slots: [Option<usize>; CHANNELS],
     pub(super) names: [String; CHANNELS],
     pub(super) time_name: Option<String>,
+    /// Where the blocks come from.
+    pub(super) source: Source,
+}
+
+/// Lines of a text file searched for the real header when the first one
+/// lacks a declared column (a preamble).
+pub(super) const PREAMBLE_LINES: usize = 20;
+
+impl FilePlan {
+    /// Stream the plan's blocks in file order (text, binary records or a
+    /// ROS topic), `on_raw` seeing the raw bytes.
+    pub(super) fn for_each_block(
+        &self,
+        on_raw: impl FnMut(&[u8]) + Send,
+        consume: impl FnMut(&Block) -> Result<()>,
+    ) -> Result<()> {
+        match &self.source {
+            Source::Text => text::for_each_block(&self.sel, on_raw, consume),
+            Source::Binary(layout) => {
+                binary::for_each_block(&self.sel.path, layout, &self.sel.columns, on_raw, consume)
+            }
+            Source::Ros(r) => {
+                let summary = ros::for_each_block(
+                    &self.sel.path,
+                    r.format,
+                    &r.topic.name,
+                    r.time,
+                    on_raw,
+                    consume,
+                )?;
+                if let Ok(mut g) = r.summary.lock() {
+                    *g = Some(summary);
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+/// How a text sample file is read: delimiter, header, preamble.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct TextSettings {
+    pub(super) delimiter: Delimiter,
+    pub(super) header: bool,
+    pub(super) skip_lines: u64,
+}
+
+/// Where a plan's blocks come from.
+pub(super) enum Source {
+    /// Delimited text ([`crate::io::text`]).
+    Text,
+    /// Fixed-size binary records ([`crate::io::binary`]).
+    Binary(binary::RecordLayout),
+    /// A `sensor_msgs/Imu` topic of a ROS recording ([`crate::io::ros`]).
+    Ros(RosPlan),
+}
+
+/// A ROS recording's topic, and what streaming it found.
+pub(super) struct RosPlan {
+    pub(super) format: ros::RosFormat,
+    pub(super) topic: ros::TopicInfo,
+    pub(super) time: ros::TimeSource,
+    pub(super) summary: std::sync::Mutex<Option<ros::ImuSummary>>,
 }
 
 pub(super) struct Context {
     pub(super) mt: ManifestText,
-    pub(super) delimiter: Delimiter,
+    /// Text settings of `samples` (one log), `[gyro]` and `[accel]` files.
+    pub(super) text: [TextSettings; 3],
+    /// `samples.format`, `auto` resolved per file.
+    pub(super) format: SampleFormat,
     pub(super) gyro: ChannelDecode,
     pub(super) accel: ChannelDecode,
     pub(super) gyro_present: bool,
@@ -170,9 +237,13 @@ enum Columns {
 }
 
 impl Context {
-    /// Whether the sample files have a header line (`samples.header`).
-    pub(super) fn has_header(&self) -> bool {
-        self.manifest.samples.header.unwrap_or(true)
+    /// The text settings of a file holding `which`.
+    pub(super) fn text_of(&self, which: Triads) -> TextSettings {
+        match which {
+            Triads::Both => self.text[0],
+            Triads::Gyro => self.text[1],
+            Triads::Accel => self.text[2],
+        }
     }
 
     /// The time column of a file holding `which` (a triad's own
@@ -201,10 +272,29 @@ impl Context {
     /// The plan of a file holding `which` triads (and, with
     /// `label_column`, the label field of column segmentation).
     pub(super) fn plan(&self, path: &Path, which: Triads, with_label: bool) -> Result<FilePlan> {
-        let cols = if self.has_header() {
-            Columns::Header(text::read_header(path, self.delimiter)?)
+        let format = match self.format {
+            SampleFormat::Auto => match ros::detect(path)? {
+                Some((ros::RosFormat::Ros1, _)) => SampleFormat::Ros1,
+                Some((ros::RosFormat::Ros2, _)) => SampleFormat::Ros2,
+                Some((ros::RosFormat::Mcap, _)) => SampleFormat::Mcap,
+                None => SampleFormat::Text,
+            },
+            f => f,
+        };
+        match format {
+            SampleFormat::Ros1 | SampleFormat::Ros2 | SampleFormat::Mcap => {
+                return self.ros_plan(path, format, which, with_label)
+            }
+            SampleFormat::Binary => return self.binary_plan(path, which, with_label),
+            SampleFormat::Text | SampleFormat::Auto => {}
+        }
+        let ts = self.text_of(which);
+        let cols = if ts.header {
+            let h = text::read_header_after(path, ts.delimiter, ts.skip_lines)?;
+            self.check_preamble(path, &h, ts, which)?;
+            Columns::Header(h)
         } else {
-            Columns::Indexed(text::count_fields(path, self.delimiter)?.1)
+            Columns::Indexed(text::count_fields_after(path, ts.delimiter, ts.skip_lines)?.1)
         };
         let mut columns = Vec::new();
         let time = self.time_column(which);
@@ -261,9 +351,12 @@ impl Context {
         let (sel, header_line) = match cols {
             Columns::Header(h) => {
                 let line = h.line;
-                (Selection::new(path, self.delimiter, h, columns), line)
+                (Selection::new(path, ts.delimiter, h, columns), line)
             }
-            Columns::Indexed(n) => (Selection::headerless(path, self.delimiter, n, columns), 0),
+            Columns::Indexed(n) => (
+                Selection::headerless(path, ts.delimiter, n, columns).skipping(ts.skip_lines),
+                ts.skip_lines,
+            ),
         };
         let sel = match label {
             Some(l) => sel.with_label(l),
@@ -276,6 +369,240 @@ impl Context {
             slots,
             names,
             time_name,
+            source: Source::Text,
+        })
+    }
+
+    /// The header lacks a declared column but a later line of the first
+    /// [`PREAMBLE_LINES`] has all of them: a preamble; the error names that
+    /// line and the `skip_lines` that reads it as the header.
+    fn check_preamble(
+        &self,
+        path: &Path,
+        h: &text::Header,
+        ts: TextSettings,
+        which: Triads,
+    ) -> Result<()> {
+        let mut refs: Vec<&ColumnRef> = Vec::new();
+        if let Some((t, _)) = self.time_column(which) {
+            refs.push(t);
+        }
+        for (first, spec) in [(0usize, &self.manifest.gyro), (3, &self.manifest.accel)] {
+            let in_file = match which {
+                Triads::Both => true,
+                Triads::Gyro => first == 0,
+                Triads::Accel => first == 3,
+            };
+            if in_file && !spec.absent {
+                refs.extend(spec.columns.iter());
+            }
+        }
+        let wanted: Vec<&str> = refs
+            .iter()
+            .filter_map(|c| match c {
+                ColumnRef::Name(n) => Some(n.as_str()),
+                ColumnRef::Index(_) => None,
+            })
+            .collect();
+        let Some(missing) = wanted.iter().find(|w| !h.names.iter().any(|n| n == *w)) else {
+            return Ok(());
+        };
+        for (line, bytes) in text::preview_after(path, h.line, PREAMBLE_LINES)? {
+            if line > PREAMBLE_LINES as u64 + ts.skip_lines {
+                break;
+            }
+            let cells = text::split_cells(&String::from_utf8_lossy(&bytes), ts.delimiter)
+                .unwrap_or_default();
+            if wanted.iter().all(|w| cells.iter().any(|c| c == w)) {
+                let table = match which {
+                    Triads::Both => "samples",
+                    Triads::Gyro => "gyro",
+                    Triads::Accel => "accel",
+                };
+                return Err(Error::input(
+                    Location::file(path).line(h.line).with_field(*missing),
+                    format!(
+                        "missing column '{missing}': the header (line {}) has {}, but line {line} has all the declared columns: a preamble? expected skip_lines = {} in [{table}]",
+                        h.line,
+                        h.names.join(", "),
+                        line - 1
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The plan of a ROS recording: the `sensor_msgs/Imu` topic's
+    /// angular velocity and linear acceleration, with the time stamp.
+    fn ros_plan(
+        &self,
+        path: &Path,
+        format: SampleFormat,
+        which: Triads,
+        with_label: bool,
+    ) -> Result<FilePlan> {
+        let s = &self.manifest.samples;
+        if which != Triads::Both || with_label {
+            return Err(Error::input(
+                manifest_loc(&self.mt, "samples", "format"),
+                "a ROS recording holds both triads in one topic: expected samples.file (not a file per triad) and no label column",
+            ));
+        }
+        let rf = match format {
+            SampleFormat::Ros1 => ros::RosFormat::Ros1,
+            SampleFormat::Ros2 => ros::RosFormat::Ros2,
+            _ => ros::RosFormat::Mcap,
+        };
+        let file = ros::storage_file(path)?;
+        if let Some((found, _)) = ros::detect(&file)? {
+            if found != rf {
+                return Err(Error::input(
+                    manifest_loc(&self.mt, "samples", "format"),
+                    format!(
+                        "format = \"{}\" but {} is a {} recording: expected format = \"{}\" (or \"auto\")",
+                        rf.name(),
+                        file.display(),
+                        found.name(),
+                        found.name()
+                    ),
+                ));
+            }
+        }
+        let topics = ros::topics(&file, rf)?;
+        let loc = if s.topic.is_some() {
+            manifest_loc(&self.mt, "samples", "topic")
+        } else {
+            manifest_loc(&self.mt, "samples", "format").with_field("samples.topic")
+        };
+        let topic = ros::check_topic(&topics, s.topic.as_deref(), &file, loc)?.clone();
+        let time = match s.time.unwrap_or_default() {
+            super::manifest::TimeSource::Header => ros::TimeSource::Header,
+            super::manifest::TimeSource::Receive => ros::TimeSource::Receive,
+        };
+        let mut slots = [None; CHANNELS];
+        let mut names: [String; CHANNELS] = Default::default();
+        for c in 0..CHANNELS {
+            if c >= 3 || !self.manifest.gyro.absent {
+                slots[c] = Some(c + 1);
+                names[c] = ros::VALUE_NAMES[c].to_string();
+            }
+        }
+        Ok(FilePlan {
+            sel: Selection::headerless(&file, Delimiter::Comma, ros::STRIDE, (0..ros::STRIDE).collect()),
+            header_line: 0,
+            has_time: true,
+            slots,
+            names,
+            time_name: Some(
+                match time {
+                    ros::TimeSource::Header => "header.stamp",
+                    ros::TimeSource::Receive => "receive time",
+                }
+                .to_string(),
+            ),
+            source: Source::Ros(RosPlan {
+                format: rf,
+                topic,
+                time,
+                summary: std::sync::Mutex::new(None),
+            }),
+        })
+    }
+
+    /// The plan of a binary record file: fields by 0-based index.
+    fn binary_plan(&self, path: &Path, which: Triads, with_label: bool) -> Result<FilePlan> {
+        let s = &self.manifest.samples;
+        if with_label {
+            return Err(Error::input(
+                manifest_loc(&self.mt, "samples", "label_column"),
+                "binary records have no text column: expected segmentation other than \"column\"",
+            ));
+        }
+        let Some(record) = &s.record else {
+            return Err(Error::input(
+                manifest_loc(&self.mt, "samples", "format").with_field("samples.record"),
+                "missing: format = \"binary\" needs record = [\"f64\", …], one type per field",
+            ));
+        };
+        let mut fields = Vec::new();
+        for f in record {
+            fields.push(
+                binary::FieldType::from_name(f)
+                    .map_err(|m| Error::input(manifest_loc(&self.mt, "samples", "record"), m))?,
+            );
+        }
+        let big_endian = match s.byte_order.as_deref().map(str::trim) {
+            None | Some("little") => false,
+            Some("big") => true,
+            Some(other) => {
+                return Err(Error::input(
+                    manifest_loc(&self.mt, "samples", "byte_order"),
+                    format!("byte order '{other}': expected \"little\" or \"big\""),
+                ))
+            }
+        };
+        let n = fields.len();
+        let field = |c: &ColumnRef, table: &str, key: &str| -> Result<usize> {
+            match c {
+                ColumnRef::Index(i) if *i < n => Ok(*i),
+                ColumnRef::Index(i) => Err(Error::input(
+                    manifest_loc(&self.mt, table, key),
+                    format!("field {i} is out of range: a record has {n} fields, expected an index from 0 to {}", n.saturating_sub(1)),
+                )),
+                ColumnRef::Name(name) => Err(Error::input(
+                    manifest_loc(&self.mt, table, key),
+                    format!("column name '{name}' given but binary records have no header: expected a 0-based field index"),
+                )),
+            }
+        };
+        let mut columns = Vec::new();
+        let mut time_name = None;
+        let time = self.time_column(which);
+        if let Some((t, table)) = time {
+            let i = field(t, table, "time_column")?;
+            columns.push(i);
+            time_name = Some(format!("field {i}"));
+        }
+        let mut slots = [None; CHANNELS];
+        let mut names: [String; CHANNELS] = Default::default();
+        for (first, spec, table) in [
+            (0usize, &self.manifest.gyro, "gyro"),
+            (3, &self.manifest.accel, "accel"),
+        ] {
+            let wanted = match which {
+                Triads::Both => true,
+                Triads::Gyro => first == 0,
+                Triads::Accel => first == 3,
+            };
+            if spec.absent || !wanted {
+                continue;
+            }
+            for (a, cref) in spec.columns.iter().enumerate() {
+                let i = field(cref, table, "columns")?;
+                if columns.contains(&i) {
+                    return Err(Error::input(
+                        manifest_loc(&self.mt, table, "columns"),
+                        format!("field {i} is used twice: expected a distinct field per axis"),
+                    ));
+                }
+                slots[first + a] = Some(columns.len());
+                names[first + a] = format!("field {i}");
+                columns.push(i);
+            }
+        }
+        Ok(FilePlan {
+            sel: Selection::headerless(path, Delimiter::Comma, n, columns),
+            header_line: 0,
+            has_time: time.is_some(),
+            slots,
+            names,
+            time_name,
+            source: Source::Binary(binary::RecordLayout {
+                fields,
+                big_endian,
+                skip_bytes: s.skip_bytes.unwrap_or(0),
+            }),
         })
     }
 

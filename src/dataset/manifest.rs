@@ -51,6 +51,13 @@
 //! # file = "log.csv.gz"      # continuous: the log; averages: the CSV
 //! # segmentation = "explicit" # continuous: explicit | auto | column
 //! # label_column = "part"    # column: the text column naming each row's step
+//! # skip_lines = 4           # text: lines before the header (a preamble)
+//! # format = "text"          # text | binary | ros1 | ros2 | mcap | auto
+//! # topic = "/imu/data"      # ros1/ros2/mcap: the sensor_msgs/Imu topic
+//! # time = "header"          # ros: header (header.stamp) | receive (log time)
+//! # record = ["f64", "f64"]  # binary: one type per field
+//! # byte_order = "little"    # binary: little | big
+//! # skip_bytes = 0           # binary: a fixed file header
 //!
 //! [[step]]
 //! label = "+y 000"           # must match the procedure's step labels
@@ -165,6 +172,18 @@ pub struct ChannelSpec {
     /// `samples.time_column` for it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub time_column: Option<ColumnRef>,
+    /// The field delimiter of this triad's `file` (default:
+    /// `samples.delimiter`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub delimiter: Option<String>,
+    /// Whether this triad's `file` has a header line (default:
+    /// `samples.header`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub header: Option<bool>,
+    /// Lines skipped at the start of this triad's `file`, before its
+    /// header (default: `samples.skip_lines`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub skip_lines: Option<u64>,
     /// The triad is not in the log (e.g. an accelerometer-only recording).
     #[serde(default)]
     pub absent: bool,
@@ -208,6 +227,31 @@ pub struct SamplesSpec {
     /// Field delimiter (default `,`; `whitespace` for whitespace-separated).
     #[serde(default)]
     pub delimiter: Option<String>,
+    /// Lines skipped at the start of every text sample file before its
+    /// header (a metadata preamble), counted as physical lines (default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub skip_lines: Option<u64>,
+    /// How the sample files are stored (default `text`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub format: Option<SampleFormat>,
+    /// ROS recordings: the `sensor_msgs/Imu` topic to read.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub topic: Option<String>,
+    /// ROS recordings: which time stamp is the sample time (default
+    /// `header`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time: Option<TimeSource>,
+    /// Binary records: the type of each field, in order (`u8` … `u64`,
+    /// `i8` … `i64`, `f32`, `f64`); fields are numbered from 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub record: Option<Vec<String>>,
+    /// Binary records: `little` (default) or `big` endian.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub byte_order: Option<String>,
+    /// Binary records: bytes of a fixed file header skipped before the
+    /// first record (default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub skip_bytes: Option<u64>,
     /// `per-step`, `continuous` or `averages`.
     pub layout: Layout,
     /// The log (continuous) or averages CSV (averages).
@@ -216,6 +260,36 @@ pub struct SamplesSpec {
     /// Continuous logs: `explicit` ranges in `[[step]]` or `auto` detection.
     #[serde(default)]
     pub segmentation: Option<Segmentation>,
+}
+
+/// How sample files are stored (`samples.format`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SampleFormat {
+    /// Delimited text ([`crate::io::text`]).
+    #[default]
+    Text,
+    /// Fixed-size binary records ([`crate::io::binary`]).
+    Binary,
+    /// A ROS 1 bag, format 2.0 ([`crate::io::ros::bag1`]).
+    Ros1,
+    /// A ROS 2 bag in sqlite3 storage ([`crate::io::ros::db3`]).
+    Ros2,
+    /// An MCAP file ([`crate::io::ros::mcap_file`]).
+    Mcap,
+    /// By the file's magic bytes: a ROS 1 bag, MCAP, sqlite3, else text.
+    Auto,
+}
+
+/// Which time stamp of a ROS message is the sample time (`samples.time`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TimeSource {
+    /// The message's `header.stamp`.
+    #[default]
+    Header,
+    /// The time the recorder received it (the bag's or MCAP's log time).
+    Receive,
 }
 
 /// Sample layout kinds.

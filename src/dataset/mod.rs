@@ -34,7 +34,7 @@ use crate::error::{Error, Location, Result};
 use crate::geo::earth::Site;
 use crate::geo::units::{parse_angle_deg, AccelUnit, RateUnit, RAD_PER_DEG};
 use crate::io::fingerprint::Fingerprint;
-use crate::io::text::{self, Block};
+use crate::io::text::Block;
 use crate::latitude::estimate::{accel_magnitude_warning, gyro_magnitude_warning, Grade};
 use crate::sensor::average::StepAverage;
 use accumulate::{Moments, StepAccumulator, StepStats, CHANNELS};
@@ -400,8 +400,16 @@ fn resolve(manifest_path: &Path) -> Result<Resolved> {
     };
     let procedure = resolve_procedure(&manifest, &mt, &dir)?;
     let (site, reference_latitude_rad) = resolve_site(&manifest, &mt)?;
-    let delimiter = decode::manifest_delimiter(manifest.samples.delimiter.as_deref())
-        .map_err(|m| Error::input(manifest_loc(&mt, "samples", "delimiter"), m))?;
+    let mut manifest = manifest;
+    let text = text_settings(&manifest, &mt)?;
+    let format = manifest.samples.format.unwrap_or_default();
+    if matches!(
+        format,
+        manifest::SampleFormat::Ros1 | manifest::SampleFormat::Ros2 | manifest::SampleFormat::Mcap
+    ) || (format == manifest::SampleFormat::Auto && auto_is_ros(&manifest, &dir)?)
+    {
+        ros_channels(&mut manifest, &mt)?;
+    }
     if let Some(r) = manifest.samples.rate_hz {
         if !(r.is_finite() && r > 0.0) {
             return Err(Error::input(
@@ -449,7 +457,8 @@ fn resolve(manifest_path: &Path) -> Result<Resolved> {
     let ctx = Context {
         grade,
         mt,
-        delimiter,
+        text,
+        format,
         gyro,
         accel,
         gyro_present: !manifest.gyro.absent,
@@ -469,6 +478,80 @@ fn resolve(manifest_path: &Path) -> Result<Resolved> {
 }
 
 /// The manifest's procedure (by name or path), re-oriented to `up`.
+/// The text settings of the one log (`[samples]`) and of the triads' own
+/// files (`[gyro]`, `[accel]`, defaulting to `[samples]`).
+fn text_settings(m: &Manifest, mt: &ManifestText) -> Result<[decode::TextSettings; 3]> {
+    let delimiter = |v: Option<&str>, table: &str| {
+        decode::manifest_delimiter(v).map_err(|e| Error::input(manifest_loc(mt, table, "delimiter"), e))
+    };
+    let s = &m.samples;
+    let base = decode::TextSettings {
+        delimiter: delimiter(s.delimiter.as_deref(), "samples")?,
+        header: s.header.unwrap_or(true),
+        skip_lines: s.skip_lines.unwrap_or(0),
+    };
+    let own = |c: &manifest::ChannelSpec, table: &str| -> Result<decode::TextSettings> {
+        Ok(decode::TextSettings {
+            delimiter: match &c.delimiter {
+                Some(d) => delimiter(Some(d), table)?,
+                None => base.delimiter,
+            },
+            header: c.header.unwrap_or(base.header),
+            skip_lines: c.skip_lines.unwrap_or(base.skip_lines),
+        })
+    };
+    Ok([base, own(&m.gyro, "gyro")?, own(&m.accel, "accel")?])
+}
+
+/// `format = "auto"`: whether `samples.file` is a ROS recording.
+fn auto_is_ros(m: &Manifest, dir: &Path) -> Result<bool> {
+    match &m.samples.file {
+        Some(f) => {
+            let p = dir.join(f);
+            Ok(p.exists() && crate::io::ros::detect(&p)?.is_some())
+        }
+        None => Ok(false),
+    }
+}
+
+/// ROS recordings: the gyro is `angular_velocity` in rad/s and the
+/// accelerometer `linear_acceleration` in m/s², rates; `[gyro]`/`[accel]`
+/// give no columns and no other unit.
+fn ros_channels(m: &mut Manifest, mt: &ManifestText) -> Result<()> {
+    for (table, spec, unit) in [
+        ("gyro", &mut m.gyro, "rad/s"),
+        ("accel", &mut m.accel, "m/s2"),
+    ] {
+        if spec.absent {
+            continue;
+        }
+        if !spec.columns.is_empty() {
+            return Err(Error::input(
+                manifest_loc(mt, table, "columns"),
+                format!("a ROS recording's sensor_msgs/Imu has fixed fields: expected no [{table}] columns"),
+            ));
+        }
+        if spec.output == manifest::OutputKind::Increment {
+            return Err(Error::input(
+                manifest_loc(mt, table, "output"),
+                "sensor_msgs/Imu holds rates: expected output = \"rate\"",
+            ));
+        }
+        let given = spec.unit.trim();
+        if !given.is_empty() && given != unit {
+            return Err(Error::input(
+                manifest_loc(mt, table, "unit"),
+                format!("sensor_msgs/Imu is in {unit}: expected unit = \"{unit}\" or no unit"),
+            ));
+        }
+        spec.unit = unit.to_string();
+        for i in 1..=3 {
+            spec.columns.push(manifest::ColumnRef::Index(i));
+        }
+    }
+    Ok(())
+}
+
 fn resolve_procedure(manifest: &Manifest, mt: &ManifestText, dir: &Path) -> Result<Procedure> {
     let pref = &manifest.procedure;
     let which = match (&pref.name, &pref.path) {
@@ -615,8 +698,7 @@ fn read_samples(
     progress: &Progress<'_>,
     consume: impl FnMut(&Block) -> Result<()>,
 ) -> Result<()> {
-    text::for_each_block(
-        &plan.sel,
+    plan.for_each_block(
         |b| {
             fp.update(b);
             progress.advance(b.len() as u64);
@@ -758,10 +840,10 @@ fn check_sample_path(path: &Path, file: &str, loc: impl Fn() -> Location) -> Res
             "empty: expected the path of a sample file",
         ));
     }
-    if path.is_dir() {
+    if path.is_dir() && !path.join("metadata.yaml").is_file() {
         return Err(Error::input(
             loc(),
-            format!("'{file}' is a folder: expected the path of a sample file"),
+            format!("'{file}' is a folder: expected the path of a sample file (or a rosbag2 folder with metadata.yaml)"),
         ));
     }
     Ok(())

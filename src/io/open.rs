@@ -166,6 +166,25 @@ pub fn file_fingerprint(path: &Path) -> Result<u64> {
     Ok(fp.value())
 }
 
+/// Read `path` as stored (not decompressed) in blocks, showing each to
+/// `on_raw` (the raw-byte hook of readers that open the file themselves,
+/// such as SQLite); records it as an input.
+///
+/// # Errors
+/// The file cannot be opened or read.
+pub fn file_fingerprint_with(path: &Path, mut on_raw: impl FnMut(&[u8])) -> Result<()> {
+    let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    record_input(path);
+    let mut buf = vec![0u8; 1 << 20];
+    loop {
+        let n = f.read(&mut buf).map_err(|e| Error::io(path, e))?;
+        if n == 0 {
+            return Ok(());
+        }
+        on_raw(&buf[..n]);
+    }
+}
+
 /// Canonical paths of every file this process has opened for reading
 /// through this module, for the check that no output replaces an input
 /// ([`crate::io::atomic`]).

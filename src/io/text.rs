@@ -298,6 +298,15 @@ impl Header {
 /// # Errors
 /// Unreadable or corrupt file; a line longer than [`MAX_LINE_BYTES`].
 pub fn preview(path: &Path, max_lines: usize) -> Result<Vec<(u64, Vec<u8>)>> {
+    preview_after(path, 0, max_lines)
+}
+
+/// [`preview`] after the first `skip` physical lines (a preamble: skipped
+/// whatever they hold); line numbers stay those of the file.
+///
+/// # Errors
+/// As [`preview`].
+pub fn preview_after(path: &Path, skip: u64, max_lines: usize) -> Result<Vec<(u64, Vec<u8>)>> {
     let mut input = open::open(path)?;
     let gzip = input.is_gzip();
     let err = |e: std::io::Error| open::read_error(path, gzip, e);
@@ -322,7 +331,7 @@ pub fn preview(path: &Path, max_lines: usize) -> Result<Vec<(u64, Vec<u8>)>> {
         if line.len() > MAX_LINE_BYTES {
             return Err(too_long(path, line_no));
         }
-        if !is_comment(line) {
+        if line_no > skip && !is_comment(line) {
             out.push((line_no, line.to_vec()));
         }
         if !complete {
@@ -375,7 +384,15 @@ fn too_long_message() -> String {
 /// # Errors
 /// No such line; an empty or repeated name; unreadable file.
 pub fn read_header(path: &Path, delimiter: Delimiter) -> Result<Header> {
-    let Some((line_no, line)) = preview(path, 1)?.pop() else {
+    read_header_after(path, delimiter, 0)
+}
+
+/// [`read_header`] after the first `skip` physical lines (a preamble).
+///
+/// # Errors
+/// As [`read_header`].
+pub fn read_header_after(path: &Path, delimiter: Delimiter, skip: u64) -> Result<Header> {
+    let Some((line_no, line)) = preview_after(path, skip, 1)?.pop() else {
         return Err(Error::input(
             Location::file(path),
             "empty file: expected a header line naming the columns",
@@ -392,7 +409,15 @@ pub fn read_header(path: &Path, delimiter: Delimiter) -> Result<Header> {
 /// # Errors
 /// No data line; a quoting error in it; unreadable file.
 pub fn count_fields(path: &Path, delimiter: Delimiter) -> Result<(u64, usize)> {
-    let Some((line_no, line)) = preview(path, 1)?.into_iter().next() else {
+    count_fields_after(path, delimiter, 0)
+}
+
+/// [`count_fields`] after the first `skip` physical lines (a preamble).
+///
+/// # Errors
+/// As [`count_fields`].
+pub fn count_fields_after(path: &Path, delimiter: Delimiter, skip: u64) -> Result<(u64, usize)> {
+    let Some((line_no, line)) = preview_after(path, skip, 1)?.into_iter().next() else {
         return Err(Error::input(
             Location::file(path),
             "empty file: expected data rows",
@@ -423,6 +448,10 @@ pub struct Selection {
     /// ([`Selection::with_label`]): each row's cell is returned as a label
     /// ([`Block::label`]). `None`: every selected field is numeric.
     pub label: Option<usize>,
+    /// Physical lines skipped before the data of a file without header
+    /// (a preamble, [`Selection::skipping`]); with a header, the data start
+    /// after the header's line.
+    pub skip_lines: u64,
 }
 
 impl Selection {
@@ -440,6 +469,7 @@ impl Selection {
             header: Some(header),
             columns,
             label: None,
+            skip_lines: 0,
         }
     }
 
@@ -457,6 +487,7 @@ impl Selection {
             nfields,
             columns,
             label: None,
+            skip_lines: 0,
         }
     }
 
@@ -468,9 +499,16 @@ impl Selection {
         self
     }
 
+    /// Skip the first `lines` physical lines of a file without header (a
+    /// preamble).
+    pub fn skipping(mut self, lines: u64) -> Self {
+        self.skip_lines = lines;
+        self
+    }
+
     /// Lines before the first data line (the header and what precedes it).
     fn lines_before_data(&self) -> u64 {
-        self.header.as_ref().map_or(0, |h| h.line)
+        self.header.as_ref().map_or(self.skip_lines, |h| h.line)
     }
 
     /// Name of field `i` (0-based): its header name, else `column i+1`.
@@ -503,6 +541,19 @@ pub struct Block {
 }
 
 impl Block {
+    /// A block of `values`, `stride` per row, from a reader other than the
+    /// text reader (binary records, ROS messages): row `r` is "line"
+    /// `first_line + r` (the 1-based record or message number).
+    pub fn from_values(values: Vec<f64>, stride: usize, first_row: u64) -> Block {
+        Block {
+            values,
+            stride,
+            first_row,
+            first_line: first_row + 1,
+            ..Block::default()
+        }
+    }
+
     /// Number of data rows.
     pub fn rows(&self) -> usize {
         self.values.len().checked_div(self.stride).unwrap_or(0)
