@@ -1494,6 +1494,8 @@ pub fn allan_log(data: &[u8]) {
         },
         confidence: 0.683,
         threads: 1,
+        topic: None,
+        ros_time: Default::default(),
     };
     let a = match analysis::analyse_log(&path, &opts, &|_, _, _| {}) {
         Err(e) => return one_line("allan-error-newline", &e),

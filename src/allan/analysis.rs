@@ -128,6 +128,11 @@ pub struct Options {
     pub confidence: f64,
     /// Worker threads.
     pub threads: usize,
+    /// A ROS recording's `sensor_msgs/Imu` topic (the only Imu topic when
+    /// `None`); ignored for text logs.
+    pub topic: Option<String>,
+    /// A ROS recording's sample time: `header.stamp` or the receive time.
+    pub ros_time: crate::io::ros::TimeSource,
 }
 
 /// A gap in the time stamps.
@@ -363,10 +368,7 @@ pub fn analyse_log(
         .zip(&to_si)
         .map(|(a, k)| crate::sensor::limits::sample_bound(a.sensor() == Sensor::Gyro, span_s) / k)
         .collect();
-    let (layout, rows) = text::read_log(
-        path,
-        &spec,
-        |lay, line, t, vals| {
+    let mut on_row = |lay: &text::Layout, line: u64, t: Option<f64>, vals: &[f64]| -> Result<()> {
             if !started {
                 started = true;
                 // Columns map to gx..az in order; select the wanted axes.
@@ -414,9 +416,87 @@ pub fn analyse_log(
                 )?;
             }
             Ok(())
-        },
-        |bytes| progress(0, bytes, file_len),
-    )?;
+        };
+    let ros = match crate::io::ros::detect(path)? {
+        Some(found) => Some(found),
+        None if opts.topic.is_some() => {
+            return Err(Error::input(
+                Location::argument("topic"),
+                format!(
+                    "{} is not a ROS 1 bag, ROS 2 .db3 or MCAP file: expected --topic only with a ROS recording",
+                    path.display()
+                ),
+            ))
+        }
+        None => None,
+    };
+    let (layout, rows) = match ros {
+        None => text::read_log(path, &spec, on_row, |bytes| progress(0, bytes, file_len))?,
+        Some((format, file)) => {
+            if opts.columns.is_some() || !matches!(opts.time, TimeColumn::Auto) {
+                return Err(Error::input(
+                    Location::argument("columns"),
+                    "a ROS recording's sensor_msgs/Imu has fixed fields: expected no --columns or --time-column (use --topic)",
+                ));
+            }
+            if opts.kind != InputKind::Rate || opts.gyro_unit.0 != 1.0 || opts.accel_unit.0 != 1.0 {
+                return Err(Error::input(
+                    Location::argument("gyro_unit"),
+                    "sensor_msgs/Imu holds rates in rad/s and m/s2: expected no --input, --gyro-unit or --accel-unit",
+                ));
+            }
+            let topics = crate::io::ros::topics(&file, format)?;
+            let topic = crate::io::ros::check_topic(
+                &topics,
+                opts.topic.as_deref(),
+                &file,
+                Location::argument("topic"),
+            )?
+            .name
+            .clone();
+            let lay = text::Layout {
+                path: file.clone(),
+                header: None,
+                delimiter: text::Delimiter::Comma,
+                n_fields: crate::io::ros::STRIDE,
+                values: crate::io::ros::VALUE_NAMES
+                    .iter()
+                    .enumerate()
+                    .map(|(i, n)| (i + 1, n.to_string()))
+                    .collect(),
+                time: Some((
+                    0,
+                    match opts.ros_time {
+                        crate::io::ros::TimeSource::Header => "header.stamp",
+                        crate::io::ros::TimeSource::Receive => "receive time",
+                    }
+                    .to_string(),
+                )),
+                time_auto: false,
+            };
+            let mut rows = 0u64;
+            let mut raw = 0u64;
+            crate::io::ros::for_each_block(
+                &file,
+                format,
+                &topic,
+                opts.ros_time,
+                |b| {
+                    raw += b.len() as u64;
+                    progress(0, raw, file_len);
+                },
+                |block| {
+                    for r in 0..block.rows() {
+                        let v = block.row(r);
+                        on_row(&lay, block.first_line + r as u64, Some(v[0]), &v[1..])?;
+                    }
+                    rows += block.rows() as u64;
+                    Ok(())
+                },
+            )?;
+            (lay, rows)
+        }
+    };
     let names: Vec<String> = layout.values.iter().map(|v| v.1.clone()).collect();
     let time_name = layout.time.as_ref().map(|t| t.1.clone());
     analyse_read(

@@ -10,6 +10,15 @@ use strapcal::error::{Error, Location, Result};
 use strapcal::geo::units::parse_angle_deg;
 use strapcal::io::text::TimeColumn;
 
+/// `--ros-time`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RosTimeArg {
+    /// `header.stamp`.
+    Header,
+    /// The recorder's receive (log) time.
+    Receive,
+}
+
 /// A latitude in degrees or D:M:S, within ±90°.
 pub fn latitude_deg(text: &str) -> std::result::Result<f64, String> {
     let deg = parse_angle_deg(text)?;
@@ -88,6 +97,14 @@ pub struct LogArgs {
     /// Worker threads (default: the machine's cores, at most 6).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// A ROS recording (ROS 1 bag, ROS 2 .db3 or bag folder, MCAP): the
+    /// sensor_msgs/Imu topic to read (default: the only Imu topic).
+    #[arg(long)]
+    pub topic: Option<String>,
+    /// A ROS recording's sample time: `header` (header.stamp) or
+    /// `receive` (the recorder's log time).
+    #[arg(long, value_enum, default_value = "header")]
+    pub ros_time: RosTimeArg,
 }
 
 impl LogArgs {
@@ -147,6 +164,11 @@ impl LogArgs {
             grid,
             confidence: self.confidence,
             threads: self.threads.unwrap_or_else(|| default_threads(6)).max(1),
+            topic: self.topic.clone(),
+            ros_time: match self.ros_time {
+                RosTimeArg::Header => strapcal::io::ros::TimeSource::Header,
+                RosTimeArg::Receive => strapcal::io::ros::TimeSource::Receive,
+            },
         })
     }
 }

@@ -99,6 +99,33 @@ fn table(ds: &Dataset, units: strapcal::geo::units::DisplayUnits) -> String {
         fmt_num(ds.site.gravity_m_s2, 6)
     );
     let _ = writeln!(s, "fingerprint {}", ds.fingerprint);
+    if let Some(r) = &ds.recording {
+        let _ = writeln!(
+            s,
+            "recording   {} {}: topic {} ({}), {} messages, frame {}, time {}",
+            r.format.name(),
+            r.file.display(),
+            r.topic,
+            r.message_type,
+            r.messages,
+            if r.frame_ids.is_empty() {
+                "—".to_string()
+            } else {
+                r.frame_ids.join(", ")
+            },
+            r.time
+        );
+        for t in &r.topics {
+            let _ = writeln!(s, "  topic     {} ({}, {} messages)", t.name, t.msg_type, t.messages);
+        }
+    }
+    if let Some(hz) = ds.inferred_rate_hz {
+        let _ = writeln!(
+            s,
+            "rate        {} Hz, inferred from the time stamps (median interval; no rate_hz)",
+            fmt_num(hz, 6)
+        );
+    }
     if let Some(d) = &ds.detection {
         let _ = writeln!(
             s,

@@ -368,7 +368,52 @@ pub(super) struct Continuous {
     pub(super) detection: Option<Detection>,
     pub(super) procedure: Option<Procedure>,
     pub(super) warnings: Vec<String>,
+    pub(super) recording: Option<super::Recording>,
 }
+
+/// The sample rate from the time stamps: the inverse of the median
+/// interval of the first [`super::RATE_PROBE_SAMPLES`] samples of the
+/// (accelerometer's) file; `None` without a time column or with fewer
+/// than two samples.
+pub(super) fn infer_rate(ctx: &Context, dir: &Path) -> Result<Option<f64>> {
+    let seg = ctx.manifest.samples.segmentation;
+    let plans = plans(ctx, dir, seg == Some(Segmentation::Column))?;
+    let plan = plans.main();
+    if !plan.has_time {
+        return Ok(None);
+    }
+    let mut stamps: Vec<f64> = Vec::with_capacity(super::RATE_PROBE_SAMPLES);
+    let r = plan.for_each_block(
+        |_| {},
+        |block| {
+            for r in 0..block.rows() {
+                stamps.push(block.row(r)[0]);
+                if stamps.len() >= super::RATE_PROBE_SAMPLES {
+                    return Err(Error::Computation(PROBE_DONE.into()));
+                }
+            }
+            Ok(())
+        },
+    );
+    match r {
+        Err(Error::Computation(m)) if m == PROBE_DONE => {}
+        other => other?,
+    }
+    let mut dts: Vec<f64> = stamps
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|d| d.is_finite() && *d > 0.0)
+        .collect();
+    if dts.is_empty() {
+        return Ok(None);
+    }
+    dts.sort_by(f64::total_cmp);
+    let median = dts[dts.len() / 2];
+    Ok(Some(1.0 / median))
+}
+
+/// The early stop of [`infer_rate`]'s probe.
+const PROBE_DONE: &str = "rate probe complete";
 
 /// One log (or a file per triad) for all steps, cut by explicit ranges, by
 /// the detector or by a label column.
@@ -410,6 +455,7 @@ pub(super) fn collect(
         detection: None,
         procedure: None,
         warnings: Vec::new(),
+        recording: None,
     };
     let info = match seg {
         Segmentation::Explicit => {
@@ -431,6 +477,7 @@ pub(super) fn collect(
         }
     };
     out.warnings.extend(dropped_warning(&info, &plans));
+    out.recording = plans.main().recording();
     Ok(out)
 }
 

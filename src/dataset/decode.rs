@@ -158,6 +158,28 @@ pub(super) struct FilePlan {
 pub(super) const PREAMBLE_LINES: usize = 20;
 
 impl FilePlan {
+    /// The ROS recording of this plan, once streamed.
+    pub(super) fn recording(&self) -> Option<super::Recording> {
+        let Source::Ros(r) = &self.source else {
+            return None;
+        };
+        let summary = r.summary.lock().ok().and_then(|g| g.clone()).unwrap_or_default();
+        Some(super::Recording {
+            format: r.format,
+            file: self.sel.path.clone(),
+            topic: r.topic.name.clone(),
+            message_type: r.topic.msg_type.clone(),
+            messages: summary.messages,
+            frame_ids: summary.frame_ids,
+            time: match r.time {
+                ros::TimeSource::Header => "header",
+                ros::TimeSource::Receive => "receive",
+            }
+            .to_string(),
+            topics: r.topics.clone(),
+        })
+    }
+
     /// Stream the plan's blocks in file order (text, binary records or a
     /// ROS topic), `on_raw` seeing the raw bytes.
     pub(super) fn for_each_block(
@@ -210,6 +232,7 @@ pub(super) enum Source {
 pub(super) struct RosPlan {
     pub(super) format: ros::RosFormat,
     pub(super) topic: ros::TopicInfo,
+    pub(super) topics: Vec<ros::TopicInfo>,
     pub(super) time: ros::TimeSource,
     pub(super) summary: std::sync::Mutex<Option<ros::ImuSummary>>,
 }
@@ -504,6 +527,7 @@ impl Context {
             source: Source::Ros(RosPlan {
                 format: rf,
                 topic,
+                topics,
                 time,
                 summary: std::sync::Mutex::new(None),
             }),

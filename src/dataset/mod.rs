@@ -125,6 +125,39 @@ pub struct Dataset {
     pub fingerprint: String,
     #[serde(skip)]
     fingerprint_value: u64,
+    /// The ROS recording read (ROS 1, ROS 2 and MCAP inputs only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub recording: Option<Recording>,
+    /// The sample rate inferred from the time stamps (the inverse of the
+    /// median interval of the first [`RATE_PROBE_SAMPLES`] samples) when
+    /// the manifest gives no `rate_hz`, Hz.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub inferred_rate_hz: Option<f64>,
+}
+
+/// Samples looked at to infer the rate from the time stamps.
+pub const RATE_PROBE_SAMPLES: usize = 1001;
+
+/// What a ROS recording held and which topic was read.
+#[derive(Debug, Clone, Serialize)]
+pub struct Recording {
+    /// `ros1`, `ros2` or `mcap`.
+    pub format: crate::io::ros::RosFormat,
+    /// The storage file read.
+    pub file: PathBuf,
+    /// The topic read.
+    pub topic: String,
+    /// Its message type.
+    pub message_type: String,
+    /// Its messages (all read as samples).
+    pub messages: u64,
+    /// The `header.frame_id`s of its messages, in order of first
+    /// appearance.
+    pub frame_ids: Vec<String>,
+    /// `header` (header.stamp) or `receive` (log time).
+    pub time: String,
+    /// Every topic of the recording.
+    pub topics: Vec<crate::io::ros::TopicInfo>,
 }
 
 impl Dataset {
@@ -299,6 +332,13 @@ pub fn load(manifest_path: &Path, opts: &LoadOptions<'_>) -> Result<Dataset> {
     if layout == Layout::Averages {
         return load_averages(r, opts);
     }
+    let inferred_rate_hz = if layout == Layout::Continuous && r.ctx.rate_hz.is_none() {
+        let rate = continuous::infer_rate(&r.ctx, &r.dir)?;
+        r.ctx.rate_hz = rate;
+        rate
+    } else {
+        None
+    };
     let progress = Progress {
         report: opts.progress,
         total: file_sizes(&r.ctx.manifest, &r.dir),
@@ -309,18 +349,19 @@ pub fn load(manifest_path: &Path, opts: &LoadOptions<'_>) -> Result<Dataset> {
         .iter()
         .map(|k| k.map(|k| &r.ctx.manifest.steps[k]))
         .collect();
-    let (collected, detection, found, warnings) = match layout {
+    let (collected, detection, found, warnings, recording) = match layout {
         Layout::Averages => unreachable!("the averages layout returned above"),
         Layout::PerStep => (
             collect_per_step(&r.ctx, &r.procedure, &specs, &r.dir, &mut r.fp, &progress)?,
             None,
             None,
             Vec::new(),
+            None,
         ),
         Layout::Continuous => {
             let c =
                 continuous::collect(&r.ctx, &r.procedure, &specs, &r.dir, &mut r.fp, &progress)?;
-            (c.collected, c.detection, c.procedure, c.warnings)
+            (c.collected, c.detection, c.procedure, c.warnings, c.recording)
         }
     };
     drop(specs);
@@ -328,7 +369,10 @@ pub fn load(manifest_path: &Path, opts: &LoadOptions<'_>) -> Result<Dataset> {
         // Free positions: the steps found in the recording.
         r.procedure = p;
     }
-    assemble(r, &collected, detection, warnings, opts)
+    let mut ds = assemble(r, &collected, detection, warnings, opts)?;
+    ds.recording = recording;
+    ds.inferred_rate_hz = inferred_rate_hz;
+    Ok(ds)
 }
 
 pub use continuous::{SampleRow, SampleSource};
@@ -802,6 +846,8 @@ fn assemble(
         detection,
         fingerprint: format!("{:016x}", r.fp.value()),
         fingerprint_value: r.fp.value(),
+        recording: None,
+        inferred_rate_hz: None,
     };
     if opts.strict {
         strict_check(&ds, &r.ctx.mt)?;
@@ -1302,6 +1348,8 @@ fn load_averages(r: Resolved, opts: &LoadOptions<'_>) -> Result<Dataset> {
         detection: None,
         fingerprint: format!("{:016x}", fp.value()),
         fingerprint_value: fp.value(),
+        recording: None,
+        inferred_rate_hz: None,
     };
     if opts.strict {
         strict_check(&ds, &ctx.mt)?;
