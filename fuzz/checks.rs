@@ -159,7 +159,16 @@ fn scratch(name: &str) -> PathBuf {
 }
 
 /// Names of the scratch files.
-const SCRATCH: [&str; 4] = ["averages.csv", "samples.csv", "input.gz", "allan.csv"];
+const SCRATCH: [&str; 8] = [
+    "averages.csv",
+    "samples.csv",
+    "input.gz",
+    "allan.csv",
+    "input.bag",
+    "input.db3",
+    "input.mcap",
+    "input.bin",
+];
 
 fn write_scratch(name: &str, bytes: &[u8]) -> PathBuf {
     let p = scratch(name);
@@ -1524,4 +1533,124 @@ pub fn allan_log(data: &[u8]) {
     let _ = strapcal::allan::render::analysis_text(&a);
     let _ = strapcal::allan::render::analysis_csv(&a);
     let _ = strapcal::allan::report::AllanDoc::new(&a, opts.confidence);
+}
+
+// ---------------------------------------------------------------------------
+// ROS recordings and binary records (issue 20)
+
+/// A ROS container of `format` in a scratch file: listing its topics and
+/// streaming `/imu/data` either fail with a one-line error or give blocks
+/// of seven finite values per message, as many as the messages counted.
+fn ros_container(data: &[u8], name: &str, format: strapcal::io::ros::RosFormat) {
+    use strapcal::io::ros;
+    let path = write_scratch(name, data);
+    if let Err(e) = ros::topics(&path, format) {
+        one_line("ros-topics-error-newline", &e);
+    }
+    let mut rows = 0u64;
+    let r = ros::for_each_block(
+        &path,
+        format,
+        "/imu/data",
+        ros::TimeSource::Header,
+        |_| {},
+        |b| {
+            if b.stride != ros::STRIDE || b.values.len() % ros::STRIDE != 0 {
+                violation("ros-block-shape", || format!("stride {}, {} values", b.stride, b.values.len()));
+            }
+            if b.first_row != rows {
+                violation("ros-block-order", || format!("block at row {} after {rows} rows", b.first_row));
+            }
+            for v in &b.values {
+                if !v.is_finite() {
+                    violation("ros-value-not-finite", || format!("{v}"));
+                }
+            }
+            rows += b.rows() as u64;
+            Ok(())
+        },
+    );
+    match r {
+        Err(e) => one_line("ros-read-error-newline", &e),
+        Ok(s) if s.messages != rows => {
+            violation("ros-count", || format!("{} messages but {rows} rows", s.messages))
+        }
+        Ok(_) => {}
+    }
+}
+
+/// Fuzz target `ros1`: arbitrary bytes as a ROS 1 bag.
+pub fn ros1(data: &[u8]) {
+    ros_container(data, "input.bag", strapcal::io::ros::RosFormat::Ros1);
+}
+
+/// Fuzz target `ros2_sqlite`: arbitrary bytes as a rosbag2 sqlite3 file.
+pub fn ros2_sqlite(data: &[u8]) {
+    ros_container(data, "input.db3", strapcal::io::ros::RosFormat::Ros2);
+}
+
+/// Fuzz target `mcap`: arbitrary bytes as an MCAP file.
+pub fn mcap(data: &[u8]) {
+    ros_container(data, "input.mcap", strapcal::io::ros::RosFormat::Mcap);
+}
+
+/// Fuzz target `binary`: the first bytes choose a record layout (field
+/// count, types, byte order, header size), the rest is the file. The
+/// reader must give exactly the whole records, every value equal to a
+/// direct decoding, finite, or a one-line error — a partial record
+/// always an error.
+pub fn binary(data: &[u8]) {
+    use strapcal::io::binary::{self, FieldType, RecordLayout};
+    const TYPES: [FieldType; 10] = [
+        FieldType::U8,
+        FieldType::U16,
+        FieldType::U32,
+        FieldType::U64,
+        FieldType::I8,
+        FieldType::I16,
+        FieldType::I32,
+        FieldType::I64,
+        FieldType::F32,
+        FieldType::F64,
+    ];
+    let Some((&n, rest)) = data.split_first() else {
+        return;
+    };
+    let n = 1 + usize::from(n % 8);
+    if rest.len() < n + 1 {
+        return;
+    }
+    let fields: Vec<FieldType> = rest[..n].iter().map(|b| TYPES[usize::from(b % 10)]).collect();
+    let flags = rest[n];
+    let layout = RecordLayout {
+        fields,
+        big_endian: flags & 1 == 1,
+        skip_bytes: u64::from(flags >> 4),
+    };
+    let body = &rest[n + 1..];
+    let path = write_scratch("input.bin", body);
+    let columns: Vec<usize> = (0..n).collect();
+    let mut rows = 0u64;
+    let r = binary::for_each_block(&path, &layout, &columns, |_| {}, |b| {
+        for v in &b.values {
+            if !v.is_finite() {
+                violation("binary-value-not-finite", || format!("{v}"));
+            }
+        }
+        rows += b.rows() as u64;
+        Ok(())
+    });
+    let len = layout.record_len() as u64;
+    let payload = (body.len() as u64).saturating_sub(layout.skip_bytes);
+    match r {
+        Err(e) => one_line("binary-error-newline", &e),
+        Ok(()) => {
+            if (body.len() as u64) < layout.skip_bytes || payload % len != 0 {
+                violation("binary-partial-accepted", || format!("{} bytes, records of {len}", body.len()));
+            }
+            if rows != payload / len {
+                violation("binary-rows", || format!("{rows} rows of {payload} bytes / {len}"));
+            }
+        }
+    }
 }

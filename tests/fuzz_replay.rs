@@ -121,3 +121,23 @@ fn gzip() {
 fn allan_log() {
     replay("allan_log", checks::allan_log);
 }
+
+#[test]
+fn ros1() {
+    replay("ros1", checks::ros1);
+}
+
+#[test]
+fn ros2_sqlite() {
+    replay("ros2_sqlite", checks::ros2_sqlite);
+}
+
+#[test]
+fn mcap() {
+    replay("mcap", checks::mcap);
+}
+
+#[test]
+fn binary() {
+    replay("binary", checks::binary);
+}

@@ -92,6 +92,28 @@ pub fn rewrite_samples(
         path: ds.manifest_path.clone(),
         text: crate::io::open::read_text(&ds.manifest_path)?,
     };
+    let format = m.samples.format.unwrap_or_default();
+    if ds.recording.is_some() || format == super::manifest::SampleFormat::Binary {
+        let name = ds
+            .recording
+            .as_ref()
+            .map_or("binary", |r| r.format.name());
+        return Err(Error::input(
+            super::manifest_loc(&mt, "samples", "format"),
+            format!(
+                "the samples are a {name} recording: rewriting it is not supported yet (only text sample files are rewritten); expected --averages-only for the corrected step averages"
+            ),
+        ));
+    }
+    let split = [&m.gyro, &m.accel]
+        .iter()
+        .any(|c| c.delimiter.is_some() || c.header.is_some() || c.skip_lines.is_some());
+    if split || m.samples.skip_lines.is_some_and(|n| n > 0) {
+        return Err(Error::input(
+            super::manifest_loc(&mt, "samples", "file"),
+            "the sample files have a preamble (skip_lines) or per-triad text settings: rewriting them is not supported yet; expected --averages-only for the corrected step averages",
+        ));
+    }
     let delimiter = manifest_delimiter(m.samples.delimiter.as_deref())
         .map_err(|e| Error::input(Location::file(&ds.manifest_path), e))?;
     let gyro = decode_spec(&m.gyro, true, true, &mt)?;

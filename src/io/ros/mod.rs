@@ -336,6 +336,14 @@ pub fn for_each_block(
             TimeSource::Header => imu::stamp_seconds(m.stamp.0, m.stamp.1),
             TimeSource::Receive => imu::nanos_seconds(receive_ns),
         };
+        let vals = m.angular_velocity_rad_s.iter().chain(&m.linear_acceleration_m_s2);
+        if let Some((i, v)) = vals.enumerate().find(|(_, v)| !v.is_finite()) {
+            failure = Some(Error::input(
+                Location::file(path).at(n, i as u64 + 2).with_field(VALUE_NAMES[i]),
+                format!("message {n} of '{topic}': value {v} is not a finite number"),
+            ));
+            return Err(RosError::at(0, "stopped"));
+        }
         values.push(t);
         values.extend_from_slice(&m.angular_velocity_rad_s);
         values.extend_from_slice(&m.linear_acceleration_m_s2);

@@ -1,0 +1,8 @@
+//! Fuzz target `ros1`: the checks are in `fuzz/checks.rs`, shared with
+//! the stable replay `tests/fuzz_replay.rs`.
+#![no_main]
+
+#[path = "../checks.rs"]
+mod checks;
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| checks::ros1(data));
