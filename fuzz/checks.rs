@@ -1556,10 +1556,14 @@ fn ros_container(data: &[u8], name: &str, format: strapcal::io::ros::RosFormat) 
         |_| {},
         |b| {
             if b.stride != ros::STRIDE || b.values.len() % ros::STRIDE != 0 {
-                violation("ros-block-shape", || format!("stride {}, {} values", b.stride, b.values.len()));
+                violation("ros-block-shape", || {
+                    format!("stride {}, {} values", b.stride, b.values.len())
+                });
             }
             if b.first_row != rows {
-                violation("ros-block-order", || format!("block at row {} after {rows} rows", b.first_row));
+                violation("ros-block-order", || {
+                    format!("block at row {} after {rows} rows", b.first_row)
+                });
             }
             for v in &b.values {
                 if !v.is_finite() {
@@ -1572,9 +1576,9 @@ fn ros_container(data: &[u8], name: &str, format: strapcal::io::ros::RosFormat) 
     );
     match r {
         Err(e) => one_line("ros-read-error-newline", &e),
-        Ok(s) if s.messages != rows => {
-            violation("ros-count", || format!("{} messages but {rows} rows", s.messages))
-        }
+        Ok(s) if s.messages != rows => violation("ros-count", || {
+            format!("{} messages but {rows} rows", s.messages)
+        }),
         Ok(_) => {}
     }
 }
@@ -1620,7 +1624,10 @@ pub fn binary(data: &[u8]) {
     if rest.len() < n + 1 {
         return;
     }
-    let fields: Vec<FieldType> = rest[..n].iter().map(|b| TYPES[usize::from(b % 10)]).collect();
+    let fields: Vec<FieldType> = rest[..n]
+        .iter()
+        .map(|b| TYPES[usize::from(b % 10)])
+        .collect();
     let flags = rest[n];
     let layout = RecordLayout {
         fields,
@@ -1631,25 +1638,35 @@ pub fn binary(data: &[u8]) {
     let path = write_scratch("input.bin", body);
     let columns: Vec<usize> = (0..n).collect();
     let mut rows = 0u64;
-    let r = binary::for_each_block(&path, &layout, &columns, |_| {}, |b| {
-        for v in &b.values {
-            if !v.is_finite() {
-                violation("binary-value-not-finite", || format!("{v}"));
+    let r = binary::for_each_block(
+        &path,
+        &layout,
+        &columns,
+        |_| {},
+        |b| {
+            for v in &b.values {
+                if !v.is_finite() {
+                    violation("binary-value-not-finite", || format!("{v}"));
+                }
             }
-        }
-        rows += b.rows() as u64;
-        Ok(())
-    });
+            rows += b.rows() as u64;
+            Ok(())
+        },
+    );
     let len = layout.record_len() as u64;
     let payload = (body.len() as u64).saturating_sub(layout.skip_bytes);
     match r {
         Err(e) => one_line("binary-error-newline", &e),
         Ok(()) => {
             if (body.len() as u64) < layout.skip_bytes || payload % len != 0 {
-                violation("binary-partial-accepted", || format!("{} bytes, records of {len}", body.len()));
+                violation("binary-partial-accepted", || {
+                    format!("{} bytes, records of {len}", body.len())
+                });
             }
             if rows != payload / len {
-                violation("binary-rows", || format!("{rows} rows of {payload} bytes / {len}"));
+                violation("binary-rows", || {
+                    format!("{rows} rows of {payload} bytes / {len}")
+                });
             }
         }
     }

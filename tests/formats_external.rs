@@ -15,7 +15,8 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 
 fn bags() -> Option<PathBuf> {
-    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/external/robot_localization_bags");
+    let d =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/external/robot_localization_bags");
     if d.join("test2.bag").is_file() {
         return Some(d);
     }
@@ -30,7 +31,9 @@ fn bags() -> Option<PathBuf> {
 fn extract(d: &Path) -> Vec<[f64; 8]> {
     let f = std::fs::File::open(d.join("test2_imu_data.csv.gz")).unwrap();
     let mut text = String::new();
-    flate2::read::GzDecoder::new(f).read_to_string(&mut text).unwrap();
+    flate2::read::GzDecoder::new(f)
+        .read_to_string(&mut text)
+        .unwrap();
     text.lines()
         .skip(1)
         .map(|l| {
@@ -55,7 +58,11 @@ fn manifest(dir: &Path, name: &str, samples: &str, channels: &str) -> PathBuf {
 /// Manifests of the four files: (name, path).
 fn manifests(d: &Path, out: &Path, time: &str) -> Vec<(&'static str, PathBuf)> {
     let ros = "[gyro]\n[accel]";
-    let csv_time = if time == "header" { "t_stamp_s" } else { "t_bag_s" };
+    let csv_time = if time == "header" {
+        "t_stamp_s"
+    } else {
+        "t_bag_s"
+    };
     vec![
         (
             "csv",
@@ -127,9 +134,17 @@ fn the_four_files_give_the_csv_extract_bit_for_bit() {
             assert_eq!(got.len(), 3061, "{name} {time}");
             for (k, (g, w)) in got.iter().zip(&want).enumerate() {
                 let t_want = if time == "header" { w[0] } else { w[1] };
-                assert_eq!(g.0.to_bits(), t_want.to_bits(), "{name} {time} sample {k} time");
+                assert_eq!(
+                    g.0.to_bits(),
+                    t_want.to_bits(),
+                    "{name} {time} sample {k} time"
+                );
                 for c in 0..6 {
-                    assert_eq!(g.1[c].to_bits(), w[2 + c].to_bits(), "{name} {time} sample {k} value {c}");
+                    assert_eq!(
+                        g.1[c].to_bits(),
+                        w[2 + c].to_bits(),
+                        "{name} {time} sample {k} value {c}"
+                    );
                 }
             }
         }
@@ -137,7 +152,11 @@ fn the_four_files_give_the_csv_extract_bit_for_bit() {
 }
 
 fn strapcal(args: &[&str]) -> (i32, String, String) {
-    let out = Command::cargo_bin("strapcal").unwrap().args(args).output().unwrap();
+    let out = Command::cargo_bin("strapcal")
+        .unwrap()
+        .args(args)
+        .output()
+        .unwrap();
     (
         out.status.code().unwrap_or(-1),
         String::from_utf8(out.stdout).unwrap(),
@@ -151,7 +170,20 @@ fn neutral(text: &str) -> serde_json::Value {
     fn strip(v: &mut serde_json::Value) {
         match v {
             serde_json::Value::Object(m) => {
-                for k in ["manifest_path", "dir", "source", "fingerprint", "recording", "path", "file", "column", "columns", "time_column", "input", "inputs"] {
+                for k in [
+                    "manifest_path",
+                    "dir",
+                    "source",
+                    "fingerprint",
+                    "recording",
+                    "path",
+                    "file",
+                    "column",
+                    "columns",
+                    "time_column",
+                    "input",
+                    "inputs",
+                ] {
                     m.remove(k);
                 }
                 m.values_mut().for_each(strip);
@@ -172,7 +204,13 @@ fn inspect_and_allan_agree_across_the_four_files() {
     let ms = manifests(&d, tmp.path(), "header");
     let (code, csv_inspect, err) = strapcal(&["inspect", "--json", ms[0].1.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
-    let (code, csv_allan, err) = strapcal(&["allan", "--json", "--quiet", "--manifest", ms[0].1.to_str().unwrap()]);
+    let (code, csv_allan, err) = strapcal(&[
+        "allan",
+        "--json",
+        "--quiet",
+        "--manifest",
+        ms[0].1.to_str().unwrap(),
+    ]);
     assert_eq!(code, 0, "{err}");
     let csv_doc: serde_json::Value = serde_json::from_str(&csv_inspect).unwrap();
     // One static step over the whole file; the robot was driving: the
@@ -194,16 +232,40 @@ fn inspect_and_allan_agree_across_the_four_files() {
         assert_eq!(rec["messages"], 3061);
         assert_eq!(rec["frame_ids"][0], "base_link");
         let ty = rec["message_type"].as_str().unwrap();
-        assert!(ty == "sensor_msgs/Imu" || ty == "sensor_msgs/msg/Imu", "{ty}");
+        assert!(
+            ty == "sensor_msgs/Imu" || ty == "sensor_msgs/msg/Imu",
+            "{ty}"
+        );
         assert_eq!(rec["topics"].as_array().unwrap().len(), 2, "{rec}");
-        let (code, out, err) = strapcal(&["allan", "--json", "--quiet", "--manifest", m.to_str().unwrap()]);
+        let (code, out, err) = strapcal(&[
+            "allan",
+            "--json",
+            "--quiet",
+            "--manifest",
+            m.to_str().unwrap(),
+        ]);
         assert_eq!(code, 0, "{name}: {err}");
-        assert_eq!(neutral(&out), neutral(&csv_allan), "{name} allan --manifest");
+        assert_eq!(
+            neutral(&out),
+            neutral(&csv_allan),
+            "{name} allan --manifest"
+        );
     }
     // Without a manifest: `allan recording --topic`.
-    for f in ["test2.bag", "ros2/test2_sqlite3", "ros2/test2_mcap/test2_mcap.mcap"] {
+    for f in [
+        "test2.bag",
+        "ros2/test2_sqlite3",
+        "ros2/test2_mcap/test2_mcap.mcap",
+    ] {
         let p = d.join(f);
-        let (code, out, err) = strapcal(&["allan", "--json", "--quiet", p.to_str().unwrap(), "--topic", "/imu/data"]);
+        let (code, out, err) = strapcal(&[
+            "allan",
+            "--json",
+            "--quiet",
+            p.to_str().unwrap(),
+            "--topic",
+            "/imu/data",
+        ]);
         assert_eq!(code, 0, "{f}: {err}");
         assert_eq!(neutral(&out), neutral(&csv_allan), "allan {f} --topic");
     }
@@ -213,9 +275,20 @@ fn inspect_and_allan_agree_across_the_four_files() {
 fn a_wrong_topic_lists_the_topics_present() {
     let Some(d) = bags() else { return };
     let p = d.join("test2.bag");
-    let (code, _, err) = strapcal(&["allan", p.to_str().unwrap(), "--topic", "/jackal_velocity_controller/odom"]);
+    let (code, _, err) = strapcal(&[
+        "allan",
+        p.to_str().unwrap(),
+        "--topic",
+        "/jackal_velocity_controller/odom",
+    ]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("nav_msgs/Odometry") && err.contains("expected sensor_msgs/Imu"), "{err}");
-    assert!(err.contains("/imu/data (sensor_msgs/Imu, 3061 messages)"), "{err}");
+    assert!(
+        err.contains("nav_msgs/Odometry") && err.contains("expected sensor_msgs/Imu"),
+        "{err}"
+    );
+    assert!(
+        err.contains("/imu/data (sensor_msgs/Imu, 3061 messages)"),
+        "{err}"
+    );
     assert_eq!(err.lines().count(), 1, "{err}");
 }

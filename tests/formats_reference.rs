@@ -34,7 +34,14 @@ fn run(args: &[&str]) -> (i32, String, String) {
 
 /// The fitted parameter values of `calibrate --json` on a manifest.
 fn parameters(manifest: &str) -> Vec<(String, f64)> {
-    let (code, out, err) = run(&["calibrate", "--json", "--quiet", "--model", "full", manifest]);
+    let (code, out, err) = run(&[
+        "calibrate",
+        "--json",
+        "--quiet",
+        "--model",
+        "full",
+        manifest,
+    ]);
     assert_eq!(code, 0, "{manifest}: {err}");
     let doc: serde_json::Value = serde_json::from_str(&out).unwrap();
     doc["calibration"]["parameters"]
@@ -92,7 +99,10 @@ fn a_preamble_reads_with_skip_lines_and_is_named_without() {
     assert_same_fit("twin.toml", "preamble.toml");
     let (code, _, err) = run(&["inspect", "preamble_noskip.toml"]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("line 5") && err.contains("skip_lines = 4"), "{err}");
+    assert!(
+        err.contains("line 5") && err.contains("skip_lines = 4"),
+        "{err}"
+    );
     assert_eq!(err.lines().count(), 1, "{err}");
 }
 
@@ -120,7 +130,10 @@ fn inspect_names_the_ros_topic_frame_and_counts() {
         out.contains("topic /imu/data (sensor_msgs/Imu), 300 messages, frame imu_link"),
         "{out}"
     );
-    assert!(out.contains("/status (std_msgs/String, 6 messages)"), "{out}");
+    assert!(
+        out.contains("/status (std_msgs/String, 6 messages)"),
+        "{out}"
+    );
 }
 
 #[test]
@@ -134,7 +147,10 @@ fn a_partial_binary_record_is_an_error_at_its_offset() {
     std::fs::write(tmp.path().join("m.toml"), m).unwrap();
     let (code, _, err) = run(&["inspect", tmp.path().join("m.toml").to_str().unwrap()]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("partial record of 20 bytes at byte offset 560"), "{err}");
+    assert!(
+        err.contains("partial record of 20 bytes at byte offset 560"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -145,7 +161,11 @@ fn a_corrupt_bag_is_bad_input_not_a_panic() {
         let mut bytes = std::fs::read(src.join(file)).unwrap();
         bytes.truncate(cut);
         std::fs::write(tmp.path().join(file), &bytes).unwrap();
-        let m = if file.ends_with(".bag") { "ros1_bz2.toml" } else { "zstd_mcap.toml" };
+        let m = if file.ends_with(".bag") {
+            "ros1_bz2.toml"
+        } else {
+            "zstd_mcap.toml"
+        };
         std::fs::copy(src.join(m), tmp.path().join(m)).unwrap();
         let (code, _, err) = run(&["inspect", tmp.path().join(m).to_str().unwrap()]);
         assert_eq!(code, 2, "{file}: {err}");

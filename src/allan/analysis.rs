@@ -369,17 +369,17 @@ pub fn analyse_log(
         .map(|(a, k)| crate::sensor::limits::sample_bound(a.sensor() == Sensor::Gyro, span_s) / k)
         .collect();
     let mut on_row = |lay: &text::Layout, line: u64, t: Option<f64>, vals: &[f64]| -> Result<()> {
-            if !started {
-                started = true;
-                // Columns map to gx..az in order; select the wanted axes.
-                let n = vals.len();
-                selected = if axes_wanted.is_empty() {
-                    (0..n).collect()
-                } else {
-                    let mut v = Vec::new();
-                    for a in &axes_wanted {
-                        if a.index() >= n {
-                            return Err(Error::input(
+        if !started {
+            started = true;
+            // Columns map to gx..az in order; select the wanted axes.
+            let n = vals.len();
+            selected = if axes_wanted.is_empty() {
+                (0..n).collect()
+            } else {
+                let mut v = Vec::new();
+                for a in &axes_wanted {
+                    if a.index() >= n {
+                        return Err(Error::input(
                                 Location::argument("axes"),
                                 format!(
                                     "axis {} needs column {} in the order gx,gy,gz,ax,ay,az, but only {n} value column(s) are read",
@@ -387,36 +387,36 @@ pub fn analyse_log(
                                     a.index() + 1
                                 ),
                             ));
-                        }
-                        v.push(a.index());
                     }
-                    v
-                };
-                sums = selected.iter().map(|_| CumulativeSum::new()).collect();
-            }
-            for (s, &i) in sums.iter_mut().zip(&selected) {
-                let v = vals[i];
-                if v.abs() > limits[i] {
-                    let (col, name) = &lay.values[i];
-                    return Err(Error::input(
-                        Location::file(path)
-                            .at(line, *col as u64 + 1)
-                            .with_field(name.as_str()),
-                        crate::sensor::limits::sample_error(i < 3, v * to_si[i], span_s),
-                    ));
+                    v.push(a.index());
                 }
-                s.push(v);
+                v
+            };
+            sums = selected.iter().map(|_| CumulativeSum::new()).collect();
+        }
+        for (s, &i) in sums.iter_mut().zip(&selected) {
+            let v = vals[i];
+            if v.abs() > limits[i] {
+                let (col, name) = &lay.values[i];
+                return Err(Error::input(
+                    Location::file(path)
+                        .at(line, *col as u64 + 1)
+                        .with_field(name.as_str()),
+                    crate::sensor::limits::sample_error(i < 3, v * to_si[i], span_s),
+                ));
             }
-            if let Some(t) = t {
-                tc.push(
-                    path,
-                    line,
-                    t,
-                    lay.time.as_ref().map_or("time", |c| c.1.as_str()),
-                )?;
-            }
-            Ok(())
-        };
+            s.push(v);
+        }
+        if let Some(t) = t {
+            tc.push(
+                path,
+                line,
+                t,
+                lay.time.as_ref().map_or("time", |c| c.1.as_str()),
+            )?;
+        }
+        Ok(())
+    };
     let ros = match crate::io::ros::detect(path)? {
         Some(found) => Some(found),
         None if opts.topic.is_some() => {

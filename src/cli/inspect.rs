@@ -116,7 +116,11 @@ fn table(ds: &Dataset, units: strapcal::geo::units::DisplayUnits) -> String {
             r.time
         );
         for t in &r.topics {
-            let _ = writeln!(s, "  topic     {} ({}, {} messages)", t.name, t.msg_type, t.messages);
+            let _ = writeln!(
+                s,
+                "  topic     {} ({}, {} messages)",
+                t.name, t.msg_type, t.messages
+            );
         }
     }
     if let Some(hz) = ds.inferred_rate_hz {

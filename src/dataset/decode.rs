@@ -163,7 +163,12 @@ impl FilePlan {
         let Source::Ros(r) = &self.source else {
             return None;
         };
-        let summary = r.summary.lock().ok().and_then(|g| g.clone()).unwrap_or_default();
+        let summary = r
+            .summary
+            .lock()
+            .ok()
+            .and_then(|g| g.clone())
+            .unwrap_or_default();
         Some(super::Recording {
             format: r.format,
             file: self.sel.path.clone(),
@@ -512,7 +517,12 @@ impl Context {
             }
         }
         Ok(FilePlan {
-            sel: Selection::headerless(&file, Delimiter::Comma, ros::STRIDE, (0..ros::STRIDE).collect()),
+            sel: Selection::headerless(
+                &file,
+                Delimiter::Comma,
+                ros::STRIDE,
+                (0..ros::STRIDE).collect(),
+            ),
             header_line: 0,
             has_time: true,
             slots,

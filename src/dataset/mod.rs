@@ -361,7 +361,13 @@ pub fn load(manifest_path: &Path, opts: &LoadOptions<'_>) -> Result<Dataset> {
         Layout::Continuous => {
             let c =
                 continuous::collect(&r.ctx, &r.procedure, &specs, &r.dir, &mut r.fp, &progress)?;
-            (c.collected, c.detection, c.procedure, c.warnings, c.recording)
+            (
+                c.collected,
+                c.detection,
+                c.procedure,
+                c.warnings,
+                c.recording,
+            )
         }
     };
     drop(specs);
@@ -526,7 +532,8 @@ fn resolve(manifest_path: &Path) -> Result<Resolved> {
 /// files (`[gyro]`, `[accel]`, defaulting to `[samples]`).
 fn text_settings(m: &Manifest, mt: &ManifestText) -> Result<[decode::TextSettings; 3]> {
     let delimiter = |v: Option<&str>, table: &str| {
-        decode::manifest_delimiter(v).map_err(|e| Error::input(manifest_loc(mt, table, "delimiter"), e))
+        decode::manifest_delimiter(v)
+            .map_err(|e| Error::input(manifest_loc(mt, table, "delimiter"), e))
     };
     let s = &m.samples;
     let base = decode::TextSettings {

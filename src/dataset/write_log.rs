@@ -94,10 +94,7 @@ pub fn rewrite_samples(
     };
     let format = m.samples.format.unwrap_or_default();
     if ds.recording.is_some() || format == super::manifest::SampleFormat::Binary {
-        let name = ds
-            .recording
-            .as_ref()
-            .map_or("binary", |r| r.format.name());
+        let name = ds.recording.as_ref().map_or("binary", |r| r.format.name());
         return Err(Error::input(
             super::manifest_loc(&mt, "samples", "format"),
             format!(

@@ -41,12 +41,16 @@ impl<'a> Fields<'a> {
         let mut v = Vec::new();
         let mut i = 0usize;
         while i < b.len() {
-            let n = le_u32(b, i).ok_or_else(|| RosError::at(at, "a record header field is cut short"))? as usize;
+            let n = le_u32(b, i)
+                .ok_or_else(|| RosError::at(at, "a record header field is cut short"))?
+                as usize;
             i += 4;
             let f = b
                 .get(i..i.saturating_add(n))
                 .filter(|_| i.checked_add(n).is_some())
-                .ok_or_else(|| RosError::at(at, "a record header field is longer than its header"))?;
+                .ok_or_else(|| {
+                    RosError::at(at, "a record header field is longer than its header")
+                })?;
             i += n;
             let eq = f
                 .iter()
@@ -92,7 +96,10 @@ fn le_u32(b: &[u8], i: usize) -> Option<u32> {
 
 /// Read one record: its header bytes and its data bytes. `None` at a clean
 /// end of the stream.
-fn read_record(r: &mut impl Read, at: u64) -> Result<Option<(Vec<u8>, Vec<u8>)>, RosError> {
+/// A record's header bytes and data bytes.
+type RawRecord = (Vec<u8>, Vec<u8>);
+
+fn read_record(r: &mut impl Read, at: u64) -> Result<Option<RawRecord>, RosError> {
     let mut len = [0u8; 4];
     match read_full(r, &mut len).map_err(|e| RosError::io(at, e))? {
         0 => return Ok(None),
@@ -103,7 +110,10 @@ fn read_record(r: &mut impl Read, at: u64) -> Result<Option<(Vec<u8>, Vec<u8>)>,
     let header = read_exact_len(r, hlen, at, "record header")?;
     let mut dl = [0u8; 4];
     if read_full(r, &mut dl).map_err(|e| RosError::io(at, e))? != 4 {
-        return Err(RosError::at(at, "the file ends inside a record's data length"));
+        return Err(RosError::at(
+            at,
+            "the file ends inside a record's data length",
+        ));
     }
     let data = read_exact_len(r, u32::from_le_bytes(dl), at, "record data")?;
     Ok(Some((header, data)))
@@ -111,7 +121,10 @@ fn read_record(r: &mut impl Read, at: u64) -> Result<Option<(Vec<u8>, Vec<u8>)>,
 
 fn read_exact_len(r: &mut impl Read, n: u32, at: u64, what: &str) -> Result<Vec<u8>, RosError> {
     if n > MAX_RECORD {
-        return Err(RosError::at(at, format!("{what} length {n} is implausible (corrupt bag?)")));
+        return Err(RosError::at(
+            at,
+            format!("{what} length {n} is implausible (corrupt bag?)"),
+        ));
     }
     let mut v = Vec::new();
     let got = r
@@ -196,7 +209,10 @@ pub fn topics(path: &Path) -> Result<Vec<TopicInfo>, RosError> {
         let header = read_exact_len(&mut r, u32::from_le_bytes(len), at, "record header")?;
         let mut dl = [0u8; 4];
         if read_full(&mut r, &mut dl).map_err(|e| RosError::io(at, e))? != 4 {
-            return Err(RosError::at(at, "the file ends inside a record's data length"));
+            return Err(RosError::at(
+                at,
+                "the file ends inside a record's data length",
+            ));
         }
         let dlen = u32::from_le_bytes(dl);
         let h = Fields::parse(&header, at)?;
@@ -204,16 +220,19 @@ pub fn topics(path: &Path) -> Result<Vec<TopicInfo>, RosError> {
         match op {
             OP_BAG_HEADER => {
                 index_pos = Some(h.u64("index_pos", at)?);
-                r.seek_relative(i64::from(dlen)).map_err(|e| RosError::io(at, e))?;
+                r.seek_relative(i64::from(dlen))
+                    .map_err(|e| RosError::io(at, e))?;
             }
             OP_CHUNK => {
                 if let Some(ip) = index_pos.filter(|&p| p > at) {
                     // Straight to the index section.
-                    r.seek(SeekFrom::Start(ip)).map_err(|e| RosError::io(at, e))?;
+                    r.seek(SeekFrom::Start(ip))
+                        .map_err(|e| RosError::io(at, e))?;
                     at = ip;
                     continue;
                 }
-                r.seek_relative(i64::from(dlen)).map_err(|e| RosError::io(at, e))?;
+                r.seek_relative(i64::from(dlen))
+                    .map_err(|e| RosError::io(at, e))?;
             }
             OP_CONNECTION => {
                 let data = read_exact_len(&mut r, dlen, at, "record data")?;
@@ -229,7 +248,8 @@ pub fn topics(path: &Path) -> Result<Vec<TopicInfo>, RosError> {
                 }
             }
             _ => {
-                r.seek_relative(i64::from(dlen)).map_err(|e| RosError::io(at, e))?;
+                r.seek_relative(i64::from(dlen))
+                    .map_err(|e| RosError::io(at, e))?;
             }
         }
         at += 8 + header.len() as u64 + u64::from(dlen);
@@ -276,7 +296,10 @@ pub fn messages(
                 let compression = h.get("compression").unwrap_or(b"none");
                 let size = h.u32("size", at)?;
                 if size > MAX_RECORD {
-                    return Err(RosError::at(at, format!("chunk size {size} is implausible (corrupt bag?)")));
+                    return Err(RosError::at(
+                        at,
+                        format!("chunk size {size} is implausible (corrupt bag?)"),
+                    ));
                 }
                 inner.clear();
                 let got = match compression {
@@ -294,13 +317,14 @@ pub fn messages(
                         return Err(RosError::at(
                             at,
                             format!(
-                                "chunk compression '{}' is not supported: expected none, bz2 or lz4",
-                                String::from_utf8_lossy(other)
-                            ),
+                            "chunk compression '{}' is not supported: expected none, bz2 or lz4",
+                            String::from_utf8_lossy(other)
+                        ),
                         ))
                     }
                 };
-                let got = got.map_err(|e| RosError::at(at, format!("cannot decompress a chunk: {e}")))?;
+                let got =
+                    got.map_err(|e| RosError::at(at, format!("cannot decompress a chunk: {e}")))?;
                 if got != size as usize {
                     return Err(RosError::at(
                         at,

@@ -100,7 +100,12 @@ impl Cursor<'_> {
 
     /// orientation, its covariance, angular velocity, its covariance,
     /// linear acceleration (the rest is not needed).
-    fn body(&mut self, cdr: bool, stamp: (i64, u32), frame_id: String) -> Result<ImuMessage, String> {
+    fn body(
+        &mut self,
+        cdr: bool,
+        stamp: (i64, u32),
+        frame_id: String,
+    ) -> Result<ImuMessage, String> {
         if cdr {
             self.align(8)?;
         }
@@ -208,7 +213,12 @@ mod tests {
 
     #[test]
     fn stamps_round_like_their_decimal() {
-        for (s, n) in [(47i64, 580_000_000u32), (1_700_000_000, 123_456_789), (0, 1), (5, 0)] {
+        for (s, n) in [
+            (47i64, 580_000_000u32),
+            (1_700_000_000, 123_456_789),
+            (0, 1),
+            (5, 0),
+        ] {
             let want: f64 = format!("{s}.{n:09}").parse().unwrap();
             assert_eq!(stamp_seconds(s, n).to_bits(), want.to_bits());
         }

@@ -22,7 +22,10 @@ pub fn read(path: &Path, on_raw: impl FnOnce(&[u8])) -> Result<Vec<u8>, RosError
     crate::io::open::record_input(path);
     let bytes = std::fs::read(path).map_err(|e| RosError::io(0, e))?;
     if !bytes.starts_with(MAGIC) {
-        return Err(RosError::at(0, "not an MCAP file: expected its magic bytes at the start"));
+        return Err(RosError::at(
+            0,
+            "not an MCAP file: expected its magic bytes at the start",
+        ));
     }
     on_raw(&bytes);
     Ok(bytes)

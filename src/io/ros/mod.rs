@@ -135,7 +135,10 @@ impl RosError {
             Some(e) if e.kind() != std::io::ErrorKind::UnexpectedEof => Error::io(path, e),
             Some(e) => Error::input(
                 Location::file(path),
-                format!("at byte {}: {e}: expected a complete recording", self.offset),
+                format!(
+                    "at byte {}: {e}: expected a complete recording",
+                    self.offset
+                ),
             ),
             None if self.offset > 0 => Error::input(
                 Location::file(path),
@@ -246,7 +249,10 @@ pub fn check_topic<'t>(
             v.join(", ")
         }
     };
-    let imu: Vec<&TopicInfo> = topics.iter().filter(|t| imu::is_imu_type(&t.msg_type)).collect();
+    let imu: Vec<&TopicInfo> = topics
+        .iter()
+        .filter(|t| imu::is_imu_type(&t.msg_type))
+        .collect();
     let Some(topic) = topic else {
         if let [only] = imu.as_slice() {
             return Ok(only);
@@ -336,10 +342,15 @@ pub fn for_each_block(
             TimeSource::Header => imu::stamp_seconds(m.stamp.0, m.stamp.1),
             TimeSource::Receive => imu::nanos_seconds(receive_ns),
         };
-        let vals = m.angular_velocity_rad_s.iter().chain(&m.linear_acceleration_m_s2);
+        let vals = m
+            .angular_velocity_rad_s
+            .iter()
+            .chain(&m.linear_acceleration_m_s2);
         if let Some((i, v)) = vals.enumerate().find(|(_, v)| !v.is_finite()) {
             failure = Some(Error::input(
-                Location::file(path).at(n, i as u64 + 2).with_field(VALUE_NAMES[i]),
+                Location::file(path)
+                    .at(n, i as u64 + 2)
+                    .with_field(VALUE_NAMES[i]),
                 format!("message {n} of '{topic}': value {v} is not a finite number"),
             ));
             return Err(RosError::at(0, "stopped"));
