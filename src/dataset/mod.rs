@@ -35,7 +35,7 @@ use crate::error::{Error, Location, Result};
 use crate::geo::earth::{Site, EARTH_RATE_RAD_S};
 use crate::geo::units::{parse_angle_deg, AccelUnit, RateUnit, RAD_PER_DEG};
 use crate::io::fingerprint::Fingerprint;
-use crate::io::text::{self, Block};
+use crate::io::text::Block;
 use crate::latitude::estimate::{accel_magnitude_warning, gyro_magnitude_warning, Grade};
 use crate::sensor::average::StepAverage;
 use accumulate::{Moments, StepAccumulator, StepStats, CHANNELS};
@@ -134,6 +134,39 @@ pub struct Dataset {
     pub fingerprint: String,
     #[serde(skip)]
     fingerprint_value: u64,
+    /// The ROS recording read (ROS 1, ROS 2 and MCAP inputs only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub recording: Option<Recording>,
+    /// The sample rate inferred from the time stamps (the inverse of the
+    /// median interval of the first [`RATE_PROBE_SAMPLES`] samples) when
+    /// the manifest gives no `rate_hz`, Hz.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub inferred_rate_hz: Option<f64>,
+}
+
+/// Samples looked at to infer the rate from the time stamps.
+pub const RATE_PROBE_SAMPLES: usize = 1001;
+
+/// What a ROS recording held and which topic was read.
+#[derive(Debug, Clone, Serialize)]
+pub struct Recording {
+    /// `ros1`, `ros2` or `mcap`.
+    pub format: crate::io::ros::RosFormat,
+    /// The storage file read.
+    pub file: PathBuf,
+    /// The topic read.
+    pub topic: String,
+    /// Its message type.
+    pub message_type: String,
+    /// Its messages (all read as samples).
+    pub messages: u64,
+    /// The `header.frame_id`s of its messages, in order of first
+    /// appearance.
+    pub frame_ids: Vec<String>,
+    /// `header` (header.stamp) or `receive` (log time).
+    pub time: String,
+    /// Every topic of the recording.
+    pub topics: Vec<crate::io::ros::TopicInfo>,
 }
 
 impl Dataset {
@@ -373,6 +406,13 @@ pub fn load(manifest_path: &Path, opts: &LoadOptions<'_>) -> Result<Dataset> {
     if layout == Layout::Averages {
         return load_averages(r, opts);
     }
+    let inferred_rate_hz = if layout == Layout::Continuous && r.ctx.rate_hz.is_none() {
+        let rate = continuous::infer_rate(&r.ctx, &r.dir)?;
+        r.ctx.rate_hz = rate;
+        rate
+    } else {
+        None
+    };
     let progress = Progress {
         report: opts.progress,
         total: file_sizes(&r.ctx.manifest, &r.dir),
@@ -383,18 +423,25 @@ pub fn load(manifest_path: &Path, opts: &LoadOptions<'_>) -> Result<Dataset> {
         .iter()
         .map(|k| k.map(|k| &r.ctx.manifest.steps[k]))
         .collect();
-    let (collected, detection, found, warnings) = match layout {
+    let (collected, detection, found, warnings, recording) = match layout {
         Layout::Averages => unreachable!("the averages layout returned above"),
         Layout::PerStep => (
             collect_per_step(&r.ctx, &r.procedure, &specs, &r.dir, &mut r.fp, &progress)?,
             None,
             None,
             Vec::new(),
+            None,
         ),
         Layout::Continuous => {
             let c =
                 continuous::collect(&r.ctx, &r.procedure, &specs, &r.dir, &mut r.fp, &progress)?;
-            (c.collected, c.detection, c.procedure, c.warnings)
+            (
+                c.collected,
+                c.detection,
+                c.procedure,
+                c.warnings,
+                c.recording,
+            )
         }
     };
     drop(specs);
@@ -402,7 +449,10 @@ pub fn load(manifest_path: &Path, opts: &LoadOptions<'_>) -> Result<Dataset> {
         // Free positions: the steps found in the recording.
         r.procedure = p;
     }
-    assemble(r, &collected, detection, warnings, opts)
+    let mut ds = assemble(r, &collected, detection, warnings, opts)?;
+    ds.recording = recording;
+    ds.inferred_rate_hz = inferred_rate_hz;
+    Ok(ds)
 }
 
 pub use continuous::{SampleRow, SampleSource};
@@ -474,8 +524,16 @@ fn resolve(manifest_path: &Path) -> Result<Resolved> {
     };
     let procedure = resolve_procedure(&manifest, &mt, &dir)?;
     let (site, reference_latitude_rad) = resolve_site(&manifest, &mt)?;
-    let delimiter = decode::manifest_delimiter(manifest.samples.delimiter.as_deref())
-        .map_err(|m| Error::input(manifest_loc(&mt, "samples", "delimiter"), m))?;
+    let mut manifest = manifest;
+    let text = text_settings(&manifest, &mt)?;
+    let format = manifest.samples.format.unwrap_or_default();
+    if matches!(
+        format,
+        manifest::SampleFormat::Ros1 | manifest::SampleFormat::Ros2 | manifest::SampleFormat::Mcap
+    ) || (format == manifest::SampleFormat::Auto && auto_is_ros(&manifest, &dir)?)
+    {
+        ros_channels(&mut manifest, &mt)?;
+    }
     if let Some(r) = manifest.samples.rate_hz {
         if !(r.is_finite() && r > 0.0) {
             return Err(Error::input(
@@ -547,7 +605,8 @@ fn resolve(manifest_path: &Path) -> Result<Resolved> {
     let ctx = Context {
         grade,
         mt,
-        delimiter,
+        text,
+        format,
         gyro,
         accel,
         gyro_present: !manifest.gyro.absent,
@@ -567,6 +626,81 @@ fn resolve(manifest_path: &Path) -> Result<Resolved> {
 }
 
 /// The manifest's procedure (by name or path), re-oriented to `up`.
+/// The text settings of the one log (`[samples]`) and of the triads' own
+/// files (`[gyro]`, `[accel]`, defaulting to `[samples]`).
+fn text_settings(m: &Manifest, mt: &ManifestText) -> Result<[decode::TextSettings; 3]> {
+    let delimiter = |v: Option<&str>, table: &str| {
+        decode::manifest_delimiter(v)
+            .map_err(|e| Error::input(manifest_loc(mt, table, "delimiter"), e))
+    };
+    let s = &m.samples;
+    let base = decode::TextSettings {
+        delimiter: delimiter(s.delimiter.as_deref(), "samples")?,
+        header: s.header.unwrap_or(true),
+        skip_lines: s.skip_lines.unwrap_or(0),
+    };
+    let own = |c: &manifest::ChannelSpec, table: &str| -> Result<decode::TextSettings> {
+        Ok(decode::TextSettings {
+            delimiter: match &c.delimiter {
+                Some(d) => delimiter(Some(d), table)?,
+                None => base.delimiter,
+            },
+            header: c.header.unwrap_or(base.header),
+            skip_lines: c.skip_lines.unwrap_or(base.skip_lines),
+        })
+    };
+    Ok([base, own(&m.gyro, "gyro")?, own(&m.accel, "accel")?])
+}
+
+/// `format = "auto"`: whether `samples.file` is a ROS recording.
+fn auto_is_ros(m: &Manifest, dir: &Path) -> Result<bool> {
+    match &m.samples.file {
+        Some(f) => {
+            let p = dir.join(f);
+            Ok(p.exists() && crate::io::ros::detect(&p)?.is_some())
+        }
+        None => Ok(false),
+    }
+}
+
+/// ROS recordings: the gyro is `angular_velocity` in rad/s and the
+/// accelerometer `linear_acceleration` in m/s², rates; `[gyro]`/`[accel]`
+/// give no columns and no other unit.
+fn ros_channels(m: &mut Manifest, mt: &ManifestText) -> Result<()> {
+    for (table, spec, unit) in [
+        ("gyro", &mut m.gyro, "rad/s"),
+        ("accel", &mut m.accel, "m/s2"),
+    ] {
+        if spec.absent {
+            continue;
+        }
+        if !spec.columns.is_empty() {
+            return Err(Error::input(
+                manifest_loc(mt, table, "columns"),
+                format!("a ROS recording's sensor_msgs/Imu has fixed fields: expected no [{table}] columns"),
+            ));
+        }
+        if spec.output == manifest::OutputKind::Increment {
+            return Err(Error::input(
+                manifest_loc(mt, table, "output"),
+                "sensor_msgs/Imu holds rates: expected output = \"rate\"",
+            ));
+        }
+        let given = spec.unit.trim();
+        if !given.is_empty() && given != unit {
+            return Err(Error::input(
+                manifest_loc(mt, table, "unit"),
+                format!("sensor_msgs/Imu is in {unit}: expected unit = \"{unit}\" or no unit"),
+            ));
+        }
+        spec.unit = unit.to_string();
+        for i in 1..=3 {
+            spec.columns.push(manifest::ColumnRef::Index(i));
+        }
+    }
+    Ok(())
+}
+
 fn resolve_procedure(manifest: &Manifest, mt: &ManifestText, dir: &Path) -> Result<Procedure> {
     let pref = &manifest.procedure;
     let which = match (&pref.name, &pref.path) {
@@ -713,8 +847,7 @@ fn read_samples(
     progress: &Progress<'_>,
     consume: impl FnMut(&Block) -> Result<()>,
 ) -> Result<()> {
-    text::for_each_block(
-        &plan.sel,
+    plan.for_each_block(
         |b| {
             fp.update(b);
             progress.advance(b.len() as u64);
@@ -818,6 +951,8 @@ fn assemble(
         detection,
         fingerprint: format!("{:016x}", r.fp.value()),
         fingerprint_value: r.fp.value(),
+        recording: None,
+        inferred_rate_hz: None,
     };
     if opts.strict {
         strict_check(&ds, &r.ctx.mt)?;
@@ -856,10 +991,10 @@ fn check_sample_path(path: &Path, file: &str, loc: impl Fn() -> Location) -> Res
             "empty: expected the path of a sample file",
         ));
     }
-    if path.is_dir() {
+    if path.is_dir() && !path.join("metadata.yaml").is_file() {
         return Err(Error::input(
             loc(),
-            format!("'{file}' is a folder: expected the path of a sample file"),
+            format!("'{file}' is a folder: expected the path of a sample file (or a rosbag2 folder with metadata.yaml)"),
         ));
     }
     Ok(())
@@ -1335,6 +1470,8 @@ fn load_averages(r: Resolved, opts: &LoadOptions<'_>) -> Result<Dataset> {
         detection: None,
         fingerprint: format!("{:016x}", fp.value()),
         fingerprint_value: fp.value(),
+        recording: None,
+        inferred_rate_hz: None,
     };
     if opts.strict {
         strict_check(&ds, &ctx.mt)?;

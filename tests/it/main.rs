@@ -45,6 +45,8 @@ mod fault_props;
 mod faults;
 mod first_contact;
 mod fit_recovery;
+mod formats_external;
+mod formats_reference;
 mod free_fixture;
 mod free_fixture_sim;
 mod fuzz_replay;
