@@ -1494,6 +1494,7 @@ pub fn allan_log(data: &[u8]) {
         },
         confidence: 0.683,
         threads: 1,
+        memory_budget_bytes: strapcal::allan::phase::DEFAULT_MEMORY_BUDGET_BYTES,
     };
     let a = match analysis::analyse_log(&path, &opts, &|_, _, _| {}) {
         Err(e) => return one_line("allan-error-newline", &e),

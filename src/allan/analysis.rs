@@ -19,8 +19,8 @@
 
 use super::identify::{self, NoiseTerms};
 use super::{
-    averaging_factors, max_averaging_factor, oadev_many, AllanCurve, ChannelScale, CumulativeSum,
-    InputKind, Sensor, TauGrid,
+    averaging_factors, max_averaging_factor, oadev_stored, phase::PhaseStore, AllanCurve,
+    ChannelScale, InputKind, Sensor, TauGrid,
 };
 use crate::error::{Error, Location, Result};
 use crate::geo::units::{angle_increment_to_rad, velocity_increment_to_m_s, AccelUnit, RateUnit};
@@ -128,6 +128,11 @@ pub struct Options {
     pub confidence: f64,
     /// Worker threads.
     pub threads: usize,
+    /// Bytes of running sums kept in memory over all channels before they
+    /// are spilled to a temporary file ([`super::phase`]; default
+    /// [`super::phase::DEFAULT_MEMORY_BUDGET_BYTES`]). The result does not
+    /// depend on it.
+    pub memory_budget_bytes: usize,
 }
 
 /// A gap in the time stamps.
@@ -339,7 +344,7 @@ pub fn analyse_log(
         }
     }
     let file_len = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
-    let mut sums: Vec<CumulativeSum> = Vec::new();
+    let mut sums: Vec<PhaseStore> = Vec::new();
     let mut tc = TimeCheck::default();
     let mut selected: Vec<usize> = Vec::new();
     let mut started = false;
@@ -390,7 +395,11 @@ pub fn analyse_log(
                     }
                     v
                 };
-                sums = selected.iter().map(|_| CumulativeSum::new()).collect();
+                let per_channel = opts.memory_budget_bytes / selected.len().max(1);
+                sums = selected
+                    .iter()
+                    .map(|_| PhaseStore::new(per_channel))
+                    .collect();
             }
             for (s, &i) in sums.iter_mut().zip(&selected) {
                 let v = vals[i];
@@ -403,7 +412,7 @@ pub fn analyse_log(
                         crate::sensor::limits::sample_error(i < 3, v * to_si[i], span_s),
                     ));
                 }
-                s.push(v);
+                s.push(v)?;
             }
             if let Some(t) = t {
                 tc.push(
@@ -437,7 +446,7 @@ pub fn analyse_log(
 /// What the reading phase of an analysis gathered.
 struct Read {
     /// Running sums of the selected channels.
-    sums: Vec<CumulativeSum>,
+    sums: Vec<PhaseStore>,
     /// The selected channels (indices in the order gx..az).
     selected: Vec<usize>,
     /// Column names in the order gx..az.
@@ -492,7 +501,11 @@ pub fn analyse_dataset(
             "the dataset has no gyro ([gyro] absent = true): expected accelerometer axes only",
         ));
     }
-    let mut sums: Vec<CumulativeSum> = selected.iter().map(|_| CumulativeSum::new()).collect();
+    let per_channel = opts.memory_budget_bytes / selected.len().max(1);
+    let mut sums: Vec<PhaseStore> = selected
+        .iter()
+        .map(|_| PhaseStore::new(per_channel))
+        .collect();
     let mut tc = TimeCheck::default();
     let mut rows = 0u64;
     crate::dataset::for_each_sample(
@@ -500,7 +513,7 @@ pub fn analyse_dataset(
         &|done, total| progress(0, done, total),
         |s| {
             for (sum, &i) in sums.iter_mut().zip(&selected) {
-                sum.push(s.x[i]);
+                sum.push(s.x[i])?;
             }
             if let (Some(t), Some(name)) = (s.t, s.time_name) {
                 tc.push(s.path, s.line, t, name)?;
@@ -550,7 +563,7 @@ fn analyse_read(
         ));
     }
     for s in &mut sums {
-        s.shrink_to_fit();
+        s.finish()?;
     }
     let mut warnings = Vec::new();
     let time = match &time_name {
@@ -643,11 +656,11 @@ fn analyse_read(
     let live: Vec<usize> = (0..sums.len())
         .filter(|&c| !sums[c].is_constant())
         .collect();
-    let thetas: Vec<&[f64]> = live.iter().map(|&c| sums[c].theta()).collect();
-    let total = super::job_count(&thetas) as u64;
-    let raw = oadev_many(&thetas, &factors, opts.threads, &|done| {
+    let thetas: Vec<super::phase::Theta> = live.iter().map(|&c| sums[c].theta()).collect();
+    let total = super::job_count_stored(&thetas) as u64;
+    let raw = oadev_stored(&thetas, &factors, opts.threads, &|done| {
         progress(1, done as u64, total)
-    });
+    })?;
     let mut axes = Vec::new();
     for (c, &col) in selected.iter().enumerate() {
         let axis = Axis::ALL[col];

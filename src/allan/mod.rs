@@ -34,6 +34,7 @@ pub mod analysis;
 pub mod edf;
 pub mod identify;
 pub mod kalibr;
+pub mod phase;
 pub mod render;
 pub mod report;
 
@@ -234,6 +235,28 @@ fn chunk_sums(theta: &[f64], factors: &[usize], k0: usize, k1: usize) -> Vec<[f6
     chunk_sums_impl::<false>(theta, factors, k0, k1)
 }
 
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn kernel_avx2(x: &[f64], y: &[f64], z: &[f64], acc: &mut [f64; 8]) {
+    kernel::<true>(x, y, z, acc)
+}
+
+/// One [`kernel`] call with the same instruction choice as [`chunk_sums`]
+/// (AVX2+FMA when the CPU has them), so a spilled channel
+/// ([`phase::chunk_sums_file`]) is summed bit for bit as in memory.
+fn kernel_dispatch(x: &[f64], y: &[f64], z: &[f64], acc: &mut [f64; 8]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU features the function is compiled for were
+            // detected just above.
+            return unsafe { kernel_avx2(x, y, z, acc) };
+        }
+    }
+    kernel::<false>(x, y, z, acc)
+}
+
 /// Sum of squared second differences `Σ_k (θ_{k+2m} − 2θ_{k+m} + θ_k)²`
 /// over `k = 0..L−2m`, the core of the overlapping estimator (a plain
 /// single-factor pass; [`oadev_many`] uses the cache-blocked, parallel
@@ -380,6 +403,24 @@ pub fn oadev_many(
     threads: usize,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Vec<Vec<Option<(f64, usize)>>> {
+    let stores: Vec<phase::Theta> = channels.iter().map(|c| phase::Theta::Memory(c)).collect();
+    // In memory nothing can fail.
+    oadev_stored(&stores, factors, threads, progress).unwrap_or_default()
+}
+
+/// [`oadev_many`] over stored θ, in memory or spilled to a file
+/// ([`phase::PhaseStore`]): the same jobs, the same kernel and the same
+/// order of additions, so a spilled channel gives the same bits as in
+/// memory.
+///
+/// # Errors
+/// A spill file cannot be read (I/O).
+pub fn oadev_stored(
+    channels: &[phase::Theta],
+    factors: &[usize],
+    threads: usize,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<Vec<Vec<Option<(f64, usize)>>>> {
     let mut sorted: Vec<usize> = factors.to_vec();
     sorted.sort_unstable();
     sorted.dedup();
@@ -394,7 +435,8 @@ pub fn oadev_many(
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
     let threads = threads.clamp(1, jobs.len().max(1));
-    let collected: Vec<Vec<(usize, Vec<[f64; 8]>)>> = std::thread::scope(|s| {
+    type Part = (usize, Result<Vec<[f64; 8]>>);
+    let collected: Vec<Vec<Part>> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..threads)
             .map(|_| {
                 s.spawn(|| {
@@ -404,7 +446,19 @@ pub fn oadev_many(
                         let Some(&(c, k0, k1)) = jobs.get(i) else {
                             break;
                         };
-                        mine.push((i, chunk_sums(channels[c], &sorted, k0, k1)));
+                        let part = match channels[c] {
+                            phase::Theta::Memory(th) => Ok(chunk_sums(th, &sorted, k0, k1)),
+                            phase::Theta::File(f, l) => {
+                                phase::chunk_sums_file(f, l, &sorted, k0, k1)
+                            }
+                        };
+                        let failed = part.is_err();
+                        mine.push((i, part));
+                        if failed {
+                            // Stop this worker; the error is reported below.
+                            next.store(jobs.len(), Ordering::Relaxed);
+                            break;
+                        }
                         progress(done.fetch_add(1, Ordering::Relaxed) + 1);
                     }
                     mine
@@ -418,7 +472,7 @@ pub fn oadev_many(
     });
     let mut partial: Vec<Option<Vec<[f64; 8]>>> = vec![None; jobs.len()];
     for (i, v) in collected.into_iter().flatten() {
-        partial[i] = Some(v);
+        partial[i] = Some(v?);
     }
     let mut sums: Vec<Vec<[f64; 8]>> = channels
         .iter()
@@ -432,7 +486,7 @@ pub fn oadev_many(
             }
         }
     }
-    channels
+    Ok(channels
         .iter()
         .enumerate()
         .map(|(c, th)| {
@@ -449,11 +503,19 @@ pub fn oadev_many(
                 })
                 .collect()
         })
-        .collect()
+        .collect())
 }
 
 /// Number of jobs [`oadev_many`] splits `channels` into (for progress bars).
 pub fn job_count(channels: &[&[f64]]) -> usize {
+    channels
+        .iter()
+        .map(|th| th.len().saturating_sub(2).div_ceil(CHUNK))
+        .sum()
+}
+
+/// Number of jobs [`oadev_stored`] splits `channels` into.
+pub fn job_count_stored(channels: &[phase::Theta]) -> usize {
     channels
         .iter()
         .map(|th| th.len().saturating_sub(2).div_ceil(CHUNK))

@@ -147,6 +147,7 @@ impl LogArgs {
             grid,
             confidence: self.confidence,
             threads: self.threads.unwrap_or_else(|| default_threads(6)).max(1),
+            memory_budget_bytes: strapcal::allan::phase::DEFAULT_MEMORY_BUDGET_BYTES,
         })
     }
 }
