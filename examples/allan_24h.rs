@@ -6,9 +6,14 @@
 //! intervals and noise identification run for all six channels on the
 //! worker threads.
 //!
+//! With a fourth argument `bounded`, the running sums are
+//! [`PhaseStore`]s with the default budget of `strapcal allan` (48 MiB over
+//! the six channels, then spilled to a temporary file, `allan::phase`),
+//! which is what bounds the CLI's memory.
+//!
 //! Run (and measure peak memory) with
 //! `cargo build --release --example allan_24h &&
-//!  /usr/bin/time -v target/release/examples/allan_24h [hours] [rate_hz] [threads]`.
+//!  /usr/bin/time -v target/release/examples/allan_24h [hours] [rate_hz] [threads] [bounded]`.
 //! Prints the wall time of each stage and the bytes per sample and channel
 //! held by the running sums; `/usr/bin/time -v` gives the peak RSS.
 
@@ -17,13 +22,19 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use std::time::Instant;
 use strapcal::allan::identify::identify;
-use strapcal::allan::{averaging_factors, oadev_many, AllanCurve, CumulativeSum, TauGrid};
+use strapcal::allan::phase::{PhaseStore, Theta, DEFAULT_MEMORY_BUDGET_BYTES};
+use strapcal::allan::{averaging_factors, oadev_stored, AllanCurve, TauGrid};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let hours: f64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(24.0);
     let rate_hz: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(1000.0);
     let threads: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(2);
+    let budget = if args.get(4).map(String::as_str) == Some("bounded") {
+        DEFAULT_MEMORY_BUDGET_BYTES / 6
+    } else {
+        usize::MAX
+    };
     let n = (hours * 3600.0 * rate_hz) as usize;
     let tau0 = 1.0 / rate_hz;
     println!(
@@ -34,22 +45,23 @@ fn main() {
     // Stage 1: synthesise and stream into the running sums, channels split
     // over the threads (a file reader would feed the same push()).
     let per = 6usize.div_ceil(threads);
-    let sums: Vec<CumulativeSum> = std::thread::scope(|s| {
+    let sums: Vec<PhaseStore> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..threads)
             .map(|t| {
                 s.spawn(move || {
                     (t * per..((t + 1) * per).min(6))
                         .map(|c| {
                             let mut rng = ChaCha8Rng::seed_from_u64(1000 + c as u64);
-                            let mut cs = CumulativeSum::with_capacity(n);
+                            let mut cs = PhaseStore::new(budget);
                             let mut walk = 0.0f64;
                             let (sw, sk) = (1e-3, 1e-7);
                             for _ in 0..n {
                                 let w: f64 = StandardNormal.sample(&mut rng);
                                 let k: f64 = StandardNormal.sample(&mut rng);
                                 walk += sk * k;
-                                cs.push(0.01 + sw * w + walk);
+                                cs.push(0.01 + sw * w + walk).unwrap();
                             }
+                            cs.finish().unwrap();
                             cs
                         })
                         .collect::<Vec<_>>()
@@ -62,16 +74,15 @@ fn main() {
             .collect()
     });
     let t_ingest = t_all.elapsed().as_secs_f64();
-    let bytes: usize = sums.iter().map(|c| c.theta().len() * 8).sum();
+    let spilled = sums.iter().filter(|c| c.is_spilled()).count();
     println!(
-        "stage 1 synthesise + stream into running sums: {t_ingest:.2} s; running sums hold {:.3} bytes/sample/channel",
-        bytes as f64 / (6.0 * n as f64)
+        "stage 1 synthesise + stream into running sums: {t_ingest:.2} s; {spilled} of 6 channels spilled to temporary files"
     );
     // Stage 2: octave OADEV of all channels.
     let t2 = Instant::now();
     let factors = averaging_factors(TauGrid::Octave, n);
-    let thetas: Vec<&[f64]> = sums.iter().map(|c| c.theta()).collect();
-    let raw = oadev_many(&thetas, &factors, threads, &|_| {});
+    let thetas: Vec<Theta> = sums.iter().map(|c| c.theta()).collect();
+    let raw = oadev_stored(&thetas, &factors, threads, &|_| {}).unwrap();
     let t_adev = t2.elapsed().as_secs_f64();
     // Stage 3: intervals and identification.
     let t3 = Instant::now();

@@ -1,10 +1,11 @@
-//! Opening an input file for reading: gzip is recognised by its magic
-//! bytes (`1f 8b`, RFC 1952), never by the file name, and decompressed on
-//! the fly (multi-member streams too); a hook sees every raw byte read
-//! from disk, in order (progress bars, content fingerprints).
+//! Opening an input file for reading: gzip and zstd are recognised by
+//! their magic bytes (gzip `1f 8b`, RFC 1952; zstd `28 b5 2f fd`, RFC
+//! 8878 §3.1.1), never by the file name, and decompressed on the fly
+//! (multi-member or multi-frame streams too); a hook sees every raw byte
+//! read from disk, in order (progress bars, content fingerprints).
 //!
-//! A `.csv.gz` renamed to `.csv`, or a plain file named `.gz`, therefore
-//! reads the same everywhere (datasets, averages, `allan`).
+//! A `.csv.gz` renamed to `.csv`, or a plain file named `.gz` or `.zst`,
+//! therefore reads the same everywhere (datasets, averages, `allan`).
 
 use crate::error::{Error, Location, Result};
 use std::io::{BufReader, Read};
@@ -13,13 +14,39 @@ use std::path::{Path, PathBuf};
 /// The two bytes every gzip member starts with.
 pub const GZIP_MAGIC: [u8; 2] = [0x1f, 0x8b];
 
-/// Buffer between the file and the gzip decoder, bytes.
+/// The four bytes every zstd frame starts with (RFC 8878, magic number
+/// 0xFD2FB528 little-endian).
+pub const ZSTD_MAGIC: [u8; 4] = [0x28, 0xb5, 0x2f, 0xfd];
+
+/// How an input file is compressed (by its magic bytes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Compression {
+    /// Plain bytes.
+    None,
+    /// gzip (RFC 1952).
+    Gzip,
+    /// Zstandard (RFC 8878).
+    Zstd,
+}
+
+impl Compression {
+    /// The name used in error messages.
+    fn name(self) -> &'static str {
+        match self {
+            Compression::None => "plain",
+            Compression::Gzip => "gzip",
+            Compression::Zstd => "zstd",
+        }
+    }
+}
+
+/// Buffer between the file and the gzip or zstd decoder, bytes.
 const GZ_BUFFER: usize = 1 << 18;
 
 /// An opened input: the decompressed byte stream of a file.
 pub struct Input<'a> {
     path: PathBuf,
-    gzip: bool,
+    compression: Compression,
     inner: Box<dyn Read + Send + 'a>,
 }
 
@@ -27,7 +54,7 @@ impl std::fmt::Debug for Input<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Input")
             .field("path", &self.path)
-            .field("gzip", &self.gzip)
+            .field("compression", &self.compression)
             .finish_non_exhaustive()
     }
 }
@@ -47,31 +74,56 @@ impl Input<'_> {
 
     /// Whether the file is gzip-compressed.
     pub fn is_gzip(&self) -> bool {
-        self.gzip
+        self.compression == Compression::Gzip
+    }
+
+    /// How the file is compressed.
+    pub fn compression(&self) -> Compression {
+        self.compression
     }
 
     /// Turn an error of [`Read::read`] on this input into an [`Error`]:
-    /// a corrupt gzip stream is bad input (`file: cannot decompress: …`),
-    /// anything else an I/O error.
+    /// a corrupt gzip or zstd stream is bad input (`file: cannot
+    /// decompress: …`), anything else an I/O error.
     pub fn error(&self, e: std::io::Error) -> Error {
-        read_error(&self.path, self.gzip, e)
+        decode_error(&self.path, self.compression, e)
     }
 }
 
 /// [`Input::error`] for an input known by its path and compression.
 pub fn read_error(path: &Path, gzip: bool, e: std::io::Error) -> Error {
-    use std::io::ErrorKind::{InvalidData, InvalidInput, UnexpectedEof};
-    if gzip && matches!(e.kind(), InvalidData | InvalidInput | UnexpectedEof) {
+    let c = if gzip {
+        Compression::Gzip
+    } else {
+        Compression::None
+    };
+    decode_error(path, c, e)
+}
+
+/// [`Input::error`] for an input known by its path and compression.
+pub fn decode_error(path: &Path, compression: Compression, e: std::io::Error) -> Error {
+    use std::io::ErrorKind::{InvalidData, InvalidInput, Other, UnexpectedEof};
+    // The zstd decoder reports a corrupt frame as `Other`.
+    let corrupt = match compression {
+        Compression::None => false,
+        Compression::Gzip => matches!(e.kind(), InvalidData | InvalidInput | UnexpectedEof),
+        Compression::Zstd => matches!(e.kind(), InvalidData | InvalidInput | UnexpectedEof | Other),
+    };
+    if corrupt {
         Error::input(
             Location::file(path),
-            format!("cannot decompress: {e}: expected a valid gzip file"),
+            format!(
+                "cannot decompress: {e}: expected a valid {} file",
+                compression.name()
+            ),
         )
     } else {
         Error::io(path, e)
     }
 }
 
-/// Open `path`, decompressing it when it starts with [`GZIP_MAGIC`].
+/// Open `path`, decompressing it when it starts with [`GZIP_MAGIC`] or
+/// [`ZSTD_MAGIC`].
 ///
 /// # Errors
 /// The file cannot be opened or its first bytes cannot be read.
@@ -95,7 +147,7 @@ pub fn open_with<'a>(path: &Path, on_raw: impl FnMut(&[u8]) + Send + 'a) -> Resu
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     record_input(path);
     let mut raw = Peeked {
-        head: [0; 2],
+        head: [0; 4],
         head_len: 0,
         head_pos: 0,
         inner: Counting {
@@ -104,17 +156,26 @@ pub fn open_with<'a>(path: &Path, on_raw: impl FnMut(&[u8]) + Send + 'a) -> Resu
         },
     };
     raw.peek().map_err(|e| Error::io(path, e))?;
-    let gzip = raw.head_len == 2 && raw.head == GZIP_MAGIC;
-    let inner: Box<dyn Read + Send + 'a> = if gzip {
-        Box::new(flate2::bufread::MultiGzDecoder::new(
-            BufReader::with_capacity(GZ_BUFFER, raw),
-        ))
+    let compression = if raw.head_len >= 2 && raw.head[..2] == GZIP_MAGIC {
+        Compression::Gzip
+    } else if raw.head_len == 4 && raw.head == ZSTD_MAGIC {
+        Compression::Zstd
     } else {
-        Box::new(raw)
+        Compression::None
+    };
+    let inner: Box<dyn Read + Send + 'a> = match compression {
+        Compression::Gzip => Box::new(flate2::bufread::MultiGzDecoder::new(
+            BufReader::with_capacity(GZ_BUFFER, raw),
+        )),
+        Compression::Zstd => Box::new(
+            zstd::stream::read::Decoder::with_buffer(BufReader::with_capacity(GZ_BUFFER, raw))
+                .map_err(|e| Error::io(path, e))?,
+        ),
+        Compression::None => Box::new(raw),
     };
     Ok(Input {
         path: path.to_path_buf(),
-        gzip,
+        compression,
         inner,
     })
 }
@@ -250,11 +311,11 @@ impl<R: Read, F: FnMut(&[u8])> Read for Counting<R, F> {
     }
 }
 
-/// A reader whose first two bytes were read ahead (to look for the gzip
-/// magic) and are replayed; then reads go straight to the inner reader,
+/// A reader whose first four bytes were read ahead (to look for the gzip
+/// and zstd magic) and are replayed; then reads go straight to the inner reader,
 /// without copying. Works on pipes too (no seeking).
 struct Peeked<R> {
-    head: [u8; 2],
+    head: [u8; 4],
     head_len: usize,
     head_pos: usize,
     inner: R,
@@ -262,7 +323,7 @@ struct Peeked<R> {
 
 impl<R: Read> Peeked<R> {
     fn peek(&mut self) -> std::io::Result<()> {
-        while self.head_len < 2 {
+        while self.head_len < self.head.len() {
             match self.inner.read(&mut self.head[self.head_len..]) {
                 Ok(0) => break,
                 Ok(n) => self.head_len += n,

@@ -568,11 +568,32 @@ struct Parsed {
     error: Option<CellError>,
 }
 
-/// Number of parsing threads.
+std::thread_local! {
+    /// The parsing threads of [`for_each_block`] calls made on this
+    /// thread ([`with_parse_workers`]); 0: the machine's cores.
+    static PARSE_WORKERS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+/// Number of parsing threads: the machine's cores (1–4), unless
+/// [`with_parse_workers`] says otherwise.
 fn workers() -> usize {
-    std::thread::available_parallelism()
-        .map_or(2, |n| n.get())
-        .clamp(1, 4)
+    match PARSE_WORKERS.with(|w| w.get()) {
+        0 => std::thread::available_parallelism()
+            .map_or(2, |n| n.get())
+            .clamp(1, 4),
+        n => n,
+    }
+}
+
+/// Run `f` with every [`for_each_block`] it makes on this thread using
+/// `workers` parsing threads (at least 1). Results never depend on it —
+/// blocks are consumed in file order whatever thread parsed them — which
+/// is what the tests comparing one worker with several check.
+pub fn with_parse_workers<R>(workers: usize, f: impl FnOnce() -> R) -> R {
+    let before = PARSE_WORKERS.with(|w| w.replace(workers.max(1)));
+    let out = f();
+    PARSE_WORKERS.with(|w| w.set(before));
+    out
 }
 
 /// Stream the data rows of `sel` block by block, in file order, calling
