@@ -316,3 +316,25 @@ fn peak_memory_does_not_grow_with_the_log() {
         "peak RSS {large} kB at 20 M rows vs {small} kB at 2 M rows"
     );
 }
+
+/// `allan --manifest` (the dataset reader, `analyse_dataset`) spills the
+/// same way: the WHU static log's manifest (tests/data/readers/whu_static,
+/// 70 s at 200 Hz, increments × 6 channels) analysed with every channel spilled
+/// equals the in-memory analysis.
+#[test]
+fn manifest_analysis_spilled_equals_memory() {
+    use strapcal::allan::analysis::analyse_dataset;
+    // The manifest's samples are ../shared/external/whu_imu_course.
+    if external("whu_imu_course/staticdata.txt").is_none() {
+        return;
+    }
+    let m = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/readers/whu_static");
+    let mut opts = adis_options(usize::MAX);
+    opts.rate_hz = None;
+    opts.grid = TauGrid::PerDecade(10);
+    let mem = analyse_dataset(&m, &opts, &|_, _, _| {}).unwrap();
+    opts.memory_budget_bytes = 0;
+    let spilled = analyse_dataset(&m, &opts, &|_, _, _| {}).unwrap();
+    assert!(mem.samples > 1000);
+    assert_eq!(mem, spilled);
+}

@@ -1,9 +1,9 @@
 //! The one reader of delimited numeric text (CSV, TSV, whitespace-separated
-//! columns), plain or gzip-compressed, used by datasets, the averages CSV
+//! columns), plain, gzip- or zstd-compressed, used by datasets, the averages CSV
 //! and `allan`.
 //!
 //! # Format rules (the same for every input)
-//! * **Compression**: gzip is recognised by its magic bytes, never by the
+//! * **Compression**: gzip and zstd are recognised by their magic bytes, never by the
 //!   file name ([`super::open`]).
 //! * **Lines**: `\n` or `\r\n`; at most [`MAX_LINE_BYTES`] bytes each
 //!   (a longer line is an input error naming it, memory does not grow).
