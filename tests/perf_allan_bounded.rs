@@ -215,6 +215,8 @@ fn adis16405_spilled_equals_memory() {
 /// twice, once for its layout preview, so the writer starts over when the
 /// reader closes the pipe early).
 #[cfg(target_os = "linux")]
+// The child is reaped by `wait4`, which also gives its own peak memory.
+#[allow(clippy::zombie_processes)]
 fn peak_rss_kb(rows: usize) -> i64 {
     use std::io::Write;
     let dir = tempfile::tempdir().unwrap();
@@ -301,15 +303,57 @@ fn peak_rss_kb(rows: usize) -> i64 {
     usage.ru_maxrss
 }
 
+/// Run [`peak_rss_kb`] in a fresh, small process (this test binary
+/// again, only [`peak_rss_helper`]): a spawned child's peak RSS starts
+/// from its parent's (Linux keeps the high-water mark across exec, and
+/// `posix_spawn` shares the parent's memory until then), and the parent
+/// here is a test process whose other tests hold large arrays.
+#[cfg(target_os = "linux")]
+fn peak_rss_in_fresh_process(rows: usize) -> i64 {
+    let out = std::process::Command::new(std::env::current_exe().unwrap())
+        .args([
+            "--exact",
+            "peak_rss_helper",
+            "--nocapture",
+            "--test-threads=1",
+        ])
+        .env("STRAPCAL_PEAK_RSS_ROWS", rows.to_string())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    // The harness prints "test peak_rss_helper ... " on the same line.
+    let at = text
+        .find("PEAK_RSS_KB=")
+        .unwrap_or_else(|| panic!("no PEAK_RSS_KB in {text}"));
+    text[at + "PEAK_RSS_KB=".len()..]
+        .chars()
+        .take_while(char::is_ascii_digit)
+        .collect::<String>()
+        .parse()
+        .unwrap()
+}
+
+/// Helper of [`peak_rss_in_fresh_process`]; does nothing unless
+/// `STRAPCAL_PEAK_RSS_ROWS` is set.
+#[cfg(target_os = "linux")]
+#[test]
+fn peak_rss_helper() {
+    let Ok(rows) = std::env::var("STRAPCAL_PEAK_RSS_ROWS") else {
+        return;
+    };
+    println!("PEAK_RSS_KB={}", peak_rss_kb(rows.parse().unwrap()));
+}
+
 /// The peak memory of `strapcal allan` on 20 M rows × 6 channels (20 s at
 /// 1 kHz short of 5.6 h) is at most 1.2 × that on 2 M rows: bounded, not
 /// 8 bytes per sample and channel (which would be 10×). The longer runs
-/// (50 M rows; 48 h × 1 kHz) are documented in docs/performance.md.
+/// (48 h × 1 kHz × 6 channels) are documented in docs/performance.md.
 #[cfg(target_os = "linux")]
 #[test]
 fn peak_memory_does_not_grow_with_the_log() {
-    let small = peak_rss_kb(2_000_000);
-    let large = peak_rss_kb(20_000_000);
+    let small = peak_rss_in_fresh_process(2_000_000);
+    let large = peak_rss_in_fresh_process(20_000_000);
     eprintln!("peak RSS: 2 M rows {small} kB, 20 M rows {large} kB");
     assert!(
         (large as f64) <= 1.2 * small as f64,
@@ -319,8 +363,8 @@ fn peak_memory_does_not_grow_with_the_log() {
 
 /// `allan --manifest` (the dataset reader, `analyse_dataset`) spills the
 /// same way: the WHU static log's manifest (tests/data/readers/whu_static,
-/// 70 s at 200 Hz, increments × 6 channels) analysed with every channel spilled
-/// equals the in-memory analysis.
+/// 70 s at 200 Hz, increments × 6 channels) analysed with every channel
+/// spilled equals the in-memory analysis.
 #[test]
 fn manifest_analysis_spilled_equals_memory() {
     use strapcal::allan::analysis::analyse_dataset;

@@ -408,6 +408,9 @@ pub fn oadev_many(
     oadev_stored(&stores, factors, threads, progress).unwrap_or_default()
 }
 
+/// Per channel, per averaging factor: `(deviation, n_terms)` or `None`.
+pub type Deviations = Vec<Vec<Option<(f64, usize)>>>;
+
 /// [`oadev_many`] over stored θ, in memory or spilled to a file
 /// ([`phase::PhaseStore`]): the same jobs, the same kernel and the same
 /// order of additions, so a spilled channel gives the same bits as in
@@ -420,7 +423,7 @@ pub fn oadev_stored(
     factors: &[usize],
     threads: usize,
     progress: &(dyn Fn(usize) + Sync),
-) -> Result<Vec<Vec<Option<(f64, usize)>>>> {
+) -> Result<Deviations> {
     let mut sorted: Vec<usize> = factors.to_vec();
     sorted.sort_unstable();
     sorted.dedup();
