@@ -1505,6 +1505,7 @@ pub fn allan_log(data: &[u8]) {
         threads: 1,
         topic: None,
         ros_time: Default::default(),
+        memory_budget_bytes: strapcal::allan::phase::DEFAULT_MEMORY_BUDGET_BYTES,
     };
     let a = match analysis::analyse_log(&path, &opts, &|_, _, _| {}) {
         Err(e) => return one_line("allan-error-newline", &e),

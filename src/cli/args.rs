@@ -210,6 +210,7 @@ impl LogArgs {
                 RosTimeArg::Header => strapcal::io::ros::TimeSource::Header,
                 RosTimeArg::Receive => strapcal::io::ros::TimeSource::Receive,
             },
+            memory_budget_bytes: strapcal::allan::phase::DEFAULT_MEMORY_BUDGET_BYTES,
         })
     }
 }

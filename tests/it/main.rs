@@ -57,6 +57,8 @@ mod latitude_dataset;
 mod latitude_paper;
 mod misfit;
 mod nist_strd;
+mod perf_allan_bounded;
+mod perf_ingest_parallel;
 mod plan_free;
 mod procedure_builtin;
 mod qualify_cli;
