@@ -133,6 +133,24 @@ pub fn one_line(text: &str) -> String {
     out
 }
 
+/// A number echoed in an error message, short whatever its size: `{}`
+/// for ordinary magnitudes, `{:e}` with 6 significant digits beyond
+/// (1e300 is `1e300`, not 301 digits).
+pub fn short_number(v: f64) -> String {
+    if v == 0.0 || (v.is_finite() && (1e-4..1e7).contains(&v.abs())) {
+        format!("{v}")
+    } else {
+        let s = format!("{v:.5e}");
+        // Trim the mantissa's trailing zeros: 1.00000e300 → 1e300.
+        match s.split_once('e') {
+            Some((m, e)) if m.contains('.') => {
+                format!("{}e{e}", m.trim_end_matches('0').trim_end_matches('.'))
+            }
+            _ => s,
+        }
+    }
+}
+
 /// The library's error type.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {

@@ -18,6 +18,7 @@ use std::path::PathBuf;
 use strapcal::calibrate::correct::{corrected_dataset, SampleCorrector};
 use strapcal::calibrate::file::CalibrationFile;
 use strapcal::dataset::manifest::Layout;
+use strapcal::dataset::write::APPLY_STAMP;
 use strapcal::dataset::{load, LoadOptions};
 use strapcal::error::{Error, Location, Result};
 use strapcal::io::atomic::{ensure_not_input, StagedDir};
@@ -42,6 +43,10 @@ pub struct Args {
     pub json: bool,
     #[command(flatten)]
     pub checks: crate::cli::args::CheckArgs,
+    /// Replace an existing non-empty output folder that is not an earlier
+    /// `apply`'s output (never one that is or holds an input).
+    #[arg(long)]
+    pub force: bool,
     /// Apply a calibration of another IMU without the warning.
     #[arg(long)]
     pub allow_other_imu: bool,
@@ -87,15 +92,10 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         "out",
     )?;
     let averages_only = a.averages_only || ds.manifest.samples.layout == Layout::Averages;
-    // Replace an existing folder only when it holds nothing but an earlier
-    // apply's files (never a user's other files).
-    let names = ["dataset.toml", "averages.csv", "procedure.toml", "samples"];
-    let replace = std::fs::read_dir(out_dir)
-        .map(|d| {
-            d.flatten()
-                .all(|e| names.iter().any(|n| e.file_name() == *n))
-        })
-        .unwrap_or(true);
+    // Replace an existing folder only when it is an earlier apply's output
+    // (its stamped manifest and nothing else), or when forced: never a
+    // user's hand-made dataset.
+    let replace = a.force || strapcal::dataset::write::is_replaceable_apply_output(out_dir);
     let staged = StagedDir::new(
         out_dir,
         &[
@@ -108,7 +108,13 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     let summary = if averages_only {
         let out = corrected_dataset(&ds, &cal, &a.calibration)?;
         for (name, bytes) in &out.files {
-            staged.write(name, bytes)?;
+            if name == "dataset.toml" {
+                let mut stamped = APPLY_STAMP.as_bytes().to_vec();
+                stamped.extend_from_slice(bytes);
+                staged.write(name, &stamped)?;
+            } else {
+                staged.write(name, bytes)?;
+            }
         }
         Summary {
             layout: "averages",
@@ -130,7 +136,8 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         if let Some((name, bytes)) = &out.procedure_file {
             staged.write(name, bytes)?;
         }
-        staged.write("dataset.toml", out.manifest.to_toml_string()?.as_bytes())?;
+        let text = format!("{APPLY_STAMP}{}", out.manifest.to_toml_string()?);
+        staged.write("dataset.toml", text.as_bytes())?;
         Summary {
             layout: match ds.manifest.samples.layout {
                 Layout::PerStep => "per-step",

@@ -56,6 +56,7 @@ pub(crate) fn run(
         holdout: a.holdout,
         latitude_rad,
         g_sensitivity: a.g_sensitivity,
+        max_iters: a.max_iters,
         ..FreeOptions::default()
     };
     let cal = calibrate_free(&input, &opts).map_err(|e| e.in_file(&ds.manifest_path))?;

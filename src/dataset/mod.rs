@@ -527,11 +527,25 @@ fn resolve_site(manifest: &Manifest, mt: &ManifestText) -> Result<(Site, Option<
         }
     }
     let height_m = manifest.site.height_m;
+    let (h_lo, h_hi) = crate::geo::earth::SITE_HEIGHT_RANGE_M;
+    if !(height_m.is_finite() && (h_lo..=h_hi).contains(&height_m)) {
+        return Err(Error::input(
+            manifest_loc(mt, "site", "height_m"),
+            format!(
+                "height {} m is out of range: expected a site height from {h_lo} to {h_hi} m",
+                crate::error::short_number(height_m)
+            ),
+        ));
+    }
+    let (g_lo, g_hi) = crate::geo::earth::SITE_GRAVITY_RANGE_M_S2;
     let gravity_m_s2 = match manifest.site.gravity_m_s2 {
-        Some(g) if !(g.is_finite() && g > 0.0) => {
+        Some(g) if !(g.is_finite() && (g_lo..=g_hi).contains(&g)) => {
             return Err(Error::input(
                 manifest_loc(mt, "site", "gravity_m_s2"),
-                format!("gravity {g} m/s² is not usable: expected a positive number"),
+                format!(
+                    "gravity {} m/s² is out of range: expected {g_lo} to {g_hi} m/s²",
+                    crate::error::short_number(g)
+                ),
             ))
         }
         Some(g) => g,
@@ -540,12 +554,6 @@ fn resolve_site(manifest: &Manifest, mt: &ManifestText) -> Result<(Site, Option<
             None => crate::geo::units::STANDARD_GRAVITY_M_S2,
         },
     };
-    if !height_m.is_finite() {
-        return Err(Error::input(
-            manifest_loc(mt, "site", "height_m"),
-            "expected a finite height in metres",
-        ));
-    }
     let site = Site {
         latitude_rad: reference_latitude_rad.unwrap_or(0.0),
         height_m,

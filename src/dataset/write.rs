@@ -83,3 +83,44 @@ mod tests {
         assert!(check_label("+x 030").is_ok());
     }
 }
+
+/// The first line of every `dataset.toml` that `strapcal apply` writes:
+/// the stamp by which a later `apply --out` into the same folder knows the
+/// folder is strapcal's own output and may be replaced without `--force`.
+pub const APPLY_STAMP: &str =
+    "# Written by `strapcal apply` (a later `apply --out` may replace this folder).\n";
+
+/// The names `apply` writes at the top level of its output folder.
+pub const APPLY_NAMES: &[&str] = &["dataset.toml", "averages.csv", "procedure.toml", "samples"];
+
+/// Whether `dir` is missing, empty, or an earlier `apply`'s output: a
+/// `dataset.toml` starting with [`APPLY_STAMP`] and nothing at the top
+/// level but [`APPLY_NAMES`]. A hand-made dataset (no stamp) is not.
+pub fn is_replaceable_apply_output(dir: &std::path::Path) -> bool {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return !dir.exists();
+    };
+    let names: Vec<_> = entries.flatten().map(|e| e.file_name()).collect();
+    if names.is_empty() {
+        return true;
+    }
+    if !names.iter().all(|n| APPLY_NAMES.iter().any(|k| n == *k)) {
+        return false;
+    }
+    let mut head = [0u8; 128];
+    let stamp = APPLY_STAMP.as_bytes();
+    std::fs::File::open(dir.join("dataset.toml"))
+        .and_then(|mut f| {
+            use std::io::Read;
+            let mut n = 0;
+            while n < stamp.len() {
+                let k = f.read(&mut head[n..stamp.len()])?;
+                if k == 0 {
+                    break;
+                }
+                n += k;
+            }
+            Ok(n)
+        })
+        .is_ok_and(|n| &head[..n] == stamp)
+}

@@ -102,7 +102,13 @@ pub fn rewrite_samples(
     out.imu = format!("{} (corrected)", m.imu);
     let mut files = Vec::new();
     let mut used: Vec<String> = Vec::new();
-    std::fs::create_dir_all(out_dir.join("samples")).map_err(|e| Error::io(out_dir, e))?;
+    // `create_dir`, not `create_dir_all`: `out_dir` (a staging folder) must
+    // exist; a writer never brings back one a signal removed.
+    match std::fs::create_dir(out_dir.join("samples")) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+        Err(e) => return Err(Error::io(out_dir, e)),
+    }
     for job in &jobs {
         let base = job
             .source

@@ -29,6 +29,15 @@ pub const WGS84_E2: f64 = 0.00669437999013;
 pub const FREE_AIR_GRADIENT_M_S2_PER_M: f64 = -3.086e-6;
 /// The paper's nominal gravity, m/s² (used with `--gravity 9.81`).
 pub const PAPER_GRAVITY_M_S2: f64 = 9.81;
+/// Site heights a dataset may give, m: from the shore of the Dead Sea
+/// (≈ −430 m) to above the highest summit (8 849 m), rounded out to
+/// −500…10 000 m. Normal gravity stays within 9.75–9.84 m/s² over it.
+pub const SITE_HEIGHT_RANGE_M: (f64, f64) = (-500.0, 10_000.0);
+/// Gravity a dataset's `gravity_m_s2` override may give, m/s²: the
+/// simulator's declared range (`simulate --gravity-m-s2`, every dataset it
+/// writes must read back), which holds every terrestrial value
+/// (9.76–9.84 m/s² at the surface, Moritz 2000, the GRS80 normal gravity).
+pub const SITE_GRAVITY_RANGE_M_S2: (f64, f64) = (9.0, 10.5);
 
 /// Somigliana normal gravity on the ellipsoid at geodetic latitude `lat_rad`,
 /// plus the linear free-air correction for ellipsoidal height `height_m`.

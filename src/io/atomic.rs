@@ -124,12 +124,20 @@ impl Publication {
         };
         for (p, bytes, _) in &self.files {
             let tmp = sibling(p, "tmp");
-            register_temporary(&tmp);
-            let r = (|| {
-                let mut f = std::fs::File::create(&tmp)?;
+            // Created and registered in one step: a signal sees every
+            // temporary that exists.
+            let created = {
+                let _cs = critical_section();
+                let f = std::fs::File::create(&tmp);
+                if f.is_ok() {
+                    register_temporary(&tmp);
+                }
+                f
+            };
+            let r = created.and_then(|mut f| {
                 f.write_all(bytes)?;
                 f.sync_all()
-            })();
+            });
             if let Err(e) = r {
                 let _ = std::fs::remove_file(&tmp);
                 unregister_temporary(&tmp);
@@ -140,7 +148,10 @@ impl Publication {
         }
         // Keep a hard link to each old file (several outputs), then rename
         // each new one over its target: every target always holds a
-        // complete file. Undo everything on a failure.
+        // complete file. Undo everything on a failure. The whole sequence
+        // is one critical section: a signal arriving meanwhile waits for
+        // its end (see [`install_signal_cleanup`]).
+        let cs = critical_section();
         let mut olds: Vec<(PathBuf, PathBuf)> = Vec::new();
         let mut placed: Vec<PathBuf> = Vec::new();
         let undo = |olds: &[(PathBuf, PathBuf)], placed: &[PathBuf]| {
@@ -156,6 +167,7 @@ impl Publication {
             }
             for (o, _) in olds {
                 let _ = std::fs::remove_file(o);
+                unregister_temporary(o);
             }
         };
         for ((p, _, _), tmp) in self.files.iter().zip(&temps) {
@@ -167,6 +179,7 @@ impl Publication {
                     cleanup(&temps);
                     return Err(Error::io(p, e));
                 }
+                register_temporary(&o);
                 olds.push((o, p.clone()));
             }
             if let Err(e) = std::fs::rename(tmp, p) {
@@ -177,8 +190,13 @@ impl Publication {
             unregister_temporary(tmp);
             placed.push(p.clone());
         }
+        mark_published();
+        drop(cs);
+        // The old copies are registered temporaries: a signal from here on
+        // removes them too.
         for (o, _) in &olds {
             let _ = std::fs::remove_file(o);
+            unregister_temporary(o);
         }
         Ok(())
     }
@@ -268,8 +286,12 @@ impl StagedDir {
         }
         let dir = sibling(target, "tmp");
         let _ = std::fs::remove_dir_all(&dir);
-        register_temporary(&dir);
-        std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+        {
+            // Created and registered in one step (see `Publication`).
+            let _cs = critical_section();
+            std::fs::create_dir(&dir).map_err(|e| Error::io(&dir, e))?;
+            register_temporary(&dir);
+        }
         Ok(StagedDir {
             dir,
             target: target.to_path_buf(),
@@ -289,9 +311,21 @@ impl StagedDir {
     pub fn write(&self, name: &str, bytes: &[u8]) -> Result<()> {
         let p = self.dir.join(name);
         if let Some(d) = p.parent() {
-            std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
+            create_below(&self.dir, d)?;
         }
         std::fs::write(&p, bytes).map_err(|e| Error::io(&p, e))
+    }
+
+    /// Create the folder `sub` (relative) inside the staging folder, with
+    /// its parents inside it — never the staging folder itself, so a
+    /// writer cannot bring back a staging folder a signal removed.
+    ///
+    /// # Errors
+    /// I/O (also when the staging folder is gone).
+    pub fn create_dir(&self, sub: &str) -> Result<PathBuf> {
+        let d = self.dir.join(sub);
+        create_below(&self.dir, &d)?;
+        Ok(d)
     }
 
     /// Rename the staging folder to the target (replacing an old one).
@@ -300,15 +334,26 @@ impl StagedDir {
     /// I/O; the old folder is restored when the final rename fails.
     pub fn publish(mut self) -> Result<()> {
         let io = |p: &Path, e| Error::io(p, e);
+        // The renames are one critical section: a signal arriving meanwhile
+        // waits for its end, then finds the old or the new output complete
+        // in the target (see [`install_signal_cleanup`]).
+        let cs = critical_section();
         // Where the system can, swap the two folders in one step (the
         // target always holds a complete old or new output, even when the
         // process is killed here) and remove the old one from the staging
         // name.
         if is_nonempty_dir(&self.target) && exchange(&self.dir, &self.target) {
             self.published = true;
+            mark_published();
+            drop(cs);
+            // The staging name now holds the old output, still registered:
+            // a signal from here on removes it.
             let r = std::fs::remove_dir_all(&self.dir);
             unregister_temporary(&self.dir);
-            return r.map_err(|e| io(&self.dir, e));
+            return match r {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(io(&self.dir, e)),
+                _ => Ok(()),
+            };
         }
         let mut old = None;
         if self.target.exists() {
@@ -316,6 +361,7 @@ impl StagedDir {
                 let o = sibling(&self.target, "old");
                 let _ = std::fs::remove_dir_all(&o);
                 std::fs::rename(&self.target, &o).map_err(|e| io(&self.target, e))?;
+                register_temporary(&o);
                 old = Some(o);
             } else {
                 std::fs::remove_dir(&self.target).map_err(|e| io(&self.target, e))?;
@@ -323,14 +369,24 @@ impl StagedDir {
         }
         if let Err(e) = std::fs::rename(&self.dir, &self.target) {
             if let Some(o) = &old {
-                let _ = std::fs::rename(o, &self.target);
+                if std::fs::rename(o, &self.target).is_ok() {
+                    unregister_temporary(o);
+                }
             }
             return Err(io(&self.target, e));
         }
         self.published = true;
         unregister_temporary(&self.dir);
+        mark_published();
+        drop(cs);
         if let Some(o) = old {
-            std::fs::remove_dir_all(&o).map_err(|e| io(&o, e))?;
+            let r = std::fs::remove_dir_all(&o);
+            unregister_temporary(&o);
+            if let Err(e) = r {
+                if e.kind() != std::io::ErrorKind::NotFound {
+                    return Err(io(&o, e));
+                }
+            }
         }
         Ok(())
     }
@@ -376,9 +432,86 @@ fn exchange(a: &Path, b: &Path) -> bool {
     }
 }
 
-/// Temporaries of this process (staging folders, temporary files) that a
-/// SIGINT, SIGTERM or SIGHUP must remove ([`install_signal_cleanup`]).
+/// Create `d` and its parents, all inside `root`, without creating `root`
+/// itself (it must exist).
+fn create_below(root: &Path, d: &Path) -> Result<()> {
+    let Ok(rel) = d.strip_prefix(root) else {
+        return std::fs::create_dir_all(d).map_err(|e| Error::io(d, e));
+    };
+    let mut cur = root.to_path_buf();
+    for c in rel.components() {
+        cur.push(c);
+        match std::fs::create_dir(&cur) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && cur.is_dir() => {}
+            Err(e) => return Err(Error::io(&cur, e)),
+        }
+    }
+    Ok(())
+}
+
+/// A private scratch folder outside every output (under the system's
+/// temporary folder, `strapcal-TAG-PID-N`), removed on drop and by a
+/// signal ([`install_signal_cleanup`]): where a helper program such as
+/// Chromium keeps its profile.
+#[derive(Debug)]
+pub struct ScratchDir {
+    dir: PathBuf,
+}
+
+impl ScratchDir {
+    /// Create a fresh scratch folder.
+    ///
+    /// # Errors
+    /// I/O.
+    pub fn new(tag: &str) -> Result<ScratchDir> {
+        static N: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+        let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let dir = std::env::temp_dir().join(format!("strapcal-{tag}-{}-{n}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let _cs = critical_section();
+        std::fs::create_dir(&dir).map_err(|e| Error::io(&dir, e))?;
+        register_temporary(&dir);
+        Ok(ScratchDir { dir })
+    }
+
+    /// The folder.
+    pub fn path(&self) -> &Path {
+        &self.dir
+    }
+}
+
+impl Drop for ScratchDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+        unregister_temporary(&self.dir);
+    }
+}
+
+/// Temporaries of this process (staging folders, temporary files, old
+/// copies kept during a rename sequence, scratch folders) that a SIGINT,
+/// SIGTERM or SIGHUP must remove ([`install_signal_cleanup`]).
 static TEMPORARIES: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+/// Held while a temporary is created and registered and while a rename
+/// sequence runs (the critical section of a publication); taken for good
+/// by the signal thread before it removes the temporaries, and by
+/// [`exit`] before the process ends.
+static PUBLISHING: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Set when a publication of this run has put its new output in place.
+static PUBLISHED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Process groups of helper programs (Chromium) killed with strapcal.
+static CHILD_GROUPS: std::sync::Mutex<Vec<i32>> = std::sync::Mutex::new(Vec::new());
+
+fn critical_section() -> std::sync::MutexGuard<'static, ()> {
+    PUBLISHING.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn mark_published() {
+    PUBLISHED.store(true, std::sync::atomic::Ordering::SeqCst);
+}
 
 fn register_temporary(p: &Path) {
     if let Ok(mut v) = TEMPORARIES.lock() {
@@ -390,6 +523,37 @@ fn unregister_temporary(p: &Path) {
     if let Ok(mut v) = TEMPORARIES.lock() {
         v.retain(|q| q != p);
     }
+}
+
+/// Record a helper program's process group (a child started with
+/// `process_group(0)`): a signal to strapcal kills the whole group
+/// (SIGKILL) before the temporaries are removed.
+pub fn register_child_group(pgid: u32) {
+    if let (Ok(mut v), Ok(g)) = (CHILD_GROUPS.lock(), i32::try_from(pgid)) {
+        v.push(g);
+    }
+}
+
+/// Forget a helper program's process group (it has been waited for).
+pub fn unregister_child_group(pgid: u32) {
+    if let (Ok(mut v), Ok(g)) = (CHILD_GROUPS.lock(), i32::try_from(pgid)) {
+        v.retain(|q| *q != g);
+    }
+}
+
+/// Kill a process group with SIGKILL (a helper program and its children).
+pub fn kill_group(pgid: u32) {
+    #[cfg(unix)]
+    if let Ok(g) = i32::try_from(pgid) {
+        if g > 1 {
+            // SAFETY: kill(2) with a negative pid signals that group only.
+            unsafe {
+                libc::kill(-g, libc::SIGKILL);
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = pgid;
 }
 
 /// Remove every registered temporary (a few attempts: the writing thread
@@ -410,13 +574,41 @@ fn remove_temporaries() {
     }
 }
 
-/// Make SIGINT, SIGTERM and SIGHUP remove this process's temporaries
-/// before it exits with 128 + the signal number. Call first thing in
-/// `main`, before any other thread exists: the signals are blocked in
+/// End the process with `code` once no publication is in progress: the
+/// publication lock is taken for good first, so a signal being handled
+/// decides the exit code alone, and one arriving later finds the process
+/// gone. Standard output and error are flushed.
+pub fn exit(code: u8) -> ! {
+    use std::io::Write as _;
+    let _ = std::io::stdout().flush();
+    let _ = std::io::stderr().flush();
+    let guard = critical_section();
+    std::mem::forget(guard);
+    std::process::exit(i32::from(code))
+}
+
+/// Make SIGINT, SIGTERM and SIGHUP end the run cleanly. Call first thing
+/// in `main`, before any other thread exists: the signals are blocked in
 /// every thread and received by one waiting thread (`sigwait`), where
-/// ordinary code may run — no work happens in a signal handler. SIGKILL
-/// cannot be caught: its temporaries are recovered or removed by the next
-/// run on the same target.
+/// ordinary code may run — no work happens in a signal handler (this is
+/// what the `signal-hook` crate's iterator does with a self-pipe and a
+/// handler; blocking plus `sigwait` needs neither, so no crate is added).
+///
+/// On a signal the thread kills the process groups of helper programs
+/// ([`register_child_group`]), waits for a rename sequence in progress to
+/// finish (a publication is a critical section: it is never cut in the
+/// middle, so the target holds the complete old or the complete new
+/// output), takes the publication lock for good (no publication starts
+/// after it), removes this run's temporaries and exits:
+///
+/// * with **0** when this run's output had been published before the
+///   signal was handled (it is complete; only the summary on standard
+///   output may be cut short);
+/// * with **128 + the signal number** otherwise (the target holds the old
+///   output, or nothing if there was none; nothing of this run is left).
+///
+/// SIGKILL cannot be caught: its temporaries are recovered or removed by
+/// the next run on the same target.
 pub fn install_signal_cleanup() {
     #[cfg(unix)]
     // SAFETY: sigset operations on a zeroed, then initialised, set; the
@@ -435,8 +627,21 @@ pub fn install_signal_cleanup() {
             .spawn(move || {
                 let mut sig: libc::c_int = 0;
                 if libc::sigwait(&set, &mut sig) == 0 {
+                    let groups = CHILD_GROUPS.lock().map(|v| v.clone()).unwrap_or_default();
+                    for g in groups {
+                        libc::kill(-g, libc::SIGKILL);
+                    }
+                    let guard = critical_section();
+                    std::mem::forget(guard);
                     remove_temporaries();
-                    std::process::exit(128 + sig);
+                    let code = if PUBLISHED.load(std::sync::atomic::Ordering::SeqCst) {
+                        0
+                    } else {
+                        128 + sig
+                    };
+                    // `_exit`: no exit handlers, no stdout lock another
+                    // thread may hold.
+                    libc::_exit(code);
                 }
             });
         if waiting.is_err() {

@@ -71,6 +71,72 @@ pub fn parse<T: DeserializeOwned>(text: &str, origin: &Path) -> Result<T> {
     })
 }
 
+/// The 1-based line and column of the value at `field` in `text`, from
+/// the TOML parser's own spans (`toml::de::DeTable`). `field` is a dotted
+/// key with optional array indices (`gyro.bias_deg_h.sigma`,
+/// `bias_instability_tau_s[0]`, `step[2].dwell_s`); when only a prefix of
+/// it exists, the deepest key found is given. `None` when the text does
+/// not parse or not even the first key is there.
+pub fn field_position(text: &str, field: &str) -> Option<(u64, u64)> {
+    use toml::de::{DeTable, DeValue};
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let root = DeTable::parse(text).ok()?;
+    let mut table: Option<&DeTable<'_>> = Some(root.get_ref());
+    let mut found = None;
+    for seg in field.split('.') {
+        let (key, rest) = seg.split_once('[').unwrap_or((seg, ""));
+        let next = match table {
+            Some(t) => t
+                .iter()
+                .find(|(k, _)| AsRef::<str>::as_ref(k.get_ref()) == key)
+                .map(|(_, v)| v),
+            _ => None,
+        };
+        let Some(mut v) = next else { break };
+        found = Some(v.span());
+        for idx in rest.split('[') {
+            let Ok(i) = idx.trim_end_matches(']').parse::<usize>() else {
+                break;
+            };
+            match v.get_ref() {
+                DeValue::Array(a) => match a.get(i) {
+                    Some(x) => {
+                        v = x;
+                        found = Some(v.span());
+                    }
+                    None => break,
+                },
+                _ => break,
+            }
+        }
+        table = v.get_ref().as_table();
+    }
+    found.map(|span| line_col(text, span.start))
+}
+
+/// Give a bad-input error about a field of the TOML file `origin` its
+/// line and column from the parser's spans ([`field_position`]) when it
+/// names the field but no line yet. Other errors pass unchanged.
+pub fn locate(e: Error, text: &str, origin: &Path) -> Error {
+    match e {
+        Error::Input {
+            mut location,
+            message,
+        } if location.line.is_none()
+            && location.file.as_deref() == Some(origin)
+            && location.field.is_some() =>
+        {
+            let field = location.field.clone().unwrap_or_default();
+            let first = field.split('/').next().unwrap_or(&field);
+            if let Some((line, col)) = field_position(text, first) {
+                location = location.at(line, col);
+            }
+            Error::Input { location, message }
+        }
+        other => other,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -95,6 +161,15 @@ mod tests {
         assert_eq!(s.lines().count(), 1, "{s}");
         let e = parse::<T>("[samples\n", Path::new("m.toml")).unwrap_err();
         assert_eq!(e.to_string().lines().count(), 1, "{e}");
+    }
+
+    #[test]
+    fn field_positions_come_from_the_parser_spans() {
+        let t = "name = \"x\"\ntau = [1.0, 2.0]\n[gyro.bias]\nsigma = [1, 2, 3]\n";
+        assert_eq!(field_position(t, "tau[1]"), Some((2, 13)));
+        assert_eq!(field_position(t, "gyro.bias.sigma"), Some((4, 9)));
+        assert!(field_position(t, "gyro.bias.nothing").is_some());
+        assert_eq!(field_position(t, "missing"), None);
     }
 
     #[test]

@@ -27,6 +27,10 @@ pub fn write_report(
     let html = crate::report::html::render(report, &sections);
     let (md, figures) = crate::report::markdown::render(report, &sections);
     let json = crate::io::json::to_json(report)?;
+    // A bad time limit is refused before anything is written.
+    if pdf {
+        crate::report::pdf::timeout()?;
+    }
     let staging = StagedDir::new(out, inputs, force)?;
     staging.write("report.html", html.as_bytes())?;
     staging.write("report.md", md.as_bytes())?;

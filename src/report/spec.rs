@@ -85,6 +85,11 @@ impl Spec {
     /// TOML syntax, an unknown key, a non-positive or non-finite limit,
     /// `bias_mg` under `[gyro]` or `bias_deg_h` under `[accel]`.
     pub fn from_toml_str(text: &str, origin: &Path) -> Result<Spec> {
+        // Semantic errors get their line and column from the parser's spans.
+        Spec::checked(text, origin).map_err(|e| crate::io::toml::locate(e, text, origin))
+    }
+
+    fn checked(text: &str, origin: &Path) -> Result<Spec> {
         let spec: Spec = crate::io::toml::parse(text, origin)?;
         let check = |field: &str, v: Option<f64>| -> Result<()> {
             match v {

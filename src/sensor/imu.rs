@@ -289,7 +289,8 @@ impl ImuPreset {
                 "expected kind = \"preset\"",
             ));
         }
-        p.validate(origin)?;
+        p.validate(origin)
+            .map_err(|e| crate::io::toml::locate(e, text, origin))?;
         Ok(p)
     }
 
@@ -345,18 +346,7 @@ impl ImuPreset {
         for (name, v) in nums {
             check_term(origin, name, v)?;
         }
-        if self.bias_instability_tau_s.is_empty()
-            || self
-                .bias_instability_tau_s
-                .iter()
-                .any(|t| !(t.is_finite() && *t > 0.0))
-        {
-            return Err(Error::input(
-                Location::file(origin).with_field("bias_instability_tau_s"),
-                "expected a non-empty list of positive correlation times (s)",
-            ));
-        }
-        Ok(())
+        check_taus(origin, &self.bias_instability_tau_s)
     }
 
     /// The preset's noise model in SI units.
@@ -635,16 +625,7 @@ impl ImuInstance {
                 "an error term is not finite",
             ));
         }
-        if f.bias_instability_tau_s.is_empty()
-            || f.bias_instability_tau_s
-                .iter()
-                .any(|t| !(t.is_finite() && *t > 0.0))
-        {
-            return Err(Error::input(
-                Location::file(origin).with_field("bias_instability_tau_s"),
-                "expected a non-empty list of positive correlation times (s)",
-            ));
-        }
+        check_taus(origin, &f.bias_instability_tau_s)?;
         Ok(ImuInstance {
             name: f.name.clone(),
             preset: f.preset.clone(),
@@ -685,7 +666,7 @@ impl ImuInstance {
     /// Parse an instance from TOML text.
     pub fn from_toml_str(text: &str, origin: &Path) -> Result<ImuInstance> {
         let f: InstanceFile = parse_toml(text, origin)?;
-        ImuInstance::from_file(&f, origin)
+        ImuInstance::from_file(&f, origin).map_err(|e| crate::io::toml::locate(e, text, origin))
     }
 }
 
@@ -807,6 +788,39 @@ pub fn gm_sigma_for_flicker(b: f64, taus: &[f64]) -> f64 {
     }
     let unit_adev = (log_sum / (n + 1) as f64).exp();
     floor / unit_adev
+}
+
+/// The shortest correlation time of a bias-instability Gauss–Markov
+/// process, s: 1 µs, far below any sample interval the simulator accepts
+/// (its rate is at most 10⁵ Hz). A subnormal time (1e-320) next to a normal
+/// one made the flicker fit's band ratio infinite and the simulator write
+/// NaN (the second reliability campaign's case 5).
+pub const MIN_GM_TAU_S: f64 = 1e-6;
+
+/// The longest correlation time, s (≈ 32 years).
+pub const MAX_GM_TAU_S: f64 = 1e9;
+
+/// Check the correlation times: a non-empty list, each from
+/// [`MIN_GM_TAU_S`] to [`MAX_GM_TAU_S`]; the element is named
+/// (`bias_instability_tau_s[k]`).
+fn check_taus(origin: &Path, taus: &[f64]) -> Result<()> {
+    if taus.is_empty() {
+        return Err(Error::input(
+            Location::file(origin).with_field("bias_instability_tau_s"),
+            "expected a non-empty list of correlation times (s)",
+        ));
+    }
+    for (k, t) in taus.iter().enumerate() {
+        if !(t.is_finite() && (MIN_GM_TAU_S..=MAX_GM_TAU_S).contains(t)) {
+            return Err(Error::input(
+                Location::file(origin).with_field(format!("bias_instability_tau_s[{k}]")),
+                format!(
+                    "{t:e} s is out of range: a correlation time must be from {MIN_GM_TAU_S:e} to {MAX_GM_TAU_S:e} s"
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The documented range of a noise or error term of an IMU file (in the

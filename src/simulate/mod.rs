@@ -149,7 +149,7 @@ pub struct SimConfig {
 /// Gravity accepted by `--gravity-m-s2`, m/s² (wide enough for any
 /// terrestrial site and a test of the normal-gravity model, narrow enough
 /// that every product with it stays finite).
-pub const GRAVITY_RANGE_M_S2: (f64, f64) = (9.0, 10.5);
+pub const GRAVITY_RANGE_M_S2: (f64, f64) = crate::geo::earth::SITE_GRAVITY_RANGE_M_S2;
 
 /// Largest table tilt, mounting error or heading-error σ accepted, rad
 /// (10°: far beyond a real table, inside the model's rotations).
@@ -239,8 +239,12 @@ impl SimConfig {
                 "expected a latitude in [-90, 90] degrees".into(),
             );
         }
-        if !self.height_m.is_finite() || self.height_m.abs() > 1e5 {
-            return bad("height_m", "expected a height within +-100 km".into());
+        let (h_lo, h_hi) = crate::geo::earth::SITE_HEIGHT_RANGE_M;
+        if !(self.height_m.is_finite() && (h_lo..=h_hi).contains(&self.height_m)) {
+            return bad(
+                "height_m",
+                format!("expected a site height from {h_lo} to {h_hi} m"),
+            );
         }
         if let Some(g) = self.gravity_m_s2 {
             if !(g.is_finite() && (GRAVITY_RANGE_M_S2.0..=GRAVITY_RANGE_M_S2.1).contains(&g)) {
@@ -1328,14 +1332,13 @@ pub fn write_dataset(
     let tmp = staged.dir().to_path_buf();
     let result = (|| -> Result<(Session, Written)> {
         let (session, m, sink, generated) = if cfg.handheld.is_some() {
-            std::fs::create_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
             let mut sink = CsvSink::new(&tmp, cfg, Some(handheld::log_name(cfg.gzip)));
             let session = handheld::run(cfg, &mut sink, progress)?;
             sink.finish()?;
             let (m, generated) = handheld::manifest(cfg, &session.truth.procedure)?;
             (session, m, sink, generated)
         } else {
-            std::fs::create_dir_all(tmp.join("steps")).map_err(|e| Error::io(&tmp, e))?;
+            staged.create_dir("steps")?;
             let mut sink = CsvSink::new(&tmp, cfg, None);
             let session = run(cfg, &mut sink, progress)?;
             let m = manifest(cfg, &sink.files);

@@ -66,6 +66,8 @@ pub struct FreeOptions {
     /// corrected by `G f` sample by sample with the calibrated
     /// accelerometer.
     pub g_sensitivity: bool,
+    /// Solver iterations allowed per fit (`calibrate --max-iters`).
+    pub max_iters: u64,
 }
 
 impl Default for FreeOptions {
@@ -76,6 +78,7 @@ impl Default for FreeOptions {
             holdout: false,
             latitude_rad: None,
             g_sensitivity: false,
+            max_iters: crate::solver::lm::LmOptions::default().max_iters,
         }
     }
 }
@@ -484,7 +487,7 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
     };
     let train: Vec<FreePosition> = train_idx.iter().map(|&i| all_acc[i]).collect();
     let fitted = super::fitted_for(train.len());
-    let accel = super::fit_subset(&train, g, opts.weighting, fitted)?;
+    let accel = super::fit_subset_within(&train, g, opts.weighting, fitted, opts.max_iters)?;
     let mut warnings = accel.warnings.clone();
     if !fitted.iter().all(|&f| f) {
         warnings.push(format!(
@@ -675,7 +678,7 @@ fn fit_all(input: &FreeInput, opts: &FreeOptions, which: Option<bool>) -> Result
                     .into(),
             );
         } else {
-            let mut gf = gyro::fit(&data, [true; gyro::N_PARAMS])?;
+            let mut gf = gyro::fit_within(&data, [true; gyro::N_PARAMS], opts.max_iters)?;
             if gf.rank < gyro::N_PARAMS {
                 warnings.push(format!(
                     "the gyro residuals determine only {} of the 9 gyro scale and misalignment \

@@ -59,7 +59,7 @@
 //! parameters. Checked against central differences in the tests.
 
 use crate::error::{Error, Location, Result};
-use crate::solver::lm::{minimize, LmError, LmOptions, Termination};
+use crate::solver::lm::{minimize, LmOptions, Termination};
 use argmin::core::{Error as ArgminError, Jacobian, Operator};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
@@ -569,6 +569,19 @@ pub fn problem_of<'a>(data: &'a GyroData, fit: &FreeGyroCalibration) -> FreeGyro
 /// Fewer residuals than fitted parameters, inconsistent data
 /// ([`Error::Input`]); the solver failing ([`Error::Computation`]).
 pub fn fit(data: &GyroData, fitted: [bool; N_PARAMS]) -> Result<FreeGyroCalibration> {
+    fit_within(data, fitted, LmOptions::default().max_iters)
+}
+
+/// [`fit`] with at most `max_iters` solver iterations per fit
+/// (`calibrate --max-iters`).
+///
+/// # Errors
+/// As [`fit`]; reaching the limit is an input error naming `max_iters`.
+pub fn fit_within(
+    data: &GyroData,
+    fitted: [bool; N_PARAMS],
+    max_iters: u64,
+) -> Result<FreeGyroCalibration> {
     check_data(data)?;
     let mut p = FreeGyroProblem::new(data);
     p.fitted = fitted;
@@ -587,7 +600,7 @@ pub fn fit(data: &GyroData, fitted: [bool; N_PARAMS]) -> Result<FreeGyroCalibrat
         ));
     }
     let dof = n - k;
-    let mut out = solve(&p, k)?;
+    let mut out = solve(&p, k, max_iters)?;
     for _ in 0..super::FLOOR_ROUNDS {
         if dof == 0 {
             break;
@@ -601,7 +614,7 @@ pub fn fit(data: &GyroData, fitted: [bool; N_PARAMS]) -> Result<FreeGyroCalibrat
         }
         p.motion_floor_rad = mf;
         p.turn_floor_rad = tf;
-        out = solve(&p, k)?;
+        out = solve(&p, k, max_iters)?;
     }
     let x9 = p.full(out.x.as_slice());
     let jw = p.jacobian_matrix(out.x.as_slice());
@@ -630,13 +643,17 @@ pub fn fit(data: &GyroData, fitted: [bool; N_PARAMS]) -> Result<FreeGyroCalibrat
     })
 }
 
-fn solve(p: &FreeGyroProblem<'_>, k: usize) -> Result<crate::solver::lm::LmOutcome> {
-    let out = minimize(p.clone(), DVector::zeros(k), &LmOptions::default()).map_err(|e| {
-        Error::Computation(match &e {
-            LmError::Invalid(_) | LmError::Problem(_) => e.to_string(),
-            _ => format!("the free-fixture gyro fit did not converge: {e}"),
-        })
-    })?;
+fn solve(
+    p: &FreeGyroProblem<'_>,
+    k: usize,
+    max_iters: u64,
+) -> Result<crate::solver::lm::LmOutcome> {
+    let options = LmOptions {
+        max_iters,
+        ..LmOptions::default()
+    };
+    let out = minimize(p.clone(), DVector::zeros(k), &options)
+        .map_err(|e| super::lm_error(e, "gyro", ""))?;
     if !out.x.iter().all(|v| v.is_finite()) {
         return Err(Error::Computation(
             "the free-fixture gyro fit gave non-finite parameters".into(),

@@ -633,6 +633,22 @@ pub fn fit_subset(
     weighting: Weighting,
     fitted: [bool; N_PARAMS],
 ) -> Result<FreeAccelCalibration> {
+    fit_subset_within(positions, gravity_m_s2, weighting, fitted, LmOptions::default().max_iters)
+}
+
+/// [`fit_subset`] with at most `max_iters` solver iterations per fit
+/// (`calibrate --max-iters`).
+///
+/// # Errors
+/// As [`fit_subset`]; reaching the limit is an input error naming
+/// `max_iters`.
+pub fn fit_subset_within(
+    positions: &[FreePosition],
+    gravity_m_s2: f64,
+    weighting: Weighting,
+    fitted: [bool; N_PARAMS],
+    max_iters: u64,
+) -> Result<FreeAccelCalibration> {
     let k = fitted.iter().filter(|&&f| f).count();
     let min = if k == N_PARAMS {
         MIN_POSITIONS
@@ -641,20 +657,19 @@ pub fn fit_subset(
     };
     check_inputs(positions, gravity_m_s2, min)?;
     if weighting == Weighting::SemWithFloor {
-        return fit_with_floor(positions, gravity_m_s2, fitted);
+        return fit_with_floor(positions, gravity_m_s2, fitted, max_iters);
     }
     let design = design_check(positions)
         .ok_or_else(|| Error::Computation("direction check not computable".into()))?;
     let mut problem = FreeAccelProblem::with_weighting(positions, gravity_m_s2, weighting);
     problem.fitted = fitted;
     let x0 = DVector::zeros(k);
-    let out = minimize(problem.clone(), x0, &LmOptions::default()).map_err(|e| {
-        let why = match &e {
-            LmError::Invalid(_) | LmError::Problem(_) => e.to_string(),
-            _ => format!("the free-fixture accelerometer fit did not converge: {e}"),
-        };
-        Error::Computation(why)
-    })?;
+    let options = LmOptions {
+        max_iters,
+        ..LmOptions::default()
+    };
+    let out = minimize(problem.clone(), x0, &options)
+        .map_err(|e| lm_error(e, "accelerometer", design.warning.as_deref().unwrap_or("")))?;
     let xa = problem.full(out.x.as_slice());
     if !xa.iter().all(|v| v.is_finite()) {
         return Err(Error::Computation(
@@ -708,15 +723,37 @@ pub fn fit_subset(
     })
 }
 
+/// A solver failure of a free-fixture fit (`what`: accelerometer, gyro):
+/// the iteration limit names `max_iters` (`--max-iters`) and, when given,
+/// what the design lacks; anything else stays a computation error.
+pub(crate) fn lm_error(e: LmError, what: &str, design: &str) -> Error {
+    match &e {
+        LmError::Invalid(_) | LmError::Problem(_) => Error::Computation(e.to_string()),
+        LmError::IterationLimit { iterations, .. } => Error::input(
+            Location::argument("max_iters"),
+            format!(
+                "the free-fixture {what} fit did not converge within {iterations} iterations: raise the limit{}",
+                if design.is_empty() {
+                    String::new()
+                } else {
+                    format!(", or {design}")
+                }
+            ),
+        ),
+        _ => Error::Computation(format!("the free-fixture {what} fit did not converge: {e}")),
+    }
+}
+
 /// [`Weighting::SemWithFloor`]: alternate the SEM-weighted fit and the
 /// floor that makes χ²/dof = 1 at its residuals.
 fn fit_with_floor(
     positions: &[FreePosition],
     gravity_m_s2: f64,
     fitted: [bool; N_PARAMS],
+    max_iters: u64,
 ) -> Result<FreeAccelCalibration> {
     let mut floor = 0.0_f64;
-    let mut c = fit_subset(positions, gravity_m_s2, Weighting::Sem, fitted)?;
+    let mut c = fit_subset_within(positions, gravity_m_s2, Weighting::Sem, fitted, max_iters)?;
     for _ in 0..FLOOR_ROUNDS {
         let next = floor_for(positions, &c.residuals_m_s2, c.dof);
         let done = (next - floor).abs() <= 0.01 * next.max(f64::MIN_POSITIVE);
@@ -731,7 +768,7 @@ fn fit_with_floor(
                 sem_norm_m_s2: q.sem_norm_m_s2.hypot(floor),
             })
             .collect();
-        c = fit_subset(&widened, gravity_m_s2, Weighting::Sem, fitted)?;
+        c = fit_subset_within(&widened, gravity_m_s2, Weighting::Sem, fitted, max_iters)?;
         if done {
             break;
         }
