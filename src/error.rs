@@ -133,6 +133,25 @@ pub fn one_line(text: &str) -> String {
     out
 }
 
+/// The most characters of user text (a header line, a cell, a list of
+/// names) an error message quotes: a missing-column error once quoted a
+/// whole 968 975-byte header.
+pub const MAX_ECHO_CHARS: usize = 200;
+
+/// `text` cut to [`MAX_ECHO_CHARS`] characters, saying how much was left
+/// out (`… (968775 more characters)`).
+pub fn echo(text: &str) -> String {
+    let mut it = text.char_indices();
+    match it.nth(MAX_ECHO_CHARS) {
+        None => text.to_string(),
+        Some((cut, _)) => format!(
+            "{}… ({} more characters)",
+            &text[..cut],
+            text[cut..].chars().count()
+        ),
+    }
+}
+
 /// A number echoed in an error message, short whatever its size: `{}`
 /// for ordinary magnitudes, `{:e}` with 6 significant digits beyond
 /// (1e300 is `1e300`, not 301 digits).

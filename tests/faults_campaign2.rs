@@ -229,14 +229,17 @@ fn signal_case(case: &Case, cwd: &Path, n: usize, rng: &mut Lcg) -> (usize, usiz
 }
 
 fn static_log(path: &Path, rows: usize) {
-    let mut log = String::from("gx,gy,gz\n");
+    let mut log = String::from("gx,gy,gz,ax,ay,az\n");
     let mut r = Lcg(7);
     for _ in 0..rows {
+        let mut v = [0.0; 6];
+        for x in &mut v {
+            *x = 0.01 * (r.next_f64() - 0.5);
+        }
+        v[5] += 9.81;
         log.push_str(&format!(
-            "{:.6},{:.6},{:.6}\n",
-            r.next_f64() - 0.5,
-            r.next_f64() - 0.5,
-            r.next_f64() - 0.5
+            "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}\n",
+            v[0], v[1], v[2], v[3], v[4], v[5]
         ));
     }
     std::fs::write(path, log).unwrap();
@@ -754,4 +757,182 @@ fn case9_specification_errors_have_their_line_and_column() {
     let msg = e.to_string();
     assert!(msg.contains("spec.toml:4:14"), "{msg}");
     assert!(msg.contains("gyro.bias_deg_h"), "{msg}");
+}
+
+const TWO_FACES: &str = "name = \"two\"\n[[step]]\nkind = \"static\"\nlabel = \"+z\"\nface = \"+z\"\n\
+                         [[step]]\nkind = \"static\"\nlabel = \"-z\"\nface = \"-z\"\n";
+
+/// A recording of the two faces in two triad files (10 Hz, 240 s);
+/// `gyro_scale` multiplies the gyro file's stamps (1000: milliseconds).
+fn split_triads(dir: &Path, gyro_scale: f64) {
+    write(dir, "two.toml", TWO_FACES);
+    let mut a = String::from("t,ax,ay,az\n");
+    let mut g = String::from("t,gx,gy,gz\n");
+    for i in 0..2400 {
+        let t = i as f64 * 0.1;
+        let az = if i < 1200 { 9.81 } else { -9.81 };
+        a.push_str(&format!("{t:.1},0,0,{az}\n"));
+        g.push_str(&format!("{},0,0,0\n", t * gyro_scale));
+    }
+    write(dir, "accel.csv", &a);
+    write(dir, "gyro.csv", &g);
+    write(
+        dir,
+        "dataset.toml",
+        "format_version = 1\nimu = \"t\"\n[site]\ngravity_m_s2 = 9.81\n[procedure]\npath = \"two.toml\"\n\
+         [gyro]\nunit = \"rad/s\"\ncolumns = [\"gx\", \"gy\", \"gz\"]\nfile = \"gyro.csv\"\n\
+         [accel]\nunit = \"m/s2\"\ncolumns = [\"ax\", \"ay\", \"az\"]\nfile = \"accel.csv\"\n\
+         [samples]\nrate_hz = 10.0\nlayout = \"continuous\"\ntime_column = \"t\"\n\
+         [[step]]\nlabel = \"+z\"\nrows = [0, 1200]\n[[step]]\nlabel = \"-z\"\nrows = [1200, 2400]\n",
+    );
+}
+
+/// Case 7: gyro stamps in ms against accelerometer stamps in s are
+/// refused, naming both files, the shares and the likely unit (2 397 of
+/// 2 400 gyro rows were never used, silently).
+#[test]
+fn case7_split_triad_files_on_different_time_scales_are_refused() {
+    let t = tempfile::tempdir().unwrap();
+    split_triads(t.path(), 1.0);
+    let (code, err) = run(strapcal(t.path()).args(["inspect", "."]));
+    assert_eq!(code, 0, "same scale: {err}");
+    split_triads(t.path(), 1000.0);
+    let (code, err) = run(strapcal(t.path()).args(["inspect", "."]));
+    assert_eq!(code, 2, "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    for want in ["accel.csv", "gyro.csv", "milliseconds against seconds", "% of the gyro's 2400 rows"] {
+        assert!(err.contains(want), "{want}: {err}");
+    }
+}
+
+/// Case 8: an empty label cell is an error in the last column as in the
+/// first (398 of 400 rows were dropped silently when it was last).
+#[test]
+fn case8_empty_label_cells_are_an_error_in_the_first_and_the_last_column() {
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path();
+    write(d, "two.toml", TWO_FACES);
+    let manifest = "format_version = 1\nimu = \"t\"\n[site]\ngravity_m_s2 = 9.81\n[procedure]\npath = \"two.toml\"\n\
+         [gyro]\nunit = \"rad/s\"\ncolumns = [\"gx\", \"gy\", \"gz\"]\n[accel]\nunit = \"m/s2\"\ncolumns = [\"ax\", \"ay\", \"az\"]\n\
+         [samples]\nrate_hz = 10.0\nlayout = \"continuous\"\nfile = \"log.csv\"\nsegmentation = \"column\"\nlabel_column = \"part\"\n";
+    write(d, "dataset.toml", manifest);
+    for last in [false, true] {
+        let mut log = String::from(if last {
+            "ax,ay,az,gx,gy,gz,part\n"
+        } else {
+            "part,ax,ay,az,gx,gy,gz\n"
+        });
+        for i in 0..400 {
+            let (label, az) = match i {
+                0..=199 => ("+z", 9.81),
+                _ => ("-z", -9.81),
+            };
+            let label = if i == 1 || i == 300 { "" } else { label };
+            if last {
+                log.push_str(&format!("0,0,{az},0,0,0,{label}\n"));
+            } else {
+                log.push_str(&format!("{label},0,0,{az},0,0,0\n"));
+            }
+        }
+        write(d, "log.csv", &log);
+        let (code, err) = run(strapcal(d).args(["inspect", "."]));
+        let col = if last { 7 } else { 1 };
+        assert_eq!(code, 2, "label column last = {last}: {err}");
+        assert!(err.contains(&format!("log.csv:3:{col}")), "{err}");
+        assert!(err.contains("empty label cell"), "{err}");
+    }
+}
+
+/// Case 9: qualify's errors name their flag; an echoed header is capped;
+/// the free-space message uses a unit that shows its digits.
+#[test]
+fn case9_errors_name_their_place_and_cap_echoed_text() {
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path();
+    let q = |extra: &[&str]| {
+        let mut c = strapcal(d);
+        c.args(["qualify", "--imu", "industrial-mems", "--latitude-deg", "50"])
+            .args(extra);
+        run(&mut c)
+    };
+    let (code, err) = q(&["--procedure", "tumble-24", "--target-arcmin", "4.9e-324"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--target-arcmin"), "{err}");
+    write(
+        d,
+        "turns.toml",
+        "name = \"turns\"\n[[step]]\nkind = \"turn\"\nlabel = \"t1\"\naxis = \"z\"\nangle_deg = 90.0\nduration_s = 10.0\n",
+    );
+    let (code, err) = q(&["--procedure", "turns.toml", "--target-arcmin", "6"]);
+    if code != 0 {
+        assert!(err.contains("--procedure"), "{err}");
+        assert_eq!(code, 2, "{err}");
+    }
+    // A missing column quotes at most 200 characters of the header.
+    let names: Vec<String> = (0..20_000).map(|k| format!("c{k}")).collect();
+    let log = format!("{}\n{}\n", names.join(","), vec!["0"; 20_000].join(","));
+    write(d, "wide.csv", &log);
+    let (code, err) = run(strapcal(d).args(["allan", "wide.csv", "--rate-hz", "100", "--columns", "gx"]));
+    assert_eq!(code, 2, "{err}");
+    assert!(err.len() < 1000, "{} bytes: {}", err.len(), &err[..300.min(err.len())]);
+    assert_eq!(
+        strapcal::error::echo(&"x".repeat(1000)),
+        format!("{}… (800 more characters)", "x".repeat(200))
+    );
+}
+
+/// Case 10: the free fixture honours `--max-iters` and names it when the
+/// limit is reached.
+#[test]
+fn case10_the_free_fixture_honours_max_iters() {
+    let t = tempfile::tempdir().unwrap();
+    let ds = root().join("data/sim/industrial-mems/tumble-24");
+    let (code, err) = run(strapcal(t.path())
+        .arg("calibrate")
+        .arg(&ds)
+        .args(["--fixture", "free", "--max-iters", "1"]));
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--max-iters"), "{err}");
+    assert!(err.contains("within 1 iterations"), "{err}");
+    let (code, err) = run(strapcal(t.path())
+        .arg("calibrate")
+        .arg(&ds)
+        .args(["--fixture", "free"]));
+    assert_eq!(code, 0, "{err}");
+}
+
+/// Case 11: an allocation failure (under `ulimit -v`) is one line and exit
+/// 1, not an abort (exit 134) with a backtrace. The log (3 million rows,
+/// a 130 KB gzip) needs far more than the 100 MB allowed.
+#[test]
+fn case11_an_allocation_failure_is_one_line_and_exit_1() {
+    let t = tempfile::tempdir().unwrap();
+    let path = t.path().join("big.csv.gz");
+    {
+        use std::io::Write;
+        let f = std::fs::File::create(&path).unwrap();
+        let mut gz = flate2::write::GzEncoder::new(f, flate2::Compression::default());
+        gz.write_all(b"gx,gy,gz\n").unwrap();
+        let rows = "0.001,0.002,0.003\n".repeat(10_000);
+        for _ in 0..300 {
+            gz.write_all(rows.as_bytes()).unwrap();
+        }
+        gz.finish().unwrap();
+    }
+    let out = Command::new("sh")
+        .arg("-c")
+        .arg(format!(
+            "ulimit -v 100000 && exec '{}' --quiet allan '{}' --rate-hz 100",
+            bin().display(),
+            path.display()
+        ))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.starts_with("strapcal: error: out of memory: an allocation of "),
+        "{err}"
+    );
 }

@@ -167,3 +167,28 @@ pub fn declared_grade(
             .and_then(|g| g.parse().ok())
     })
 }
+
+/// A byte count in the binary unit that shows its digits: `512 B`,
+/// `3.00 KiB`, `1.50 MiB`, `2.25 GiB` (three significant digits from KiB
+/// up; the free-space message once said "needs about 0.00 GiB but only
+/// 0.00 GiB are free").
+pub fn bytes_text(n: u64) -> String {
+    const UNITS: [&str; 4] = ["KiB", "MiB", "GiB", "TiB"];
+    if n < 1024 {
+        return format!("{n} B");
+    }
+    let mut v = n as f64 / 1024.0;
+    let mut u = 0;
+    while v >= 1024.0 && u + 1 < UNITS.len() {
+        v /= 1024.0;
+        u += 1;
+    }
+    let digits = if v >= 100.0 {
+        0
+    } else if v >= 10.0 {
+        1
+    } else {
+        2
+    };
+    format!("{v:.digits$} {}", UNITS[u])
+}

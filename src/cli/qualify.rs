@@ -140,10 +140,15 @@ pub fn run(a: &Args) -> Result<()> {
             "latitude must be within ±89°",
         ));
     }
-    if !(a.target_arcmin.is_finite() && a.target_arcmin > 0.0) {
+    // 1e-6′ (6e-5″) to 10800′ (180°): a subnormal target (4.9e-324) was
+    // 0 rad once converted.
+    if !(a.target_arcmin.is_finite() && (1e-6..=10_800.0).contains(&a.target_arcmin)) {
         return Err(Error::input(
             Location::argument("target_arcmin"),
-            "expected a positive number of arc-minutes",
+            format!(
+                "{}: expected a positive number of arc-minutes from 1e-6 to 10800",
+                strapcal::error::short_number(a.target_arcmin)
+            ),
         ));
     }
     if !(a.transition_s.is_finite() && a.transition_s >= 0.0) {
@@ -157,6 +162,23 @@ pub fn run(a: &Args) -> Result<()> {
     if let Some(face) = a.up {
         procedure = procedure.reoriented(face)?;
     }
+    let statics: Vec<Option<f64>> = procedure
+        .steps
+        .iter()
+        .filter_map(|s| match s {
+            strapcal::dataset::procedure::Step::Static { dwell_s, .. } => Some(*dwell_s),
+            _ => None,
+        })
+        .collect();
+    if statics.is_empty() {
+        return Err(Error::input(
+            Location::argument("procedure"),
+            format!(
+                "procedure '{}' has no static position: a latitude needs at least one",
+                procedure.name
+            ),
+        ));
+    }
     let dwell = match a.dwell_s {
         Some(d) if d.is_finite() && d > 0.0 => d,
         Some(d) => {
@@ -165,14 +187,20 @@ pub fn run(a: &Args) -> Result<()> {
                 format!("{d}: expected a positive number of seconds"),
             ))
         }
-        None => procedure
-            .steps
-            .iter()
-            .find_map(|s| match s {
-                strapcal::dataset::procedure::Step::Static { dwell_s, .. } => *dwell_s,
-                _ => None,
-            })
-            .unwrap_or(300.0),
+        None => match statics.iter().find_map(|d| *d) {
+            Some(d) if d.is_finite() && d > 0.0 => d,
+            Some(d) => {
+                return Err(Error::input(
+                    Location::argument("procedure"),
+                    format!(
+                        "procedure '{}': the first static step's dwell_s = {} s must be positive (or give --dwell-s)",
+                        procedure.name,
+                        strapcal::error::short_number(d)
+                    ),
+                ))
+            }
+            None => 300.0,
+        },
     };
     if let Some(p) = &a.plot {
         strapcal::plot::format_of(p, "plot")?;

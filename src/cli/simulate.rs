@@ -539,9 +539,9 @@ fn check_size(rows: u64, gzip: bool, out: &Path, allow_large: bool) -> Result<()
             return Err(Error::io(
                 existing,
                 std::io::Error::other(format!(
-                    "the session needs about {:.2} GiB but only {:.2} GiB are free",
-                    gib(bytes),
-                    gib(free)
+                    "the session needs about {} but only {} are free",
+                    crate::cli::output::bytes_text(bytes),
+                    crate::cli::output::bytes_text(free)
                 )),
             ));
         }

@@ -90,6 +90,27 @@ struct StreamInfo {
     dropped_after: u64,
     /// The last time stamp delivered.
     last_time: Option<f64>,
+    /// Joined files: what the join covered ([`JoinCoverage`]).
+    join: Option<JoinCoverage>,
+}
+
+/// The smallest share of either file of a split triad (accelerometer rows
+/// joined, gyro rows within the accelerometer's time span) a join may use:
+/// below it the two files are almost surely on different time scales (ms
+/// against s) or clocks, and the join is refused. 0.5: a recording whose
+/// triads were started or stopped apart by more than half of it is not one
+/// session.
+pub const MIN_JOIN_SHARE: f64 = 0.5;
+
+/// How two triad files were joined: their time spans (s, in each file's
+/// own stamps) and the rows of each that the join used.
+#[derive(Debug, Clone, Copy, Default)]
+struct JoinCoverage {
+    accel_span: (f64, f64),
+    gyro_span: (f64, f64),
+    gyro_rows: u64,
+    /// Gyro rows whose stamps lie within the accelerometer's span.
+    gyro_used: u64,
 }
 
 /// The files of the manifest's continuous recording, with their plans.
@@ -177,6 +198,10 @@ struct GyroCursor {
     at: usize,
     prev: Option<GyroSample>,
     next: Option<GyroSample>,
+    /// Samples pulled so far, and the first and last stamp pulled.
+    pulled: u64,
+    first_t: Option<f64>,
+    last_t: Option<f64>,
 }
 
 impl GyroCursor {
@@ -186,7 +211,21 @@ impl GyroCursor {
             self.at = 0;
         }
         self.at += 1;
-        Some(self.chunk[self.at - 1])
+        let g = self.chunk[self.at - 1];
+        self.pulled += 1;
+        self.first_t.get_or_insert(g.t);
+        self.last_t = Some(g.t);
+        Some(g)
+    }
+
+    /// After `at(t)`: the gyro samples with a stamp below `t` (`strict`)
+    /// or at most `t`.
+    fn count_before(&self, t: f64, strict: bool) -> u64 {
+        match self.next {
+            Some(n) if !strict && n.t == t => self.pulled,
+            Some(_) => self.pulled - 1,
+            None => self.pulled,
+        }
     }
 
     /// The gyro rate at `t` (linear between the bracketing stamps), or
@@ -226,6 +265,7 @@ fn stream(
         dropped_before: 0,
         dropped_after: 0,
         last_time: None,
+        join: None,
     };
     match plans {
         Plans::One(plan) => {
@@ -291,14 +331,29 @@ fn stream(
                     at: 0,
                     prev: None,
                     next: None,
+                    pulled: 0,
+                    first_t: None,
+                    last_t: None,
                 };
                 cursor.next = cursor.pull();
                 let mut dec = RowDecoder::new(accel, ctx);
                 let mut x = [0.0; CHANNELS];
+                // Gyro samples below the first accelerometer stamp and up
+                // to the last one: their difference is the gyro rows the
+                // join used.
+                let (mut a_first, mut a_last) = (None::<f64>, 0.0_f64);
+                let (mut g_below, mut g_upto) = (0_u64, 0_u64);
                 let consumed = read_samples(accel, fp, progress, |block| {
                     for (r, line) in block.lines().enumerate() {
                         let t = dec.decode(block, r, &mut x)?.unwrap_or(0.0);
-                        match cursor.at(t) {
+                        let joined = cursor.at(t);
+                        if a_first.is_none() {
+                            a_first = Some(t);
+                            g_below = cursor.count_before(t, true);
+                        }
+                        a_last = t;
+                        g_upto = cursor.count_before(t, false);
+                        match joined {
                             Ok(w) => {
                                 x[..3].copy_from_slice(&w);
                                 each(&Sample {
@@ -323,6 +378,15 @@ fn stream(
                     Ok(()) => {
                         // Read (check, hash) the rest of the gyro file.
                         while cursor.pull().is_some() {}
+                        info.join = Some(JoinCoverage {
+                            accel_span: (a_first.unwrap_or(0.0), a_last),
+                            gyro_span: (
+                                cursor.first_t.unwrap_or(0.0),
+                                cursor.last_t.unwrap_or(0.0),
+                            ),
+                            gyro_rows: cursor.pulled,
+                            gyro_used: g_upto.saturating_sub(g_below),
+                        });
                         drop(cursor);
                         reader.join().unwrap_or_else(|_| {
                             Err(Error::Computation(
@@ -344,20 +408,89 @@ fn stream(
     Ok(info)
 }
 
-/// The dataset warning about accelerometer samples outside the gyro's time
-/// span (joined files), if any were dropped.
+/// The share `part / whole` (1 for an empty whole).
+fn share(part: u64, whole: u64) -> f64 {
+    if whole == 0 {
+        1.0
+    } else {
+        part as f64 / whole as f64
+    }
+}
+
+/// The likely cause of two time spans of very different lengths: the
+/// unit one file's stamps are in when the other's are seconds.
+fn likely_unit(ratio: f64) -> &'static str {
+    let near = |k: f64| (ratio / k).log10().abs() < 0.5;
+    if near(1e3) || near(1e-3) {
+        "milliseconds against seconds"
+    } else if near(1e6) || near(1e-6) {
+        "microseconds against seconds"
+    } else if near(1e9) || near(1e-9) {
+        "nanoseconds against seconds"
+    } else {
+        "different clocks or a time offset"
+    }
+}
+
+/// Refuse a join of split triad files that used less than
+/// [`MIN_JOIN_SHARE`] of either file: an error naming both files, their
+/// spans, the shares and the likely unit.
+fn check_join(ctx: &Context, info: &StreamInfo, plans: &Plans) -> Result<()> {
+    let (Plans::Split { accel, gyro }, Some(j)) = (plans, info.join) else {
+        return Ok(());
+    };
+    let a_share = share(info.delivered, info.rows);
+    let g_share = share(j.gyro_used, j.gyro_rows);
+    if a_share >= MIN_JOIN_SHARE && g_share >= MIN_JOIN_SHARE {
+        return Ok(());
+    }
+    let a_len = j.accel_span.1 - j.accel_span.0;
+    let g_len = j.gyro_span.1 - j.gyro_span.0;
+    let overlap = (j.accel_span.1.min(j.gyro_span.1) - j.accel_span.0.max(j.gyro_span.0)).max(0.0);
+    let n = crate::error::short_number;
+    Err(Error::input(
+        manifest_loc(&ctx.mt, "gyro", "file"),
+        format!(
+            "the triad files do not cover the same time: {} spans t = {} … {} and {} spans t = {} … {} (overlap {}); the join would use {:.1} % of the accelerometer's {} rows and {:.1} % of the gyro's {} rows (at least {:.0} % of each is required): likely {} — give both files' time stamps in seconds on one clock",
+            accel.sel.path.display(),
+            n(j.accel_span.0),
+            n(j.accel_span.1),
+            gyro.sel.path.display(),
+            n(j.gyro_span.0),
+            n(j.gyro_span.1),
+            n(overlap),
+            100.0 * a_share,
+            info.rows,
+            100.0 * g_share,
+            j.gyro_rows,
+            100.0 * MIN_JOIN_SHARE,
+            likely_unit(if a_len > 0.0 && g_len > 0.0 { g_len / a_len } else { 1.0 }),
+        ),
+    ))
+}
+
+/// The dataset warning about samples of split triad files the join did
+/// not use, if any: the overlap of the two time spans and the share of
+/// each file used.
 fn dropped_warning(info: &StreamInfo, plans: &Plans) -> Option<String> {
     let Plans::Split { accel, gyro } = plans else {
         return None;
     };
-    (info.dropped_before + info.dropped_after > 0).then(|| {
+    let j = info.join.unwrap_or_default();
+    let unused_gyro = j.gyro_rows.saturating_sub(j.gyro_used);
+    // One gyro sample on each side may bracket the span without lying in it.
+    (info.dropped_before + info.dropped_after > 0 || unused_gyro > 2).then(|| {
         format!(
-            "{} accelerometer sample(s) before the first and {} after the last time stamp of {} were dropped (no gyro rate to join them with); {} of {} kept",
+            "the triad files were joined where their time spans overlap: {} accelerometer sample(s) before the first and {} after the last time stamp of {} were dropped (no gyro rate to join them with); {} of {} kept ({:.1} %), and {} of the gyro's {} rows lie in the accelerometer's span ({:.1} %)",
             info.dropped_before,
             info.dropped_after,
             gyro.sel.path.display(),
             info.delivered,
-            accel.sel.path.display()
+            accel.sel.path.display(),
+            100.0 * share(info.delivered, info.rows),
+            j.gyro_used,
+            j.gyro_rows,
+            100.0 * share(j.gyro_used, j.gyro_rows),
         )
     })
 }
@@ -432,6 +565,7 @@ pub(super) fn collect(
             info
         }
     };
+    check_join(ctx, &info, &plans)?;
     out.warnings.extend(dropped_warning(&info, &plans));
     Ok(out)
 }

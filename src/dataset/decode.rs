@@ -298,8 +298,9 @@ impl Context {
                     None => Err(Error::input(
                         Location::file(path).line(h.line).with_field(name.as_str()),
                         format!(
-                            "missing column '{name}': expected it in the header, which has {}",
-                            h.names.join(", ")
+                            "missing column '{}': expected it in the header, which has {}",
+                            crate::error::echo(name),
+                            crate::error::echo(&h.names.join(", "))
                         ),
                     )),
                 }

@@ -1113,7 +1113,13 @@ impl LineParser {
                     p += 1;
                 }
                 if p >= n || is_eol(b[p]) {
-                    // Trailing delimiter: one more, empty, field.
+                    // Trailing delimiter: one more, empty, field. An empty
+                    // label cell is an error wherever the label column is
+                    // (the documented rule; it used to be dropped silently
+                    // in the last column).
+                    if field == self.label {
+                        return Err((field + 1, "empty label cell: expected a text label".into()));
+                    }
                     if field < self.nfields && self.wanted[field] != usize::MAX {
                         return Err((field + 1, "empty cell: expected a number".into()));
                     }
@@ -1309,7 +1315,7 @@ fn resolve(
     let (loc, known) = match header {
         Some(h) => (
             Location::file(path).line(h.line).with_field(k),
-            format!("expected a name in the header ({})", h.names.join(", ")),
+            format!("expected a name in the header ({})", crate::error::echo(&h.names.join(", "))),
         ),
         None => (
             Location::file(path).with_field(k),
