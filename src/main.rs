@@ -19,6 +19,21 @@ struct OneLineOnOom;
 /// stack buffer, then `_exit(1)`.
 #[cold]
 fn out_of_memory(size: usize) -> ! {
+    // One line even when several threads fail at once: the first writes
+    // and exits, the others wait for the exit (their signals are blocked,
+    // so `pause` only returns when the process ends).
+    static REPORTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+    if REPORTED.swap(true, std::sync::atomic::Ordering::SeqCst) {
+        #[cfg(unix)]
+        loop {
+            // SAFETY: pause(2) has no preconditions.
+            unsafe {
+                libc::pause();
+            }
+        }
+        #[cfg(not(unix))]
+        std::process::abort()
+    }
     let mut buf = [0u8; 160];
     let mut n = 0;
     let mut put = |b: &[u8]| {

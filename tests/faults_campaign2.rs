@@ -197,7 +197,15 @@ fn signal_case(case: &Case, cwd: &Path, n: usize, rng: &mut Lcg) -> (usize, usiz
         unsafe {
             libc::kill(child.id() as i32, sig);
         }
-        let code = child.wait().unwrap().code();
+        let status = child.wait().unwrap();
+        // A signal before strapcal's signal thread exists (the first
+        // instants after exec, before `main`) ends it by the signal's
+        // default action, before any output was touched: the shell
+        // reports 128 + N for it too.
+        use std::os::unix::process::ExitStatusExt;
+        let code = status
+            .code()
+            .or_else(|| status.signal().filter(|&s| s == sig).map(|s| 128 + s));
         let what = format!("{} {sig_name} {k} after {delay:?}", case.name);
         let want = match code {
             Some(0) => {
@@ -861,13 +869,12 @@ fn case9_errors_name_their_place_and_cap_echoed_text() {
     write(
         d,
         "turns.toml",
-        "name = \"turns\"\n[[step]]\nkind = \"turn\"\nlabel = \"t1\"\naxis = \"z\"\nangle_deg = 90.0\nduration_s = 10.0\n",
+        "name = \"turns\"\n[[step]]\nkind = \"turn\"\nlabel = \"t1\"\nface = \"+z\"\ntable_deg = 0.0\naxis = \"z\"\nangle_deg = 90.0\nduration_s = 10.0\n",
     );
     let (code, err) = q(&["--procedure", "turns.toml", "--target-arcmin", "6"]);
-    if code != 0 {
-        assert!(err.contains("--procedure"), "{err}");
-        assert_eq!(code, 2, "{err}");
-    }
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--procedure"), "{err}");
+    assert!(err.contains("no static position"), "{err}");
     // A missing column quotes at most 200 characters of the header.
     let names: Vec<String> = (0..20_000).map(|k| format!("c{k}")).collect();
     let log = format!("{}\n{}\n", names.join(","), vec!["0"; 20_000].join(","));
@@ -935,4 +942,49 @@ fn case11_an_allocation_failure_is_one_line_and_exit_1() {
         err.starts_with("strapcal: error: out of memory: an allocation of "),
         "{err}"
     );
+}
+
+/// Case 4: no DNS query while Chromium prints the PDF. Chromium runs
+/// under `strace` (a wrapper given as `STRAPCAL_CHROMIUM`); the trace
+/// must show no `connect` to port 53 and no query for a Google host
+/// (before the fix: `clients2.google.com`, `accounts.google.com`). Skipped
+/// with a notice without /usr/bin/chromium or strace.
+#[test]
+fn case4_no_dns_query_while_chromium_prints() {
+    let chromium = Path::new("/usr/bin/chromium");
+    let strace = Path::new("/usr/bin/strace");
+    if !chromium.is_file() || !strace.is_file() {
+        if std::env::var("STRAPCAL_REQUIRE_CHROMIUM").is_ok_and(|v| v == "1") {
+            panic!("STRAPCAL_REQUIRE_CHROMIUM=1 but chromium or strace is absent");
+        }
+        eprintln!("skipping case 4 (DNS): needs /usr/bin/chromium and /usr/bin/strace");
+        return;
+    }
+    let t = tempfile::tempdir().unwrap();
+    let cwd = t.path();
+    let trace = cwd.join("trace.txt");
+    let wrapper = write(
+        cwd,
+        "traced-chromium",
+        &format!(
+            "#!/bin/sh\nexec {} -f -qq -s 64 -e trace=connect,sendto,sendmmsg -o '{}' {} \"$@\"\n",
+            strace.display(),
+            trace.display(),
+            chromium.display()
+        ),
+    );
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&wrapper, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let (code, err) = run(strapcal(cwd)
+        .args(report_args("rep"))
+        .env("STRAPCAL_CHROMIUM", &wrapper));
+    assert_eq!(code, 0, "{err}");
+    let text = std::fs::read_to_string(&trace).expect("strace wrote no trace");
+    assert!(text.lines().count() > 10, "the trace is too short to be Chromium's");
+    let dns: Vec<&str> = text
+        .lines()
+        .filter(|l| l.contains("htons(53)") || l.contains("\\6google") || l.contains("googleapis"))
+        .take(5)
+        .collect();
+    assert!(dns.is_empty(), "DNS traffic: {dns:?}");
 }

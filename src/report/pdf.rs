@@ -63,7 +63,10 @@ pub fn find_chromium() -> Option<PathBuf> {
 /// networking (variations, safe-browsing lists, …), no component or
 /// extension updates, no sync, no first-run or default apps, no domain
 /// reliability or crash reports, no DNS prefetching, no field trials, no
-/// translation, no breakpad.
+/// translation, no breakpad — and, since Debian's Chromium still asked
+/// for `accounts.google.com` and `update.googleapis.com` with all of
+/// those, a host resolver that resolves nothing (the report is a
+/// `file://` page and loads nothing from elsewhere).
 pub const QUIET_FLAGS: &[&str] = &[
     "--headless",
     "--disable-gpu",
@@ -81,6 +84,7 @@ pub const QUIET_FLAGS: &[&str] = &[
     "--disable-component-extensions-with-background-pages",
     "--disable-features=Translate,OptimizationHints,MediaRouter,NetworkTimeServiceQuerying,CertificateTransparencyComponentUpdater,AutofillServerCommunication,InterestFeedContentSuggestions,DialMediaRouteProvider",
     "--dns-prefetch-disable",
+    "--host-resolver-rules=MAP * ~NOTFOUND",
     "--metrics-recording-only",
     "--no-pings",
     "--no-service-autorun",
