@@ -146,7 +146,10 @@ fn assert_no_orphans(dir: &Path, what: &str) {
         while alive(pid) && Instant::now() < deadline {
             std::thread::sleep(Duration::from_millis(20));
         }
-        assert!(!alive(pid), "{what}: Chromium process {pid} outlived strapcal");
+        assert!(
+            !alive(pid),
+            "{what}: Chromium process {pid} outlived strapcal"
+        );
         let _ = std::fs::remove_file(e.path());
     }
 }
@@ -294,8 +297,16 @@ fn case1_a_signal_during_publishing_leaves_the_old_or_the_new_output() {
     let fake = fake_chromium(cwd, "0.05", VALID_PDF);
     let allan = |rate: &str| {
         s(&[
-            "allan", "log.csv", "--rate-hz", rate, "--csv", "a.csv", "--kalibr", "a.yaml",
-            "--plot", "a.svg",
+            "allan",
+            "log.csv",
+            "--rate-hz",
+            rate,
+            "--csv",
+            "a.csv",
+            "--kalibr",
+            "a.yaml",
+            "--plot",
+            "a.svg",
         ])
     };
     let report = |pdf: bool, calibrate: bool| {
@@ -430,7 +441,10 @@ fn assert_nothing_published(cwd: &Path, tmp: &Path, out: &str, what: &str) {
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .filter(|f| f.starts_with("strapcal-"))
         .collect();
-    assert!(profiles.is_empty(), "{what}: scratch folders left {profiles:?}");
+    assert!(
+        profiles.is_empty(),
+        "{what}: scratch folders left {profiles:?}"
+    );
 }
 
 /// Case 3: a PDF that is empty or truncated (Chromium on a full disk) is
@@ -444,7 +458,10 @@ fn case3_report_pdf_checks_the_pdf_and_publishes_nothing_on_failure() {
     std::fs::create_dir(&tmp).unwrap();
     for (name, body) in [
         ("empty", ""),
-        ("truncated", "%%PDF-1.4\\n1 0 obj << /Length 900 >> stream\\nxx"),
+        (
+            "truncated",
+            "%%PDF-1.4\\n1 0 obj << /Length 900 >> stream\\nxx",
+        ),
         ("not a PDF", "<html>error</html>"),
     ] {
         let fake = fake_chromium(cwd, "0", body);
@@ -633,8 +650,7 @@ fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
 fn case5_a_subnormal_time_constant_is_refused_at_its_line_and_column() {
     let t = tempfile::tempdir().unwrap();
     let cwd = t.path();
-    let shipped =
-        std::fs::read_to_string(root().join("data/imu/industrial-mems.toml")).unwrap();
+    let shipped = std::fs::read_to_string(root().join("data/imu/industrial-mems.toml")).unwrap();
     let text = if shipped.contains("bias_instability_tau_s") {
         shipped
             .lines()
@@ -767,7 +783,8 @@ fn case9_specification_errors_have_their_line_and_column() {
     assert!(msg.contains("gyro.bias_deg_h"), "{msg}");
 }
 
-const TWO_FACES: &str = "name = \"two\"\n[[step]]\nkind = \"static\"\nlabel = \"+z\"\nface = \"+z\"\n\
+const TWO_FACES: &str =
+    "name = \"two\"\n[[step]]\nkind = \"static\"\nlabel = \"+z\"\nface = \"+z\"\n\
                          [[step]]\nkind = \"static\"\nlabel = \"-z\"\nface = \"-z\"\n";
 
 /// A recording of the two faces in two triad files (10 Hz, 240 s);
@@ -808,7 +825,12 @@ fn case7_split_triad_files_on_different_time_scales_are_refused() {
     let (code, err) = run(strapcal(t.path()).args(["inspect", "."]));
     assert_eq!(code, 2, "{err}");
     assert_eq!(err.lines().count(), 1, "{err}");
-    for want in ["accel.csv", "gyro.csv", "milliseconds against seconds", "% of the gyro's 2400 rows"] {
+    for want in [
+        "accel.csv",
+        "gyro.csv",
+        "milliseconds against seconds",
+        "% of the gyro's 2400 rows",
+    ] {
         assert!(err.contains(want), "{want}: {err}");
     }
 }
@@ -859,8 +881,14 @@ fn case9_errors_name_their_place_and_cap_echoed_text() {
     let d = t.path();
     let q = |extra: &[&str]| {
         let mut c = strapcal(d);
-        c.args(["qualify", "--imu", "industrial-mems", "--latitude-deg", "50"])
-            .args(extra);
+        c.args([
+            "qualify",
+            "--imu",
+            "industrial-mems",
+            "--latitude-deg",
+            "50",
+        ])
+        .args(extra);
         run(&mut c)
     };
     let (code, err) = q(&["--procedure", "tumble-24", "--target-arcmin", "4.9e-324"]);
@@ -879,9 +907,15 @@ fn case9_errors_name_their_place_and_cap_echoed_text() {
     let names: Vec<String> = (0..20_000).map(|k| format!("c{k}")).collect();
     let log = format!("{}\n{}\n", names.join(","), vec!["0"; 20_000].join(","));
     write(d, "wide.csv", &log);
-    let (code, err) = run(strapcal(d).args(["allan", "wide.csv", "--rate-hz", "100", "--columns", "gx"]));
+    let (code, err) =
+        run(strapcal(d).args(["allan", "wide.csv", "--rate-hz", "100", "--columns", "gx"]));
     assert_eq!(code, 2, "{err}");
-    assert!(err.len() < 1000, "{} bytes: {}", err.len(), &err[..300.min(err.len())]);
+    assert!(
+        err.len() < 1000,
+        "{} bytes: {}",
+        err.len(),
+        &err[..300.min(err.len())]
+    );
     assert_eq!(
         strapcal::error::echo(&"x".repeat(1000)),
         format!("{}… (800 more characters)", "x".repeat(200))
@@ -893,19 +927,34 @@ fn case9_errors_name_their_place_and_cap_echoed_text() {
 #[test]
 fn case10_the_free_fixture_honours_max_iters() {
     let t = tempfile::tempdir().unwrap();
-    let ds = root().join("data/sim/industrial-mems/tumble-24");
-    let (code, err) = run(strapcal(t.path())
-        .arg("calibrate")
-        .arg(&ds)
-        .args(["--fixture", "free", "--max-iters", "1"]));
+    // A hand-held session: 18 random attitudes, the free fixture's design.
+    let (code, err) = run(strapcal(t.path()).args([
+        "simulate",
+        "--imu",
+        "industrial-mems",
+        "--procedure",
+        "free-positions",
+        "--positions",
+        "18",
+        "--latitude-deg",
+        "50",
+        "--rate-hz",
+        "50",
+        "--dwell-s",
+        "5",
+        "--seed",
+        "3",
+        "--out",
+        "hh",
+    ]));
+    assert_eq!(code, 0, "{err}");
+    let (code, err) = run(strapcal(t.path()).args(["calibrate", "hh", "--fixture", "free"]));
+    assert_eq!(code, 0, "{err}");
+    let (code, err) =
+        run(strapcal(t.path()).args(["calibrate", "hh", "--fixture", "free", "--max-iters", "1"]));
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--max-iters"), "{err}");
     assert!(err.contains("within 1 iterations"), "{err}");
-    let (code, err) = run(strapcal(t.path())
-        .arg("calibrate")
-        .arg(&ds)
-        .args(["--fixture", "free"]));
-    assert_eq!(code, 0, "{err}");
 }
 
 /// Case 11: an allocation failure (under `ulimit -v`) is one line and exit
@@ -980,7 +1029,10 @@ fn case4_no_dns_query_while_chromium_prints() {
         .env("STRAPCAL_CHROMIUM", &wrapper));
     assert_eq!(code, 0, "{err}");
     let text = std::fs::read_to_string(&trace).expect("strace wrote no trace");
-    assert!(text.lines().count() > 10, "the trace is too short to be Chromium's");
+    assert!(
+        text.lines().count() > 10,
+        "the trace is too short to be Chromium's"
+    );
     let dns: Vec<&str> = text
         .lines()
         .filter(|l| l.contains("htons(53)") || l.contains("\\6google") || l.contains("googleapis"))

@@ -1315,7 +1315,10 @@ fn resolve(
     let (loc, known) = match header {
         Some(h) => (
             Location::file(path).line(h.line).with_field(k),
-            format!("expected a name in the header ({})", crate::error::echo(&h.names.join(", "))),
+            format!(
+                "expected a name in the header ({})",
+                crate::error::echo(&h.names.join(", "))
+            ),
         ),
         None => (
             Location::file(path).with_field(k),

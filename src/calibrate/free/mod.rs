@@ -633,7 +633,13 @@ pub fn fit_subset(
     weighting: Weighting,
     fitted: [bool; N_PARAMS],
 ) -> Result<FreeAccelCalibration> {
-    fit_subset_within(positions, gravity_m_s2, weighting, fitted, LmOptions::default().max_iters)
+    fit_subset_within(
+        positions,
+        gravity_m_s2,
+        weighting,
+        fitted,
+        LmOptions::default().max_iters,
+    )
 }
 
 /// [`fit_subset`] with at most `max_iters` solver iterations per fit
