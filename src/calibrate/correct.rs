@@ -114,6 +114,11 @@ pub fn corrected_dataset(
         format_version: crate::dataset::manifest::FORMAT_VERSION,
         imu: format!("{} (corrected)", m.imu),
         imu_grade: m.imu_grade.clone(),
+        tolerances: m.tolerances.clone(),
+        serial: m.serial.clone(),
+        model: m.model.clone(),
+        lot: m.lot.clone(),
+        conditions: m.conditions.clone(),
         site: SiteSpec {
             name: m.site.name.clone(),
             latitude: ds
@@ -159,6 +164,7 @@ pub fn corrected_dataset(
             file: Some("averages.csv".into()),
             segmentation: None,
         },
+        detect: None,
         steps: Vec::new(),
     };
     // One comment line whatever the paths hold (escaped).

@@ -72,6 +72,11 @@ pub struct Args {
     /// others.
     #[arg(long)]
     pub holdout: bool,
+    /// Record the run in the records database (--db or STRAPCAL_DB; table fixture).
+    #[arg(long)]
+    pub record: bool,
+    #[command(flatten)]
+    pub db: args::DbArgs,
 }
 
 /// Run `strapcal calibrate`.
@@ -105,6 +110,12 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         ensure_not_input(out, &inputs, "out")?;
     }
     use args::FixtureArg;
+    if a.record && a.fixture != FixtureArg::Table {
+        return Err(strapcal::error::Error::input(
+            strapcal::error::Location::argument("record"),
+            "--record records table-fixture calibrations (--fixture table) in this version",
+        ));
+    }
     if a.fixture == FixtureArg::Table && a.holdout {
         return Err(strapcal::error::Error::input(
             strapcal::error::Location::argument("holdout"),
@@ -149,10 +160,15 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     let need_known = mopts.latitude == LatitudeMode::Known && ds.gyro_present;
     args::require_site_latitude(&ds, a.latitude_deg.is_some(), need_known)?;
     let site = site_for(&ds, a.latitude_deg, need_known)?;
+    let grade = crate::cli::output::declared_grade(&ds, a.checks.grade);
     let opts = CalibrationOptions {
         model: mopts,
         max_iters: a.max_iters,
         gyro_absent: !ds.gyro_present,
+        tolerances: strapcal::calibrate::determined::Tolerances::with_spec(
+            grade,
+            ds.manifest.tolerances.as_ref(),
+        ),
         ..CalibrationOptions::default()
     };
     let cal = calibrate(&ds.procedure, site, &ds.averages(), &opts)
@@ -205,18 +221,38 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     let file =
         CalibrationFile::from_result(&cal, &ds.manifest.imu, &ds.procedure.name, &ds.fingerprint);
     let json = file.to_json()?;
+    let unit_doc = || {
+        CalibrateDoc::new(file.clone(), &cal, warnings.clone())
+            .with_misfit(misfit.clone())
+            .with_unit(&ds.manifest)
+    };
+    if a.record {
+        let key = strapcal::records::batch::unit_key(&strapcal::records::batch::UnitOptions {
+            model: mopts,
+            latitude_deg: a.latitude_deg,
+            max_iters: a.max_iters,
+            strict: a.checks.strict,
+        });
+        let r = strapcal::records::record_calibration(
+            &a.db.target()?,
+            &unit_doc(),
+            &ds.manifest,
+            key,
+            crate::cli::output::command_line(),
+        )?;
+        eprintln!("{}", args::recorded_line(r));
+    }
     if let Some(out) = &a.out {
         write_atomic(out, json.as_bytes(), "out")?;
     }
     if a.json {
-        let mut doc = CalibrateDoc::new(file, &cal, warnings).with_misfit(misfit);
+        let mut doc = unit_doc();
         doc.fixture_choice = choice;
         print!("{}", to_json(&doc)?);
     } else {
         if let Some(c) = &choice {
             println!("fixture       {} (auto: {})", c.chosen, c.reason);
         }
-        let grade = crate::cli::output::declared_grade(&ds, a.checks.grade);
         print!(
             "{}",
             table(&cal, &ds, None, display_units(&cal, grade, a.units))
@@ -353,8 +389,14 @@ pub(crate) fn table(
                 "{:<26} {:>16} {:>14}  {}",
                 p.name,
                 fmt_sig(p.value * k),
-                p.sigma.map_or("—".into(), |v| fmt_sig(v * k)),
+                p.sigma.map_or("—".into(), |v| fmt_sigma(v * k)),
                 unit
+            );
+        } else if !p.determined {
+            let _ = writeln!(
+                s,
+                "{:<26} {:>31}  (held at prior 0, not applied)",
+                p.name, "NOT DETERMINED"
             );
         } else if p.held_at_prior {
             let _ = writeln!(
@@ -444,6 +486,11 @@ pub(crate) fn misfit_table(m: &Misfit) -> String {
         let _ = writeln!(s, "  {w}");
     }
     s
+}
+
+/// A σ: [`fmt_sig`] without the sign (a standard deviation has none).
+pub(crate) fn fmt_sigma(v: f64) -> String {
+    fmt_sig(v.abs()).trim_start_matches('+').to_string()
 }
 
 pub(crate) fn fmt_sig(v: f64) -> String {

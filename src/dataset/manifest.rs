@@ -28,6 +28,11 @@
 //! # path = "my-procedure.toml"
 //! # up = "+y"                # optional: re-orient a one-face procedure
 //!
+//! # serial = "SN-0042"       # optional identity (top level, before the tables):
+//! # model = "ADIS16405"      # serial, model, lot
+//! # [conditions]             # optional: date (RFC 3339), temperature_c,
+//! # date = "2024-03-01T09:30:00Z"  # operator, station
+//!
 //! [gyro]
 //! output = "rate"            # rate | increment
 //! unit = "deg/h"             # rate: deg/h, deg/s, rad/s; increment: rad, deg, arcsec
@@ -52,6 +57,10 @@
 //! # segmentation = "explicit" # continuous: explicit | auto | column
 //! # label_column = "part"    # column: the text column naming each row's step
 //!
+//! # [detect]                 # automatic segmentation only (docs/dataset.md)
+//! # min_dwell_s = 1.0        # shortest hold kept, s (default 1 free positions, 2 table)
+//! # init_rest_s = 50.0       # the log starts at rest this long: threshold from its noise
+//!
 //! [[step]]
 //! label = "+y 000"           # must match the procedure's step labels
 //! file = "steps/y000.csv"    # per-step
@@ -66,6 +75,64 @@ use std::path::Path;
 
 /// The newest manifest format this build understands.
 pub const FORMAT_VERSION: u32 = 1;
+
+/// `[tolerances]`: an IMU's datasheet tolerances (largest error of an
+/// uncalibrated part), each optional; the grade's value where absent.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TolerancesSpec {
+    /// Gyro zero-rate output (turn-on bias), °/s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gyro_bias_deg_s: Option<f64>,
+    /// Gyro scale-factor error, %.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gyro_scale_percent: Option<f64>,
+    /// Gyro cross-axis sensitivity or misalignment, %.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gyro_cross_axis_percent: Option<f64>,
+    /// Gyro g-sensitivity, (°/s)/g.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gyro_g_sensitivity_deg_s_per_g: Option<f64>,
+    /// Accelerometer zero-g offset, mg.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub accel_bias_mg: Option<f64>,
+    /// Accelerometer scale-factor error, %.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub accel_scale_percent: Option<f64>,
+    /// Accelerometer cross-axis sensitivity or misalignment, %.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub accel_cross_axis_percent: Option<f64>,
+}
+
+impl TolerancesSpec {
+    /// `Err` with the field's name and the reason when a declared value is
+    /// not finite and positive.
+    pub fn validate(&self) -> std::result::Result<(), (&'static str, String)> {
+        let fields = [
+            ("gyro_bias_deg_s", self.gyro_bias_deg_s),
+            ("gyro_scale_percent", self.gyro_scale_percent),
+            ("gyro_cross_axis_percent", self.gyro_cross_axis_percent),
+            (
+                "gyro_g_sensitivity_deg_s_per_g",
+                self.gyro_g_sensitivity_deg_s_per_g,
+            ),
+            ("accel_bias_mg", self.accel_bias_mg),
+            ("accel_scale_percent", self.accel_scale_percent),
+            ("accel_cross_axis_percent", self.accel_cross_axis_percent),
+        ];
+        for (name, v) in fields {
+            if let Some(v) = v {
+                if !(v.is_finite() && v > 0.0 && v < 1e6) {
+                    return Err((
+                        name,
+                        format!("expected a positive finite tolerance, got {v}"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
 
 /// A dataset manifest.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -82,6 +149,25 @@ pub struct Manifest {
     /// 10 % of gravity for the accelerometer.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub imu_grade: Option<String>,
+    /// This IMU's own tolerances (its datasheet's), overriding the grade's
+    /// table in the magnitude checks and the determined-ness rule
+    /// (`docs/calibration.md`, "Determined means determined").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tolerances: Option<TolerancesSpec>,
+    /// The unit's serial number (optional; the key of its history in the
+    /// records database, [`crate::dataset::conditions`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub serial: Option<String>,
+    /// The unit's model or part number (optional).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model: Option<String>,
+    /// The production or qualification lot (optional).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lot: Option<String>,
+    /// When, by whom, on which station and at which temperature the data
+    /// were taken (optional).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub conditions: Option<crate::dataset::conditions::Conditions>,
     /// Where the recording was made.
     pub site: SiteSpec,
     /// The procedure run on the table.
@@ -92,10 +178,33 @@ pub struct Manifest {
     pub accel: ChannelSpec,
     /// Sample layout.
     pub samples: SamplesSpec,
+    /// Static-interval detector settings (`[detect]`; automatic
+    /// segmentation only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detect: Option<DetectSpec>,
     /// Where each step's samples are (may be empty for `auto` segmentation
     /// and for `averages`).
     #[serde(default, rename = "step")]
     pub steps: Vec<StepSpec>,
+}
+
+/// The `[detect]` table: what the static-interval detector
+/// ([`crate::dataset::detect`]) may assume about the recording.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DetectSpec {
+    /// Shortest static hold kept, s (default
+    /// [`crate::dataset::detect::FREE_MIN_DWELL_S`] for free positions,
+    /// [`crate::dataset::detect::TABLE_MIN_DWELL_S`] for a table
+    /// procedure).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_dwell_s: Option<f64>,
+    /// The log starts with the IMU at rest for this long, s: the quiet
+    /// threshold is taken from the noise of that interval (Tedaldi, Pretto
+    /// & Menegatti 2014, §IV-A, "initialization period") instead of a
+    /// quantile over the whole log.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_rest_s: Option<f64>,
 }
 
 /// The site.

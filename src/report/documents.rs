@@ -104,6 +104,10 @@ pub struct CalibrateDoc {
     /// otherwise).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fixture_choice: Option<FixtureChoice>,
+    /// The unit's identity and conditions from the manifest (`serial`,
+    /// `model`, `lot`, `conditions`; omitted when it declares none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub unit: Option<crate::dataset::conditions::UnitIdentity>,
 }
 
 /// What `calibrate --fixture auto` chose.
@@ -242,6 +246,15 @@ pub struct DisplayParam {
     pub sigma: Option<f64>,
     /// Determined individually by the procedure.
     pub observable: bool,
+    /// `false` when the procedure could separate it but the session's
+    /// data did not pin it down (held at 0, not applied); written only
+    /// when `false`.
+    #[serde(skip_serializing_if = "is_true")]
+    pub determined: bool,
+}
+
+fn is_true(b: &bool) -> bool {
+    *b
 }
 
 impl CalibrateDoc {
@@ -261,6 +274,7 @@ impl CalibrateDoc {
                     value: p.observable.then_some(p.display_value),
                     sigma: p.display_sigma,
                     observable: p.observable,
+                    determined: p.determined,
                 })
                 .collect(),
             correlation_names: cal.observability.correlation_names.clone(),
@@ -269,7 +283,14 @@ impl CalibrateDoc {
             max_residual_step: cal.statistics.max_residual_step.clone(),
             misfit: None,
             fixture_choice: None,
+            unit: None,
         }
+    }
+
+    /// With the identity and conditions the session's manifest declares.
+    pub fn with_unit(mut self, manifest: &crate::dataset::manifest::Manifest) -> Self {
+        self.unit = crate::dataset::conditions::UnitIdentity::of(manifest);
+        self
     }
 
     /// With the misfit check.

@@ -133,8 +133,10 @@ fn display_of(name: &str, unit: &str) -> (&'static str, f64) {
     }
 }
 
-fn status(observable: bool, held: bool) -> &'static str {
-    if observable {
+fn status(observable: bool, held: bool, determined: bool) -> &'static str {
+    if !determined {
+        "NOT DETERMINED: held at prior 0, not applied"
+    } else if observable {
         "observable"
     } else if held {
         "not observable: held at prior 0"
@@ -296,6 +298,27 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
                 .unwrap_or_else(|| "not recorded in the inputs".into()),
         ),
     ];
+    if let Some(u) = &p.unit {
+        for (name, v) in [("Serial", &u.serial), ("Model", &u.model), ("Lot", &u.lot)] {
+            if let Some(v) = v {
+                k.push(kv(name, v.clone()));
+            }
+        }
+        if let Some(c) = &u.conditions {
+            if let Some(d) = &c.date {
+                k.push(kv("Data taken", d.as_str().to_string()));
+            }
+            if let Some(t) = c.temperature_c {
+                k.push(kv("Temperature", format!("{t} °C")));
+            }
+            if let Some(o) = &c.operator {
+                k.push(kv("Operator", o.clone()));
+            }
+            if let Some(s) = &c.station {
+                k.push(kv("Station", s.clone()));
+            }
+        }
+    }
     if let Some(f) = &p.calibration_file {
         k.push(kv(
             "Calibration file",
@@ -478,17 +501,15 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
                     .parameters_display
                     .iter()
                     .map(|q| {
-                        let held = f
-                            .parameters
-                            .iter()
-                            .find(|fp| fp.name == q.name)
-                            .is_some_and(|fp| fp.held_at_prior);
+                        let fp = f.parameters.iter().find(|fp| fp.name == q.name);
+                        let held = fp.is_some_and(|fp| fp.held_at_prior);
+                        let determined = fp.is_none_or(|fp| fp.determined);
                         vec![
                             q.name.clone(),
                             sig(q.value),
                             sig(q.sigma),
                             q.unit.clone(),
-                            status(q.observable, held).into(),
+                            status(q.observable, held, determined).into(),
                         ]
                     })
                     .collect(),
@@ -502,7 +523,7 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
                             sig(q.observable.then_some(q.value * k)),
                             sig(q.sigma.map(|s| s * k)),
                             u.into(),
-                            status(q.observable, q.held_at_prior).into(),
+                            status(q.observable, q.held_at_prior, q.determined).into(),
                         ]
                     })
                     .collect(),
