@@ -71,19 +71,6 @@ pub fn averages_csv(rows: &[&StepAverage]) -> Result<String> {
     Ok(csv)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn labels_that_do_not_survive_are_refused() {
-        for bad in ["#up", " down ", "a,b", "q\"", "x\ny", ""] {
-            assert!(check_label(bad).is_err(), "{bad:?}");
-        }
-        assert!(check_label("+x 030").is_ok());
-    }
-}
-
 /// The first line of every `dataset.toml` that `strapcal apply` writes:
 /// the stamp by which a later `apply --out` into the same folder knows the
 /// folder is strapcal's own output and may be replaced without `--force`.
@@ -123,4 +110,17 @@ pub fn is_replaceable_apply_output(dir: &std::path::Path) -> bool {
             Ok(n)
         })
         .is_ok_and(|n| &head[..n] == stamp)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn labels_that_do_not_survive_are_refused() {
+        for bad in ["#up", " down ", "a,b", "q\"", "x\ny", ""] {
+            assert!(check_label(bad).is_err(), "{bad:?}");
+        }
+        assert!(check_label("+x 030").is_ok());
+    }
 }
