@@ -56,6 +56,7 @@ pub(crate) fn run(
         holdout: a.holdout,
         latitude_rad,
         g_sensitivity: a.g_sensitivity,
+        max_iters: a.max_iters,
         tolerances: strapcal::calibrate::determined::Tolerances::with_spec(
             grade,
             ds.manifest.tolerances.as_ref(),

@@ -43,6 +43,7 @@ mod dataset_shipped;
 mod detect_real;
 mod fault_props;
 mod faults;
+mod faults_campaign2;
 mod first_contact;
 mod fit_recovery;
 mod formats_external;

@@ -94,6 +94,8 @@ pub struct FreeOptions {
     /// corrected by `G f` sample by sample with the calibrated
     /// accelerometer.
     pub g_sensitivity: bool,
+    /// Solver iterations allowed per fit (`calibrate --max-iters`).
+    pub max_iters: u64,
     /// Plausible ranges of the sensor terms at the declared grade
     /// ([`crate::calibrate::determined`]): a gyro scale or misalignment term
     /// whose σ exceeds the limit is held at 0 and the gyro refitted without
@@ -110,6 +112,7 @@ impl Default for FreeOptions {
             holdout: false,
             latitude_rad: None,
             g_sensitivity: false,
+            max_iters: crate::solver::lm::LmOptions::default().max_iters,
             tolerances: crate::calibrate::determined::Tolerances::default(),
         }
     }
@@ -668,7 +671,7 @@ fn fit_all(
     };
     let train: Vec<FreePosition> = train_idx.iter().map(|&i| all_acc[i]).collect();
     let fitted = super::fitted_for(train.len());
-    let accel = super::fit_subset(&train, g, opts.weighting, fitted)?;
+    let accel = super::fit_subset_within(&train, g, opts.weighting, fitted, opts.max_iters)?;
     let mut warnings = accel.warnings.clone();
     if !fitted.iter().all(|&f| f) {
         warnings.push(format!(
@@ -862,7 +865,7 @@ fn fit_all(
             if gyro_mask.iter().all(|&f| !f) || (data.motions.is_empty() && data.turns.is_empty()) {
                 return Ok(None);
             }
-            gyro::fit(data, gyro_mask).map(Some)
+            gyro::fit_within(data, gyro_mask, opts.max_iters).map(Some)
         };
         let mut first = fit_mask(&data);
         // Re-gate with the calibrated gyro and refit while the set of
