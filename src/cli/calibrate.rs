@@ -122,6 +122,17 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             "--holdout checks a free-fixture calibration: use it with --fixture free or auto",
         ));
     }
+    if a.fixture == FixtureArg::Table {
+        if let Some(ds) = sessions.iter().find(|d| !d.procedure.declares_faces()) {
+            return Err(strapcal::error::Error::input(
+                strapcal::error::Location::file(&ds.manifest_path).with_field("procedure"),
+                format!(
+                    "procedure '{}' has free positions without declared faces: the table fixture needs a face per step; calibrate such a session with --fixture free (or --fixture auto)",
+                    ds.procedure.name
+                ),
+            ));
+        }
+    }
     if a.fixture != FixtureArg::Table && sessions.len() > 1 {
         return Err(strapcal::error::Error::input(
             strapcal::error::Location::argument("fixture"),

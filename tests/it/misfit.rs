@@ -163,6 +163,21 @@ fn one_step_out_of_line_is_named_an_outlier() {
         out.push('\n');
     }
     std::fs::write(&f, out).unwrap();
+    // A tumble without rotations leaves this industrial gyro's scale and
+    // misalignment undetermined (σ ≈ 4 % against the 1 % limit), and held
+    // gyro terms raise every step's gyro residual, hence the median over
+    // the steps the outlier rule divides by (it mixes the groups). This
+    // test is about the accelerometer step, so the manifest declares
+    // datasheet tolerances wide enough for the gyro terms to be fitted as
+    // before (`[tolerances]`, docs/calibration.md).
+    let m = s.join("dataset.toml");
+    let mut text = std::fs::read_to_string(&m).unwrap();
+    text = text.replacen(
+        "[site]",
+        "[tolerances]\ngyro_scale_percent = 50\ngyro_cross_axis_percent = 50\n\n[site]",
+        1,
+    );
+    std::fs::write(&m, text).unwrap();
     let (code, json, err) = calibrate(&s, &["--json"]);
     assert_eq!(code, 0, "{err}");
     let doc: Value = serde_json::from_str(&json).unwrap();
