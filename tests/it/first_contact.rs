@@ -119,8 +119,8 @@ fn consumer_six_position_holds_the_gyro_scale() {
         })
         .collect();
     for (r, c) in raw.averages().iter().zip(corrected.averages()) {
-        for i in 0..3 {
-            let want = r.omega_rad_s[i] - bias[i];
+        for (i, b) in bias.iter().enumerate() {
+            let want = r.omega_rad_s[i] - b;
             let got = c.omega_rad_s[i];
             // The averages CSV carries 13 significant digits.
             assert!(

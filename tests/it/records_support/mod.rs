@@ -3,7 +3,6 @@
 //! `STRAPCAL_TEST_POSTGRES_URL`, skipped with a notice when it is not set
 //! and a failure when `STRAPCAL_REQUIRE_POSTGRES=1`), simulated lots, and
 //! running the binary.
-#![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
