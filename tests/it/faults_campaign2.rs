@@ -959,7 +959,9 @@ fn case10_the_free_fixture_honours_max_iters() {
 
 /// Case 11: an allocation failure (under `ulimit -v`) is one line and exit
 /// 1, not an abort (exit 134) with a backtrace. The log (3 million rows,
-/// a 130 KB gzip) needs far more than the 100 MB allowed.
+/// a 130 KB gzip) needs more than the 50 MB allowed: the bounded Allan
+/// store keeps up to 48 MiB of running sums in memory before it spills
+/// (docs/allan.md), beside the reader's buffers.
 #[test]
 fn case11_an_allocation_failure_is_one_line_and_exit_1() {
     let t = tempfile::tempdir().unwrap();
@@ -978,7 +980,7 @@ fn case11_an_allocation_failure_is_one_line_and_exit_1() {
     let out = Command::new("sh")
         .arg("-c")
         .arg(format!(
-            "ulimit -v 100000 && exec '{}' --quiet allan '{}' --rate-hz 100",
+            "ulimit -v 50000 && exec '{}' --quiet allan '{}' --rate-hz 100",
             bin().display(),
             path.display()
         ))

@@ -315,7 +315,7 @@ fn peak_rss_in_fresh_process(rows: usize) -> i64 {
     let out = std::process::Command::new(std::env::current_exe().unwrap())
         .args([
             "--exact",
-            "peak_rss_helper",
+            "perf_allan_bounded::peak_rss_helper",
             "--nocapture",
             "--test-threads=1",
         ])

@@ -233,7 +233,9 @@ fn imutk_xsens_through_the_binary_inspects_and_refuses_the_table_fit() {
     let err = String::from_utf8(out.stderr).unwrap();
     let last = err.lines().last().unwrap();
     assert!(
-        last.contains("dataset.toml") && last.contains("the table fixture needs declared faces"),
+        last.contains("dataset.toml")
+            && last.contains("the table fixture needs a face per step")
+            && last.contains("--fixture free"),
         "{err}"
     );
     assert!(out.stdout.is_empty());

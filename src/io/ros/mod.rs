@@ -156,6 +156,12 @@ impl RosError {
 /// An unreadable file; a folder without exactly one storage file.
 pub fn detect(path: &Path) -> Result<Option<(RosFormat, PathBuf)>> {
     let file = storage_file(path)?;
+    // A ROS recording is a regular file (or a bag folder's): a pipe, FIFO
+    // or device is never one, and reading its first bytes here would take
+    // them from the reader that follows.
+    if !std::fs::metadata(&file).is_ok_and(|m| m.is_file()) {
+        return Ok(None);
+    }
     let mut head = [0u8; 16];
     let n = {
         use std::io::Read;
