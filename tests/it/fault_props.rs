@@ -98,7 +98,11 @@ fn has_non_finite(text: &str) -> bool {
     let word = |i: usize, n: usize| {
         let before = i == 0 || !b[i - 1].is_ascii_alphabetic();
         let after = i + n >= b.len() || !b[i + n].is_ascii_alphabetic();
-        let quoted = i > 0 && b[i - 1] == b'"' && i + n < b.len() && b[i + n] == b'"';
+        // A quoted string that is the user's own token: `"inf"`, `"-inf"`,
+        // `"+inf"`.
+        let open = |j: usize| j > 0 && b[j - 1] == b'"';
+        let signed = i > 0 && matches!(b[i - 1], b'-' | b'+') && open(i - 1);
+        let quoted = (open(i) || signed) && i + n < b.len() && b[i + n] == b'"';
         before && after && !quoted
     };
     (0..b.len()).any(|i| {
@@ -261,5 +265,22 @@ fn simulate_size_and_signals() {
             .map(|e| e.file_name())
             .collect();
         assert!(left.is_empty(), "left behind: {left:?}");
+    }
+}
+
+#[test]
+fn the_non_finite_check_spares_the_users_own_quoted_token() {
+    // Seen in CI: a manifest whose `imu` is the string "-inf" was taken
+    // for a printed number.
+    for quoted in [
+        "\"imu\": \"inf\"",
+        "\"imu\": \"-inf\"",
+        "\"imu\": \"+inf\"",
+        "info",
+    ] {
+        assert!(!has_non_finite(quoted), "{quoted}");
+    }
+    for bare in ["\"x\": inf", "-inf", "NaN", "\"x\": -inf,", "1 inf'"] {
+        assert!(has_non_finite(bare), "{bare}");
     }
 }
