@@ -474,3 +474,28 @@ impl AllanDoc {
         ))
     }
 }
+
+/// A noise model named as the commands' `--imu` takes it: a shipped preset,
+/// a preset or instance file (TOML or JSON), or `strapcal allan --json`
+/// output ([`AllanDoc::noise_model`], whose notes are returned). Returns
+/// the source's name (`allan:PATH` for an Allan document), the model and
+/// the notes.
+///
+/// # Errors
+/// An unknown preset or unreadable file; an Allan document without the
+/// terms a model needs.
+pub fn noise_model_named(name: &str) -> Result<(String, NoiseModel, Vec<String>)> {
+    use crate::sensor::imu::{resolve_imu, ImuSource};
+    let path = Path::new(name);
+    let allan = crate::io::open::read_text(path)
+        .ok()
+        .filter(|t| AllanDoc::is_allan_json(t));
+    if let Some(t) = allan {
+        let (m, notes) = AllanDoc::from_json_str(&t, path)?.noise_model(path)?;
+        return Ok((format!("allan:{name}"), m, notes));
+    }
+    Ok(match resolve_imu(name, Path::new("."))? {
+        ImuSource::Preset(p) => (p.name.clone(), p.noise(), Vec::new()),
+        ImuSource::Instance(i) => (i.name.clone(), i.noise.clone(), Vec::new()),
+    })
+}

@@ -31,6 +31,7 @@ use crate::geo::earth::{Site, EARTH_RATE_RAD_S};
 use crate::geo::units::RAD_PER_ARCMIN;
 use crate::latitude::estimate::{estimate, sensitivity, Estimator, Gravity, LatitudeOptions};
 use crate::sensor::average::StepAverage;
+use crate::sensor::drift::BiasDrift;
 use crate::sensor::errors::SensorErrors;
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
@@ -77,6 +78,12 @@ pub struct SweepPosition {
     /// Calibration part of `sigma_after_arcmin` (`√(J Σ_cal Jᵀ)ᵢᵢ`),
     /// arc-minutes; `None` when the calibration has no covariance.
     pub sigma_after_calibration_arcmin: Option<f64>,
+    /// Bias-drift part of `sigma_after_arcmin` (`√(J_b D J_bᵀ)ᵢᵢ`, the
+    /// biases' change since the calibration session,
+    /// [`crate::sensor::drift`]), arc-minutes; absent when no noise model
+    /// was given.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sigma_after_drift_arcmin: Option<f64>,
 }
 
 /// The two parts of a harmonic's σ (each alone; the harmonic's σ are their
@@ -95,6 +102,16 @@ pub struct HarmonicSigmaParts {
     pub phase_noise_deg: f64,
     /// Calibration part of the phase's σ, degrees (at most 180°).
     pub phase_calibration_deg: f64,
+    /// Bias-drift part of the mean's σ, arc-minutes (absent without a
+    /// noise model).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mean_drift_arcmin: Option<f64>,
+    /// Bias-drift part of the amplitude's σ, arc-minutes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub amplitude_drift_arcmin: Option<f64>,
+    /// Bias-drift part of the phase's σ, degrees (at most 180°).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub phase_drift_deg: Option<f64>,
 }
 
 /// First-harmonic fit of an error curve.
@@ -212,6 +229,13 @@ pub struct SweepReport {
     pub after: AfterKind,
     /// What the after curve's σ include.
     pub after_sigma: AfterSigma,
+    /// The biases' drift since the calibration session that the after
+    /// curve's σ include (absent: no noise model given, nothing included).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bias_drift: Option<BiasDrift>,
+    /// RMS of the points' drift σ after calibration, arc-minutes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub drift_sigma_rms_arcmin: Option<f64>,
 }
 
 /// Latitude options of the sweep: the chosen estimator, the site's gravity.
@@ -442,18 +466,24 @@ fn implied_first_order(
     })
 }
 
-/// The harmonic from a fit, with an optional calibration part of the
-/// covariance of `(m, a, b)` and the implied errors.
-fn harmonic_of(fit: &HarmonicFit, cov_cal: Option<&DMatrix<f64>>, implied: Implied) -> Harmonic {
+/// The harmonic from a fit, with optional calibration and bias-drift parts
+/// of the covariance of `(m, a, b)` and the implied errors.
+fn harmonic_of(
+    fit: &HarmonicFit,
+    cov_cal: Option<&DMatrix<f64>>,
+    cov_drift: Option<&DMatrix<f64>>,
+    implied: Implied,
+) -> Harmonic {
     let x = &fit.x;
-    let total = match cov_cal {
-        Some(c) => &fit.cov_noise + c,
-        None => fit.cov_noise.clone(),
-    };
+    let mut total = fit.cov_noise.clone();
+    for c in [cov_cal, cov_drift].into_iter().flatten() {
+        total += c;
+    }
     let (sm, sa, sp) = harmonic_sigmas(&total, x);
-    let sigma_parts = cov_cal.map(|c| {
+    let sigma_parts = (cov_cal.is_some() || cov_drift.is_some()).then(|| {
         let (nm, na, np) = harmonic_sigmas(&fit.cov_noise, x);
-        let (cm, ca, cp) = harmonic_sigmas(c, x);
+        let (cm, ca, cp) = cov_cal.map_or((0.0, 0.0, 0.0), |c| harmonic_sigmas(c, x));
+        let drift = cov_drift.map(|c| harmonic_sigmas(c, x));
         HarmonicSigmaParts {
             mean_noise_arcmin: nm / RAD_PER_ARCMIN,
             mean_calibration_arcmin: cm / RAD_PER_ARCMIN,
@@ -461,6 +491,9 @@ fn harmonic_of(fit: &HarmonicFit, cov_cal: Option<&DMatrix<f64>>, implied: Impli
             amplitude_calibration_arcmin: ca / RAD_PER_ARCMIN,
             phase_noise_deg: np.to_degrees(),
             phase_calibration_deg: cp.to_degrees(),
+            mean_drift_arcmin: drift.map(|d| d.0 / RAD_PER_ARCMIN),
+            amplitude_drift_arcmin: drift.map(|d| d.1 / RAD_PER_ARCMIN),
+            phase_drift_deg: drift.map(|d| d.2.to_degrees()),
         }
     });
     Harmonic {
@@ -475,6 +508,64 @@ fn harmonic_of(fit: &HarmonicFit, cov_cal: Option<&DMatrix<f64>>, implied: Impli
         sigma_parts,
         implied,
     }
+}
+
+/// The biases' drift between a calibration session and this sweep from
+/// the IMU's noise model ([`crate::sensor::drift`]): the sweep's static
+/// time is the sum of its static positions' durations; a calibration file
+/// records neither its session's static time nor its date, so the
+/// calibration session is taken as long as this one and the time between
+/// them as unknown ([`crate::sensor::drift::BiasDriftBasis::SessionsOnly`]).
+///
+/// # Errors
+/// Those of [`static_positions`].
+pub fn drift_since_calibration(
+    noise: &crate::sensor::imu::NoiseModel,
+    procedure: &Procedure,
+    averages: &[StepAverage],
+) -> Result<BiasDrift> {
+    let static_s: f64 = static_positions(procedure, averages)?
+        .iter()
+        .map(|(_, a)| a.duration_s.max(0.0))
+        .sum();
+    Ok(BiasDrift::between(
+        noise,
+        &crate::sensor::drift::SessionPair {
+            first_s: static_s,
+            second_s: static_s,
+            gap_s: None,
+        },
+    ))
+}
+
+/// `J_b D J_bᵀ` over the positions (rad²): the latitude's sensitivity to
+/// the six biases at each corrected position times the drift's diagonal
+/// covariance ([`sweep_with_drift`]); `None` where the first-order model
+/// is undefined.
+fn drift_covariance(
+    pos: &[(&Step, &StepAverage)],
+    errors: &SensorErrors,
+    drift: &BiasDrift,
+    opts: &LatitudeOptions,
+) -> Option<DMatrix<f64>> {
+    let kinds: Vec<ParamKind> = (0..3)
+        .map(ParamKind::GyroBias)
+        .chain((0..3).map(ParamKind::AccelBias))
+        .collect();
+    let var = |k: &ParamKind| match k {
+        ParamKind::GyroBias(_) => drift.gyro_bias_sigma_rad_s.powi(2),
+        _ => drift.accel_bias_sigma_m_s2.powi(2),
+    };
+    let mut j = DMatrix::zeros(pos.len(), kinds.len());
+    for (i, (_, avg)) in pos.iter().enumerate() {
+        let row = latitude_jacobian(avg, errors, &kinds, opts).ok()?;
+        if !row.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        j.row_mut(i).copy_from(&row.transpose());
+    }
+    let d = DMatrix::from_diagonal(&DVector::from_iterator(kinds.len(), kinds.iter().map(var)));
+    Some(&j * d * j.transpose())
 }
 
 /// How the "after" curve is produced.
@@ -626,6 +717,30 @@ pub fn sweep(
     estimator: Estimator,
     after: After<'_>,
 ) -> Result<SweepReport> {
+    sweep_with_drift(procedure, site, averages, estimator, after, None)
+}
+
+/// [`sweep`] whose after curve's σ also include the biases' drift between
+/// the calibration session and this one ([`BiasDrift`], from the IMU's
+/// noise model): a common change of the gyro and accelerometer biases,
+/// per axis independent, `D = diag(σ_b,g², σ_b,a²)`, propagated like the
+/// calibration's covariance, `J_b D J_bᵀ` with `J_b` the latitude's
+/// first-order sensitivity to the six biases at each position (the same
+/// change at every position: exact for the sweep mean, which is what a
+/// session's bias drift moves; the drift within the session is left to
+/// the steps' SEMs). Only for a calibration from a file
+/// ([`After::Errors`]); ignored otherwise.
+///
+/// # Errors
+/// Those of [`sweep`].
+pub fn sweep_with_drift(
+    procedure: &Procedure,
+    site: &Site,
+    averages: &[StepAverage],
+    estimator: Estimator,
+    after: After<'_>,
+    drift: Option<&BiasDrift>,
+) -> Result<SweepReport> {
     let opts = latitude_options(site, estimator);
     let pos = static_positions(procedure, averages)?;
     if pos.len() < 2 {
@@ -686,6 +801,15 @@ pub fn sweep(
     let cov_cal_pos = lin
         .as_ref()
         .and_then(|l| l.cov.map(|c| &l.j * &c.matrix * l.j.transpose()));
+    // Positions' latitude covariance from the biases' drift, rad².
+    let drift = match &after {
+        After::Errors(..) => drift.filter(|d| !d.is_zero()),
+        _ => None,
+    };
+    let cov_drift_pos = match (&after, drift) {
+        (After::Errors(e, _, _), Some(d)) => drift_covariance(&pos, e, d, &opts),
+        _ => None,
+    };
     for (k, (step, avg)) in pos.iter().enumerate() {
         let (lat, sig) = position_latitude(avg, &opts)?;
         let heading = step.table_rad();
@@ -710,6 +834,11 @@ pub fn sweep(
             .map(|c| c[(k, k)])
             .filter(|v| v.is_finite())
             .map(|v| v.max(0.0).sqrt());
+        let sig_drift = cov_drift_pos
+            .as_ref()
+            .map(|c| c[(k, k)])
+            .filter(|v| v.is_finite())
+            .map(|v| v.max(0.0).sqrt());
         all_sigma &= sig.is_some();
         h.push(heading);
         e_b.push(err);
@@ -722,9 +851,14 @@ pub fn sweep(
             sigma_arcmin: sig.map(|s| s / RAD_PER_ARCMIN),
             latitude_after_deg: lat_a.map(f64::to_degrees),
             error_after_arcmin: err_a.map(|e| e / RAD_PER_ARCMIN),
-            sigma_after_arcmin: sig_a.map(|n| n.hypot(sig_cal.unwrap_or(0.0)) / RAD_PER_ARCMIN),
+            sigma_after_arcmin: sig_a.map(|n| {
+                n.hypot(sig_cal.unwrap_or(0.0))
+                    .hypot(sig_drift.unwrap_or(0.0))
+                    / RAD_PER_ARCMIN
+            }),
             sigma_after_noise_arcmin: sig_a.map(|n| n / RAD_PER_ARCMIN),
             sigma_after_calibration_arcmin: sig_a.and(sig_cal).map(|c| c / RAD_PER_ARCMIN),
+            sigma_after_drift_arcmin: sig_a.and(sig_drift).map(|c| c / RAD_PER_ARCMIN),
         });
     }
     let rms =
@@ -735,21 +869,26 @@ pub fn sweep(
             .as_ref()
             .and_then(|l| implied_first_order(&fit, l, site, estimator))
             .unwrap_or_else(|| implied_bias_only(&fit, site, estimator));
-        harmonic_of(&fit, None, implied)
+        harmonic_of(&fit, None, None, implied)
     });
     let harmonic_after = if e_a.is_empty() {
         None
     } else {
         fit_harmonic(&h, &e_a, all_sigma.then_some(s_a.as_slice())).map(|fit| {
             let cov_cal = cov_cal_pos.as_ref().map(|c| &fit.p * c * fit.p.transpose());
+            let cov_drift = cov_drift_pos
+                .as_ref()
+                .map(|c| &fit.p * c * fit.p.transpose());
             let implied = implied_bias_only(&fit, site, estimator);
-            harmonic_of(&fit, cov_cal.as_ref(), implied)
+            harmonic_of(&fit, cov_cal.as_ref(), cov_drift.as_ref(), implied)
         })
     };
-    let calibration_sigma_rms_arcmin = cov_cal_pos.as_ref().map(|c| {
+    let diag_rms = |c: &DMatrix<f64>| {
         let n = c.nrows().max(1) as f64;
         (c.diagonal().iter().map(|v| v.max(0.0)).sum::<f64>() / n).sqrt() / RAD_PER_ARCMIN
-    });
+    };
+    let calibration_sigma_rms_arcmin = cov_cal_pos.as_ref().map(diag_rms);
+    let drift_sigma_rms_arcmin = cov_drift_pos.as_ref().map(diag_rms);
     Ok(SweepReport {
         site_latitude_deg: site.latitude_rad.to_degrees(),
         estimator,
@@ -763,6 +902,8 @@ pub fn sweep(
         positions,
         after: kind,
         after_sigma,
+        bias_drift: drift.copied(),
+        drift_sigma_rms_arcmin: drift_sigma_rms_arcmin.filter(|v| v.is_finite()),
     })
 }
 

@@ -11,8 +11,8 @@ use strapcal::calibrate::file::CalibrationFile;
 use strapcal::calibrate::model::{LatitudeMode, ModelKind, ModelOptions};
 use strapcal::calibrate::session::site_for;
 use strapcal::calibrate::sweep::{
-    heading_sweep_steps, holdout_errors, sweep, After, AfterKind, AfterSigma, Harmonic,
-    ImpliedBasis, SweepReport,
+    drift_since_calibration, heading_sweep_steps, holdout_errors, sweep_with_drift, After,
+    AfterKind, AfterSigma, Harmonic, ImpliedBasis, SweepReport,
 };
 use strapcal::calibrate::uncertainty::SensorCovariance;
 use strapcal::calibrate::CalibrationOptions;
@@ -59,6 +59,12 @@ pub struct Args {
     /// Apply a calibration of another IMU without the warning.
     #[arg(long)]
     pub allow_other_imu: bool,
+    /// The IMU's noise model — a shipped preset, a preset or instance file,
+    /// or `strapcal allan --json` output — for the biases' drift since the
+    /// calibration session in the after curve's σ (bias instability, rate
+    /// random walk; docs/calibration.md). Without it the drift is left out.
+    #[arg(long, value_name = "IMU")]
+    pub imu: Option<String>,
 }
 
 /// Run `strapcal sweep`.
@@ -129,8 +135,28 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         }
         _ => After::None,
     };
-    let report = sweep(&procedure, &site, &averages, estimator, after)
-        .map_err(|e| e.in_file(&ds.manifest_path))?;
+    let drift = match (&a.imu, &after) {
+        (Some(name), After::Errors(..)) => {
+            let (_, noise, notes) = strapcal::allan::report::noise_model_named(name)?;
+            for n in notes {
+                eprintln!("strapcal: note: {n}");
+            }
+            Some(
+                drift_since_calibration(&noise, &procedure, &averages)
+                    .map_err(|e| e.in_file(&ds.manifest_path))?,
+            )
+        }
+        _ => None,
+    };
+    let report = sweep_with_drift(
+        &procedure,
+        &site,
+        &averages,
+        estimator,
+        after,
+        drift.as_ref(),
+    )
+    .map_err(|e| e.in_file(&ds.manifest_path))?;
     if let Some(p) = &a.plot {
         let name = if ds.manifest.site.name.is_empty() {
             format!("{:.4}°", site.latitude_rad.to_degrees())
@@ -272,6 +298,18 @@ fn table(
             let _ = writeln!(s, "after σ     noise only: the first-order latitude model is undefined at some position (a pole or implausible outputs), so the calibration's uncertainty is not propagated");
         }
         AfterSigma::None => {}
+    }
+    if let Some(d) = &r.bias_drift {
+        let _ = writeln!(
+            s,
+            "drift       the biases' change since the calibration session in the after σ: gyro {} °/h, accel {} mg per axis (1σ, from the noise model; {})",
+            fmt_num(d.gyro_bias_sigma_rad_s / strapcal::geo::units::RAD_S_PER_DEG_H, 4),
+            fmt_num(d.accel_bias_sigma_m_s2 / (1e-3 * strapcal::geo::units::STANDARD_GRAVITY_M_S2), 4),
+            match d.basis {
+                strapcal::sensor::drift::BiasDriftBasis::DeclaredDates => "time between the sessions from the manifests' dates".to_string(),
+                strapcal::sensor::drift::BiasDriftBasis::SessionsOnly => "time between the sessions unknown: bias instability at its full spread, rate random walk over the sessions only".to_string(),
+            }
+        );
     }
     let _ = writeln!(s);
     let _ = writeln!(

@@ -5,6 +5,7 @@
 //! Body frame = accelerometer axes; SI inside (rad/s, m/s², s).
 
 pub mod average;
+pub mod drift;
 pub mod errors;
 pub mod imu;
 pub mod limits;

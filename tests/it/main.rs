@@ -41,6 +41,7 @@ mod dataset_props;
 mod dataset_readers;
 mod dataset_shipped;
 mod detect_real;
+mod edge_sigma;
 mod fault_props;
 mod faults;
 mod faults_campaign2;

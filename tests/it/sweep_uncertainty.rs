@@ -11,7 +11,8 @@ use strapcal::calibrate::correct::corrected;
 use strapcal::calibrate::file::CalibrationFile;
 use strapcal::calibrate::model::{ModelKind, ModelOptions};
 use strapcal::calibrate::sweep::{
-    latitude_options, sweep, After, AfterKind, AfterSigma, ImpliedBasis,
+    drift_since_calibration, latitude_options, sweep, sweep_with_drift, After, AfterKind,
+    AfterSigma, ImpliedBasis,
 };
 use strapcal::calibrate::uncertainty::{latitude_jacobian, sensor_kinds, SensorCovariance};
 use strapcal::calibrate::{calibrate, CalibrationOptions};
@@ -218,6 +219,52 @@ fn after_mean_sigma_with_the_calibration_part_is_honest_over_200_pairs() {
         rms_noise > 1.15,
         "noise-only RMS {rms_noise} does not discriminate"
     );
+}
+
+#[test]
+fn after_mean_sigma_with_the_bias_drift_is_honest_over_100_pairs() {
+    // Issue 19 item 5: 100 pairs of a tactical-fog unit with the preset's
+    // full noise (bias instability 0.15 °/h and 0.05 mg over Gauss–Markov
+    // processes of 3 s … 30000 s, drawn independently for each session by
+    // the simulator), tumble and sweep dwells 60 s, 10 Hz. Reference: the
+    // simulator's site latitude. Without the drift term the RMS of
+    // z = mean error / σ is 1.70 here (the issue measured 1.79 on its
+    // pairs); with the drift from the unit's noise model
+    // ([`drift_since_calibration`]) it must be 1.0 ± 0.2 (0.96 measured),
+    // and without it clearly too large (> 1.4: the test discriminates).
+    let n = 100;
+    let (mut z2_drift, mut z2_without) = (0.0, 0.0);
+    for k in 0..n {
+        let imu = ImuPreset::builtin("tactical-fog")
+            .unwrap()
+            .draw_instance(3000 + k);
+        let p = pair(&imu, 7000 + k, 60.0, 60.0);
+        let drift = drift_since_calibration(&imu.noise, &p.sweep_proc, &p.sweep_avgs).unwrap();
+        let run = |d: Option<&strapcal::sensor::drift::BiasDrift>| {
+            let r = sweep_with_drift(
+                &p.sweep_proc,
+                &p.site,
+                &p.sweep_avgs,
+                Estimator::Nominal,
+                After::Errors(&p.errors, Some(&p.covariance), AfterKind::OutOfSample),
+                d,
+            )
+            .unwrap();
+            assert_eq!(r.bias_drift.is_some(), d.is_some());
+            let h = r.harmonic_after.unwrap();
+            (h.mean_arcmin / h.mean_sigma_arcmin).powi(2)
+        };
+        z2_drift += run(Some(&drift));
+        z2_without += run(None);
+    }
+    let rms_drift = (z2_drift / n as f64).sqrt();
+    let rms_without = (z2_without / n as f64).sqrt();
+    eprintln!("RMS z over {n} pairs: with the drift {rms_drift:.3}, without {rms_without:.3}");
+    assert!(
+        (rms_drift - 1.0).abs() <= 0.2,
+        "with the drift: RMS z {rms_drift}"
+    );
+    assert!(rms_without > 1.4, "without the drift: RMS z {rms_without}");
 }
 
 #[test]

@@ -642,7 +642,9 @@ fn undetermined_design_error(
     Error::input(
         Location::field("positions"),
         format!(
-            "the static holds do not determine {}: {}; gravity came no closer to the {} axis              than {:.1}° ({} holds) — add holds with {} up and {} down, or spread the attitudes              over the sphere",
+            "the static holds do not determine {}: {}; gravity came no closer to the {} axis \
+             than {:.1}° ({} holds) — add holds with {} up and {} down, or spread the attitudes \
+             over the sphere",
             kind.name(),
             u.reason,
             ax[worst],

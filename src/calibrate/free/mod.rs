@@ -526,6 +526,10 @@ pub struct FreeAccelCalibration {
     pub termination: Termination,
     /// How the positions were weighted.
     pub weighting: Weighting,
+    /// The factor the σ were widened by for the floor's few degrees of
+    /// freedom (Student-t, see [`fit_with_floor`]'s note; 1 without a
+    /// floor).
+    pub sigma_widening: f64,
     /// The floor added in quadrature to every SEM, m/s²
     /// ([`Weighting::SemWithFloor`]; 0 otherwise).
     pub noise_floor_m_s2: f64,
@@ -724,6 +728,7 @@ pub fn fit_subset_within(
         termination: out.termination,
         weighting,
         noise_floor_m_s2: 0.0,
+        sigma_widening: 1.0,
         design,
         warnings,
     })
@@ -781,7 +786,55 @@ fn fit_with_floor(
     }
     c.weighting = Weighting::SemWithFloor;
     c.noise_floor_m_s2 = floor;
+    // The σ at few residual degrees of freedom: the floor is an estimate
+    // from `dof` residuals, not a known variance. The part of each
+    // position's variance that is floor, `w = φ²/(φ² + sem²)` (mean over
+    // the positions), is widened to the 68.27 % Student-t quantile for
+    // those dof: `σ² → σ² (1 + w (t² − 1))`, so that a ±σ interval covers
+    // about 68 % when the floor dominates and the σ are unchanged when the
+    // SEMs do (docs/calibration.md, "σ at few degrees of freedom").
+    if floor > 0.0 && c.dof > 0 {
+        let t = student_t_68(c.dof);
+        let w = positions
+            .iter()
+            .map(|q| floor * floor / (floor * floor + q.sem_norm_m_s2.powi(2)))
+            .sum::<f64>()
+            / positions.len() as f64;
+        let widen = 1.0 + w * (t * t - 1.0);
+        c.sigma_widening = widen.sqrt();
+        if let Some(cov) = c.covariance.as_mut() {
+            *cov *= widen;
+        }
+        for e in &mut c.estimates {
+            e.sigma = e.sigma.map(|s| s * widen.sqrt());
+        }
+    }
     Ok(c)
+}
+
+/// The 68.27 % (±1σ) two-sided quantile of Student's t with `dof`
+/// degrees of freedom, `t` with `P(|T| ≤ t) = erf(1/√2)`: exact for 1 and
+/// 2 dof (`tan(π p')`, `p' √(2/(1 − p'²))`), otherwise the Cornish–Fisher
+/// expansion about the normal quantile z = 1 (Abramowitz & Stegun 26.7.5,
+/// four terms; error below 2·10⁻⁴ at 3 dof). 1 for dof = 0 (no estimate).
+pub fn student_t_68(dof: usize) -> f64 {
+    const P: f64 = 0.682_689_492_137_085_9; // erf(1/√2)
+    match dof {
+        0 => 1.0,
+        1 => (std::f64::consts::FRAC_PI_2 * P).tan(),
+        2 => P * (2.0 / (1.0 - P * P)).sqrt(),
+        n => {
+            let (z, v) = (1.0_f64, n as f64);
+            let g1 = (z.powi(3) + z) / 4.0;
+            let g2 = (5.0 * z.powi(5) + 16.0 * z.powi(3) + 3.0 * z) / 96.0;
+            let g3 = (3.0 * z.powi(7) + 19.0 * z.powi(5) + 17.0 * z.powi(3) - 15.0 * z) / 384.0;
+            let g4 = (79.0 * z.powi(9) + 776.0 * z.powi(7) + 1482.0 * z.powi(5)
+                - 1920.0 * z.powi(3)
+                - 945.0 * z)
+                / 92160.0;
+            z + g1 / v + g2 / (v * v) + g3 / v.powi(3) + g4 / v.powi(4)
+        }
+    }
 }
 
 /// The floor `φ ≥ 0` with `Σ r_k²/(sem_k² + φ²) = dof` (0 when already
@@ -950,6 +1003,24 @@ mod tests {
                 }
             })
             .collect()
+    }
+
+    #[test]
+    fn student_t_quantiles_match_scipy() {
+        // scipy.stats.t.ppf(0.5 + erf(1/√2)/2, dof), scipy 1.x.
+        for (dof, want) in [
+            (1, 1.837337201471583),
+            (2, 1.3212773729262555),
+            (3, 1.196881354403156),
+            (4, 1.141626629090954),
+            (5, 1.1105065783609567),
+            (10, 1.0525624152573363),
+            (30, 1.016946754114985),
+        ] {
+            let got = student_t_68(dof);
+            assert!((got - want).abs() < 2e-4, "{dof}: {got} vs {want}");
+        }
+        assert_eq!(student_t_68(0), 1.0);
     }
 
     #[test]
