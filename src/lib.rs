@@ -27,6 +27,7 @@ pub mod geo;
 pub mod io;
 pub mod latitude;
 pub mod plot;
+pub mod qualify;
 pub mod records;
 pub mod report;
 pub mod sensor;

@@ -8,7 +8,7 @@ cd "$(dirname "$0")/../.."
 export SOURCE_DATE_EPOCH=1781568000
 cargo run --release -q -- report \
   --sweep data/sim/kyiv-rlg/heading-sweep-30 \
-  --calibrate-on data/sim/kyiv-rlg/tumble-24 \
+  --calibrate-on data/sim/kyiv-rlg/tumble-24 --model full \
   --allan data/sim/kyiv-rlg/heading-sweep-30/steps/step-01.csv.gz \
   --target-arcmin 1 --imu data/sim/kyiv-rlg/paper-rlg-unit11.toml \
   --spec docs/report-example/spec-example.toml \
@@ -16,7 +16,7 @@ cargo run --release -q -- report \
 pdftoppm -r 80 -f 1 -l 1 -singlefile -png \
   docs/report-example/kyiv/report.pdf docs/report-example/kyiv/first-page
 cargo run --release -q -- report \
-  --calibrate-on docs/report-example/ferraris-input \
+  --calibrate-on docs/report-example/ferraris-input --model full \
   --spec docs/report-example/spec-example.toml \
   --pdf --force --out docs/report-example/ferraris
 pdftoppm -r 80 -f 1 -l 1 -singlefile -png \

@@ -107,7 +107,7 @@ pub fn accel_unit_factor(text: &str, kind: InputKind) -> std::result::Result<f64
 /// Options of [`analyse_log`].
 #[derive(Debug, Clone)]
 pub struct Options {
-    /// Value columns (names or 1-based indices) in the order gx, gy, gz,
+    /// Value columns (names or 0-based indices, as in a manifest) in the order gx, gy, gz,
     /// ax, ay, az; `None`: the file's non-time columns in order.
     pub columns: Option<Vec<String>>,
     /// The time column.

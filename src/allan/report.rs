@@ -263,6 +263,17 @@ fn term_doc(x: &AxisResult, kind: TermKind) -> TermDoc {
 }
 
 impl AllanDoc {
+    /// The Allan deviation of the non-constant axis named `axis` (`gx` …
+    /// `az`) at `tau_s` (log-log interpolation between the curve's points;
+    /// the first or last point outside them); `None` when the document has
+    /// no such axis or it has no positive point.
+    pub fn adev_at(&self, axis: &str, tau_s: f64) -> Option<f64> {
+        self.axes
+            .iter()
+            .find(|a| a.name == axis && !a.constant)
+            .and_then(|a| a.adev_at(tau_s))
+    }
+
     /// The document of an analysis.
     pub fn new(a: &Analysis, confidence: f64) -> AllanDoc {
         let axes = a
@@ -472,5 +483,31 @@ impl AllanDoc {
             },
             notes,
         ))
+    }
+}
+
+impl AxisDoc {
+    /// The Allan deviation at `tau` (log-log interpolation between the
+    /// curve's points; the first or last point outside them).
+    pub fn adev_at(&self, tau: f64) -> Option<f64> {
+        let pts: Vec<(f64, f64)> = self
+            .points
+            .iter()
+            .filter(|p| p.tau_s > 0.0 && p.adev > 0.0 && p.adev.is_finite())
+            .map(|p| (p.tau_s, p.adev))
+            .collect();
+        let first = *pts.first()?;
+        let last = *pts.last()?;
+        if tau <= first.0 {
+            return Some(first.1);
+        }
+        if tau >= last.0 {
+            return Some(last.1);
+        }
+        let k = pts.windows(2).position(|w| w[1].0 >= tau)?;
+        let (t0, a0) = pts[k];
+        let (t1, a1) = pts[k + 1];
+        let x = (tau.ln() - t0.ln()) / (t1.ln() - t0.ln());
+        Some((a0.ln() + x * (a1.ln() - a0.ln())).exp())
     }
 }

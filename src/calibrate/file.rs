@@ -251,8 +251,11 @@ pub struct CalibrationFile {
     pub model: ModelKind,
     /// Gyro g-sensitivity fitted.
     pub g_sensitivity: bool,
-    /// `known` or `free`.
-    pub latitude_mode: LatitudeMode,
+    /// `known` (the site's latitude, in `site.latitude_deg`, was given to
+    /// the fit), `free` (estimated with the sensor errors) or `null` (neither:
+    /// a free-fixture fit without a site latitude; `site.latitude_deg` is
+    /// then `null` too).
+    pub latitude_mode: Option<LatitudeMode>,
     /// `table` (omitted) or `free`.
     #[serde(default, skip_serializing_if = "Fixture::is_table")]
     pub fixture: Fixture,
@@ -355,7 +358,7 @@ impl CalibrationFile {
             format_version: FORMAT_VERSION,
             model: o.kind,
             g_sensitivity: o.g_sensitivity,
-            latitude_mode: o.latitude,
+            latitude_mode: Some(o.latitude),
             fixture: Fixture::Table,
             units: Units::si(),
             absent_triads: if r.model.gyro_absent {
@@ -467,7 +470,7 @@ impl CalibrationFile {
             format_version: FORMAT_VERSION,
             model: ModelKind::Full,
             g_sensitivity: gs,
-            latitude_mode: LatitudeMode::Known,
+            latitude_mode: latitude_known.then_some(LatitudeMode::Known),
             fixture: Fixture::Free,
             units: Units::si(),
             absent_triads: if gyro {
@@ -708,7 +711,7 @@ impl CalibrationFile {
             ModelOptions {
                 kind: self.model,
                 g_sensitivity: self.g_sensitivity,
-                latitude: self.latitude_mode,
+                latitude: self.latitude_mode.unwrap_or(LatitudeMode::Known),
             },
             Vec::new(),
             Vec::new(),

@@ -33,7 +33,6 @@
 
 use super::model::ObsKind;
 use super::CalibrationResult;
-use crate::allan::report::AllanDoc;
 use crate::dataset::Dataset;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -110,11 +109,17 @@ impl Supported {
         }
     }
 
-    /// From an Allan analysis of the same IMU (`strapcal allan --json`):
-    /// each axis's Allan deviation at τ = the step's duration (log-log
-    /// interpolation; the end points beyond the curve), for the static
-    /// steps of `ds`.
-    pub fn from_allan(ds: &Dataset, doc: &AllanDoc) -> Supported {
+    /// From an Allan analysis of the same IMU (`strapcal allan --json`,
+    /// `allan::report::AllanDoc::adev_at`): `adev(axis, τ)` is the Allan
+    /// deviation of axis `gx`, `gy`, `gz`, `ax`, `ay` or `az` (rad/s,
+    /// m/s²) at τ = the step's duration, for the static steps of `ds`;
+    /// `None` for an axis the analysis does not give. `source` names the
+    /// figures in the report (`"allan"`).
+    pub fn from_adev(
+        ds: &Dataset,
+        source: &str,
+        adev: impl Fn(&str, f64) -> Option<f64>,
+    ) -> Supported {
         let names = ["gx", "gy", "gz", "ax", "ay", "az"];
         let mut steps = BTreeMap::new();
         for (p, s) in ds.procedure.steps.iter().zip(&ds.steps) {
@@ -124,11 +129,7 @@ impl Supported {
             let tau = s.average.duration_s;
             let mut sc = StepScatter::default();
             for (c, name) in names.iter().enumerate() {
-                let v = doc
-                    .axes
-                    .iter()
-                    .find(|a| a.name == *name && !a.constant)
-                    .and_then(|a| adev_at(a, tau));
+                let v = adev(name, tau);
                 if c < 3 {
                     sc.gyro_rad_s[c] = v;
                 } else {
@@ -139,33 +140,9 @@ impl Supported {
         }
         Supported {
             steps,
-            source: "allan".into(),
+            source: source.into(),
         }
     }
-}
-
-/// The Allan deviation of an axis at `tau` (log-log interpolation between
-/// the curve's points; the first or last point outside them).
-fn adev_at(axis: &crate::allan::report::AxisDoc, tau: f64) -> Option<f64> {
-    let pts: Vec<(f64, f64)> = axis
-        .points
-        .iter()
-        .filter(|p| p.tau_s > 0.0 && p.adev > 0.0 && p.adev.is_finite())
-        .map(|p| (p.tau_s, p.adev))
-        .collect();
-    let first = *pts.first()?;
-    let last = *pts.last()?;
-    if tau <= first.0 {
-        return Some(first.1);
-    }
-    if tau >= last.0 {
-        return Some(last.1);
-    }
-    let k = pts.windows(2).position(|w| w[1].0 >= tau)?;
-    let (t0, a0) = pts[k];
-    let (t1, a1) = pts[k + 1];
-    let x = (tau.ln() - t0.ln()) / (t1.ln() - t0.ln());
-    Some((a0.ln() + x * (a1.ln() - a0.ln())).exp())
 }
 
 /// One residual group's figures.

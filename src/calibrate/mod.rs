@@ -23,6 +23,7 @@ pub mod correct;
 pub mod determined;
 pub mod faces;
 pub mod file;
+pub mod fixture_choice;
 pub mod free;
 pub mod misfit;
 pub mod model;
@@ -32,6 +33,10 @@ pub mod session;
 pub mod start;
 pub mod sweep;
 pub mod uncertainty;
+
+pub use fixture_choice::{
+    choose_after_table_fit, choose_fixture, FirstFit, Fixture, FixtureChoice,
+};
 
 use crate::dataset::procedure::{Procedure, Step};
 use crate::error::{Error, Result};

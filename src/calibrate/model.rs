@@ -191,6 +191,26 @@ impl ParamKind {
             _ => self.display(),
         }
     }
+    /// The magnitudes `auto` text units are chosen from
+    /// ([`crate::geo::units::DisplayUnits::auto`]): the largest |gyro bias|
+    /// (rad/s) and the largest |scale or cross-axis term| (dimensionless)
+    /// among `params` (kind, value in SI), for either fixture's estimates.
+    pub fn display_magnitudes<'a>(
+        params: impl IntoIterator<Item = (&'a ParamKind, f64)>,
+    ) -> (f64, f64) {
+        let (mut rate, mut ratio) = (0.0f64, 0.0f64);
+        for (k, v) in params {
+            match k {
+                ParamKind::GyroBias(_) => rate = rate.max(v.abs()),
+                ParamKind::GyroScale(_)
+                | ParamKind::AccelScale(_)
+                | ParamKind::GyroCross(..)
+                | ParamKind::AccelCross(..) => ratio = ratio.max(v.abs()),
+                _ => {}
+            }
+        }
+        (rate, ratio)
+    }
     /// `true` for sensor-error parameters (what a calibration file applies).
     pub fn is_sensor(self) -> bool {
         !matches!(

@@ -150,22 +150,22 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     };
     staged.publish()?;
     if a.json {
-        let doc = serde_json::json!({
-            "format": "strapcal-apply",
-            "format_version": 1,
-            "out": out_dir,
-            "layout": summary.layout,
-            "steps_written": summary.steps,
-            "turn_steps_left_out": summary.skipped,
-            "sample_files": summary
+        let doc = ApplyDoc {
+            format: "strapcal-apply",
+            format_version: 1,
+            out: out_dir,
+            layout: summary.layout,
+            steps_written: summary.steps,
+            turn_steps_left_out: &summary.skipped,
+            sample_files: summary
                 .files
                 .iter()
-                .map(|(f, n)| serde_json::json!({"file": f, "rows": n}))
-                .collect::<Vec<_>>(),
-            "calibration_model": cal.model.to_string(),
-            "warnings": warnings,
-        });
-        print!("{}", strapcal::io::json::to_json(&doc)?);
+                .map(|(f, n)| SampleFile { file: f, rows: *n })
+                .collect(),
+            calibration_model: cal.model.to_string(),
+            warnings: &warnings,
+        };
+        print!("{}", strapcal::io::json::to_json_sorted(&doc)?);
     } else if summary.layout == "averages" {
         println!(
             "wrote {} ({} steps corrected, averages only{})",
@@ -192,6 +192,38 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
 }
 
 /// What `apply` wrote.
+/// The document of `strapcal apply --json` (keys in alphabetical order).
+#[derive(serde::Serialize)]
+struct ApplyDoc<'a> {
+    /// `strapcal-apply`.
+    format: &'static str,
+    /// 1.
+    format_version: u32,
+    /// The corrected dataset's folder.
+    out: &'a std::path::Path,
+    /// `averages`, `per-step` or `continuous`.
+    layout: &'static str,
+    /// Steps in the corrected dataset.
+    steps_written: usize,
+    /// Turn steps an averages-only output cannot hold.
+    turn_steps_left_out: &'a [String],
+    /// The sample files written, with their data rows.
+    sample_files: Vec<SampleFile<'a>>,
+    /// The calibration's sensor model.
+    calibration_model: String,
+    /// The dataset's warnings.
+    warnings: &'a [String],
+}
+
+/// One sample file of [`ApplyDoc`].
+#[derive(serde::Serialize)]
+struct SampleFile<'a> {
+    /// Its name, relative to `out`.
+    file: &'a str,
+    /// Its data rows.
+    rows: u64,
+}
+
 struct Summary {
     layout: &'static str,
     steps: usize,

@@ -105,11 +105,12 @@ pub enum InputArg {
 /// by `allan` and `report --allan`).
 #[derive(Debug, Clone, clap::Args)]
 pub struct LogArgs {
-    /// Value columns (header names or 1-based indices), in the order
-    /// gx,gy,gz,ax,ay,az; default: every non-time column in file order.
+    /// Value columns (header names or 0-based indices, as in a manifest's
+    /// `columns`), in the order gx,gy,gz,ax,ay,az; default: every non-time
+    /// column in file order.
     #[arg(long, value_delimiter = ',')]
     pub columns: Option<Vec<String>>,
-    /// Time column (header name or 1-based index), or `none`; default:
+    /// Time column (header name or 0-based index, as in a manifest), or `none`; default:
     /// a header column named t/time/timestamp/…, or an increasing first
     /// column in a header-less file with one extra column.
     #[arg(long)]
@@ -188,6 +189,16 @@ impl LogArgs {
                     self.confidence
                 ),
             ));
+        }
+        // Indices were 1-based before issue 24 (manifests were 0-based):
+        // say so whenever one is given, so an old script's shift is seen.
+        let is_index = |c: &str| c.trim().parse::<usize>().is_ok();
+        if self.columns.iter().flatten().any(|c| is_index(c))
+            || self.time_column.as_deref().is_some_and(is_index)
+        {
+            eprintln!(
+                "warning: --columns and --time-column indices are 0-based, as in a manifest's columns (strapcal 0.1 read them 1-based): name the columns to be sure"
+            );
         }
         let time = match self.time_column.as_deref() {
             None => TimeColumn::Auto,
@@ -302,6 +313,16 @@ pub enum FixtureArg {
     /// The table first; the free fixture when the table fit's misfit check
     /// flags it, or when the procedure declares no faces.
     Auto,
+}
+
+impl From<FixtureArg> for strapcal::calibrate::Fixture {
+    fn from(f: FixtureArg) -> Self {
+        match f {
+            FixtureArg::Table => strapcal::calibrate::Fixture::Table,
+            FixtureArg::Free => strapcal::calibrate::Fixture::Free,
+            FixtureArg::Auto => strapcal::calibrate::Fixture::Auto,
+        }
+    }
 }
 
 /// The database option every recording command shares.

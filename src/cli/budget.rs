@@ -3,8 +3,9 @@
 use crate::cli::output::fmt_num;
 use strapcal::error::{Error, Location, Result};
 use strapcal::geo::units::parse_angle_deg;
-use strapcal::io::json::to_json;
+use strapcal::io::json::to_json_sorted;
 use strapcal::latitude::budget::requirements;
+use strapcal::latitude::budget::BudgetRow;
 
 /// Arguments of `strapcal budget`.
 #[derive(Debug, clap::Args)]
@@ -20,6 +21,20 @@ pub struct Args {
     pub json: bool,
 }
 
+/// The document of `strapcal budget --json` (keys printed in alphabetical
+/// order).
+#[derive(serde::Serialize)]
+struct BudgetDoc {
+    /// Site latitude, degrees.
+    latitude_deg: f64,
+    /// The Earth rate used, deg/h.
+    earth_rate_deg_h: f64,
+    /// The paper's equations, in words.
+    formulas: &'static str,
+    /// One row per target.
+    rows: Vec<BudgetRow>,
+}
+
 /// Run `strapcal budget`.
 pub fn run(a: &Args) -> Result<()> {
     let lat = parse_angle_deg(&a.latitude_deg)
@@ -32,13 +47,14 @@ pub fn run(a: &Args) -> Result<()> {
     }
     let rows = requirements(lat.to_radians(), &targets)?;
     if a.json {
-        let doc = serde_json::json!({
-            "latitude_deg": lat,
-            "earth_rate_deg_h": strapcal::geo::earth::EARTH_RATE_RAD_S / strapcal::geo::units::RAD_S_PER_DEG_H,
-            "formulas": "drift = dphi * Omega * cos(phi) (4.5); accel = dphi * cos(phi) [g] (4.8)",
-            "rows": rows,
-        });
-        print!("{}", to_json(&doc)?);
+        let doc = BudgetDoc {
+            latitude_deg: lat,
+            earth_rate_deg_h: strapcal::geo::earth::EARTH_RATE_RAD_S
+                / strapcal::geo::units::RAD_S_PER_DEG_H,
+            formulas: "drift = dphi * Omega * cos(phi) (4.5); accel = dphi * cos(phi) [g] (4.8)",
+            rows,
+        };
+        print!("{}", to_json_sorted(&doc)?);
         return Ok(());
     }
     println!("Requirements for latitude error at φ = {lat}° (WGS-84 Ω = 15.041067 deg/h, exact π)");

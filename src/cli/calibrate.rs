@@ -10,15 +10,19 @@ use crate::cli::output::{fmt_num, LazyBar};
 use std::path::PathBuf;
 use strapcal::calibrate::file::CalibrationFile;
 use strapcal::calibrate::misfit::{assess, Misfit, Supported};
+use strapcal::calibrate::model::ParamKind;
 use strapcal::calibrate::model::{LatitudeMode, ModelKind, ModelOptions};
 use strapcal::calibrate::session::{combine_sessions, site_for};
 use strapcal::calibrate::{calibrate, CalibrationOptions, CalibrationResult};
+use strapcal::calibrate::{choose_after_table_fit, choose_fixture, FirstFit};
 use strapcal::dataset::{load, Dataset, LoadOptions};
 use strapcal::error::Result;
 use strapcal::geo::units::DisplayUnits;
 use strapcal::io::atomic::{ensure_not_input, write_atomic};
 use strapcal::io::json::to_json;
-use strapcal::report::documents::{CalibrateDoc, FixtureChoice};
+use strapcal::report::documents::CalibrateDoc;
+
+mod free;
 
 /// Arguments of `strapcal calibrate`.
 #[derive(Debug, clap::Args)]
@@ -152,20 +156,9 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             ds
         }
     };
-    match a.fixture {
-        FixtureArg::Free => return super::calibrate_free::run(a, &ds, warnings, None, quiet),
-        FixtureArg::Auto if !ds.procedure.declares_faces() => {
-            let choice = FixtureChoice {
-                chosen: "free",
-                reason: format!(
-                    "procedure '{}' declares no faces: the table model cannot be fitted",
-                    ds.procedure.name
-                ),
-                table_misfit_ratio: None,
-            };
-            return super::calibrate_free::run(a, &ds, warnings, Some(choice), quiet);
-        }
-        _ => {}
+    let supported = supported_for(a, &ds)?;
+    if let FirstFit::Free(choice) = choose_fixture(a.fixture.into(), &ds.procedure) {
+        return free::run(a, &ds, warnings, choice, &supported, quiet);
     }
     // Without a gyro the latitude is not part of the model.
     let need_known = mopts.latitude == LatitudeMode::Known && ds.gyro_present;
@@ -184,40 +177,14 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     };
     let cal = calibrate(&ds.procedure, site, &ds.averages(), &opts)
         .map_err(|e| e.in_file(&ds.manifest_path))?;
-    let supported = supported_for(a, &ds)?;
     let misfit = assess(&cal, &supported);
-    let largest = misfit
-        .groups
-        .iter()
-        .filter_map(|g| g.ratio)
-        .fold(0.0, f64::max);
     let mut choice = None;
     if a.fixture == FixtureArg::Auto {
-        if misfit.flagged {
-            let c = FixtureChoice {
-                chosen: "free",
-                reason: format!(
-                    "the table fit's misfit check flagged it (largest ratio {largest:.1} > {}): \
-                     the attitudes are not the declared ones, so the free fixture was fitted{}",
-                    misfit.ratio_max,
-                    if a.model == ModelKind::BiasScale {
-                        " (with --model bias-scale the table misfit may instead be the cross-axis terms: try --fixture table --model full)"
-                    } else {
-                        ""
-                    }
-                ),
-                table_misfit_ratio: Some(largest),
-            };
-            return super::calibrate_free::run(a, &ds, warnings, Some(c), quiet);
+        let c = choose_after_table_fit(&misfit, a.model);
+        if c.chosen == "free" {
+            return free::run(a, &ds, warnings, Some(c), &supported, quiet);
         }
-        choice = Some(FixtureChoice {
-            chosen: "table",
-            reason: format!(
-                "the table fit's misfit check passed (largest ratio {largest:.2} ≤ {})",
-                misfit.ratio_max
-            ),
-            table_misfit_ratio: Some(largest),
-        });
+        choice = Some(c);
     }
     if let Some(w) = misfit.warning() {
         if a.checks.strict {
@@ -277,42 +244,38 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
 }
 
 /// What the data support for the misfit check: `--noise` (an Allan
-/// analysis) or the steps' own static checks.
-pub(crate) fn supported_for(a: &Args, ds: &Dataset) -> Result<Supported> {
+/// analysis: its deviation at each step's duration) or the steps' own
+/// static checks.
+fn supported_for(a: &Args, ds: &Dataset) -> Result<Supported> {
     Ok(match &a.noise {
         Some(p) => {
             let text = strapcal::io::open::read_text(p)?;
             let doc = strapcal::allan::report::AllanDoc::from_json_str(&text, p)?;
-            Supported::from_allan(ds, &doc)
+            Supported::from_adev(ds, "allan", |axis, tau| doc.adev_at(axis, tau))
         }
         None => Supported::from_dataset(ds),
     })
 }
 
 /// The text units of a calibration: `--units`, `auto` deciding from the
-/// largest gyro bias and the largest scale or cross-axis term estimated.
+/// grade or from the largest gyro bias and scale or cross-axis term
+/// estimated ([`ParamKind::display_magnitudes`]).
 fn display_units(
     cal: &CalibrationResult,
     grade: Option<strapcal::latitude::estimate::Grade>,
     units: crate::cli::args::UnitsArg,
 ) -> DisplayUnits {
-    use strapcal::calibrate::model::ParamKind;
-    let (mut rate, mut ratio) = (0.0f64, 0.0f64);
-    for (k, p) in cal.model.params.iter().zip(&cal.parameters) {
-        match k {
-            ParamKind::GyroBias(_) => rate = rate.max(p.value.abs()),
-            ParamKind::GyroScale(_)
-            | ParamKind::AccelScale(_)
-            | ParamKind::GyroCross(..)
-            | ParamKind::AccelCross(..) => ratio = ratio.max(p.value.abs()),
-            _ => {}
-        }
-    }
+    let (rate, ratio) = ParamKind::display_magnitudes(
+        cal.model
+            .params
+            .iter()
+            .zip(cal.parameters.iter().map(|p| p.value)),
+    );
     units.resolve(grade, rate, ratio)
 }
 
 /// The human-readable calibration report, parameters in `units`.
-pub(crate) fn table(
+fn table(
     cal: &CalibrationResult,
     ds: &Dataset,
     out: Option<&PathBuf>,
@@ -439,7 +402,7 @@ pub(crate) fn table(
 
 /// The misfit check in words: per residual group the σ the fit needed,
 /// what the data support, their ratio; the worst steps; outliers.
-pub(crate) fn misfit_table(m: &Misfit) -> String {
+fn misfit_table(m: &Misfit) -> String {
     use std::fmt::Write;
     use strapcal::geo::units::{RAD_PER_ARCSEC, RAD_S_PER_DEG_H, STANDARD_GRAVITY_M_S2};
     let mut s = String::new();
@@ -500,11 +463,11 @@ pub(crate) fn misfit_table(m: &Misfit) -> String {
 }
 
 /// A σ: [`fmt_sig`] without the sign (a standard deviation has none).
-pub(crate) fn fmt_sigma(v: f64) -> String {
+fn fmt_sigma(v: f64) -> String {
     fmt_sig(v.abs()).trim_start_matches('+').to_string()
 }
 
-pub(crate) fn fmt_sig(v: f64) -> String {
+fn fmt_sig(v: f64) -> String {
     if !v.is_finite() {
         return "—".into();
     }

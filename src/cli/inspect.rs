@@ -8,7 +8,7 @@ use crate::cli::output::{fmt_num, LazyBar};
 use std::path::PathBuf;
 use strapcal::dataset::{load, Dataset, LoadOptions};
 use strapcal::error::Result;
-use strapcal::io::json::to_json;
+use strapcal::io::json::to_json_sorted;
 
 /// Arguments of `strapcal inspect`.
 #[derive(Debug, clap::Args)]
@@ -26,6 +26,23 @@ pub struct Args {
     pub units: crate::cli::args::UnitsArg,
 }
 
+/// The document of `strapcal inspect --json` (keys in alphabetical order).
+#[derive(serde::Serialize)]
+struct InspectDoc<'a> {
+    /// `strapcal-inspect`.
+    format: &'static str,
+    /// 1.
+    format_version: u32,
+    /// The manifest's IMU.
+    imu: &'a str,
+    /// The procedure's name.
+    procedure: &'a str,
+    /// The samples' layout.
+    layout: strapcal::dataset::manifest::Layout,
+    /// The dataset: per-step averages, checks and warnings.
+    dataset: &'a strapcal::dataset::Dataset,
+}
+
 /// Run `strapcal inspect`.
 pub fn run(a: &Args, quiet: bool) -> Result<()> {
     let bar = LazyBar::new("reading samples", quiet);
@@ -40,15 +57,15 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     bar.finish();
     let ds = ds?;
     if a.json {
-        let doc = serde_json::json!({
-            "format": "strapcal-inspect",
-            "format_version": 1,
-            "imu": ds.manifest.imu,
-            "procedure": ds.procedure.name,
-            "layout": ds.manifest.samples.layout,
-            "dataset": ds,
-        });
-        print!("{}", to_json(&doc)?);
+        let doc = InspectDoc {
+            format: "strapcal-inspect",
+            format_version: 1,
+            imu: &ds.manifest.imu,
+            procedure: &ds.procedure.name,
+            layout: ds.manifest.samples.layout,
+            dataset: &ds,
+        };
+        print!("{}", to_json_sorted(&doc)?);
         return Ok(());
     }
     // `auto`: °/s when a static mean rate or a sample standard deviation
@@ -77,7 +94,7 @@ fn table(ds: &Dataset, units: strapcal::geo::units::DisplayUnits) -> String {
     let _ = writeln!(s, "imu         {}", m.imu);
     let _ = writeln!(
         s,
-        "procedure   {} ({} steps), layout {:?}",
+        "procedure   {} ({} steps), layout {}",
         ds.procedure.name,
         ds.procedure.steps.len(),
         m.samples.layout

@@ -10,7 +10,7 @@ use strapcal::dataset::averages_csv::read_averages_path;
 use strapcal::error::{Error, Location, Result};
 use strapcal::geo::frames::Face;
 use strapcal::geo::units::{format_dms, parse_triple, AccelUnit, RateUnit};
-use strapcal::io::json::to_json;
+use strapcal::io::json::{to_json, to_json_sorted};
 use strapcal::latitude::alignment::BodyFrame;
 use strapcal::latitude::assess::{assess_in, LatitudeReport, ARCSEC_PER_RAD};
 use strapcal::latitude::estimate::{
@@ -250,6 +250,41 @@ struct RowReport {
     line: u64,
 }
 
+/// The document of `latitude --averages FILE --json` (keys in
+/// alphabetical order).
+#[derive(Serialize)]
+struct AveragesDoc<'a> {
+    /// The averages CSV.
+    file: String,
+    /// One assessment per row.
+    rows: &'a [RowReport],
+}
+
+/// One static step of `latitude --dataset --json`.
+#[derive(Serialize)]
+struct StepRow<'a> {
+    #[serde(flatten)]
+    report: &'a LatitudeReport,
+    /// 1σ latitude from the step's standard errors, arc-seconds.
+    latitude_sigma_arcsec: Option<f64>,
+}
+
+/// The document of `latitude --dataset DIR --json` (keys in alphabetical
+/// order).
+#[derive(Serialize)]
+struct DatasetDoc<'a> {
+    /// The manifest read.
+    dataset: String,
+    /// Its IMU.
+    imu: String,
+    /// The body frame of the headings.
+    body_frame: BodyFrame,
+    /// One assessment per static step.
+    rows: Vec<StepRow<'a>>,
+    /// The dataset's warnings.
+    warnings: &'a [String],
+}
+
 /// The averages mode: one latitude per row of an averages CSV.
 fn run_averages(
     path: &Path,
@@ -295,8 +330,11 @@ fn run_averages(
         });
     }
     if a.json {
-        let doc = serde_json::json!({ "file": path.display().to_string(), "rows": out });
-        print!("{}", to_json(&doc)?);
+        let doc = AveragesDoc {
+            file: path.display().to_string(),
+            rows: &out,
+        };
+        print!("{}", to_json_sorted(&doc)?);
     } else {
         for r in &out {
             print_report(&r.report);
@@ -397,27 +435,20 @@ fn run_dataset(path: &Path, a: &Args, opts: &LatitudeOptions, quiet: bool) -> Re
         ));
     }
     if a.json {
-        let rows: Vec<serde_json::Value> = out
-            .iter()
-            .map(|r| {
-                let mut v = serde_json::to_value(&r.report).unwrap_or_default();
-                if let Some(m) = v.as_object_mut() {
-                    m.insert(
-                        "latitude_sigma_arcsec".into(),
-                        serde_json::json!(r.latitude_sigma_arcsec),
-                    );
-                }
-                v
-            })
-            .collect();
-        let doc = serde_json::json!({
-            "dataset": ds.manifest_path.display().to_string(),
-            "imu": ds.manifest.imu,
-            "body_frame": a.body_frame,
-            "rows": rows,
-            "warnings": warnings,
-        });
-        print!("{}", to_json(&doc)?);
+        let doc = DatasetDoc {
+            dataset: ds.manifest_path.display().to_string(),
+            imu: ds.manifest.imu.clone(),
+            body_frame: a.body_frame,
+            rows: out
+                .iter()
+                .map(|r| StepRow {
+                    report: &r.report,
+                    latitude_sigma_arcsec: r.latitude_sigma_arcsec,
+                })
+                .collect(),
+            warnings: &warnings,
+        };
+        print!("{}", to_json_sorted(&doc)?);
     } else {
         println!(
             "dataset {} (IMU {}, procedure {}): {} static step(s)\n",

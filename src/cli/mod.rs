@@ -12,7 +12,6 @@ pub mod args;
 pub mod batch;
 pub mod budget;
 pub mod calibrate;
-pub mod calibrate_free;
 pub mod history;
 pub mod inspect;
 pub mod latitude;

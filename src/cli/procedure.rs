@@ -10,7 +10,7 @@ use strapcal::error::{Error, Location, Result};
 use strapcal::geo::earth::normal_gravity_m_s2;
 use strapcal::geo::frames::Face;
 use strapcal::geo::units::{parse_angle_deg, RAD_S_PER_DEG_H};
-use strapcal::io::json::to_json;
+use strapcal::io::json::to_json_sorted;
 
 /// Arguments of `strapcal procedure`.
 #[derive(Debug, clap::Args)]
@@ -57,6 +57,32 @@ struct Listed {
     static_steps: usize,
     rate_steps: usize,
     turn_steps: usize,
+}
+
+/// The document of `procedure list --json` (keys in alphabetical order).
+#[derive(Debug, Serialize)]
+struct ListDoc {
+    /// The shipped procedures.
+    procedures: Vec<Listed>,
+}
+
+/// The document of `procedure show --json` (keys in alphabetical order).
+#[derive(Debug, Serialize)]
+struct ShowDoc<'a> {
+    /// Procedure name.
+    name: String,
+    /// Its description.
+    description: String,
+    /// Site latitude, degrees.
+    latitude_deg: f64,
+    /// Site height, m.
+    height_m: f64,
+    /// Normal gravity there, m/s².
+    gravity_m_s2: f64,
+    /// What the expected outputs assume.
+    note: &'static str,
+    /// The expected outputs per step.
+    steps: &'a [ShownStep],
 }
 
 /// One step of `procedure show --json`.
@@ -115,7 +141,7 @@ fn list(json: bool) -> Result<()> {
         });
     }
     if json {
-        print!("{}", to_json(&serde_json::json!({ "procedures": rows }))?);
+        print!("{}", to_json_sorted(&ListDoc { procedures: rows })?);
         return Ok(());
     }
     println!("{:<22} {:>5}  description", "name", "steps");
@@ -187,16 +213,16 @@ fn show(name: &str, latitude: &str, height_m: f64, up: Option<&str>, json: bool)
         });
     }
     if json {
-        let doc = serde_json::json!({
-            "name": p.name,
-            "description": p.description,
-            "latitude_deg": lat_deg,
-            "height_m": height_m,
-            "gravity_m_s2": g,
-            "note": "error-free IMU on a level table with no mounting error; rate and turn means are over the step's duration",
-            "steps": steps,
-        });
-        print!("{}", to_json(&doc)?);
+        let doc = ShowDoc {
+            name: p.name.clone(),
+            description: p.description.clone(),
+            latitude_deg: lat_deg,
+            height_m,
+            gravity_m_s2: g,
+            note: "error-free IMU on a level table with no mounting error; rate and turn means are over the step's duration",
+            steps: &steps,
+        };
+        print!("{}", to_json_sorted(&doc)?);
         return Ok(());
     }
     println!("{} — {}", p.name, p.description);

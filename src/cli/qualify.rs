@@ -1,5 +1,5 @@
 //! `strapcal qualify`: can this IMU find latitude with this procedure, and
-//! how long must it dwell? (see `strapcal::latitude::qualify` for the model).
+//! how long must it dwell? (see `strapcal::qualify` for the model).
 
 use std::path::{Path, PathBuf};
 use strapcal::allan::report::AllanDoc;
@@ -7,7 +7,7 @@ use strapcal::dataset::procedure::resolve;
 use strapcal::error::{Error, Location, Result};
 use strapcal::geo::units::{parse_angle_deg, RAD_PER_ARCMIN, RAD_PER_DEG};
 use strapcal::io::json::to_json;
-use strapcal::latitude::qualify::{qualify, Qualification, LINEAR_LIMIT_RAD};
+use strapcal::qualify::{qualify, Qualification, LINEAR_LIMIT_RAD};
 use strapcal::report::documents::QualifyDoc;
 use strapcal::sensor::imu::{
     accel_noise_si, gyro_noise_si, resolve_imu, ImuSource, NoiseModel, DEFAULT_GM_TAU_S,

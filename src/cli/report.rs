@@ -36,8 +36,9 @@ pub struct Args {
     /// Fit the calibration here on these session(s) and report the fit too.
     #[arg(long, num_args = 1..)]
     pub calibrate_on: Vec<PathBuf>,
-    /// Model of the calibration fitted with --calibrate-on (bias-scale or full).
-    #[arg(long, default_value = "full")]
+    /// Model of the calibration fitted with --calibrate-on: bias-scale or
+    /// full (+ all cross-axis terms); bias-scale like `calibrate`.
+    #[arg(long, default_value = "bias-scale")]
     pub model: ModelKind,
     /// Latitude estimator of the sweep: nominal (paper eq. 1.4) or normalized.
     #[arg(long, default_value = "nominal")]

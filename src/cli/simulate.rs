@@ -689,76 +689,29 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     Ok(())
 }
 
-/// Largest estimated session `simulate` writes without `--allow-large`, bytes.
-pub const MAX_SESSION_BYTES: u64 = 8 << 30;
-
-/// Estimated bytes per sample row: a row of seven numbers is 104 bytes as
-/// text; gzip reaches 12 (an RLG's quantised noise) to about 45 (MEMS
-/// noise), so 50 bounds it.
-fn bytes_per_row(gzip: bool) -> u64 {
-    if gzip {
-        50
-    } else {
-        110
-    }
-}
-
-/// Refuse a session whose estimated size exceeds [`MAX_SESSION_BYTES`]
-/// (unless `allow_large`) or the free space where it would be written
-/// (the reliability issue: `--dwell-s 1e7 --rate-hz 100` would have
-/// written hundreds of GB).
+/// Refuse a session whose estimated size exceeds the limit (unless
+/// `--allow-large`) or the free space where it would be written
+/// ([`strapcal::simulate::space::check_space`]).
 fn check_size(rows: u64, gzip: bool, out: &Path, allow_large: bool) -> Result<()> {
-    let bytes = rows.saturating_mul(bytes_per_row(gzip));
+    use strapcal::simulate::space::{check_space, SpaceProblem, MAX_SESSION_BYTES};
     let gib = |b: u64| b as f64 / f64::from(1u32 << 30);
-    if bytes > MAX_SESSION_BYTES && !allow_large {
-        return Err(Error::input(
+    match check_space(rows, gzip, out, allow_large) {
+        None => Ok(()),
+        Some(SpaceProblem::AboveLimit { bytes }) => Err(Error::input(
             Location::argument("allow_large"),
             format!(
                 "the session has {rows} samples, about {:.1} GiB: above the {:.0} GiB limit; shorten --dwell-s or lower --rate-hz, or pass --allow-large",
                 gib(bytes),
                 gib(MAX_SESSION_BYTES)
             ),
-        ));
-    }
-    let parent = out
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let existing = parent
-        .ancestors()
-        .find(|p| p.exists())
-        .unwrap_or(Path::new("."));
-    if let Some(free) = free_bytes(existing) {
-        if bytes > free {
-            return Err(Error::io(
-                existing,
-                std::io::Error::other(format!(
-                    "the session needs about {} but only {} are free",
-                    crate::cli::output::bytes_text(bytes),
-                    crate::cli::output::bytes_text(free)
-                )),
-            ));
-        }
-    }
-    Ok(())
-}
-
-/// Free bytes on the file system holding `p` (`None` where unknown).
-fn free_bytes(p: &Path) -> Option<u64> {
-    #[cfg(unix)]
-    {
-        use std::os::unix::ffi::OsStrExt;
-        let c = std::ffi::CString::new(p.as_os_str().as_bytes()).ok()?;
-        // SAFETY: a valid NUL-terminated path and a zeroed out-struct.
-        let mut s: libc::statvfs = unsafe { std::mem::zeroed() };
-        if unsafe { libc::statvfs(c.as_ptr(), &mut s) } != 0 {
-            return None;
-        }
-        Some((s.f_bavail as u64).saturating_mul(s.f_frsize as u64))
-    }
-    #[cfg(not(unix))]
-    {
-        let _ = p;
-        None
+        )),
+        Some(SpaceProblem::NotEnoughSpace { dir, bytes, free }) => Err(Error::io(
+            &dir,
+            std::io::Error::other(format!(
+                "the session needs about {} but only {} are free",
+                crate::cli::output::bytes_text(bytes),
+                crate::cli::output::bytes_text(free)
+            )),
+        )),
     }
 }

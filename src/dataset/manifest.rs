@@ -413,6 +413,17 @@ pub enum Layout {
     Averages,
 }
 
+impl std::fmt::Display for Layout {
+    /// The name a manifest writes (`per-step`, `continuous`, `averages`).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Layout::PerStep => "per-step",
+            Layout::Continuous => "continuous",
+            Layout::Averages => "averages",
+        })
+    }
+}
+
 /// Segmentation of a continuous log.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]

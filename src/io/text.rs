@@ -1307,14 +1307,15 @@ pub enum TimeColumn {
     Auto,
     /// No time column.
     Absent,
-    /// A column by header name or 1-based index.
+    /// A column by header name or 0-based index (as in a manifest).
     Named(String),
 }
 
 /// What [`read_log`] reads.
 #[derive(Debug, Clone, Default)]
 pub struct ColumnSpec {
-    /// Value columns by header name or 1-based index, in output order.
+    /// Value columns by header name or 0-based index (as in a manifest),
+    /// in output order.
     /// `None`: all non-time columns in file order.
     pub columns: Option<Vec<String>>,
     /// The time column.
@@ -1364,7 +1365,9 @@ fn is_time_name(name: &str) -> bool {
         || n.starts_with("timestamp")
 }
 
-/// A column by header name (case-insensitive) or 1-based index.
+/// A column by header name (case-insensitive) or 0-based field index (the
+/// convention of a manifest's `columns`; its name, without a header, is
+/// `column N` with N counted from 1 like an error's column).
 fn resolve(
     key: &str,
     what: &str,
@@ -1379,9 +1382,9 @@ fn resolve(
         }
     }
     if let Ok(i) = k.parse::<usize>() {
-        if (1..=n_fields).contains(&i) {
-            let name = header.map_or_else(|| format!("column {i}"), |h| h.names[i - 1].clone());
-            return Ok((i - 1, name));
+        if i < n_fields {
+            let name = header.map_or_else(|| format!("column {}", i + 1), |h| h.names[i].clone());
+            return Ok((i, name));
         }
     }
     let (loc, known) = match header {
@@ -1394,7 +1397,10 @@ fn resolve(
         ),
         None => (
             Location::file(path).with_field(k),
-            format!("the file has no header: expected a 1-based index 1..{n_fields}"),
+            format!(
+                "the file has no header: expected a 0-based index 0..{}",
+                n_fields.saturating_sub(1)
+            ),
         ),
     };
     Err(Error::input(

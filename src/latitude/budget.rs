@@ -56,18 +56,71 @@ pub struct BudgetRow {
 }
 
 /// The paper's requirements table (φ = 60°), shipped as
-/// `data/paper/requirements-table.csv`: (Δφ deg, ΔΩz deg/h, Δg g).
-pub fn paper_table() -> Vec<(f64, f64, f64)> {
+/// `data/paper/requirements-table.csv` (embedded at build time): (Δφ deg,
+/// ΔΩz deg/h, Δg g).
+///
+/// # Errors
+/// A malformed row, at `data/paper/requirements-table.csv:line:column`
+/// with its field ([`parse_paper_table`]).
+pub fn paper_table() -> Result<Vec<(f64, f64, f64)>> {
     const TABLE: &str = include_str!("../../data/paper/requirements-table.csv");
-    TABLE
-        .lines()
-        .skip(1)
-        .filter(|l| !l.trim().is_empty())
-        .filter_map(|l| {
-            let c: Vec<f64> = l.split(',').filter_map(|v| v.trim().parse().ok()).collect();
-            (c.len() == 4).then(|| (c[0], c[2], c[3]))
-        })
-        .collect()
+    parse_paper_table(
+        TABLE,
+        std::path::Path::new("data/paper/requirements-table.csv"),
+    )
+}
+
+/// The requirements table's CSV (`latitude_error_deg,
+/// latitude_error_arcmin, vertical_gyro_drift_deg_h,
+/// accelerometer_error_g`, one header line) read by the one text reader
+/// ([`crate::io::text::records`]): (Δφ deg, ΔΩz deg/h, Δg g) per row.
+///
+/// # Errors
+/// A row without four finite numbers, at `origin:line:column` and the
+/// column's name; never a row dropped.
+pub fn parse_paper_table(text: &str, origin: &std::path::Path) -> Result<Vec<(f64, f64, f64)>> {
+    use crate::io::text::{records, Delimiter};
+    const COLUMNS: [&str; 4] = [
+        "latitude_error_deg",
+        "latitude_error_arcmin",
+        "vertical_gyro_drift_deg_h",
+        "accelerometer_error_g",
+    ];
+    let mut rows = Vec::new();
+    for (k, (line, cells)) in records(text, Delimiter::Comma, origin)?
+        .into_iter()
+        .enumerate()
+    {
+        if k == 0 {
+            continue; // the header
+        }
+        if cells.len() != COLUMNS.len() {
+            return Err(Error::input(
+                Location::file(origin).at(line, 1),
+                format!(
+                    "expected {} cells ({}), found {}",
+                    COLUMNS.len(),
+                    COLUMNS.join(","),
+                    cells.len()
+                ),
+            ));
+        }
+        let mut v = [0.0; 4];
+        let mut column = 1u64;
+        for (i, c) in cells.iter().enumerate() {
+            v[i] = crate::io::number::parse_finite(c.trim().as_bytes()).ok_or_else(|| {
+                Error::input(
+                    Location::file(origin)
+                        .at(line, column)
+                        .with_field(COLUMNS[i]),
+                    format!("'{c}' is not a finite number"),
+                )
+            })?;
+            column += c.len() as u64 + 1;
+        }
+        rows.push((v[0], v[2], v[3]));
+    }
+    Ok(rows)
 }
 
 /// Compute the table for `targets_deg` at `lat_rad` with exact constants
@@ -81,7 +134,7 @@ pub fn requirements(lat_rad: f64, targets_deg: &[f64]) -> Result<Vec<BudgetRow>>
             "latitude must be strictly between -90 and 90 degrees",
         ));
     }
-    let paper = paper_table();
+    let paper = paper_table()?;
     let targets: Vec<f64> = if targets_deg.is_empty() {
         paper.iter().map(|r| r.0).collect()
     } else {
@@ -118,4 +171,24 @@ pub fn requirements(lat_rad: f64, targets_deg: &[f64]) -> Result<Vec<BudgetRow>>
         });
     }
     Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_malformed_paper_row_is_an_error_at_its_line() {
+        let p = std::path::Path::new("t.csv");
+        let ok = "a,b,c,d\n1,60,2,3\n";
+        assert_eq!(
+            super::parse_paper_table(ok, p).unwrap(),
+            vec![(1.0, 2.0, 3.0)]
+        );
+        let e = super::parse_paper_table("a,b,c,d\n1,60,2,3\n1,60,x,3\n", p).unwrap_err();
+        let m = e.to_string();
+        assert!(
+            m.contains("t.csv:3:6") && m.contains("vertical_gyro_drift_deg_h"),
+            "{m}"
+        );
+        assert!(super::parse_paper_table("a,b,c,d\n1,60,2\n", p).is_err());
+    }
 }

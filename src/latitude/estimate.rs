@@ -281,6 +281,19 @@ pub enum Grade {
     Consumer,
 }
 
+impl fmt::Display for Grade {
+    /// The name a manifest or `--grade` writes (`navigation`, `tactical`,
+    /// `industrial`, `consumer`).
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Grade::Navigation => "navigation",
+            Grade::Tactical => "tactical",
+            Grade::Industrial => "industrial",
+            Grade::Consumer => "consumer",
+        })
+    }
+}
+
 impl Grade {
     /// Allowed | |ω| − Ω | of an uncalibrated gyro triad at rest, rad/s:
     /// the turn-on bias a unit of the grade may have before calibration
@@ -423,7 +436,7 @@ pub fn gyro_magnitude_warning(
         dw / RAD_S_PER_DEG_H,
         ratio,
         tolerance_rad_s / RAD_S_PER_DEG_H,
-        grade.map_or("undeclared (consumer)".to_string(), |g| format!("{g:?}")),
+        grade.map_or("undeclared (consumer)".to_string(), |g| g.to_string()),
         slip
     ))
 }
@@ -465,7 +478,7 @@ pub fn accel_magnitude_warning(
         gravity_m_s2,
         df,
         (tolerance_m_s2 * 1e4).round() / 1e4,
-        grade.map_or("any (10 % of gravity)".to_string(), |g| format!("{g:?}")),
+        grade.map_or("any (10 % of gravity)".to_string(), |g| g.to_string()),
         slip
     ))
 }

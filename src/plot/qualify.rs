@@ -6,8 +6,8 @@
 //! it: σ above it are not drawn, they mean nothing.
 
 use crate::error::Result;
-use crate::latitude::qualify::{Qualification, LINEAR_LIMIT_RAD};
 use crate::plot::{log_ticks, tick_label, Figure, FONT};
+use crate::qualify::{Qualification, LINEAR_LIMIT_RAD};
 use plotters::coord::combinators::BindKeyPoints;
 use plotters::coord::Shift;
 use plotters::prelude::*;

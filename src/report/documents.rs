@@ -4,6 +4,7 @@
 //! structs. Field names carry their units; see `docs/calibration.md`.
 
 use crate::calibrate::file::CalibrationFile;
+use crate::calibrate::free::fixture::FreeCalibration;
 use crate::calibrate::sweep::SweepReport;
 use crate::calibrate::CalibrationResult;
 use crate::dataset::Dataset;
@@ -110,21 +111,13 @@ pub struct CalibrateDoc {
     pub unit: Option<crate::dataset::conditions::UnitIdentity>,
 }
 
-/// What `calibrate --fixture auto` chose.
-#[derive(Debug, Clone, Serialize)]
-pub struct FixtureChoice {
-    /// `table` or `free`.
-    pub chosen: &'static str,
-    /// Why, in words.
-    pub reason: String,
-    /// The table fit's largest misfit ratio, when it was fitted.
-    pub table_misfit_ratio: Option<f64>,
-}
+pub use crate::calibrate::fixture_choice::FixtureChoice;
 
 /// The document of `strapcal calibrate --fixture free --json`: the
 /// calibration file plus the per-position, per-motion and per-turn
-/// figures, the holdout check and the misfit check. SI units, named in the
-/// fields.
+/// figures, the holdout check and the misfit check. Every unit is in its
+/// field's name: SI, except the angles between gravity directions and the
+/// turns' angles, which are in degrees (`_deg`).
 #[derive(Debug, Clone, Serialize)]
 pub struct FreeCalibrateDoc {
     /// `strapcal-calibrate`.
@@ -142,9 +135,9 @@ pub struct FreeCalibrateDoc {
     /// Per known-angle turn.
     pub turns: Vec<FreeTurnDoc>,
     /// The accelerometer fit.
-    pub accel_fit: FreeStageDoc,
-    /// The gyro fit (absent without a gyro, motions or turns).
-    pub gyro_fit: Option<FreeStageDoc>,
+    pub accel_fit: FreeAccelFitDoc,
+    /// The gyro fit (`null` without a gyro, motions or turns).
+    pub gyro_fit: Option<FreeGyroFitDoc>,
     /// `--holdout`: the out-of-sample figures.
     pub holdout: Option<FreeHoldoutDoc>,
     /// The misfit check.
@@ -154,6 +147,145 @@ pub struct FreeCalibrateDoc {
     pub fixture_choice: Option<FixtureChoice>,
     /// Dataset warnings, the fit's warnings and the misfit warning.
     pub warnings: Vec<String>,
+}
+
+impl FreeCalibrateDoc {
+    /// The document of a free-fixture calibration `cal` written as `file`,
+    /// with its misfit check, `auto`'s choice and the warnings.
+    pub fn new(
+        file: CalibrationFile,
+        cal: &FreeCalibration,
+        misfit: crate::calibrate::misfit::Misfit,
+        choice: Option<FixtureChoice>,
+        warnings: Vec<String>,
+    ) -> FreeCalibrateDoc {
+        let data = cal.gyro_data.as_ref();
+        let positions = cal
+            .labels
+            .iter()
+            .enumerate()
+            .map(|(i, l)| {
+                let d = data.map_or_else(nalgebra::Vector3::zeros, |d| d.directions[i]);
+                FreePositionDoc {
+                    label: l.clone(),
+                    norm_residual_m_s2: norm_residual(cal, i),
+                    up_direction: [d.x, d.y, d.z],
+                    held_out: held_out(cal, i),
+                }
+            })
+            .collect();
+        let motions = motion_rows(cal)
+            .into_iter()
+            .map(|(from, to, e, h)| FreeMotionDoc {
+                from,
+                to,
+                direction_error_deg: e.to_degrees(),
+                held_out: h,
+            })
+            .collect();
+        let turns = cal
+            .turn_angles_rad
+            .iter()
+            .map(|(l, a)| FreeTurnDoc {
+                label: l.clone(),
+                angle_deg: a.to_degrees(),
+            })
+            .collect();
+        let acc = &cal.accel;
+        let accel_fit = FreeAccelFitDoc {
+            stats: FreeStageStats {
+                n_residuals: acc.residuals_m_s2.len(),
+                n_fitted: acc.fitted.iter().filter(|&&f| f).count(),
+                chi2: acc.chi2,
+                dof: acc.dof,
+                rank: acc.rank,
+                condition: acc.condition,
+            },
+            noise_floor_m_s2: acc.noise_floor_m_s2,
+            norm_rms_m_s2: acc.rms_m_s2,
+        };
+        let gyro_fit = cal.gyro.as_ref().map(|gf| FreeGyroFitDoc {
+            stats: FreeStageStats {
+                n_residuals: data.map_or(0, |d| 2 * d.motions.len() + 3 * d.turns.len()),
+                n_fitted: gf.fitted.iter().filter(|&&f| f).count(),
+                chi2: gf.chi2,
+                dof: gf.dof,
+                rank: gf.rank,
+                condition: gf.condition,
+            },
+            motion_floor_rad: gf.motion_floor_rad,
+            direction_rms_deg: rms(&gf.motion_errors_rad).map(f64::to_degrees),
+        });
+        let holdout = cal.holdout.as_ref().map(|h| FreeHoldoutDoc {
+            train_positions: cal.labels.len() - h.test_positions.len(),
+            test_positions: h.test_positions.len(),
+            train_norm_rms_m_s2: h.train_norm_rms_m_s2,
+            test_norm_rms_m_s2: h.test_norm_rms_m_s2,
+            train_motion_rms_deg: h.train_motion_rms_rad.map(f64::to_degrees),
+            test_motion_rms_deg: h.test_motion_rms_rad.map(f64::to_degrees),
+        });
+        FreeCalibrateDoc {
+            format: "strapcal-calibrate",
+            format_version: 1,
+            fixture: "free",
+            calibration: file,
+            positions,
+            motions,
+            turns,
+            accel_fit,
+            gyro_fit,
+            holdout,
+            misfit,
+            fixture_choice: choice,
+            warnings,
+        }
+    }
+}
+
+/// Root mean square of `v` (`None` when empty).
+pub fn rms(v: &[f64]) -> Option<f64> {
+    (!v.is_empty()).then(|| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt())
+}
+
+/// Position `i` was held out of the fit (`--holdout` fits the even
+/// positions).
+fn held_out(cal: &FreeCalibration, i: usize) -> bool {
+    cal.holdout.is_some() && i % 2 == 1
+}
+
+/// `|f_cal| − g` at position `i` under the fitted accelerometer (held-out
+/// positions included), m/s².
+fn norm_residual(cal: &FreeCalibration, i: usize) -> f64 {
+    match cal.holdout.as_ref() {
+        Some(h) if i % 2 == 1 => h.test_norm_residuals_m_s2[i / 2],
+        Some(_) => cal.accel.residuals_m_s2[i / 2],
+        None => cal.accel.residuals_m_s2.get(i).copied().unwrap_or(0.0),
+    }
+}
+
+/// (from, to, direction error rad, held out) for every motion, in
+/// recording order.
+fn motion_rows(cal: &FreeCalibration) -> Vec<(String, String, f64, bool)> {
+    let Some(gf) = &cal.gyro else {
+        return Vec::new();
+    };
+    let mut rows: Vec<(String, String, f64, bool)> = cal
+        .motion_labels
+        .iter()
+        .zip(&gf.motion_errors_rad)
+        .map(|(l, e)| (l.0.clone(), l.1.clone(), *e, false))
+        .collect();
+    if let Some(h) = &cal.holdout {
+        rows.extend(
+            h.test_motions
+                .iter()
+                .zip(&h.test_motion_errors_rad)
+                .map(|(l, e)| (l.0.clone(), l.1.clone(), *e, true)),
+        );
+        let pos = |label: &str| cal.labels.iter().position(|l| l == label).unwrap_or(0);
+        rows.sort_by_key(|r| pos(&r.0));
+    }
+    rows
 }
 
 /// One static position of [`FreeCalibrateDoc`].
@@ -192,9 +324,9 @@ pub struct FreeTurnDoc {
     pub angle_deg: f64,
 }
 
-/// One stage's fit statistics in [`FreeCalibrateDoc`].
+/// The fit statistics both stages of [`FreeCalibrateDoc`] share.
 #[derive(Debug, Clone, Serialize)]
-pub struct FreeStageDoc {
+pub struct FreeStageStats {
     /// Residuals.
     pub n_residuals: usize,
     /// Fitted parameters.
@@ -207,13 +339,31 @@ pub struct FreeStageDoc {
     pub rank: usize,
     /// Its condition number (`null`: singular).
     pub condition: Option<f64>,
-    /// The floor added to the σ (accel m/s², motions rad).
-    pub noise_floor: f64,
-    /// RMS of the model-free metric: `|f_cal| − g` (m/s²) for the
-    /// accelerometer, the gravity-direction error (degrees) for the gyro.
-    pub rms: f64,
-    /// Its unit (`m/s2`, `deg`).
-    pub rms_unit: &'static str,
+}
+
+/// The accelerometer fit of [`FreeCalibrateDoc`].
+#[derive(Debug, Clone, Serialize)]
+pub struct FreeAccelFitDoc {
+    /// χ², dof, rank, condition.
+    #[serde(flatten)]
+    pub stats: FreeStageStats,
+    /// The floor added to the positions' σ, m/s².
+    pub noise_floor_m_s2: f64,
+    /// RMS of `|f_cal| − g` over the fitted positions, m/s².
+    pub norm_rms_m_s2: f64,
+}
+
+/// The gyro fit of [`FreeCalibrateDoc`].
+#[derive(Debug, Clone, Serialize)]
+pub struct FreeGyroFitDoc {
+    /// χ², dof, rank, condition.
+    #[serde(flatten)]
+    pub stats: FreeStageStats,
+    /// The floor added to the motions' σ, rad.
+    pub motion_floor_rad: f64,
+    /// RMS gravity-direction error after the fitted motions, degrees
+    /// (`null` when the fit had no motions, only known-angle turns).
+    pub direction_rms_deg: Option<f64>,
 }
 
 /// The holdout figures of [`FreeCalibrateDoc`].
@@ -308,5 +458,5 @@ pub struct QualifyDoc {
     /// The procedure.
     pub procedure: String,
     /// The prediction.
-    pub qualification: crate::latitude::qualify::Qualification,
+    pub qualification: crate::qualify::Qualification,
 }

@@ -542,8 +542,9 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
                         f.model,
                         if f.g_sensitivity { " + g-sensitivity" } else { "" },
                         match f.latitude_mode {
-                            crate::calibrate::model::LatitudeMode::Known => "known",
-                            crate::calibrate::model::LatitudeMode::Free => "free",
+                            Some(crate::calibrate::model::LatitudeMode::Known) => "known",
+                            Some(crate::calibrate::model::LatitudeMode::Free) => "free",
+                            None => "not used",
                         }
                     ),
                 ),
@@ -859,7 +860,7 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
     // 7. Qualification.
     if let Some(qs) = &r.qualification {
         let q = &qs.qualify.qualification;
-        let limit = crate::latitude::qualify::LINEAR_LIMIT_RAD / crate::geo::units::RAD_PER_ARCMIN;
+        let limit = crate::qualify::LINEAR_LIMIT_RAD / crate::geo::units::RAD_PER_ARCMIN;
         let cell = |v: f64| {
             if v <= limit {
                 num(Some(v), 3)

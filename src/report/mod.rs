@@ -35,7 +35,7 @@ use crate::error::Result;
 use crate::geo::units::{DisplayUnits, RAD_S_PER_DEG_H};
 use crate::io::fingerprint::Fingerprint;
 use crate::latitude::estimate::{Estimator, Grade};
-use crate::latitude::qualify::qualify;
+use crate::qualify::qualify;
 use crate::sensor::imu::NoiseModel;
 use attention::{Attention, WarningList};
 use documents::{CalibrateDoc, QualifyDoc, SweepDoc};
@@ -925,7 +925,7 @@ fn attention_of(
 fn headline_variant(
     q: &Option<QualificationSection>,
     estimator: Estimator,
-) -> Option<&crate::latitude::qualify::Variant> {
+) -> Option<&crate::qualify::Variant> {
     q.as_ref().and_then(|q| {
         q.qualify
             .qualification

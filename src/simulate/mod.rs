@@ -77,6 +77,7 @@ use std::path::{Path, PathBuf};
 
 pub mod handheld;
 pub mod lot;
+pub mod space;
 
 /// Dwell of a static step when neither the procedure nor the config gives one, s.
 pub const DEFAULT_DWELL_S: f64 = 60.0;

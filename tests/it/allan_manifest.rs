@@ -60,9 +60,9 @@ fn whu_staticdata_through_the_manifest_equals_the_column_flags() {
         "--rate-hz",
         "200",
         "--time-column",
-        "1",
+        "0",
         "--columns",
-        "2,3,4,5,6,7",
+        "1,2,3,4,5,6",
     ]);
     // Same samples, same units (SI either way): the same numbers, to the
     // last bit of the arithmetic.

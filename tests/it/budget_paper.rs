@@ -30,7 +30,7 @@ fn exact_values_differ_from_paper_by_the_rounding() {
 fn paper_constants_reproduce_the_table() {
     // With Ω = 15 deg/h and π = 3.14 (method (`docs/method.md`)) eqs. (4.5) and (4.8)
     // reproduce the printed values to 1e-5 relative.
-    for (dphi_deg, drift_deg_h, acc_g) in paper_table() {
+    for (dphi_deg, drift_deg_h, acc_g) in paper_table().unwrap() {
         // The paper's rounded π (deliberately not the constant).
         #[allow(clippy::approx_constant)]
         let paper_pi = 3.14;

@@ -312,7 +312,7 @@ fn case1_a_signal_during_publishing_leaves_the_old_or_the_new_output() {
     let report = |pdf: bool, calibrate: bool| {
         let mut v = s(&["report", "--sweep", &w_s]);
         if calibrate {
-            v.extend(s(&["--calibrate-on", &t_s]));
+            v.extend(s(&["--model", "full", "--calibrate-on", &t_s]));
         } else {
             v.extend(s(&["--calibration", &c_s]));
         }

@@ -262,7 +262,7 @@ fn xsens_from_imu_tk_initial_guesses() {
     let b = run(tmp.path());
     assert_eq!(b["positions"].as_array().unwrap().len(), 38);
     assert_eq!(b["motions"].as_array().unwrap().len(), 37);
-    let rms = b["accel_fit"]["rms"].as_f64().unwrap();
+    let rms = b["accel_fit"]["norm_rms_m_s2"].as_f64().unwrap();
     assert!(rms <= 1.05e-3, "{rms}");
     // The counts → SI map of each triad: x = s (I + M)⁻¹ c − (I + M)⁻¹ b.
     let map = |d: &Value, triad: &str, s: f64| {

@@ -53,11 +53,11 @@ fn xsens_free_fixture_meets_imu_tk() {
     assert_eq!(d["positions"].as_array().unwrap().len(), 38);
     assert_eq!(d["motions"].as_array().unwrap().len(), 37);
     // imu_tk in-sample: 1.12 mm/s²; acceptance ≤ 1.1 (measured 1.022).
-    let acc = f(&d["accel_fit"]["rms"]);
+    let acc = f(&d["accel_fit"]["norm_rms_m_s2"]);
     eprintln!("Xsens: |f| − g RMS {:.4} mm/s²", acc * 1e3);
     assert!(acc <= 1.1e-3, "{acc}");
     // imu_tk in-sample: 0.517°; acceptance ≤ 0.5 (measured 0.414).
-    let dir = f(&d["gyro_fit"]["rms"]);
+    let dir = f(&d["gyro_fit"]["direction_rms_deg"]);
     eprintln!("Xsens: gravity direction RMS {dir:.4}°");
     assert!(dir <= 0.5, "{dir}");
     // Every parameter determined, with σ.

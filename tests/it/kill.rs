@@ -243,6 +243,8 @@ fn sigkill_at_random_moments_leaves_old_or_new_outputs_never_a_mix() {
                 "report",
                 "--sweep",
                 &w_s,
+                "--model",
+                "full",
                 "--calibrate-on",
                 &t_s,
                 "--out",

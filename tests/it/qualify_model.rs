@@ -5,7 +5,7 @@ use std::path::Path;
 use strapcal::dataset::procedure::resolve;
 use strapcal::geo::earth::{normal_gravity_m_s2, EARTH_RATE_RAD_S};
 use strapcal::latitude::estimate::Estimator;
-use strapcal::latitude::qualify::{latitude_sigma, positions, qualify};
+use strapcal::qualify::{latitude_sigma, positions, qualify};
 use strapcal::sensor::imu::{NoiseModel, TriadNoise};
 
 fn triad(white: f64, bi: f64) -> TriadNoise {

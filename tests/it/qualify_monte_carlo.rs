@@ -8,7 +8,7 @@
 use std::path::Path;
 use strapcal::dataset::procedure::resolve;
 use strapcal::latitude::estimate::{estimate, Estimator, Gravity, LatitudeOptions};
-use strapcal::latitude::qualify::{latitude_sigma, positions};
+use strapcal::qualify::{latitude_sigma, positions};
 use strapcal::sensor::errors::SensorErrors;
 use strapcal::sensor::imu::ImuPreset;
 use strapcal::simulate::{simulate_session, SimConfig};

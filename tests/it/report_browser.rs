@@ -31,6 +31,7 @@ fn report(cwd: &Path, pdf: bool) -> PathBuf {
         .arg("report")
         .arg("--sweep")
         .arg(root().join("data/sim/kyiv-rlg/heading-sweep-30"))
+        .args(["--model", "full"])
         .arg("--calibrate-on")
         .arg(root().join("data/sim/kyiv-rlg/tumble-24"))
         .args(["--out", "r"]);

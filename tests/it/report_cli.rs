@@ -33,6 +33,7 @@ fn kyiv_report(cwd: &Path, out: &str) -> PathBuf {
         .arg("report")
         .arg("--sweep")
         .arg(sweep_ds())
+        .args(["--model", "full"])
         .arg("--calibrate-on")
         .arg(tumble_ds())
         .arg("--out")
@@ -282,6 +283,7 @@ fn calibration_only_session_says_there_is_no_sweep() {
     let d = tempfile::tempdir().unwrap();
     strapcal(d.path())
         .arg("report")
+        .args(["--model", "full"])
         .arg("--calibrate-on")
         .arg(tumble_ds())
         .args(["--out", "r"])

@@ -39,6 +39,7 @@ fn strapcal(cwd: &Path) -> Command {
 fn ferraris(cwd: &Path, out: &str, input: &Path, extra: &[&str]) -> (PathBuf, String) {
     let o = strapcal(cwd)
         .arg("report")
+        .args(["--model", "full"])
         .arg("--calibrate-on")
         .arg(input)
         .arg("--spec")
@@ -60,6 +61,7 @@ fn kyiv(cwd: &Path, out: &str, extra: &[&str]) -> PathBuf {
         .arg("report")
         .arg("--sweep")
         .arg(d.join("heading-sweep-30"))
+        .args(["--model", "full"])
         .arg("--calibrate-on")
         .arg(d.join("tumble-24"))
         .arg("--allan")

@@ -81,6 +81,25 @@ pub mod fixture;
 pub mod gyro;
 pub mod plan;
 
+/// The vertical Earth rate `Ω sin φ` (rad/s) to remove from the static
+/// gyro means ([`fixture::FreeOptions::earth_vertical_rad_s`]): only for
+/// gyros that see it (navigation and tactical grade, whose bias is below
+/// the Earth rate) and only when the latitude is known; `None` otherwise
+/// (a MEMS gyro's bias absorbs it, and an unknown latitude cannot be
+/// assumed).
+pub fn earth_vertical_rad_s(
+    grade: Option<crate::latitude::estimate::Grade>,
+    latitude_rad: Option<f64>,
+) -> Option<f64> {
+    use crate::latitude::estimate::Grade;
+    match (grade, latitude_rad) {
+        (Some(Grade::Navigation | Grade::Tactical), Some(lat)) => {
+            Some(crate::geo::earth::EARTH_RATE_RAD_S * lat.sin())
+        }
+        _ => None,
+    }
+}
+
 /// Number of parameters of the accelerometer model.
 pub const N_PARAMS: usize = 9;
 

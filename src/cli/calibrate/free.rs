@@ -3,35 +3,36 @@
 //! session, write the calibration file (`fixture: "free"`), print the
 //! parameters, the model-free checks (|f_calibrated| − g per position, the
 //! gravity direction after each motion, the turns' angles), the holdout
-//! and the misfit check; `--json` prints [`FreeCalibrateDoc`] (SI, see
-//! `docs/calibration.md`).
+//! and the misfit check; `--json` prints [`FreeCalibrateDoc`] (units in the field names:
+//! SI, angles between directions in degrees; see `docs/calibration.md`).
 
-use super::calibrate::{fmt_sig, fmt_sigma, misfit_table, supported_for, Args};
+use super::{fmt_sig, fmt_sigma, misfit_table, Args};
 use crate::cli::output::{fmt_num, LazyBar};
 use strapcal::calibrate::file::CalibrationFile;
+use strapcal::calibrate::free::earth_vertical_rad_s;
 use strapcal::calibrate::free::fixture::{
     calibrate_free, input_from_dataset, misfit, read_motions, sensor_param_kinds_with,
     FreeCalibration, FreeOptions,
 };
+use strapcal::calibrate::misfit::Supported;
+use strapcal::calibrate::model::ParamKind;
 use strapcal::dataset::Dataset;
 use strapcal::error::{Error, Location, Result};
-use strapcal::geo::earth::EARTH_RATE_RAD_S;
 use strapcal::geo::units::DisplayUnits;
 use strapcal::io::atomic::write_atomic;
 use strapcal::io::json::to_json;
 use strapcal::latitude::estimate::Grade;
-use strapcal::report::documents::{
-    FixtureChoice, FreeCalibrateDoc, FreeHoldoutDoc, FreeMotionDoc, FreePositionDoc, FreeStageDoc,
-    FreeTurnDoc,
-};
+use strapcal::report::documents::rms;
+use strapcal::report::documents::{FixtureChoice, FreeCalibrateDoc};
 
 /// Run the free fixture on `ds` (already loaded and checked; `warnings`
 /// are its dataset warnings), `choice` set when `--fixture auto` chose it.
-pub(crate) fn run(
+pub(super) fn run(
     a: &Args,
     ds: &Dataset,
     mut warnings: Vec<String>,
     choice: Option<FixtureChoice>,
+    supported: &Supported,
     quiet: bool,
 ) -> Result<()> {
     let grade = crate::cli::output::declared_grade(ds, a.checks.grade);
@@ -39,14 +40,7 @@ pub(crate) fn run(
         .latitude_deg
         .map(f64::to_radians)
         .or(ds.reference_latitude_rad);
-    // Navigation and tactical gyros see the Earth rate: remove its
-    // vertical part from the static means when the latitude is known.
-    let earth_vertical_rad_s = match (grade, latitude_rad) {
-        (Some(Grade::Navigation | Grade::Tactical), Some(lat)) => {
-            Some(EARTH_RATE_RAD_S * lat.sin())
-        }
-        _ => None,
-    };
+    let earth_vertical_rad_s = earth_vertical_rad_s(grade, latitude_rad);
     let mut input = input_from_dataset(ds)?;
     let bar = LazyBar::new("reading motions", quiet);
     read_motions(ds, &mut input, &|done, total| bar.report(done, total))?;
@@ -64,8 +58,7 @@ pub(crate) fn run(
         ..FreeOptions::default()
     };
     let cal = calibrate_free(&input, &opts).map_err(|e| e.in_file(&ds.manifest_path))?;
-    let supported = supported_for(a, ds)?;
-    let mf = misfit(&cal, &input, &supported);
+    let mf = misfit(&cal, &input, supported);
     let mut fit_warnings = cal.warnings.clone();
     if let Some(w) = mf.warning() {
         fit_warnings.push(w);
@@ -97,7 +90,7 @@ pub(crate) fn run(
         write_atomic(out, json.as_bytes(), "out")?;
     }
     if a.json {
-        let doc = document(file, &cal, mf, choice, warnings);
+        let doc = FreeCalibrateDoc::new(file, &cal, mf, choice, warnings);
         print!("{}", to_json(&doc)?);
     } else {
         if let Some(c) = &choice {
@@ -112,162 +105,23 @@ pub(crate) fn run(
     Ok(())
 }
 
-fn rms(v: &[f64]) -> Option<f64> {
-    (!v.is_empty()).then(|| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt())
-}
-
+/// The text units: `--units`, `auto` deciding from the grade or the
+/// largest gyro bias and scale or cross-axis term
+/// ([`ParamKind::display_magnitudes`]).
 fn units(
     cal: &FreeCalibration,
     grade: Option<Grade>,
     units: crate::cli::args::UnitsArg,
 ) -> DisplayUnits {
-    use strapcal::calibrate::model::ParamKind as P;
-    let (mut rate, mut ratio) = (0.0f64, 0.0f64);
-    for (k, (_, v)) in sensor_param_kinds_with(
+    let kinds = sensor_param_kinds_with(
         cal.gyro_bias.is_some(),
         cal.gyro_bias
             .as_ref()
             .is_some_and(|b| b.g_sensitivity.is_some()),
-    )
-    .iter()
-    .zip(&cal.values)
-    {
-        match k {
-            P::GyroBias(_) => rate = rate.max(v.abs()),
-            P::GyroScale(_) | P::AccelScale(_) | P::GyroCross(..) | P::AccelCross(..) => {
-                ratio = ratio.max(v.abs())
-            }
-            _ => {}
-        }
-    }
+    );
+    let (rate, ratio) =
+        ParamKind::display_magnitudes(kinds.iter().zip(cal.values.iter().map(|(_, v)| *v)));
     units.resolve(grade, rate, ratio)
-}
-
-fn held_out(cal: &FreeCalibration, i: usize) -> bool {
-    cal.holdout.is_some() && i % 2 == 1
-}
-
-fn document(
-    file: CalibrationFile,
-    cal: &FreeCalibration,
-    misfit: strapcal::calibrate::misfit::Misfit,
-    choice: Option<FixtureChoice>,
-    warnings: Vec<String>,
-) -> FreeCalibrateDoc {
-    let g = cal.accel.gravity_m_s2;
-    let data = cal.gyro_data.as_ref();
-    let positions = cal
-        .labels
-        .iter()
-        .enumerate()
-        .map(|(i, l)| {
-            let d = data.map_or_else(nalgebra::Vector3::zeros, |d| d.directions[i]);
-            FreePositionDoc {
-                label: l.clone(),
-                norm_residual_m_s2: norm_residual(cal, i, g),
-                up_direction: [d.x, d.y, d.z],
-                held_out: held_out(cal, i),
-            }
-        })
-        .collect();
-    let motions = motion_rows(cal)
-        .into_iter()
-        .map(|(from, to, e, h)| FreeMotionDoc {
-            from,
-            to,
-            direction_error_deg: e.to_degrees(),
-            held_out: h,
-        })
-        .collect();
-    let turns = cal
-        .turn_angles_rad
-        .iter()
-        .map(|(l, a)| FreeTurnDoc {
-            label: l.clone(),
-            angle_deg: a.to_degrees(),
-        })
-        .collect();
-    let acc = &cal.accel;
-    let accel_fit = FreeStageDoc {
-        n_residuals: acc.residuals_m_s2.len(),
-        n_fitted: acc.fitted.iter().filter(|&&f| f).count(),
-        chi2: acc.chi2,
-        dof: acc.dof,
-        rank: acc.rank,
-        condition: acc.condition,
-        noise_floor: acc.noise_floor_m_s2,
-        rms: acc.rms_m_s2,
-        rms_unit: "m/s2",
-    };
-    let gyro_fit = cal.gyro.as_ref().map(|gf| FreeStageDoc {
-        n_residuals: data.map_or(0, |d| 2 * d.motions.len() + 3 * d.turns.len()),
-        n_fitted: gf.fitted.iter().filter(|&&f| f).count(),
-        chi2: gf.chi2,
-        dof: gf.dof,
-        rank: gf.rank,
-        condition: gf.condition,
-        noise_floor: gf.motion_floor_rad,
-        rms: rms(&gf.motion_errors_rad).unwrap_or(0.0).to_degrees(),
-        rms_unit: "deg",
-    });
-    let holdout = cal.holdout.as_ref().map(|h| FreeHoldoutDoc {
-        train_positions: cal.labels.len() - h.test_positions.len(),
-        test_positions: h.test_positions.len(),
-        train_norm_rms_m_s2: h.train_norm_rms_m_s2,
-        test_norm_rms_m_s2: h.test_norm_rms_m_s2,
-        train_motion_rms_deg: h.train_motion_rms_rad.map(f64::to_degrees),
-        test_motion_rms_deg: h.test_motion_rms_rad.map(f64::to_degrees),
-    });
-    FreeCalibrateDoc {
-        format: "strapcal-calibrate",
-        format_version: 1,
-        fixture: "free",
-        calibration: file,
-        positions,
-        motions,
-        turns,
-        accel_fit,
-        gyro_fit,
-        holdout,
-        misfit,
-        fixture_choice: choice,
-        warnings,
-    }
-}
-
-/// `|f_cal| − g` at position `i` under the fitted accelerometer (held-out
-/// positions included).
-fn norm_residual(cal: &FreeCalibration, i: usize, g: f64) -> f64 {
-    match (&cal.gyro_data, cal.holdout.as_ref()) {
-        (_, Some(h)) if i % 2 == 1 => h.test_norm_residuals_m_s2[i / 2],
-        (_, Some(_)) => cal.accel.residuals_m_s2[i / 2],
-        _ => cal.accel.residuals_m_s2.get(i).copied().unwrap_or(g * 0.0),
-    }
-}
-
-/// (from, to, direction error rad, held out) for every motion, in
-/// recording order.
-fn motion_rows(cal: &FreeCalibration) -> Vec<(String, String, f64, bool)> {
-    let Some(gf) = &cal.gyro else {
-        return Vec::new();
-    };
-    let mut rows: Vec<(String, String, f64, bool)> = cal
-        .motion_labels
-        .iter()
-        .zip(&gf.motion_errors_rad)
-        .map(|(l, e)| (l.0.clone(), l.1.clone(), *e, false))
-        .collect();
-    if let Some(h) = &cal.holdout {
-        rows.extend(
-            h.test_motions
-                .iter()
-                .zip(&h.test_motion_errors_rad)
-                .map(|(l, e)| (l.0.clone(), l.1.clone(), *e, true)),
-        );
-        let pos = |label: &str| cal.labels.iter().position(|l| l == label).unwrap_or(0);
-        rows.sort_by_key(|r| pos(&r.0));
-    }
-    rows
 }
 
 /// The text report.
