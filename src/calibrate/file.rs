@@ -20,6 +20,7 @@
 //! those that only absorb a combination (correct for the procedure's
 //! attitudes, flagged `observable: false`).
 
+use crate::calibrate::estimate::Estimate;
 use crate::calibrate::model::{LatitudeMode, Model, ModelKind, ModelOptions};
 use crate::calibrate::observability::Combination;
 use crate::calibrate::{CalibrationResult, FitStatistics};
@@ -59,41 +60,6 @@ impl Units {
     }
 }
 
-/// One parameter in the file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct FileParameter {
-    /// Name (`gyro.bias.x`, …).
-    pub name: String,
-    /// SI unit.
-    pub unit: String,
-    /// Value, SI.
-    pub value: f64,
-    /// 1σ, SI (`null` when not individually determined).
-    pub sigma: Option<f64>,
-    /// Whether the procedure determined it alone.
-    pub observable: bool,
-    /// Held at its prior (not fitted).
-    pub held_at_prior: bool,
-    /// `false` when the data did not pin the term down
-    /// ([`crate::calibrate::determined`]): held at 0, never applied.
-    /// Written only when `false`; absent means `true`.
-    #[serde(default = "yes", skip_serializing_if = "is_true")]
-    pub determined: bool,
-    /// Why it is not determined: the σ it would have had, the limit, what
-    /// the procedure would need.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub undetermined: Option<crate::calibrate::determined::Undetermined>,
-}
-
-fn yes() -> bool {
-    true
-}
-
-fn is_true(b: &bool) -> bool {
-    *b
-}
-
 /// Which fixture model the calibration used.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -107,12 +73,6 @@ pub enum Fixture {
     /// accelerometer frame, the accelerometer's lower cross-axis terms are
     /// zero by that definition and not in the file.
     Free,
-}
-
-impl Fixture {
-    fn is_table(&self) -> bool {
-        *self == Fixture::Table
-    }
 }
 
 /// The free fixture's own figures (files of `fixture: "free"`).
@@ -176,32 +136,6 @@ pub struct FileCombination {
     pub description: String,
 }
 
-/// Fit statistics in the file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct FileFit {
-    /// Scalar observations.
-    pub n_observations: usize,
-    /// Fitted parameters.
-    pub n_fitted: usize,
-    /// χ².
-    pub chi2: f64,
-    /// Degrees of freedom.
-    pub dof: i64,
-    /// √(χ²/dof) applied to the σ.
-    pub sigma_scale: f64,
-    /// Iterations.
-    pub iterations: u64,
-    /// Solver status.
-    pub status: String,
-    /// Default SEMs used for some step.
-    pub default_sems_used: bool,
-    /// Extra white noise floors added to the SEMs (gyro rad/s, accel m/s²,
-    /// angle rad), estimated from the residuals.
-    #[serde(default)]
-    pub noise_floor: crate::calibrate::NoiseFloors,
-}
-
 /// Covariance of the sensor parameters a calibration file applies: every
 /// sensor parameter of the model (model order), SI units (products of the
 /// named parameters' units), scaled by `fit.sigma_scale²` exactly like the
@@ -239,10 +173,10 @@ fn covariance_of(r: &CalibrationResult) -> FileCovariance {
     }
 }
 
-/// A calibration file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CalibrationFile {
+/// What every calibration file holds, whichever the fixture: identity,
+/// units, site, parameters, observability, fit statistics, covariance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FileBody {
     /// Always [`FORMAT`].
     pub format: String,
     /// Format version.
@@ -253,16 +187,12 @@ pub struct CalibrationFile {
     pub g_sensitivity: bool,
     /// `known` or `free`.
     pub latitude_mode: LatitudeMode,
-    /// `table` (omitted) or `free`.
-    #[serde(default, skip_serializing_if = "Fixture::is_table")]
-    pub fixture: Fixture,
     /// Units of the values.
     pub units: Units,
     /// Triads the calibration session did not record (`["gyro"]` for an
     /// accelerometer-only session): their terms were not fitted and are
     /// not in `parameters`; applying the file leaves them uncorrected.
     /// Omitted when empty.
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub absent_triads: Vec<String>,
     /// IMU name from the dataset.
     pub imu: String,
@@ -273,20 +203,147 @@ pub struct CalibrationFile {
     /// Site.
     pub site: FileSite,
     /// Parameters, model order.
-    pub parameters: Vec<FileParameter>,
+    pub parameters: Vec<Estimate>,
     /// Observability.
     pub observability: FileObservability,
     /// Fit statistics.
-    pub fit: FileFit,
+    pub fit: FitStatistics,
     /// Covariance of the sensor parameters (absent in files written before
     /// it was added: the sweep's after-curve σ are then noise-only).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub covariance: Option<FileCovariance>,
-    /// The free fixture's figures (free-fixture files only).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub free: Option<FileFree>,
     /// Program that wrote the file.
     pub created_by: String,
+}
+
+/// A calibration file: one result per fixture (imucal's one class per
+/// calibration kind), chosen by the file's `fixture` field when loading.
+/// The common part is [`FileBody`] (reached through `Deref`); the free
+/// fixture adds its own figures.
+///
+/// The JSON is the flat format-1 layout: `fixture` after `latitude_mode`
+/// (omitted for a table), `free` after `covariance` (free files only), so
+/// every file written so far loads and re-serializes to the same bytes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(into = "Wire", try_from = "Wire")]
+pub enum CalibrationFile {
+    /// A rotation table's calibration ([`crate::calibrate::model`]).
+    Table(FileBody),
+    /// A free-fixture calibration ([`crate::calibrate::free`]) with its
+    /// figures.
+    Free(FileBody, FileFree),
+}
+
+impl std::ops::Deref for CalibrationFile {
+    type Target = FileBody;
+    fn deref(&self) -> &FileBody {
+        match self {
+            CalibrationFile::Table(b) | CalibrationFile::Free(b, _) => b,
+        }
+    }
+}
+
+impl std::ops::DerefMut for CalibrationFile {
+    fn deref_mut(&mut self) -> &mut FileBody {
+        match self {
+            CalibrationFile::Table(b) | CalibrationFile::Free(b, _) => b,
+        }
+    }
+}
+
+/// The serialized layout of [`CalibrationFile`] (format 1, flat).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Wire {
+    format: String,
+    format_version: u32,
+    model: ModelKind,
+    g_sensitivity: bool,
+    latitude_mode: LatitudeMode,
+    /// `table` (omitted) or `free`.
+    #[serde(default, skip_serializing_if = "is_table")]
+    fixture: Fixture,
+    units: Units,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    absent_triads: Vec<String>,
+    imu: String,
+    procedure: String,
+    dataset_fingerprint: String,
+    site: FileSite,
+    parameters: Vec<Estimate>,
+    observability: FileObservability,
+    fit: FitStatistics,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    covariance: Option<FileCovariance>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    free: Option<FileFree>,
+    created_by: String,
+}
+
+fn is_table(f: &Fixture) -> bool {
+    *f == Fixture::Table
+}
+
+impl From<CalibrationFile> for Wire {
+    fn from(f: CalibrationFile) -> Wire {
+        let (fixture, b, free) = match f {
+            CalibrationFile::Table(b) => (Fixture::Table, b, None),
+            CalibrationFile::Free(b, x) => (Fixture::Free, b, Some(x)),
+        };
+        Wire {
+            format: b.format,
+            format_version: b.format_version,
+            model: b.model,
+            g_sensitivity: b.g_sensitivity,
+            latitude_mode: b.latitude_mode,
+            fixture,
+            units: b.units,
+            absent_triads: b.absent_triads,
+            imu: b.imu,
+            procedure: b.procedure,
+            dataset_fingerprint: b.dataset_fingerprint,
+            site: b.site,
+            parameters: b.parameters,
+            observability: b.observability,
+            fit: b.fit,
+            covariance: b.covariance,
+            free,
+            created_by: b.created_by,
+        }
+    }
+}
+
+impl TryFrom<Wire> for CalibrationFile {
+    type Error = String;
+    fn try_from(w: Wire) -> std::result::Result<CalibrationFile, String> {
+        let body = FileBody {
+            format: w.format,
+            format_version: w.format_version,
+            model: w.model,
+            g_sensitivity: w.g_sensitivity,
+            latitude_mode: w.latitude_mode,
+            units: w.units,
+            absent_triads: w.absent_triads,
+            imu: w.imu,
+            procedure: w.procedure,
+            dataset_fingerprint: w.dataset_fingerprint,
+            site: w.site,
+            parameters: w.parameters,
+            observability: w.observability,
+            fit: w.fit,
+            covariance: w.covariance,
+            created_by: w.created_by,
+        };
+        match (w.fixture, w.free) {
+            (Fixture::Table, None) => Ok(CalibrationFile::Table(body)),
+            (Fixture::Free, Some(x)) => Ok(CalibrationFile::Free(body, x)),
+            (Fixture::Table, Some(_)) => {
+                Err("a `free` block in a table calibration (no `fixture: \"free\"`)".into())
+            }
+            (Fixture::Free, None) => {
+                Err("`fixture: \"free\"` without the free fixture's `free` block".into())
+            }
+        }
+    }
 }
 
 fn comb(c: &Combination) -> FileCombination {
@@ -294,20 +351,6 @@ fn comb(c: &Combination) -> FileCombination {
         held: c.held.clone(),
         partners: c.partners.clone(),
         description: c.description.clone(),
-    }
-}
-
-fn fit_of(s: &FitStatistics) -> FileFit {
-    FileFit {
-        n_observations: s.n_observations,
-        n_fitted: s.n_fitted,
-        chi2: s.chi2,
-        dof: s.dof,
-        sigma_scale: s.sigma_scale,
-        iterations: s.iterations,
-        status: s.status.clone(),
-        default_sems_used: s.default_sems_used,
-        noise_floor: s.noise_floor,
     }
 }
 
@@ -350,13 +393,12 @@ impl CalibrationFile {
         fingerprint: &str,
     ) -> Self {
         let o = r.model.options;
-        CalibrationFile {
+        CalibrationFile::Table(FileBody {
             format: FORMAT.into(),
             format_version: FORMAT_VERSION,
             model: o.kind,
             g_sensitivity: o.g_sensitivity,
             latitude_mode: o.latitude,
-            fixture: Fixture::Table,
             units: Units::si(),
             absent_triads: if r.model.gyro_absent {
                 vec!["gyro".into()]
@@ -371,20 +413,7 @@ impl CalibrationFile {
                 height_m: r.model.site.height_m,
                 gravity_m_s2: r.model.site.gravity_m_s2,
             },
-            parameters: r
-                .parameters
-                .iter()
-                .map(|p| FileParameter {
-                    name: p.name.clone(),
-                    unit: p.unit.clone(),
-                    value: p.value,
-                    sigma: p.sigma,
-                    observable: p.observable,
-                    held_at_prior: p.held_at_prior,
-                    determined: p.determined,
-                    undetermined: p.undetermined.clone(),
-                })
-                .collect(),
+            parameters: r.parameters.clone(),
             observability: FileObservability {
                 n_params: r.observability.n_params,
                 rank: r.observability.rank,
@@ -392,16 +421,15 @@ impl CalibrationFile {
                 unobservable: r.observability.unobservable.clone(),
                 combinations: r.observability.combinations.iter().map(comb).collect(),
             },
-            fit: fit_of(&r.statistics),
+            fit: r.statistics.clone(),
             covariance: Some(covariance_of(r)),
-            free: None,
             created_by: format!("strapcal {}", env!("CARGO_PKG_VERSION")),
-        }
+        })
     }
 
     /// The file for a free-fixture calibration ([`crate::calibrate::free::fixture`]):
-    /// model `full` without g-sensitivity, `fixture: "free"`, the sensor
-    /// parameters of [`crate::calibrate::free::fixture::sensor_param_kinds`]
+    /// model `full`, `fixture: "free"`, the sensor estimates of
+    /// [`crate::calibrate::free::fixture::FreeCalibration::estimates`]
     /// (those without σ flagged `observable: false` and held at 0) and
     /// their covariance.
     pub fn from_free(
@@ -412,28 +440,12 @@ impl CalibrationFile {
         site: &crate::geo::earth::Site,
         latitude_known: bool,
     ) -> Self {
-        use crate::calibrate::free::fixture::sensor_param_kinds_with;
         let gyro = cal.gyro_bias.is_some();
         let gs = cal
             .gyro_bias
             .as_ref()
             .is_some_and(|b| b.g_sensitivity.is_some());
-        let kinds = sensor_param_kinds_with(gyro, gs);
-        let parameters: Vec<FileParameter> = kinds
-            .iter()
-            .zip(&cal.values)
-            .enumerate()
-            .map(|(i, (k, (name, v)))| FileParameter {
-                name: name.clone(),
-                unit: k.si_unit().into(),
-                value: *v,
-                sigma: cal.determined[i].then(|| cal.covariance[(i, i)].max(0.0).sqrt()),
-                observable: cal.determined[i],
-                held_at_prior: !cal.determined[i],
-                determined: cal.undetermined[i].is_none(),
-                undetermined: cal.undetermined[i].clone(),
-            })
-            .collect();
+        let parameters = cal.estimates.clone();
         let unobservable: Vec<String> = parameters
             .iter()
             .filter(|p| !p.observable)
@@ -462,13 +474,13 @@ impl CalibrationFile {
                     .sqrt()
             })
         });
-        CalibrationFile {
+        let n = cal.estimates.len();
+        let body = FileBody {
             format: FORMAT.into(),
             format_version: FORMAT_VERSION,
             model: ModelKind::Full,
             g_sensitivity: gs,
             latitude_mode: LatitudeMode::Known,
-            fixture: Fixture::Free,
             units: Units::si(),
             absent_triads: if gyro {
                 Vec::new()
@@ -483,9 +495,8 @@ impl CalibrationFile {
                 height_m: site.height_m,
                 gravity_m_s2: site.gravity_m_s2,
             },
-            parameters,
             observability: FileObservability {
-                n_params: kinds.len(),
+                n_params: n,
                 rank: a.rank
                     + gf.map_or(0, |g| g.rank)
                     + if gyro { 3 } else { 0 }
@@ -494,7 +505,7 @@ impl CalibrationFile {
                 unobservable,
                 combinations: Vec::new(),
             },
-            fit: FileFit {
+            fit: FitStatistics {
                 n_observations: a.residuals_m_s2.len() + n_obs_gyro,
                 n_fitted: n_acc + n_gy,
                 chi2,
@@ -518,12 +529,12 @@ impl CalibrationFile {
                 },
             },
             covariance: Some(FileCovariance {
-                names: cal.values.iter().map(|(n, _)| n.clone()).collect(),
-                matrix: (0..cal.values.len())
+                names: parameters.iter().map(|p| p.name.clone()).collect(),
+                matrix: (0..n)
                     .map(|r| {
-                        (0..cal.values.len())
+                        (0..n)
                             .map(|c| {
-                                if cal.determined[r] && cal.determined[c] {
+                                if parameters[r].observable && parameters[c].observable {
                                     cal.covariance[(r, c)]
                                 } else {
                                     0.0
@@ -533,15 +544,35 @@ impl CalibrationFile {
                     })
                     .collect(),
             }),
-            free: Some(FileFree {
+            parameters,
+            created_by: format!("strapcal {}", env!("CARGO_PKG_VERSION")),
+        };
+        CalibrationFile::Free(
+            body,
+            FileFree {
                 positions: cal.labels.len(),
                 motions: cal.gyro_data.as_ref().map_or(0, |d| d.motions.len()),
                 turns: cal.gyro_data.as_ref().map_or(0, |d| d.turns.len()),
                 accel_norm_rms_m_s2: a.rms_m_s2,
                 motion_direction_rms_rad: motion_rms,
                 weighting: a.weighting.name().into(),
-            }),
-            created_by: format!("strapcal {}", env!("CARGO_PKG_VERSION")),
+            },
+        )
+    }
+
+    /// Which fixture the calibration used.
+    pub fn fixture(&self) -> Fixture {
+        match self {
+            CalibrationFile::Table(_) => Fixture::Table,
+            CalibrationFile::Free(..) => Fixture::Free,
+        }
+    }
+
+    /// The free fixture's figures (`None` for a table calibration).
+    pub fn free(&self) -> Option<&FileFree> {
+        match self {
+            CalibrationFile::Table(_) => None,
+            CalibrationFile::Free(_, f) => Some(f),
         }
     }
 
@@ -635,7 +666,7 @@ impl CalibrationFile {
                 ),
             ));
         }
-        if file.fixture == Fixture::Table && file.site.latitude_deg.is_none() {
+        if file.fixture() == Fixture::Table && file.site.latitude_deg.is_none() {
             return Err(Error::input(
                 loc().with_field("site.latitude_deg"),
                 "null in a table calibration: the table model always has a site latitude",
@@ -719,7 +750,7 @@ impl CalibrationFile {
         } else {
             model
         };
-        if self.fixture == Fixture::Free {
+        if self.fixture() == Fixture::Free {
             model.params = crate::calibrate::free::fixture::sensor_param_kinds_with(
                 !self.gyro_absent(),
                 self.g_sensitivity,
@@ -762,7 +793,7 @@ impl CalibrationFile {
 
     /// The sensor terms the calibration did not determine (held at 0, not
     /// applied), with their reasons.
-    pub fn undetermined_sensor_terms(&self) -> Vec<&FileParameter> {
+    pub fn undetermined_sensor_terms(&self) -> Vec<&Estimate> {
         self.parameters.iter().filter(|p| !p.determined).collect()
     }
 

@@ -168,11 +168,59 @@ fn adev_at(axis: &crate::allan::report::AxisDoc, tau: f64) -> Option<f64> {
     Some((a0.ln() + x * (a1.ln() - a0.ln())).exp())
 }
 
+/// A group of residuals the misfit check compares: the table fit's gyro
+/// means (rad/s), accelerometer means (m/s²) and turn angles (rad); the
+/// free fixture's accelerometer norms (m/s²), motions (gravity direction
+/// after each, rad) and turns (rad). Serialized lowercase (`gyro`,
+/// `accel`, `turn`, `motion`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MisfitGroup {
+    /// Gyro means, rad/s.
+    Gyro,
+    /// Accelerometer means (table) or norms (free fixture), m/s².
+    Accel,
+    /// Known-angle turns, rad.
+    Turn,
+    /// Motions between holds (free fixture), rad.
+    Motion,
+}
+
+impl MisfitGroup {
+    /// The name as written in JSON and text.
+    pub fn name(self) -> &'static str {
+        match self {
+            MisfitGroup::Gyro => "gyro",
+            MisfitGroup::Accel => "accel",
+            MisfitGroup::Turn => "turn",
+            MisfitGroup::Motion => "motion",
+        }
+    }
+
+    /// The unit its figures are shown in and the factor SI → that unit:
+    /// °/h for the gyro, mg for the accelerometer, arcsec for angles.
+    pub fn display(self) -> (&'static str, f64) {
+        match self {
+            MisfitGroup::Gyro => ("deg/h", 1.0 / crate::geo::units::RAD_S_PER_DEG_H),
+            MisfitGroup::Accel => ("mg", 1000.0 / crate::geo::units::STANDARD_GRAVITY_M_S2),
+            MisfitGroup::Turn | MisfitGroup::Motion => {
+                ("arcsec", 1.0 / crate::geo::units::RAD_PER_ARCSEC)
+            }
+        }
+    }
+}
+
+impl std::fmt::Display for MisfitGroup {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.pad(self.name())
+    }
+}
+
 /// One residual group's figures.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct GroupMisfit {
-    /// `gyro`, `accel` or `turn`.
-    pub group: String,
+    /// Which residuals.
+    pub group: MisfitGroup,
     /// SI unit of `needed` and `supported` (`rad/s`, `m/s2`, `rad`).
     pub unit: String,
     /// The noise floor the fit added, SI.
@@ -225,9 +273,9 @@ pub struct Misfit {
 pub fn assess(cal: &CalibrationResult, supported: &Supported) -> Misfit {
     let floors = cal.statistics.noise_floor;
     let specs = [
-        ("gyro", "rad/s", floors.gyro_rad_s),
-        ("accel", "m/s2", floors.accel_m_s2),
-        ("turn", "rad", floors.angle_rad),
+        (MisfitGroup::Gyro, "rad/s", floors.gyro_rad_s),
+        (MisfitGroup::Accel, "m/s2", floors.accel_m_s2),
+        (MisfitGroup::Turn, "rad", floors.angle_rad),
     ];
     let mut groups = Vec::new();
     for (g, (name, unit, floor)) in specs.iter().enumerate() {
@@ -287,7 +335,7 @@ pub fn assess(cal: &CalibrationResult, supported: &Supported) -> Misfit {
             .map(|s| needed / s)
             .filter(|r| r.is_finite());
         groups.push(GroupMisfit {
-            group: (*name).into(),
+            group: *name,
             unit: (*unit).into(),
             noise_floor: *floor,
             needed,

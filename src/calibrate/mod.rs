@@ -10,7 +10,7 @@
 //! * the fit itself is in [`crate::calibrate::problem`] (argmin).
 //!
 //! Body frame = the frame the procedure's faces refer to; ENU navigation
-//! frame; SI units inside ([`ParameterEstimate`] also carries display units).
+//! frame; SI units inside ([`estimate::Estimate`] gives the display units).
 //!
 //! Parameters a procedure cannot determine are **held at their prior**
 //! (zero error) and reported with `observable: false`; fitted parameters
@@ -21,6 +21,7 @@
 
 pub mod correct;
 pub mod determined;
+pub mod estimate;
 pub mod faces;
 pub mod file;
 pub mod free;
@@ -40,6 +41,7 @@ use crate::sensor::average::StepAverage;
 use crate::sensor::errors::SensorErrors;
 use crate::sensor::imu::NoiseModel;
 use crate::sensor::noise::{angle_sem, mean_sem};
+use estimate::Estimate;
 use model::{DefaultSems, Model, ModelOptions, ModelState, Observation, ParamKind};
 use nalgebra::{DVector, Vector3};
 use observability::{Combination, Covariance, Structure};
@@ -79,37 +81,6 @@ impl Default for CalibrationOptions {
             tolerances: determined::Tolerances::default(),
         }
     }
-}
-
-/// One parameter of a calibration.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct ParameterEstimate {
-    /// Stable name (`gyro.bias.x`, …).
-    pub name: String,
-    /// SI unit of `value` and `sigma`.
-    pub unit: String,
-    /// Value, SI. For parameters held at their prior, the prior (0).
-    pub value: f64,
-    /// 1σ, SI; `None` when not individually determined.
-    pub sigma: Option<f64>,
-    /// `false` when the procedure cannot determine this parameter alone.
-    pub observable: bool,
-    /// `true` when held at its prior (not fitted).
-    pub held_at_prior: bool,
-    /// `false` when the procedure could separate the parameter but this
-    /// session's data did not pin it down ([`determined`]): held at its
-    /// prior and never applied. Serialized only when `false`.
-    #[serde(skip_serializing_if = "is_true")]
-    pub determined: bool,
-    /// Why it is not determined, with the σ it would have had.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub undetermined: Option<determined::Undetermined>,
-    /// Display unit (`deg/h`, `mg`, `ppm`, `arcsec`, `deg`).
-    pub display_unit: String,
-    /// Value in the display unit.
-    pub display_value: f64,
-    /// σ in the display unit.
-    pub display_sigma: Option<f64>,
 }
 
 /// The observability report.
@@ -166,8 +137,11 @@ fn group(o: &Observation) -> usize {
     }
 }
 
-/// Fit statistics.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// Fit statistics of a calibration, either fixture: the fit's own summary
+/// and the calibration file's `fit` block (the same type; field names
+/// stable since format 1).
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct FitStatistics {
     /// Number of scalar observations.
     pub n_observations: usize,
@@ -185,13 +159,11 @@ pub struct FitStatistics {
     pub status: String,
     /// `true` when some step had no SEM and the stated default was used.
     pub default_sems_used: bool,
-    /// The extra noise floors added to the step SEMs (estimated from the
-    /// residuals; zero when the SEMs explain the scatter).
+    /// The extra noise floors added to the step SEMs (gyro rad/s, accel
+    /// m/s², angle rad; estimated from the residuals, zero when the SEMs
+    /// explain the scatter). Files written before it load with zeros.
+    #[serde(default)]
     pub noise_floor: NoiseFloors,
-    /// Largest |weighted residual| and its step label.
-    pub max_abs_residual: f64,
-    /// Step of the largest residual.
-    pub max_residual_step: String,
 }
 
 /// The result of a calibration.
@@ -208,11 +180,15 @@ pub struct CalibrationResult {
     /// Covariance of the fitted parameters.
     pub covariance: Covariance,
     /// Per-parameter report.
-    pub parameters: Vec<ParameterEstimate>,
+    pub parameters: Vec<Estimate>,
     /// Observability.
     pub observability: ObservabilityReport,
     /// Fit statistics.
     pub statistics: FitStatistics,
+    /// Largest |weighted residual|.
+    pub max_abs_residual: f64,
+    /// Step of the largest residual.
+    pub max_residual_step: String,
 }
 
 impl CalibrationResult {
@@ -225,13 +201,9 @@ impl CalibrationResult {
         self.state().errors
     }
     /// Parameter by name.
-    pub fn parameter(&self, name: &str) -> Option<&ParameterEstimate> {
+    pub fn parameter(&self, name: &str) -> Option<&Estimate> {
         self.parameters.iter().find(|p| p.name == name)
     }
-}
-
-fn is_true(b: &bool) -> bool {
-    *b
 }
 
 fn reports(
@@ -239,31 +211,18 @@ fn reports(
     theta: &DVector<f64>,
     structure: &Structure,
     cov: &Covariance,
-) -> (Vec<ParameterEstimate>, ObservabilityReport) {
+) -> (Vec<Estimate>, ObservabilityReport) {
     let mut params = Vec::new();
     let mut unobservable = Vec::new();
     for (j, p) in model.params.iter().enumerate() {
         let held = structure.held.contains(&j);
         let observable = !held && !structure.absorbing.contains(&j);
         let sigma = if observable { cov.sigma(j) } else { None };
-        let (du, k) = p.display();
         let value = theta[j];
         if !observable {
             unobservable.push(p.name());
         }
-        params.push(ParameterEstimate {
-            name: p.name(),
-            unit: p.si_unit().into(),
-            value,
-            sigma,
-            observable,
-            held_at_prior: held,
-            determined: true,
-            undetermined: None,
-            display_unit: du.into(),
-            display_value: value * k,
-            display_sigma: sigma.map(|s| s * k),
-        });
+        params.push(Estimate::new(*p, value, sigma, observable, held));
     }
     let corr = cov.correlation();
     let report = ObservabilityReport {
@@ -391,9 +350,7 @@ pub fn calibrate_with_structure(
             .collect();
         if new.is_empty() {
             for (j, u) in verdicts {
-                let p = &mut r.parameters[j];
-                p.determined = false;
-                p.undetermined = Some(u);
+                r.parameters[j].mark_undetermined(u);
             }
             return Ok(r);
         }
@@ -515,9 +472,8 @@ fn fit_with_structure(
         status: outcome.status.clone(),
         default_sems_used: obs.iter().any(|o| o.default_sigma),
         noise_floor: floors,
-        max_abs_residual: rmax,
-        max_residual_step: model.labels[obs[imax].step].clone(),
     };
+    let max_residual_step = model.labels[obs[imax].step].clone();
     Ok(CalibrationResult {
         model,
         observations: obs,
@@ -527,6 +483,8 @@ fn fit_with_structure(
         parameters,
         observability,
         statistics,
+        max_abs_residual: rmax,
+        max_residual_step,
     })
 }
 
@@ -536,7 +494,7 @@ fn fit_with_structure(
 #[derive(Debug, Clone)]
 pub struct PlanResult {
     /// Parameters with expected σ (values are the prior).
-    pub parameters: Vec<ParameterEstimate>,
+    pub parameters: Vec<Estimate>,
     /// Observability.
     pub observability: ObservabilityReport,
     /// Expected σ of the latitude when it is fitted with the sensor errors,

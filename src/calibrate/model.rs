@@ -203,6 +203,37 @@ impl ParamKind {
                 | ParamKind::Latitude
         )
     }
+    /// Every kind of parameter any model has, in no particular order (what
+    /// [`ParamKind::from_name`] searches).
+    pub fn all() -> Vec<ParamKind> {
+        use ParamKind as P;
+        let mut v: Vec<ParamKind> = Vec::with_capacity(50);
+        for i in 0..3 {
+            v.extend([
+                P::GyroBias(i),
+                P::GyroScale(i),
+                P::AccelBias(i),
+                P::AccelScale(i),
+            ]);
+            for j in 0..3 {
+                v.extend([P::AccelCross(i, j), P::GyroCross(i, j), P::GyroGSens(i, j)]);
+            }
+        }
+        v.extend([
+            P::TiltX,
+            P::TiltY,
+            P::HeadingOffset,
+            P::MountX,
+            P::MountY,
+            P::Latitude,
+        ]);
+        v
+    }
+    /// The kind whose [`ParamKind::name`] is `name` (`None`: no model has
+    /// such a parameter).
+    pub fn from_name(name: &str) -> Option<ParamKind> {
+        ParamKind::all().into_iter().find(|k| k.name() == name)
+    }
     /// `true` for the parameters only the gyro observes: its sensor terms,
     /// the table's heading offset and the latitude.
     pub fn needs_gyro(self) -> bool {

@@ -17,13 +17,9 @@ use crate::latitude::estimate::{estimate, Estimator, Gravity, LatitudeOptions};
 pub fn site_for(ds: &Dataset, latitude_deg: Option<f64>, need_known: bool) -> Result<Site> {
     let mut site = ds.site;
     if let Some(deg) = latitude_deg {
-        if !(-90.0..=90.0).contains(&deg) {
-            return Err(Error::input(
-                Location::argument("latitude_deg"),
-                "latitude must be within ±90°",
-            ));
-        }
-        site.latitude_rad = deg.to_radians();
+        site.latitude_rad = crate::geo::latitude::Latitude::from_deg(deg)
+            .map_err(|m| Error::input(Location::argument("latitude_deg"), m))?
+            .rad();
         if ds.manifest.site.gravity_m_s2.is_none() {
             site.gravity_m_s2 = normal_gravity_m_s2(site.latitude_rad, site.height_m);
         }

@@ -7,7 +7,7 @@ use strapcal::allan::analysis::{accel_unit_factor, gyro_unit_factor, Axis, Optio
 use strapcal::allan::{default_threads, InputKind, TauGrid};
 use strapcal::dataset::Dataset;
 use strapcal::error::{Error, Location, Result};
-use strapcal::geo::units::parse_angle_deg;
+use strapcal::geo::latitude::Latitude;
 use strapcal::io::text::TimeColumn;
 
 /// `--ros-time`.
@@ -19,14 +19,16 @@ pub enum RosTimeArg {
     Receive,
 }
 
-/// A latitude in degrees or D:M:S, within ±90°.
+/// A site latitude in degrees or D:M:S, within ±90° (the site rule of
+/// [`Latitude`]), as degrees.
 pub fn latitude_deg(text: &str) -> std::result::Result<f64, String> {
-    let deg = parse_angle_deg(text)?;
-    if (-90.0..=90.0).contains(&deg) {
-        Ok(deg)
-    } else {
-        Err("latitude must be within ±90°".into())
-    }
+    Latitude::parse(text).map(Latitude::deg)
+}
+
+/// A latitude at which a latitude is to be estimated (`plan`, `qualify`):
+/// within ±89° ([`Latitude::estimable`]), as degrees.
+pub fn estimable_latitude_deg(text: &str) -> std::result::Result<f64, String> {
+    Latitude::parse(text)?.estimable().map(Latitude::deg)
 }
 
 /// A duration on the command line: one value (`10`) or a range `MIN:MAX`

@@ -10,8 +10,8 @@ use strapcal::latitude::budget::requirements;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Site latitude (degrees or D:M:S).
-    #[arg(long, allow_hyphen_values = true, default_value = "60")]
-    pub latitude_deg: String,
+    #[arg(long, allow_hyphen_values = true, default_value = "60", value_parser = crate::cli::args::latitude_deg)]
+    pub latitude_deg: f64,
     /// Target latitude error, degrees (repeatable). Default: the paper's seven targets.
     #[arg(long = "target-deg", allow_hyphen_values = true)]
     pub target_deg: Vec<String>,
@@ -22,8 +22,7 @@ pub struct Args {
 
 /// Run `strapcal budget`.
 pub fn run(a: &Args) -> Result<()> {
-    let lat = parse_angle_deg(&a.latitude_deg)
-        .map_err(|m| Error::input(Location::argument("latitude_deg"), m))?;
+    let lat = a.latitude_deg;
     let mut targets = Vec::new();
     for t in &a.target_deg {
         targets.push(

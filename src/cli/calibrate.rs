@@ -364,8 +364,8 @@ pub(crate) fn table(
         fmt_num(st.chi2, 2),
         st.dof,
         fmt_num(st.sigma_scale, 3),
-        fmt_num(st.max_abs_residual, 2),
-        st.max_residual_step
+        fmt_num(cal.max_abs_residual, 2),
+        cal.max_residual_step
     );
     // The extra floors the fit needed (in-run drift and anything the
     // model does not describe), printed and not only in the JSON.
@@ -441,7 +441,6 @@ pub(crate) fn table(
 /// what the data support, their ratio; the worst steps; outliers.
 pub(crate) fn misfit_table(m: &Misfit) -> String {
     use std::fmt::Write;
-    use strapcal::geo::units::{RAD_PER_ARCSEC, RAD_S_PER_DEG_H, STANDARD_GRAVITY_M_S2};
     let mut s = String::new();
     let _ = writeln!(s);
     let _ = writeln!(
@@ -451,11 +450,7 @@ pub(crate) fn misfit_table(m: &Misfit) -> String {
         fmt_num(m.ratio_max, 1)
     );
     for g in &m.groups {
-        let (k, unit) = match g.group.as_str() {
-            "gyro" => (1.0 / RAD_S_PER_DEG_H, "deg/h"),
-            "accel" => (1000.0 / STANDARD_GRAVITY_M_S2, "mg"),
-            _ => (1.0 / RAD_PER_ARCSEC, "arcsec"),
-        };
+        let (unit, k) = g.group.display();
         let _ = writeln!(
             s,
             "  {:<6} needed {} {unit}, supported {}, ratio {}",

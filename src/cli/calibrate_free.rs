@@ -10,9 +10,9 @@ use super::calibrate::{fmt_sig, fmt_sigma, misfit_table, supported_for, Args};
 use crate::cli::output::{fmt_num, LazyBar};
 use strapcal::calibrate::file::CalibrationFile;
 use strapcal::calibrate::free::fixture::{
-    calibrate_free, input_from_dataset, misfit, read_motions, sensor_param_kinds_with,
-    FreeCalibration, FreeOptions,
+    calibrate_free, input_from_dataset, misfit, read_motions, FreeCalibration, FreeOptions,
 };
+use strapcal::calibrate::free::Split;
 use strapcal::dataset::Dataset;
 use strapcal::error::{Error, Location, Result};
 use strapcal::geo::earth::EARTH_RATE_RAD_S;
@@ -123,14 +123,10 @@ fn units(
 ) -> DisplayUnits {
     use strapcal::calibrate::model::ParamKind as P;
     let (mut rate, mut ratio) = (0.0f64, 0.0f64);
-    for (k, (_, v)) in sensor_param_kinds_with(
-        cal.gyro_bias.is_some(),
-        cal.gyro_bias
-            .as_ref()
-            .is_some_and(|b| b.g_sensitivity.is_some()),
-    )
-    .iter()
-    .zip(&cal.values)
+    for (k, v) in cal
+        .estimates
+        .iter()
+        .filter_map(|e| e.kind().map(|k| (k, e.value)))
     {
         match k {
             P::GyroBias(_) => rate = rate.max(v.abs()),
@@ -144,7 +140,7 @@ fn units(
 }
 
 fn held_out(cal: &FreeCalibration, i: usize) -> bool {
-    cal.holdout.is_some() && i % 2 == 1
+    cal.holdout.is_some() && Split::HeldOut.contains(i)
 }
 
 fn document(
@@ -239,8 +235,10 @@ fn document(
 /// positions included).
 fn norm_residual(cal: &FreeCalibration, i: usize, g: f64) -> f64 {
     match (&cal.gyro_data, cal.holdout.as_ref()) {
-        (_, Some(h)) if i % 2 == 1 => h.test_norm_residuals_m_s2[i / 2],
-        (_, Some(_)) => cal.accel.residuals_m_s2[i / 2],
+        (_, Some(h)) if Split::HeldOut.contains(i) => {
+            h.test_norm_residuals_m_s2[Split::HeldOut.rank(i)]
+        }
+        (_, Some(_)) => cal.accel.residuals_m_s2[Split::Training.rank(i)],
         _ => cal.accel.residuals_m_s2.get(i).copied().unwrap_or(g * 0.0),
     }
 }
@@ -394,14 +392,10 @@ fn text(
     }
     let _ = writeln!(s);
     let _ = writeln!(s, "{:<26} {:>16} {:>14}  unit", "parameter", "value", "1σ");
-    for (k, p) in sensor_param_kinds_with(
-        cal.gyro_bias.is_some(),
-        cal.gyro_bias
-            .as_ref()
-            .is_some_and(|b| b.g_sensitivity.is_some()),
-    )
-    .iter()
-    .zip(&file.parameters)
+    for (k, p) in file
+        .parameters
+        .iter()
+        .filter_map(|p| p.kind().map(|k| (k, p)))
     {
         if p.observable {
             let (unit, f) = k.display_in(units);
@@ -423,7 +417,7 @@ fn text(
             let _ = writeln!(s, "{:<26} {:>31}  (held at 0)", p.name, "not observable");
         }
     }
-    let undetermined: Vec<&strapcal::calibrate::file::FileParameter> =
+    let undetermined: Vec<&strapcal::calibrate::estimate::Estimate> =
         file.undetermined_sensor_terms();
     if !undetermined.is_empty() {
         let _ = writeln!(

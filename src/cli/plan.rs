@@ -25,7 +25,6 @@ use strapcal::calibrate::{expected_averages, plan, CalibrationOptions};
 use strapcal::dataset::procedure::resolve;
 use strapcal::error::{Error, Location, Result};
 use strapcal::geo::earth::Site;
-use strapcal::geo::units::parse_angle_deg;
 use strapcal::io::json::to_json;
 use strapcal::sensor::imu::resolve_imu;
 
@@ -59,8 +58,8 @@ pub struct Args {
     #[arg(long)]
     pub imu: String,
     /// Site latitude (degrees or D:M:S).
-    #[arg(long, default_value = "45", allow_hyphen_values = true)]
-    pub latitude_deg: String,
+    #[arg(long, default_value = "45", allow_hyphen_values = true, value_parser = crate::cli::args::estimable_latitude_deg)]
+    pub latitude_deg: f64,
     /// Dwell of every static position, s (default: the procedure's, else
     /// 300 s; 10 s with `--fixture free`).
     #[arg(long)]
@@ -139,14 +138,7 @@ pub fn run(a: &Args) -> Result<()> {
         procedure = procedure.reoriented(f)?;
     }
     let imu = resolve_imu(&a.imu, &cwd)?.instance(0);
-    let lat = parse_angle_deg(&a.latitude_deg)
-        .map_err(|m| Error::input(Location::argument("latitude_deg"), m))?;
-    if !(-89.0..=89.0).contains(&lat) {
-        return Err(Error::input(
-            Location::argument("latitude_deg"),
-            "latitude must be within ±89°",
-        ));
-    }
+    let lat = a.latitude_deg;
     if let Some(d) = a.dwell_s {
         if !(d.is_finite() && d > 0.0) {
             return Err(Error::input(
@@ -174,8 +166,8 @@ pub fn run(a: &Args) -> Result<()> {
             name: q.name.clone(),
             unit: q.unit.clone(),
             expected_sigma: q.sigma,
-            display_unit: q.display_unit.clone(),
-            expected_sigma_display: q.display_sigma,
+            display_unit: q.display().0.into(),
+            expected_sigma_display: q.display().2,
             observable: q.observable,
         })
         .collect();
@@ -297,10 +289,7 @@ fn run_free(a: &Args) -> Result<()> {
         }
     };
     let imu = resolve_imu(&a.imu, &cwd)?.instance(0);
-    let lat = parse_angle_deg(&a.latitude_deg).map_err(|m| bad("latitude_deg", m))?;
-    if !(-89.0..=89.0).contains(&lat) {
-        return Err(bad("latitude_deg", "latitude must be within ±89°"));
-    }
+    let lat = a.latitude_deg;
     let site = Site::with_normal_gravity(lat.to_radians(), 0.0);
     let opts = FreePlanOptions {
         dwell_s: a.dwell_s.unwrap_or(10.0),

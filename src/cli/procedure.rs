@@ -9,7 +9,7 @@ use strapcal::dataset::procedure::{resolve, Step, BUILTIN};
 use strapcal::error::{Error, Location, Result};
 use strapcal::geo::earth::normal_gravity_m_s2;
 use strapcal::geo::frames::Face;
-use strapcal::geo::units::{parse_angle_deg, RAD_S_PER_DEG_H};
+use strapcal::geo::units::RAD_S_PER_DEG_H;
 use strapcal::io::json::to_json;
 
 /// Arguments of `strapcal procedure`.
@@ -34,8 +34,8 @@ pub enum Action {
         /// A shipped name or a path to a procedure TOML file.
         name: String,
         /// Site latitude (degrees or D:M:S); default Kyiv, 50:27:00.
-        #[arg(long, allow_hyphen_values = true, default_value = "50.45")]
-        latitude_deg: String,
+        #[arg(long, allow_hyphen_values = true, default_value = "50.45", value_parser = crate::cli::args::latitude_deg)]
+        latitude_deg: f64,
         /// Height above the ellipsoid, m (for normal gravity).
         #[arg(long, allow_hyphen_values = true, default_value_t = 0.0)]
         height_m: f64,
@@ -96,7 +96,7 @@ pub fn run(a: &Args) -> Result<()> {
             height_m,
             up,
             json,
-        } => show(name, latitude_deg, *height_m, up.as_deref(), *json),
+        } => show(name, *latitude_deg, *height_m, up.as_deref(), *json),
     }
 }
 
@@ -125,15 +125,7 @@ fn list(json: bool) -> Result<()> {
     Ok(())
 }
 
-fn show(name: &str, latitude: &str, height_m: f64, up: Option<&str>, json: bool) -> Result<()> {
-    let lat_deg = parse_angle_deg(latitude)
-        .map_err(|m| Error::input(Location::argument("latitude_deg"), m))?;
-    if lat_deg.abs() > 90.0 {
-        return Err(Error::input(
-            Location::argument("latitude_deg"),
-            "expected a latitude in [-90, 90] degrees",
-        ));
-    }
+fn show(name: &str, lat_deg: f64, height_m: f64, up: Option<&str>, json: bool) -> Result<()> {
     if !height_m.is_finite() || height_m.abs() > 1e5 {
         return Err(Error::input(
             Location::argument("height_m"),

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use strapcal::allan::report::AllanDoc;
 use strapcal::dataset::procedure::resolve;
 use strapcal::error::{Error, Location, Result};
-use strapcal::geo::units::{parse_angle_deg, RAD_PER_ARCMIN, RAD_PER_DEG};
+use strapcal::geo::units::{RAD_PER_ARCMIN, RAD_PER_DEG};
 use strapcal::io::json::to_json;
 use strapcal::latitude::qualify::{qualify, Qualification, LINEAR_LIMIT_RAD};
 use strapcal::report::documents::QualifyDoc;
@@ -30,8 +30,8 @@ pub struct Args {
     #[arg(long, allow_hyphen_values = true)]
     pub target_arcmin: f64,
     /// Site latitude (degrees or D:M:S).
-    #[arg(long, default_value = "45", allow_hyphen_values = true)]
-    pub latitude_deg: String,
+    #[arg(long, default_value = "45", allow_hyphen_values = true, value_parser = crate::cli::args::estimable_latitude_deg)]
+    pub latitude_deg: f64,
     /// Dwell per position, s (default: the procedure's, else 300).
     #[arg(long, allow_hyphen_values = true)]
     pub dwell_s: Option<f64>,
@@ -132,14 +132,7 @@ fn noise_from_allan_json(path: &Path) -> Result<(String, NoiseModel)> {
 
 /// Run `strapcal qualify`.
 pub fn run(a: &Args) -> Result<()> {
-    let lat = parse_angle_deg(&a.latitude_deg)
-        .map_err(|m| Error::input(Location::argument("latitude_deg"), m))?;
-    if lat.abs() >= 89.0 {
-        return Err(Error::input(
-            Location::argument("latitude_deg"),
-            "latitude must be within ±89°",
-        ));
-    }
+    let lat = a.latitude_deg;
     // 1e-6′ (6e-5″) to 10800′ (180°): a subnormal target (4.9e-324) was
     // 0 rad once converted.
     if !(a.target_arcmin.is_finite() && (1e-6..=10_800.0).contains(&a.target_arcmin)) {

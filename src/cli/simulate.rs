@@ -13,7 +13,7 @@ use strapcal::dataset::manifest::{OutputKind, ProcedureRef};
 use strapcal::dataset::procedure::{resolve, BUILTIN};
 use strapcal::error::{Error, Location, Result};
 use strapcal::geo::frames::Face;
-use strapcal::geo::units::{parse_angle_deg, parse_triple, RAD_PER_ARCSEC};
+use strapcal::geo::units::{parse_triple, RAD_PER_ARCSEC};
 use strapcal::io::atomic::write_atomic;
 use strapcal::io::json::to_json;
 use strapcal::sensor::imu::{resolve_imu, ImuSource};
@@ -42,9 +42,10 @@ pub struct Args {
     #[arg(
         long,
         allow_hyphen_values = true,
-        required_unless_present = "draw_instance"
+        required_unless_present = "draw_instance",
+        value_parser = crate::cli::args::latitude_deg
     )]
-    pub latitude_deg: Option<String>,
+    pub latitude_deg: Option<f64>,
     /// Height above the ellipsoid, m.
     #[arg(long, allow_hyphen_values = true, default_value_t = 0.0)]
     pub height_m: f64,
@@ -475,8 +476,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             "--procedure, --latitude-deg and --out are required",
         ));
     };
-    let lat =
-        parse_angle_deg(lat_s).map_err(|m| Error::input(Location::argument("latitude_deg"), m))?;
+    let lat = *lat_s;
     let mut procedure = resolve(pname, &base())?;
     let mut procedure_ref = if BUILTIN.iter().any(|(n, _)| n == pname) {
         ProcedureRef {

@@ -259,12 +259,9 @@ pub fn read_averages(
                 |cell: &str| parse_angle_deg(cell).map_err(|m| Error::input(loc.clone(), m));
             let latitude = |cell: &str| -> Result<f64> {
                 let v = angle(cell)?;
-                if v.abs() > 90.0 {
-                    return Err(Error::input(
-                        loc.clone(),
-                        format!("'{cell}' is not a latitude: expected −90° to 90°"),
-                    ));
-                }
+                crate::geo::latitude::Latitude::from_deg(v).map_err(|m| {
+                    Error::input(loc.clone(), format!("'{cell}' is not a latitude: {m}"))
+                })?;
                 Ok(v)
             };
             match *col {

@@ -33,7 +33,7 @@ pub mod write_log;
 use crate::dataset::procedure::{Procedure, Step};
 use crate::error::{Error, Location, Result};
 use crate::geo::earth::{Site, EARTH_RATE_RAD_S};
-use crate::geo::units::{parse_angle_deg, AccelUnit, RateUnit, RAD_PER_DEG};
+use crate::geo::units::{AccelUnit, RateUnit, RAD_PER_DEG};
 use crate::io::fingerprint::Fingerprint;
 use crate::io::text::Block;
 use crate::latitude::estimate::{accel_magnitude_warning, gyro_magnitude_warning, Grade};
@@ -744,20 +744,12 @@ fn resolve_procedure(manifest: &Manifest, mt: &ManifestText, dir: &Path) -> Resu
 fn resolve_site(manifest: &Manifest, mt: &ManifestText) -> Result<(Site, Option<f64>)> {
     let reference_latitude_rad = match &manifest.site.latitude {
         Some(l) => Some(
-            parse_angle_deg(l)
+            crate::geo::latitude::Latitude::parse(l)
                 .map_err(|m| Error::input(manifest_loc(mt, "site", "latitude"), m))?
-                .to_radians(),
+                .rad(),
         ),
         None => None,
     };
-    if let Some(lat) = reference_latitude_rad {
-        if lat.abs() > std::f64::consts::FRAC_PI_2 {
-            return Err(Error::input(
-                manifest_loc(mt, "site", "latitude"),
-                "latitude beyond ±90°: expected a latitude in degrees or D:M:S",
-            ));
-        }
-    }
     let height_m = manifest.site.height_m;
     let (h_lo, h_hi) = crate::geo::earth::SITE_HEIGHT_RANGE_M;
     if !(height_m.is_finite() && (h_lo..=h_hi).contains(&height_m)) {

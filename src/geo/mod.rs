@@ -8,4 +8,5 @@
 
 pub mod earth;
 pub mod frames;
+pub mod latitude;
 pub mod units;

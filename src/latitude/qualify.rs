@@ -419,11 +419,9 @@ pub fn qualify(
             "the target must be a positive angle".into(),
         ));
     }
-    if !(lat_rad.is_finite() && lat_rad.abs() < 89f64.to_radians()) {
-        return Err(Error::Computation(
-            "latitude must be within ±89°: the latitude's sensitivity diverges at the poles".into(),
-        ));
-    }
+    crate::geo::latitude::Latitude::from_rad(lat_rad)
+        .and_then(|l| l.estimable())
+        .map_err(Error::Computation)?;
     let limit = model_limit_s(noise);
     let grid = dwell_grid(limit);
     let mut variants = Vec::new();

@@ -433,7 +433,7 @@ pub fn calibration_record(
         imu: manifest.imu.clone(),
         procedure: file.procedure.clone(),
         fixture: Some(
-            match file.fixture {
+            match file.fixture() {
                 crate::calibrate::file::Fixture::Table => "table",
                 crate::calibrate::file::Fixture::Free => "free",
             }

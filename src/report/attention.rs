@@ -13,7 +13,8 @@
 //! lives in one function, [`determined`], so a richer rule (σ against the
 //! plausible range of the term) enters the report in one place.
 
-use crate::calibrate::file::{CalibrationFile, FileParameter};
+use crate::calibrate::estimate::Estimate;
+use crate::calibrate::file::CalibrationFile;
 use serde::Serialize;
 
 /// The first-page block.
@@ -59,7 +60,7 @@ pub struct UndeterminedParam {
 }
 
 /// `true` when the calibration determined `p` individually.
-pub fn determined(p: &FileParameter) -> bool {
+pub fn determined(p: &Estimate) -> bool {
     p.observable && p.determined
 }
 

@@ -268,19 +268,22 @@ impl CalibrateDoc {
             parameters_display: cal
                 .parameters
                 .iter()
-                .map(|p| DisplayParam {
-                    name: p.name.clone(),
-                    unit: p.display_unit.clone(),
-                    value: p.observable.then_some(p.display_value),
-                    sigma: p.display_sigma,
-                    observable: p.observable,
-                    determined: p.determined,
+                .map(|p| {
+                    let (unit, value, sigma) = p.display();
+                    DisplayParam {
+                        name: p.name.clone(),
+                        unit: unit.into(),
+                        value: p.observable.then_some(value),
+                        sigma,
+                        observable: p.observable,
+                        determined: p.determined,
+                    }
                 })
                 .collect(),
             correlation_names: cal.observability.correlation_names.clone(),
             correlation: cal.observability.correlation.clone(),
-            max_abs_residual: cal.statistics.max_abs_residual,
-            max_residual_step: cal.statistics.max_residual_step.clone(),
+            max_abs_residual: cal.max_abs_residual,
+            max_residual_step: cal.max_residual_step.clone(),
             misfit: None,
             fixture_choice: None,
             unit: None,

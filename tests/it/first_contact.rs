@@ -205,12 +205,9 @@ fn free_fixture_on_planar_holds_names_the_missing_axis() {
                 // Held terms are allowed; a determined term with σ above its
                 // range is not.
                 let t = opts.tolerances;
-                let kinds =
-                    strapcal::calibrate::free::fixture::sensor_param_kinds_with(false, false);
-                for (r, k) in kinds.iter().enumerate() {
-                    if c.determined[r] {
-                        let s = c.covariance[(r, r)].sqrt();
-                        assert!(s <= t.sigma_limit(*k).unwrap(), "{k:?}: σ {s}");
+                for e in &c.estimates {
+                    if let (Some(k), Some(s)) = (e.kind(), e.sigma) {
+                        assert!(s <= t.sigma_limit(k).unwrap(), "{k:?}: σ {s}");
                     }
                 }
             }

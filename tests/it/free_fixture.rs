@@ -104,7 +104,7 @@ fn xsens_free_calibration_file_loads_back_and_applies() {
         .assert()
         .success();
     let file = strapcal::calibrate::file::CalibrationFile::from_path(&cal).unwrap();
-    assert_eq!(file.fixture, strapcal::calibrate::file::Fixture::Free);
+    assert_eq!(file.fixture(), strapcal::calibrate::file::Fixture::Free);
     assert_eq!(file.site.latitude_deg, None);
     // The sensor errors reproduce the fit: the corrected position means'
     // |f| are those of the JSON.

@@ -21,10 +21,11 @@ fn z_scores(preset: &str, seed: u64, g_sensitivity: bool) -> Vec<(String, f64)> 
     };
     let cal = calibrate_free(&input, &opts).unwrap();
     let exp = expected(&truth);
-    cal.values
+    cal.estimates
         .iter()
         .enumerate()
-        .filter(|(i, _)| cal.determined[*i])
+        .filter(|(_, e)| e.observable)
+        .map(|(i, e)| (i, (&e.name, e.value)))
         .map(|(i, (name, v))| {
             let want = exp
                 .iter()

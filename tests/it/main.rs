@@ -32,6 +32,7 @@ mod calibrate_free;
 mod calibrate_joint;
 mod calibrate_model;
 mod calibrate_sim;
+mod calibration_files;
 mod calibration_roundtrip;
 mod cli_foundation;
 mod dataset;

@@ -84,7 +84,12 @@ fn monte_carlo(preset: &str, n: usize, sessions: u64, white_only: bool) -> Vec<M
         let cal = calibrate_free(&input, &fo).unwrap();
         let exp = expected(&truth);
         for (k, name) in names.iter().enumerate() {
-            let v = cal.values.iter().find(|(m, _)| m == name).unwrap().1;
+            let v = cal
+                .estimates
+                .iter()
+                .find(|e| e.name == *name)
+                .unwrap()
+                .value;
             let want = exp.iter().find(|(m, _)| m == name).unwrap().1;
             err2[k] += (v - want).powi(2);
             pred2[k] += sigma_of(&own, name).powi(2);

@@ -30,7 +30,8 @@
 //! bias σ through the scatter of the means.
 
 use super::gyro::{self, GyroData, KnownTurn};
-use super::{FreeAccelCalibration, FreePosition, Weighting};
+use super::{FreeAccelCalibration, FreePosition, Split, Weighting};
+use crate::calibrate::estimate::Estimate;
 use crate::dataset::procedure::Step;
 use crate::dataset::Dataset;
 use crate::error::{Error, Location, Result};
@@ -392,17 +393,14 @@ pub struct FreeCalibration {
     pub turn_angles_rad: Vec<(String, f64)>,
     /// The sensor errors in the form every command applies.
     pub errors: SensorErrors,
-    /// Sensor parameter names ([`crate::calibrate::model::ParamKind::name`])
-    /// and values, the order of [`sensor_param_names`].
-    pub values: Vec<(String, f64)>,
-    /// Covariance of [`Self::values`] (SI); rows of parameters without σ
+    /// The sensor parameters, the order of [`sensor_param_kinds_with`]:
+    /// value, σ (those without one are `observable: false` and held at 0),
+    /// and why a term is not determined when its σ was too large for its
+    /// range ([`crate::calibrate::determined`]; such a value is 0).
+    pub estimates: Vec<Estimate>,
+    /// Covariance of [`Self::estimates`] (SI); rows of parameters without σ
     /// are zero.
     pub covariance: DMatrix<f64>,
-    /// Which of [`Self::values`] were determined (with a σ).
-    pub determined: Vec<bool>,
-    /// Per value, why it is not determined when its σ was too large for
-    /// its range ([`crate::calibrate::determined`]); such a value is 0.
-    pub undetermined: Vec<Option<crate::calibrate::determined::Undetermined>>,
     /// Warnings (design, rank, too few motions…).
     pub warnings: Vec<String>,
     /// The holdout check, when asked for.
@@ -492,15 +490,6 @@ fn accel_u_and_derivatives(p: &super::FreeAccelParams) -> (Matrix3<f64>, Vec<Mat
     (u, du)
 }
 
-/// Static positions as the training or test subset.
-fn subset<T: Clone>(v: &[T], even: bool) -> Vec<T> {
-    v.iter()
-        .skip(usize::from(!even))
-        .step_by(2)
-        .cloned()
-        .collect()
-}
-
 /// Fit the free fixture to `input` (positions, turns, motions).
 ///
 /// # Errors
@@ -512,7 +501,7 @@ pub fn calibrate_free(input: &FreeInput, opts: &FreeOptions) -> Result<FreeCalib
     if opts.holdout {
         return calibrate_with_holdout(input, opts);
     }
-    fit_determined(input, opts, None)
+    fit_determined(input, opts, Split::All)
 }
 
 /// [`fit_all`], then the determined-ness rule
@@ -523,33 +512,23 @@ pub fn calibrate_free(input: &FreeInput, opts: &FreeOptions) -> Result<FreeCalib
 /// error that names the term, its σ and what the attitudes lack — the
 /// accelerometer model's terms cannot be held one by one without changing
 /// the frame the fit defines.
-fn fit_determined(
-    input: &FreeInput,
-    opts: &FreeOptions,
-    which: Option<bool>,
-) -> Result<FreeCalibration> {
+fn fit_determined(input: &FreeInput, opts: &FreeOptions, which: Split) -> Result<FreeCalibration> {
     use crate::calibrate::model::ParamKind as P;
     let mut mask = [true; gyro::N_PARAMS];
     let mut held: Vec<(usize, crate::calibrate::determined::Undetermined)> = Vec::new();
     loop {
         let mut cal = fit_all(input, opts, which, mask)?;
-        let gs = cal
-            .gyro_bias
-            .as_ref()
-            .is_some_and(|b| b.g_sensitivity.is_some());
-        let kinds = sensor_param_kinds_with(cal.gyro_bias.is_some(), gs);
         let mut new_gyro = false;
-        for (r, k) in kinds.iter().enumerate() {
-            if !cal.determined[r] {
-                continue;
-            }
-            let sigma = cal.covariance[(r, r)].max(0.0).sqrt();
-            let Some(u) = opts.tolerances.judge(*k, sigma) else {
+        for (r, e) in cal.estimates.iter().enumerate() {
+            let (Some(k), Some(sigma)) = (e.kind(), e.sigma) else {
                 continue;
             };
-            match *k {
+            let Some(u) = opts.tolerances.judge(k, sigma) else {
+                continue;
+            };
+            match k {
                 P::GyroScale(i) | P::GyroCross(i, _) => {
-                    let j = match *k {
+                    let j = match k {
                         P::GyroCross(_, j) => j,
                         _ => i,
                     };
@@ -557,7 +536,7 @@ fn fit_determined(
                     held.push((r, u));
                     new_gyro = true;
                 }
-                _ => return Err(undetermined_design_error(input, *k, &u)),
+                _ => return Err(undetermined_design_error(input, k, &u)),
             }
         }
         if new_gyro && mask.iter().any(|&f| f) {
@@ -581,36 +560,36 @@ fn hold_values(
     held: &[(usize, crate::calibrate::determined::Undetermined)],
 ) {
     use crate::calibrate::model::ParamKind as P;
-    let gs = cal
-        .gyro_bias
-        .as_ref()
-        .is_some_and(|b| b.g_sensitivity.is_some());
-    let kinds = sensor_param_kinds_with(cal.gyro_bias.is_some(), gs);
-    cal.undetermined = vec![None; cal.values.len()];
     for (r, u) in held {
         let r = *r;
-        if let P::GyroScale(i) | P::GyroCross(i, _) = kinds[r] {
-            let j = match kinds[r] {
-                P::GyroCross(_, j) => j,
+        let e = &mut cal.estimates[r];
+        if let Some(P::GyroScale(i) | P::GyroCross(i, _)) = e.kind() {
+            let j = match e.kind() {
+                Some(P::GyroCross(_, j)) => j,
                 _ => i,
             };
             cal.errors.gyro.m[(i, j)] = 0.0;
         }
-        cal.values[r].1 = 0.0;
-        cal.determined[r] = false;
+        e.value = 0.0;
+        e.sigma = None;
+        e.observable = false;
+        e.held_at_prior = true;
+        e.mark_undetermined(u.clone());
         cal.covariance.row_mut(r).fill(0.0);
         cal.covariance.column_mut(r).fill(0.0);
-        cal.undetermined[r] = Some(u.clone());
     }
-    if !held.is_empty() {
+    if let Some((first, _)) = held.first() {
         let names: Vec<&str> = held
             .iter()
-            .map(|(r, _)| cal.values[*r].0.as_str())
+            .map(|(r, _)| cal.estimates[*r].name.as_str())
             .collect();
+        let needs = cal.estimates[*first]
+            .kind()
+            .map_or("", crate::calibrate::determined::needs);
         cal.warnings.push(format!(
             "not determined by this session and held at 0 (not applied): {} — {}",
             names.join(", "),
-            crate::calibrate::determined::needs(kinds[held[0].0])
+            needs
         ));
     }
 }
@@ -654,21 +633,18 @@ fn undetermined_design_error(
     )
 }
 
-/// `which`: `None` all; `Some(true)` the even positions and motions.
+/// `which`: the positions and motions fitted ([`Split`]).
 /// `gyro_mask`: which of the nine gyro scale and misalignment terms are
 /// fitted (the others held at 0).
 fn fit_all(
     input: &FreeInput,
     opts: &FreeOptions,
-    which: Option<bool>,
+    which: Split,
     gyro_mask: [bool; gyro::N_PARAMS],
 ) -> Result<FreeCalibration> {
     let g = input.gravity_m_s2;
     let all_acc: Vec<FreePosition> = input.positions.iter().map(|p| p.accel).collect();
-    let train_idx: Vec<usize> = match which {
-        None => (0..input.positions.len()).collect(),
-        Some(even) => subset(&(0..input.positions.len()).collect::<Vec<_>>(), even),
-    };
+    let train_idx: Vec<usize> = which.pick(&(0..input.positions.len()).collect::<Vec<_>>());
     let train: Vec<FreePosition> = train_idx.iter().map(|&i| all_acc[i]).collect();
     let fitted = super::fitted_for(train.len());
     let accel = super::fit_subset_within(&train, g, opts.weighting, fitted, opts.max_iters)?;
@@ -780,7 +756,7 @@ fn fit_all(
             .motions
             .iter()
             .enumerate()
-            .filter(|(mi, _)| which.is_none_or(|even| (mi % 2 == 0) == even))
+            .filter(|(mi, _)| which.contains(*mi))
             .map(|(mi, m)| motion_of(m, &b, &gmat, &accel.params).map(|mo| (mi, mo)))
             .collect::<Result<Vec<_>>>()?;
         let gate = |a: &Matrix3<f64>| -> (Vec<usize>, Vec<(usize, f64)>) {
@@ -819,7 +795,7 @@ fn fit_all(
         let earth_h = opts
             .latitude_rad
             .map_or(EARTH_RATE_RAD_S, |l| EARTH_RATE_RAD_S * l.cos());
-        let turns_used = which.is_none();
+        let turns_used = which == Split::All;
         // The gyro fit's data for accelerometer parameters `ap` and bias
         // `bb` (rebuilt for the two-stage sensitivities below).
         let make_with = |kept: &[usize],
@@ -959,7 +935,7 @@ fn fit_all(
             .collect();
         gyro_data = Some(data);
     }
-    let (errors, values, covariance, determined) = sensor_form(
+    let (errors, estimates, covariance) = sensor_form(
         &accel,
         gyro_bias.as_ref(),
         gyro_fit.as_ref(),
@@ -974,19 +950,17 @@ fn fit_all(
         motion_labels,
         turn_angles_rad,
         errors,
-        values,
-        undetermined: vec![None; determined.len()],
+        estimates,
         covariance,
-        determined,
         warnings,
         holdout: None,
     })
 }
 
 fn calibrate_with_holdout(input: &FreeInput, opts: &FreeOptions) -> Result<FreeCalibration> {
-    let mut cal = fit_determined(input, opts, Some(true))?;
+    let mut cal = fit_determined(input, opts, Split::Training)?;
     let g = input.gravity_m_s2;
-    let test_idx: Vec<usize> = subset(&(0..input.positions.len()).collect::<Vec<_>>(), false);
+    let test_idx: Vec<usize> = Split::HeldOut.pick(&(0..input.positions.len()).collect::<Vec<_>>());
     if test_idx.is_empty() {
         return Err(Error::input(
             Location::argument("holdout"),
@@ -999,7 +973,10 @@ fn calibrate_with_holdout(input: &FreeInput, opts: &FreeOptions) -> Result<FreeC
     if let (Some(b), Some(gf), Some(data)) = (&cal.gyro_bias, &cal.gyro, &cal.gyro_data) {
         let mut held = Vec::new();
         let g = b.g_sensitivity.unwrap_or_else(Matrix3::zeros);
-        for m in input.motions.iter().skip(1).step_by(2) {
+        let held_out = (input.motions.iter().enumerate())
+            .filter(|(i, _)| Split::HeldOut.contains(*i))
+            .map(|(_, m)| m);
+        for m in held_out {
             // The held-out motions get the same corrections (bias,
             // g-sensitivity) and the same gate as the fitted ones.
             let mo = motion_of(m, &b.bias_rad_s, &g, &cal.accel.params)?;
@@ -1184,10 +1161,10 @@ type DVectorF = nalgebra::DVector<f64>;
 type MakeData<'a> =
     dyn Fn(&super::FreeAccelParams, &Vector3<f64>, &Matrix3<f64>) -> Result<GyroData> + 'a;
 
-type SensorForm = (SensorErrors, Vec<(String, f64)>, DMatrix<f64>, Vec<bool>);
+type SensorForm = (SensorErrors, Vec<Estimate>, DMatrix<f64>);
 
-/// The sensor-model form of the fit (see the module docs), its covariance
-/// and which parameters have a σ.
+/// The sensor-model form of the fit (see the module docs): the estimates
+/// (those without a σ held at 0 and not observable) and their covariance.
 fn sensor_form(
     accel: &FreeAccelCalibration,
     bias: Option<&GyroBias>,
@@ -1281,7 +1258,7 @@ fn sensor_form(
             }
             _ => 0.0,
         };
-        values.push((k.name(), v));
+        values.push(v);
     }
     // Stacked covariance (block diagonal; zero blocks where a stage has no σ).
     let mut cov_in = DMatrix::zeros(m_tot, m_tot);
@@ -1319,18 +1296,23 @@ fn sensor_form(
         }
     }
     let covariance = &jac * cov_in * jac.transpose();
-    let determined: Vec<bool> = (0..n)
-        .map(|r| {
-            let uses: Vec<usize> = (0..m_tot).filter(|&c| jac[(r, c)] != 0.0).collect();
-            !uses.is_empty() && uses.iter().all(|&c| have[c])
-        })
-        .collect();
     if !covariance.iter().all(|v| v.is_finite()) {
         return Err(Error::Computation(
             "the free-fixture covariance is not finite".into(),
         ));
     }
-    Ok((errors, values, covariance, determined))
+    let estimates = kinds
+        .iter()
+        .zip(values)
+        .enumerate()
+        .map(|(r, (k, v))| {
+            let uses: Vec<usize> = (0..m_tot).filter(|&c| jac[(r, c)] != 0.0).collect();
+            let with_sigma = !uses.is_empty() && uses.iter().all(|&c| have[c]);
+            let sigma = with_sigma.then(|| covariance[(r, r)].max(0.0).sqrt());
+            Estimate::new(*k, v, sigma, with_sigma, !with_sigma)
+        })
+        .collect();
+    Ok((errors, estimates, covariance))
 }
 
 /// The misfit check of a free-fixture calibration, in the form of
@@ -1345,7 +1327,7 @@ pub fn misfit(
     supported: &crate::calibrate::misfit::Supported,
 ) -> crate::calibrate::misfit::Misfit {
     use crate::calibrate::misfit::{
-        GroupMisfit, Misfit, NamedStep, MISFIT_RATIO_MAX, OUTLIER_FACTOR, WORST_STEPS,
+        GroupMisfit, Misfit, MisfitGroup, NamedStep, MISFIT_RATIO_MAX, OUTLIER_FACTOR, WORST_STEPS,
     };
     let rms = |v: &[f64]| -> f64 {
         if v.is_empty() {
@@ -1356,7 +1338,10 @@ pub fn misfit(
     };
     let floor = cal.accel.noise_floor_m_s2;
     let train: Vec<&PositionData> = if cal.holdout.is_some() {
-        input.positions.iter().step_by(2).collect()
+        (input.positions.iter().enumerate())
+            .filter(|(i, _)| Split::Training.contains(*i))
+            .map(|(_, p)| p)
+            .collect()
     } else {
         input.positions.iter().collect()
     };
@@ -1378,11 +1363,11 @@ pub fn misfit(
             }
         })
         .collect();
-    let group = |name: &str, unit: &str, floor: f64, needed: &[f64], sup: &[f64]| {
+    let group = |name: MisfitGroup, unit: &str, floor: f64, needed: &[f64], sup: &[f64]| {
         let (n, s) = (rms(needed), rms(sup));
         let ratio = (s > 0.0).then(|| n / s).filter(|r| r.is_finite());
         GroupMisfit {
-            group: name.into(),
+            group: name,
             unit: unit.into(),
             noise_floor: floor,
             needed: n,
@@ -1391,7 +1376,13 @@ pub fn misfit(
             n_observations: needed.len(),
         }
     };
-    let mut groups = vec![group("accel", "m/s2", floor, &needed_a, &supported_a)];
+    let mut groups = vec![group(
+        MisfitGroup::Accel,
+        "m/s2",
+        floor,
+        &needed_a,
+        &supported_a,
+    )];
     // Standardized residuals by step (positions; motions named by their
     // end positions; turns).
     let mut named: Vec<NamedStep> = train
@@ -1411,7 +1402,13 @@ pub fn misfit(
             .collect();
         if !base.is_empty() {
             let need: Vec<f64> = base.iter().map(|b| b.hypot(gf.motion_floor_rad)).collect();
-            groups.push(group("motion", "rad", gf.motion_floor_rad, &need, &base));
+            groups.push(group(
+                MisfitGroup::Motion,
+                "rad",
+                gf.motion_floor_rad,
+                &need,
+                &base,
+            ));
             for ((lab, e), s) in cal
                 .motion_labels
                 .iter()
@@ -1431,7 +1428,13 @@ pub fn misfit(
             .collect();
         if !tb.is_empty() {
             let need: Vec<f64> = tb.iter().map(|b| b.hypot(gf.turn_floor_rad)).collect();
-            groups.push(group("turn", "rad", gf.turn_floor_rad, &need, &tb));
+            groups.push(group(
+                MisfitGroup::Turn,
+                "rad",
+                gf.turn_floor_rad,
+                &need,
+                &tb,
+            ));
             for (t, e) in data.turns.iter().zip(&gf.turn_errors_rad) {
                 let s = rms(&t
                     .sem_rad

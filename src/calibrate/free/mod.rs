@@ -894,6 +894,51 @@ pub fn holdout(positions: &[FreePosition], gravity_m_s2: f64) -> Result<Holdout>
     holdout_weighted(positions, gravity_m_s2, Weighting::Sem)
 }
 
+/// The holdout split of a free-fixture session (`calibrate --holdout`):
+/// the fit uses the even-indexed positions and the motions that start at
+/// them ([`Split::Training`]), the check the odd-indexed ones
+/// ([`Split::HeldOut`]); without a holdout, everything ([`Split::All`]).
+/// The one place the parity rule is written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Split {
+    /// Every position and motion.
+    All,
+    /// The even-indexed positions and motions (0, 2, 4, …).
+    Training,
+    /// The odd-indexed positions and motions (1, 3, 5, …).
+    HeldOut,
+}
+
+impl Split {
+    /// Whether the `i`-th position (or motion, by recording order) belongs
+    /// to this subset.
+    pub fn contains(self, i: usize) -> bool {
+        match self {
+            Split::All => true,
+            Split::Training => i % 2 == 0,
+            Split::HeldOut => i % 2 == 1,
+        }
+    }
+
+    /// The subset's elements of `v`, in order.
+    pub fn pick<T: Clone>(self, v: &[T]) -> Vec<T> {
+        v.iter()
+            .enumerate()
+            .filter(|(i, _)| self.contains(*i))
+            .map(|(_, x)| x.clone())
+            .collect()
+    }
+
+    /// The index within its subset of the `i`-th element of the whole
+    /// ([`Split::pick`] order): `i` for [`Split::All`], `i / 2` for a half.
+    pub fn rank(self, i: usize) -> usize {
+        match self {
+            Split::All => i,
+            Split::Training | Split::HeldOut => i / 2,
+        }
+    }
+}
+
 /// [`holdout`] with a chosen [`Weighting`].
 ///
 /// # Errors
@@ -903,8 +948,8 @@ pub fn holdout_weighted(
     gravity_m_s2: f64,
     weighting: Weighting,
 ) -> Result<Holdout> {
-    let train: Vec<FreePosition> = positions.iter().step_by(2).copied().collect();
-    let test: Vec<FreePosition> = positions.iter().skip(1).step_by(2).copied().collect();
+    let train = Split::Training.pick(positions);
+    let test = Split::HeldOut.pick(positions);
     let fit = fit_weighted(&train, gravity_m_s2, weighting)?;
     if test.is_empty() {
         return Err(Error::input(
