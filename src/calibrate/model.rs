@@ -488,9 +488,6 @@ fn rot_z(a: f64) -> Matrix3<f64> {
     let (s, c) = a.sin_cos();
     Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
 }
-fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -v[2], v[1], v[2], 0.0, -v[0], -v[1], v[0], 0.0)
-}
 
 /// The table stage of the attitude chain.
 enum Stage3 {
@@ -534,7 +531,7 @@ pub fn turn_profile_means(angle_rad: f64) -> (f64, f64) {
 /// `C = ⟨cos θ⟩`, `S = ⟨sin θ⟩` (Rodrigues): `C I + S [a×] + (1 − C) a aᵀ`.
 pub fn profile_mean_rotation(axis: &Vector3<f64>, mean_cos: f64, mean_sin: f64) -> Matrix3<f64> {
     Matrix3::identity() * mean_cos
-        + skew(axis) * mean_sin
+        + axis.cross_matrix() * mean_sin
         + axis * axis.transpose() * (1.0 - mean_cos)
 }
 

@@ -207,14 +207,10 @@ pub struct GyroData {
     pub turns: Vec<KnownTurn>,
 }
 
-fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -v[2], v[1], v[2], 0.0, -v[0], -v[1], v[0], 0.0)
-}
-
 /// `exp([φ]×)` (Rodrigues).
 pub fn exp_so3(phi: &Vector3<f64>) -> Matrix3<f64> {
     let t2 = phi.norm_squared();
-    let k = skew(phi);
+    let k = phi.cross_matrix();
     let (a, b) = if t2 < 1e-8 {
         (1.0 - t2 / 6.0, 0.5 - t2 / 24.0)
     } else {
@@ -228,7 +224,7 @@ pub fn exp_so3(phi: &Vector3<f64>) -> Matrix3<f64> {
 /// (θ − sin θ)/θ³ [φ]×²`.
 pub fn right_jacobian(phi: &Vector3<f64>) -> Matrix3<f64> {
     let t2 = phi.norm_squared();
-    let k = skew(phi);
+    let k = phi.cross_matrix();
     let (a, b) = if t2 < 1e-8 {
         (0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0)
     } else {
@@ -398,7 +394,7 @@ impl<'a> FreeGyroProblem<'a> {
             let (r, g) = motion_rotation_and_derivative(&a, m);
             let pred = r.transpose() * self.data.directions[m.from];
             let (e1, e2) = tangent_basis(&self.data.directions[m.to]);
-            let d = skew(&pred) * g; // ∂û/∂Δ, 3 × 9
+            let d = pred.cross_matrix() * g; // ∂û/∂Δ, 3 × 9
             for (k, e) in [e1, e2].iter().enumerate() {
                 let v = e.transpose() * d;
                 for c in 0..N_PARAMS {
@@ -925,6 +921,34 @@ mod tests {
         assert!((lhs - rhs).norm() < 1e-12);
         let r = exp_so3(&phi);
         assert!((r.transpose() * r - Matrix3::identity()).norm() < 1e-14);
+    }
+
+    /// nalgebra's `Rotation3::new` (axis–angle, a different arithmetic)
+    /// is the peer: the Rodrigues form here agrees with it to a few ulp,
+    /// from per-sample increments (1e-9 rad) to whole turns. Not the same
+    /// bits, which is why `exp_so3` stays (docs/architecture.md, "Known,
+    /// still open"); the largest difference is printed.
+    #[test]
+    fn exp_so3_agrees_with_nalgebra_rotation3() {
+        let mut worst = 0.0f64;
+        let mut differ = 0usize;
+        let mut n = 0usize;
+        for k in 0..2000 {
+            let t = k as f64;
+            let dir =
+                Vector3::new((0.7 * t).sin(), (1.3 * t).cos(), (0.37 * t + 1.0).sin()).normalize();
+            for mag in [1e-9, 1e-6, 1e-4, 1e-3, 0.01, 0.1, 1.0, 3.0] {
+                let phi = dir * mag * (1.0 + 0.1 * (t * 0.11).sin());
+                let a = exp_so3(&phi);
+                let b = *nalgebra::Rotation3::new(phi).matrix();
+                let d = (a - b).amax();
+                worst = worst.max(d);
+                differ += usize::from(a != b);
+                n += 1;
+            }
+        }
+        eprintln!("exp_so3 vs Rotation3::new: {differ} of {n} matrices differ, largest element difference {worst:e}");
+        assert!(worst < 4e-15, "{worst:e}");
     }
 
     #[test]
