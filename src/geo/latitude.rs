@@ -73,7 +73,7 @@ impl Latitude {
     /// # Examples
     /// ```
     /// use strapcal::geo::latitude::Latitude;
-    /// assert_eq!(Latitude::parse("50:27:00").unwrap().deg(), 50.45);
+    /// assert!((Latitude::parse("50:27:00").unwrap().deg() - 50.45).abs() < 1e-12);
     /// assert!(Latitude::parse("91").is_err());
     /// assert!(Latitude::parse("89.5").unwrap().estimable().is_err());
     /// ```

@@ -11,6 +11,7 @@
 
 use crate::support::root;
 use std::path::{Path, PathBuf};
+use strapcal::calibrate::determined::Undetermined;
 use strapcal::calibrate::file::{CalibrationFile, Fixture};
 
 /// Every calibration file in the checkout, with the fixture it records.
@@ -93,13 +94,14 @@ fn an_undetermined_term_survives_the_round_trip_and_is_not_applied() {
         serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
     for q in v["parameters"].as_array_mut().unwrap() {
         if q["name"] == "gyro.scale.z" {
-            q["value"] = serde_json::json!(0.0012);
-            q["determined"] = serde_json::json!(false);
-            q["undetermined"] = serde_json::json!({
-                "sigma_if_fitted": 0.5,
-                "sigma_limit": 0.01,
-                "reason": "σ 50 % beyond 1 %"
-            });
+            q["value"] = serde_json::Value::from(0.0012);
+            q["determined"] = serde_json::Value::Bool(false);
+            q["undetermined"] = serde_json::to_value(Undetermined {
+                sigma_if_fitted: Some(0.5),
+                sigma_limit: 0.01,
+                reason: "σ 50 % beyond 1 %".into(),
+            })
+            .unwrap();
         }
     }
     let f = CalibrationFile::from_json_str(&v.to_string(), Path::new("edited.json")).unwrap();
