@@ -127,3 +127,50 @@ fn a_fixture_tag_without_its_figures_is_refused_with_the_file() {
         .to_string();
     assert!(e.contains("bad.json") && e.contains("`free` block"), "{e}");
 }
+
+/// The free-fixture files above are what `calibrate --fixture free`
+/// writes today, byte for byte (the table's shipped file is pinned by
+/// `shipped_calibration.rs`): the sessions are simulated again with the
+/// seeds they were made with.
+#[test]
+fn the_free_fixture_still_writes_the_same_bytes() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases: [(&str, &str, &str, &[&str], &str); 3] = [
+        ("industrial-mems", "14", "5", &[], "free-industrial-mems.json"),
+        (
+            "industrial-mems",
+            "14",
+            "5",
+            &["--g-sensitivity"],
+            "free-industrial-mems-g-sensitivity.json",
+        ),
+        ("consumer-mems", "12", "7", &[], "free-consumer-mems.json"),
+    ];
+    for (k, (imu, positions, seed, extra, file)) in cases.iter().enumerate() {
+        let ds = dir.path().join(format!("s{k}"));
+        let out = crate::support::strapcal_quiet()
+            .args(["simulate", "--procedure", "free-positions", "--imu", imu])
+            .args(["--positions", positions, "--seed", seed, "--latitude-deg", "50.45"])
+            .arg("--out")
+            .arg(&ds)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let cal = dir.path().join(format!("c{k}.json"));
+        let out = crate::support::strapcal_quiet()
+            .arg("calibrate")
+            .arg(&ds)
+            .args(["--fixture", "free"])
+            .args(*extra)
+            .arg("--out")
+            .arg(&cal)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let want = std::fs::read(root().join("tests/data/calibrations").join(file)).unwrap();
+        assert!(
+            std::fs::read(&cal).unwrap() == want,
+            "{file}: calibrate --fixture free no longer writes the committed bytes"
+        );
+    }
+}
