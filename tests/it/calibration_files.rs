@@ -136,7 +136,13 @@ fn a_fixture_tag_without_its_figures_is_refused_with_the_file() {
 fn the_free_fixture_still_writes_the_same_bytes() {
     let dir = tempfile::tempdir().unwrap();
     let cases: [(&str, &str, &str, &[&str], &str); 3] = [
-        ("industrial-mems", "14", "5", &[], "free-industrial-mems.json"),
+        (
+            "industrial-mems",
+            "14",
+            "5",
+            &[],
+            "free-industrial-mems.json",
+        ),
         (
             "industrial-mems",
             "14",
@@ -150,12 +156,23 @@ fn the_free_fixture_still_writes_the_same_bytes() {
         let ds = dir.path().join(format!("s{k}"));
         let out = crate::support::strapcal_quiet()
             .args(["simulate", "--procedure", "free-positions", "--imu", imu])
-            .args(["--positions", positions, "--seed", seed, "--latitude-deg", "50.45"])
+            .args([
+                "--positions",
+                positions,
+                "--seed",
+                seed,
+                "--latitude-deg",
+                "50.45",
+            ])
             .arg("--out")
             .arg(&ds)
             .output()
             .unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let cal = dir.path().join(format!("c{k}.json"));
         let out = crate::support::strapcal_quiet()
             .arg("calibrate")
@@ -166,7 +183,11 @@ fn the_free_fixture_still_writes_the_same_bytes() {
             .arg(&cal)
             .output()
             .unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let want = std::fs::read(root().join("tests/data/calibrations").join(file)).unwrap();
         assert!(
             std::fs::read(&cal).unwrap() == want,
