@@ -223,6 +223,37 @@ impl ParamKind {
                 | ParamKind::Latitude
         )
     }
+    /// Every kind of parameter any model has, in no particular order (what
+    /// [`ParamKind::from_name`] searches).
+    pub fn all() -> Vec<ParamKind> {
+        use ParamKind as P;
+        let mut v: Vec<ParamKind> = Vec::with_capacity(50);
+        for i in 0..3 {
+            v.extend([
+                P::GyroBias(i),
+                P::GyroScale(i),
+                P::AccelBias(i),
+                P::AccelScale(i),
+            ]);
+            for j in 0..3 {
+                v.extend([P::AccelCross(i, j), P::GyroCross(i, j), P::GyroGSens(i, j)]);
+            }
+        }
+        v.extend([
+            P::TiltX,
+            P::TiltY,
+            P::HeadingOffset,
+            P::MountX,
+            P::MountY,
+            P::Latitude,
+        ]);
+        v
+    }
+    /// The kind whose [`ParamKind::name`] is `name` (`None`: no model has
+    /// such a parameter).
+    pub fn from_name(name: &str) -> Option<ParamKind> {
+        ParamKind::all().into_iter().find(|k| k.name() == name)
+    }
     /// `true` for the parameters only the gyro observes: its sensor terms,
     /// the table's heading offset and the latitude.
     pub fn needs_gyro(self) -> bool {
@@ -477,9 +508,6 @@ fn rot_z(a: f64) -> Matrix3<f64> {
     let (s, c) = a.sin_cos();
     Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
 }
-fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -v[2], v[1], v[2], 0.0, -v[0], -v[1], v[0], 0.0)
-}
 
 /// The table stage of the attitude chain.
 enum Stage3 {
@@ -523,7 +551,7 @@ pub fn turn_profile_means(angle_rad: f64) -> (f64, f64) {
 /// `C = ⟨cos θ⟩`, `S = ⟨sin θ⟩` (Rodrigues): `C I + S [a×] + (1 − C) a aᵀ`.
 pub fn profile_mean_rotation(axis: &Vector3<f64>, mean_cos: f64, mean_sin: f64) -> Matrix3<f64> {
     Matrix3::identity() * mean_cos
-        + skew(axis) * mean_sin
+        + axis.cross_matrix() * mean_sin
         + axis * axis.transpose() * (1.0 - mean_cos)
 }
 

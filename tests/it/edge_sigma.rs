@@ -25,13 +25,13 @@ fn accel_z(preset: &str, seed: u64, n: usize) -> Vec<f64> {
         return Vec::new();
     };
     let exp = expected(&truth);
-    cal.values
+    cal.estimates
         .iter()
         .enumerate()
-        .filter(|(i, (name, _))| cal.determined[*i] && name.starts_with("accel"))
-        .map(|(i, (name, v))| {
-            let want = exp.iter().find(|(n, _)| n == name).unwrap().1;
-            (v - want) / cal.covariance[(i, i)].sqrt()
+        .filter(|(_, e)| e.observable && e.determined && e.name.starts_with("accel"))
+        .map(|(i, e)| {
+            let want = exp.iter().find(|(n, _)| *n == e.name).unwrap().1;
+            (e.value - want) / cal.covariance[(i, i)].sqrt()
         })
         .collect()
 }

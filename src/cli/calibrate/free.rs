@@ -11,8 +11,7 @@ use crate::cli::output::{fmt_num, LazyBar};
 use strapcal::calibrate::file::CalibrationFile;
 use strapcal::calibrate::free::earth_vertical_rad_s;
 use strapcal::calibrate::free::fixture::{
-    calibrate_free, input_from_dataset, misfit, read_motions, sensor_param_kinds_with,
-    FreeCalibration, FreeOptions,
+    calibrate_free, input_from_dataset, misfit, read_motions, FreeCalibration, FreeOptions,
 };
 use strapcal::calibrate::misfit::Supported;
 use strapcal::calibrate::model::ParamKind;
@@ -113,14 +112,12 @@ fn units(
     grade: Option<Grade>,
     units: crate::cli::args::UnitsArg,
 ) -> DisplayUnits {
-    let kinds = sensor_param_kinds_with(
-        cal.gyro_bias.is_some(),
-        cal.gyro_bias
-            .as_ref()
-            .is_some_and(|b| b.g_sensitivity.is_some()),
-    );
-    let (rate, ratio) =
-        ParamKind::display_magnitudes(kinds.iter().zip(cal.values.iter().map(|(_, v)| *v)));
+    let kinds: Vec<(ParamKind, f64)> = cal
+        .estimates
+        .iter()
+        .filter_map(|e| e.kind().map(|k| (k, e.value)))
+        .collect();
+    let (rate, ratio) = ParamKind::display_magnitudes(kinds.iter().map(|(k, v)| (k, *v)));
     units.resolve(grade, rate, ratio)
 }
 
@@ -248,14 +245,10 @@ fn text(
     }
     let _ = writeln!(s);
     let _ = writeln!(s, "{:<26} {:>16} {:>14}  unit", "parameter", "value", "1σ");
-    for (k, p) in sensor_param_kinds_with(
-        cal.gyro_bias.is_some(),
-        cal.gyro_bias
-            .as_ref()
-            .is_some_and(|b| b.g_sensitivity.is_some()),
-    )
-    .iter()
-    .zip(&file.parameters)
+    for (k, p) in file
+        .parameters
+        .iter()
+        .filter_map(|p| p.kind().map(|k| (k, p)))
     {
         if p.observable {
             let (unit, f) = k.display_in(units);
@@ -277,7 +270,7 @@ fn text(
             let _ = writeln!(s, "{:<26} {:>31}  (held at 0)", p.name, "not observable");
         }
     }
-    let undetermined: Vec<&strapcal::calibrate::file::FileParameter> =
+    let undetermined: Vec<&strapcal::calibrate::estimate::Estimate> =
         file.undetermined_sensor_terms();
     if !undetermined.is_empty() {
         let _ = writeln!(
