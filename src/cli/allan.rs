@@ -43,6 +43,12 @@ pub struct Args {
     /// `rostopic` written into the Kalibr file.
     #[arg(long, default_value = "/imu0")]
     pub rostopic: String,
+    /// Record the run in the records database (--db or STRAPCAL_DB): the
+    /// noise terms per axis; the unit's identity with --manifest.
+    #[arg(long)]
+    pub record: bool,
+    #[command(flatten)]
+    pub db: crate::cli::args::DbArgs,
 }
 
 /// Run `strapcal allan`.
@@ -66,6 +72,11 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     if let Some(p) = &a.plot {
         plot::check_path(p)?;
     }
+    let db = if a.record {
+        Some(a.db.target()?)
+    } else {
+        None
+    };
     let len = std::fs::metadata(&input).map(|m| m.len()).unwrap_or(0);
     let read_bar = progress_bar(len, "reading", quiet);
     let calc_bar = std::sync::Mutex::new(None::<indicatif::ProgressBar>);
@@ -123,6 +134,34 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         outputs.add(p, t.into_bytes(), "kalibr");
     }
     outputs.publish()?;
+    if let Some(target) = &db {
+        let manifest = a.manifest.is_some();
+        let (id, imu) = if manifest {
+            let m = if input.is_dir() {
+                input.join("dataset.toml")
+            } else {
+                input.clone()
+            };
+            let m = strapcal::dataset::manifest::Manifest::from_path(&m)?;
+            (
+                strapcal::dataset::conditions::UnitIdentity::of(&m).unwrap_or_default(),
+                m.imu,
+            )
+        } else {
+            (Default::default(), String::new())
+        };
+        let rec = strapcal::records::allan_record(
+            &doc,
+            id,
+            imu,
+            strapcal::records::allan_fingerprint(&input, manifest)?,
+            strapcal::records::allan_key(&opts, if manifest { "manifest" } else { "log" }),
+            crate::cli::output::command_line(),
+            to_json(&doc)?,
+        );
+        let r = strapcal::records::record(target, &rec)?;
+        eprintln!("{}", crate::cli::args::recorded_line(r));
+    }
     if a.json {
         print!("{}", to_json(&doc)?);
     } else {

@@ -72,7 +72,7 @@ pub struct Args {
     /// others.
     #[arg(long)]
     pub holdout: bool,
-    /// Record the run in the records database (--db or STRAPCAL_DB; table fixture).
+    /// Record the run in the records database (--db or STRAPCAL_DB).
     #[arg(long)]
     pub record: bool,
     #[command(flatten)]
@@ -110,12 +110,6 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         ensure_not_input(out, &inputs, "out")?;
     }
     use args::FixtureArg;
-    if a.record && a.fixture != FixtureArg::Table {
-        return Err(strapcal::error::Error::input(
-            strapcal::error::Location::argument("record"),
-            "--record records table-fixture calibrations (--fixture table) in this version",
-        ));
-    }
     if a.fixture == FixtureArg::Table && a.holdout {
         return Err(strapcal::error::Error::input(
             strapcal::error::Location::argument("holdout"),

@@ -93,6 +93,37 @@ pub(crate) fn run(
         latitude_rad.is_some(),
     );
     let json = file.to_json()?;
+    if a.record {
+        let target = a.db.target()?;
+        let key = format!(
+            "{} holdout={} max_iters={} strict={}",
+            strapcal::records::calibrate_key(
+                &file.model.to_string(),
+                a.g_sensitivity,
+                if latitude_rad.is_some() {
+                    "known"
+                } else {
+                    "none"
+                },
+                a.latitude_deg,
+                "free",
+            ),
+            a.holdout,
+            a.max_iters,
+            a.checks.strict
+        );
+        let doc = document(file.clone(), &cal, mf.clone(), choice.clone(), warnings.clone());
+        let rec = strapcal::records::calibration_record(
+            &file,
+            Some(&mf),
+            &ds.manifest,
+            key,
+            crate::cli::output::command_line(),
+            to_json(&doc)?,
+        );
+        let r = strapcal::records::record(&target, &rec)?;
+        eprintln!("{}", crate::cli::args::recorded_line(r));
+    }
     if let Some(out) = &a.out {
         write_atomic(out, json.as_bytes(), "out")?;
     }

@@ -59,6 +59,12 @@ pub struct Args {
     /// Plot σ versus dwell (SVG or PNG).
     #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// Record the run in the records database (--db or STRAPCAL_DB): the
+    /// σ at the dwell, the dwell needed and the verdict.
+    #[arg(long)]
+    pub record: bool,
+    #[command(flatten)]
+    pub db: crate::cli::args::DbArgs,
 }
 
 fn nonneg(v: f64, flag: &str) -> Result<f64> {
@@ -217,15 +223,33 @@ pub fn run(a: &Args) -> Result<()> {
         let bytes = strapcal::plot::qualify::render(&q, &imu_name, &procedure.name, p)?;
         strapcal::io::atomic::write_atomic(p, &bytes, "plot")?;
     }
+    let doc = QualifyDoc {
+        imu: imu_name,
+        procedure: procedure.name.clone(),
+        qualification: q,
+    };
+    if a.record {
+        let target = a.db.target()?;
+        // The result depends on the noise model, the procedure (both in
+        // the fingerprint) and these options.
+        let key = format!(
+            "qualify latitude_deg={lat} target_arcmin={} dwell_s={dwell} transition_s={} up={:?}",
+            a.target_arcmin, a.transition_s, a.up
+        );
+        let rec = strapcal::records::qualify_record(
+            &doc,
+            strapcal::records::qualify_fingerprint(&noise, &procedure),
+            key,
+            crate::cli::output::command_line(),
+            to_json(&doc)?,
+        );
+        let r = strapcal::records::record(&target, &rec)?;
+        eprintln!("{}", crate::cli::args::recorded_line(r));
+    }
     if a.json {
-        let doc = QualifyDoc {
-            imu: imu_name,
-            procedure: procedure.name.clone(),
-            qualification: q,
-        };
         print!("{}", to_json(&doc)?);
     } else {
-        print_table(&q, &imu_name, &procedure.name);
+        print_table(&doc.qualification, &doc.imu, &doc.procedure);
     }
     Ok(())
 }

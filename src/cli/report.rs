@@ -91,6 +91,23 @@ pub struct Args {
     /// Apply a `--calibration` of another IMU without the warning.
     #[arg(long)]
     pub allow_other_imu: bool,
+    /// Also write the ISO/IEC 17025 calibration certificate
+    /// (certificate.html, .md, .json; .pdf with --pdf).
+    #[arg(long)]
+    pub certificate: bool,
+    /// The laboratory file of the certificate (lab.toml, see docs/report.md).
+    #[arg(long, requires = "certificate")]
+    pub lab: Option<PathBuf>,
+    /// The certificate's date of issue, RFC 3339 (overrides lab.toml's
+    /// issue_date; never taken from the clock).
+    #[arg(long, requires = "certificate")]
+    pub issue_date: Option<String>,
+    /// Record the run in the records database (--db or STRAPCAL_DB); the
+    /// record number is the certificate number.
+    #[arg(long)]
+    pub record: bool,
+    #[command(flatten)]
+    pub db: args::DbArgs,
 }
 
 /// The creation time: `SOURCE_DATE_EPOCH` when set (reproducible builds'
@@ -222,6 +239,22 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             ),
         ));
     }
+    let lab = match &a.lab {
+        Some(p) => Some((p.as_path(), strapcal::report::certificate::Lab::from_path(p)?)),
+        None => None,
+    };
+    let issue_date = match &a.issue_date {
+        Some(t) => Some(
+            strapcal::dataset::conditions::Timestamp::parse(t)
+                .map_err(|e| Error::input(Location::argument("issue_date"), e))?,
+        ),
+        None => None,
+    };
+    let db = if a.record {
+        Some(a.db.target()?)
+    } else {
+        None
+    };
     let created = created_unix_s()?;
     let bar = LazyBar::new("reading samples", quiet);
     let report_bytes = |done, total| bar.report(done, total);
@@ -350,6 +383,45 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         command_line: crate::cli::output::command_line(),
         created_unix_s: created,
     })?;
+    // The record first: its number is the certificate's. A run whose
+    // publication fails is recorded all the same; run again, it finds its
+    // record (same inputs, same key) and keeps the number.
+    let record_id = match &db {
+        Some(target) => {
+            let json = strapcal::io::json::to_json(&report)?;
+            let rec = strapcal::records::report_record(
+                &report,
+                crate::cli::output::command_line(),
+                json,
+            );
+            let r = strapcal::records::open(target)?.insert(&rec)?;
+            eprintln!("{}", args::recorded_line(r));
+            Some(r.id())
+        }
+        None => None,
+    };
+    let certificate = a.certificate.then(|| {
+        strapcal::report::certificate::build(
+            &report,
+            &strapcal::report::certificate::CertificateInputs {
+                lab: lab.as_ref().map(|(p, l)| (*p, l)),
+                issue_date,
+                record_id,
+            },
+        )
+    });
+    if let Some(c) = &certificate {
+        for w in &c.warnings {
+            eprintln!("warning: {}", strapcal::error::one_line(w));
+        }
+        if !c.missing.is_empty() {
+            eprintln!(
+                "strapcal: note: the certificate {} lacks {} item(s) of ISO/IEC 17025 §7.8, listed on its first page",
+                c.number,
+                c.missing.len()
+            );
+        }
+    }
     let mut inputs: Vec<&Path> = Vec::new();
     for p in a.sweep.iter().chain(a.calibrate_on.iter()) {
         inputs.push(p);
@@ -360,12 +432,21 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     }
     inputs.extend(a.calibration.as_deref());
     inputs.extend(a.spec.as_deref());
+    inputs.extend(a.lab.as_deref());
     inputs.extend(a.allan.iter().map(PathBuf::as_path));
     let extra: Vec<(&str, &[u8])> = fitted
         .as_ref()
         .map(|(_, _, json)| vec![("calibration.json", json.as_bytes())])
         .unwrap_or_default();
-    strapcal::report::publish::write_report(&report, &extra, &a.out, &inputs, a.force, a.pdf)?;
+    strapcal::report::publish::write_report(
+        &report,
+        &extra,
+        &a.out,
+        &inputs,
+        a.force,
+        a.pdf,
+        certificate.as_ref(),
+    )?;
     // The misfit warning, as `strapcal calibrate` prints it.
     let attention = &report.summary.attention;
     if let (Some(true), Some(w)) = (attention.misfit_flagged, &attention.misfit_summary) {
@@ -377,14 +458,21 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         }
     }
     println!(
-        "wrote {}: report.html, report.md, report.json{}{}",
+        "wrote {}: report.html, report.md, report.json{}{}{}",
         a.out.display(),
         if fitted.is_some() {
             ", calibration.json"
         } else {
             ""
         },
-        if a.pdf { ", report.pdf" } else { "" }
+        if a.pdf { ", report.pdf" } else { "" },
+        match (&certificate, a.pdf) {
+            (Some(_), false) => ", certificate.html, certificate.md, certificate.json",
+            (Some(_), true) => {
+                ", certificate.html, certificate.md, certificate.json, certificate.pdf"
+            }
+            (None, _) => "",
+        }
     );
     Ok(())
 }

@@ -387,7 +387,27 @@ pub fn calibration_record(
     command_line: String,
     document: String,
 ) -> NewRecord {
-    let id = UnitIdentity::of(manifest).unwrap_or_default();
+    record_of_file(
+        file,
+        misfit,
+        UnitIdentity::of(manifest).unwrap_or_default(),
+        manifest.imu.clone(),
+        command_key,
+        command_line,
+        document,
+    )
+}
+
+/// [`calibration_record`] with the identity and IMU name given.
+fn record_of_file(
+    file: &crate::calibrate::file::CalibrationFile,
+    misfit: Option<&crate::calibrate::misfit::Misfit>,
+    id: UnitIdentity,
+    imu: String,
+    command_key: String,
+    command_line: String,
+    document: String,
+) -> NewRecord {
     let cond = id.conditions.clone().unwrap_or_default();
     let fit = &file.fit;
     let mut figures = vec![
@@ -430,7 +450,7 @@ pub fn calibration_record(
         serial: id.serial,
         model: id.model,
         lot: id.lot,
-        imu: manifest.imu.clone(),
+        imu,
         procedure: file.procedure.clone(),
         fixture: Some(
             match file.fixture {
@@ -516,6 +536,375 @@ pub fn record_calibration(
         json,
     );
     open(target)?.insert(&rec)
+}
+
+/// The command key of a report: the command, every input's fingerprint
+/// (datasets, calibration file, specification, noise analyses) and the
+/// options that change its numbers (estimator, qualification target,
+/// display units). The creation time and the command line are not part
+/// of it, so the same report made twice is one record.
+pub fn report_key(r: &crate::report::Report) -> String {
+    let p = &r.provenance;
+    let datasets: Vec<String> = p
+        .datasets
+        .iter()
+        .map(|d| format!("{}:{}", d.role, d.fingerprint))
+        .collect();
+    let noise: Vec<&str> = r.noise.iter().map(|n| n.fingerprint.as_str()).collect();
+    let mut k = format!(
+        "report datasets={} calibration={} spec={} noise={} units={:?}",
+        datasets.join(","),
+        p.calibration_file
+            .as_ref()
+            .map_or("none", |f| f.fingerprint.as_str()),
+        p.specification_file
+            .as_ref()
+            .map_or("none", |f| f.fingerprint.as_str()),
+        if noise.is_empty() {
+            "none".to_string()
+        } else {
+            noise.join(",")
+        },
+        r.parameter_units,
+    );
+    if let Some(s) = &r.sweep {
+        k.push_str(&format!(" estimator={:?}", s.report.estimator));
+    }
+    if let Some(q) = &r.qualification {
+        k.push_str(&format!(
+            " target_arcmin={} dwell_s={} transition_s={}",
+            q.qualify.qualification.target_arcmin,
+            q.qualify.qualification.dwell_s,
+            q.qualify.qualification.transition_s
+        ));
+    }
+    k
+}
+
+/// The record of a report (`report --record`): the calibration's
+/// parameters and fit figures when it has one, the sweep's RMS latitude
+/// errors before and after and the first-harmonic amplitudes (arcmin),
+/// the qualification and specification verdicts (the specification's is
+/// the record's verdict, else the qualification's), the unit's identity
+/// and conditions, and `report.json` itself. Its fingerprint is the
+/// first dataset's (the sweep, else the calibration session).
+pub fn report_record(
+    r: &crate::report::Report,
+    command_line: String,
+    document: String,
+) -> NewRecord {
+    let id = r.provenance.unit.clone().unwrap_or_default();
+    let cond = id.conditions.clone().unwrap_or_default();
+    let cal = r.calibration.as_ref().and_then(|c| {
+        c.calibrate
+            .as_ref()
+            .map(|d| &d.calibration)
+            .or(c.file.as_ref())
+    });
+    let misfit = r
+        .calibration
+        .as_ref()
+        .and_then(|c| c.calibrate.as_ref())
+        .and_then(|d| d.misfit.as_ref());
+    let mut rec = match cal {
+        Some(file) => {
+            // The identity fields are set from the report's below.
+            let mut m = record_of_file(
+                file,
+                misfit,
+                UnitIdentity::default(),
+                String::new(),
+                String::new(),
+                String::new(),
+                String::new(),
+            );
+            m.verdict = None;
+            m
+        }
+        None => base_record(
+            "report",
+            String::new(),
+            String::new(),
+            UnitIdentity::default(),
+            String::new(),
+            String::new(),
+            String::new(),
+            String::new(),
+        ),
+    };
+    let s = &r.summary;
+    for (name, v) in [
+        ("sweep.rms_before_arcmin", s.rms_before_arcmin),
+        ("sweep.rms_after_arcmin", s.rms_after_arcmin),
+        (
+            "sweep.harmonic_before_arcmin",
+            s.harmonic_amplitude_before_arcmin,
+        ),
+        (
+            "sweep.harmonic_after_arcmin",
+            s.harmonic_amplitude_after_arcmin,
+        ),
+        ("qualification.target_arcmin", s.qualification_target_arcmin),
+    ] {
+        if let Some(v) = v.filter(|v| v.is_finite()) {
+            rec.figures.push(fig(name, v, "arcmin"));
+        }
+    }
+    if let Some(sp) = &r.specification {
+        let count = |v: &str| sp.lines.iter().filter(|l| l.verdict == v).count() as f64;
+        rec.figures.push(fig("spec.lines_failed", count("FAIL"), "1"));
+        rec.figures
+            .push(fig("spec.lines_not_determined", count("NOT DETERMINED"), "1"));
+    }
+    rec.command = "report".into();
+    rec.command_key = report_key(r);
+    rec.fingerprint = r
+        .provenance
+        .datasets
+        .first()
+        .map(|d| d.fingerprint.clone())
+        .or(cal.map(|c| c.dataset_fingerprint.clone()))
+        .unwrap_or_default();
+    rec.serial = id.serial;
+    rec.model = id.model;
+    rec.lot = id.lot;
+    rec.imu = r.provenance.imu.clone();
+    rec.procedure = r
+        .provenance
+        .datasets
+        .first()
+        .map(|d| d.procedure.clone())
+        .or(cal.map(|c| c.procedure.clone()))
+        .unwrap_or_default();
+    rec.taken_at = cond.date.as_ref().map(|d| d.as_str().to_string());
+    rec.taken_at_unix_s = cond.date.as_ref().map(Timestamp::unix_s);
+    rec.temperature_c = cond.temperature_c;
+    rec.operator = cond.operator;
+    rec.station = cond.station;
+    rec.command_line = command_line;
+    rec.verdict = s
+        .specification_verdict
+        .clone()
+        .or(s.qualification_verdict.clone());
+    rec.document = document;
+    rec
+}
+
+/// A record with no parameters, figures or verdict yet: who, what and
+/// when from `id`, the rest as given.
+#[allow(clippy::too_many_arguments)]
+fn base_record(
+    command: &str,
+    command_key: String,
+    fingerprint: String,
+    id: UnitIdentity,
+    imu: String,
+    procedure: String,
+    command_line: String,
+    document: String,
+) -> NewRecord {
+    let cond = id.conditions.clone().unwrap_or_default();
+    NewRecord {
+        command: command.into(),
+        command_key,
+        fingerprint,
+        serial: id.serial,
+        model: id.model,
+        lot: id.lot,
+        imu,
+        procedure,
+        fixture: None,
+        calibration_model: None,
+        taken_at: cond.date.as_ref().map(|d| d.as_str().to_string()),
+        taken_at_unix_s: cond.date.as_ref().map(Timestamp::unix_s),
+        temperature_c: cond.temperature_c,
+        operator: cond.operator,
+        station: cond.station,
+        strapcal_version: env!("CARGO_PKG_VERSION").into(),
+        strapcal_commit: GIT_COMMIT.into(),
+        command_line,
+        verdict: None,
+        parameters: Vec::new(),
+        figures: Vec::new(),
+        document,
+    }
+}
+
+/// The command key of an Allan analysis: the command, how the input was
+/// named (`log` or `manifest`) and the options that change its numbers
+/// (columns, time column, units, input kind, rate, axes, τ grid,
+/// confidence, ROS topic and time source; not the threads or the memory
+/// budget, which change only how it is computed).
+pub fn allan_key(o: &crate::allan::analysis::Options, source: &str) -> String {
+    format!(
+        "allan source={source} columns={:?} time={:?} gyro_unit={} accel_unit={} kind={:?} rate_hz={:?} axes={:?} grid={:?} confidence={} topic={:?} ros_time={:?}",
+        o.columns,
+        o.time,
+        o.gyro_unit.1,
+        o.accel_unit.1,
+        o.kind,
+        o.rate_hz,
+        o.axes,
+        o.grid,
+        o.confidence,
+        o.topic,
+        o.ros_time
+    )
+}
+
+/// The record of an Allan analysis (`allan --record`): one figure per
+/// identified noise term and axis (`allan.gx.white_noise`, SI value and
+/// unit) with its confidence interval (`….ci_low`, `….ci_high`), the
+/// Allan minimum per axis (`allan.gx.minimum_adev`, SI), and the
+/// document. `id` and `imu` from the manifest when the log was read
+/// through one; `fingerprint` that of the dataset or the log file.
+pub fn allan_record(
+    doc: &crate::allan::report::AllanDoc,
+    id: UnitIdentity,
+    imu: String,
+    fingerprint: String,
+    command_key: String,
+    command_line: String,
+    document: String,
+) -> NewRecord {
+    let mut rec = base_record(
+        "allan",
+        command_key,
+        fingerprint,
+        id,
+        imu,
+        String::new(),
+        command_line,
+        document,
+    );
+    for ax in &doc.axes {
+        if let Some(m) = &ax.allan_minimum {
+            rec.figures.push(fig(
+                &format!("allan.{}.minimum_adev", ax.name),
+                m.adev,
+                &ax.unit,
+            ));
+        }
+        for (key, t) in &ax.terms {
+            let (Some(v), true) = (t.value_si, t.identified) else {
+                continue;
+            };
+            let unit = t.unit_si.clone().unwrap_or_else(|| "1".into());
+            let name = format!("allan.{}.{key}", ax.name);
+            rec.figures.push(fig(&name, v, &unit));
+            if let Some(lo) = t.ci_low_si {
+                rec.figures.push(fig(&format!("{name}.ci_low"), lo, &unit));
+            }
+            if let Some(hi) = t.ci_high_si {
+                rec.figures.push(fig(&format!("{name}.ci_high"), hi, &unit));
+            }
+        }
+    }
+    rec.figures.retain(|f| f.value.is_finite());
+    rec.figures.push(fig("allan.samples", doc.samples as f64, "1"));
+    rec.figures.push(fig("allan.rate_hz", doc.rate_hz, "Hz"));
+    rec.figures.retain(|f| f.value.is_finite());
+    rec
+}
+
+/// The record of a qualification (`qualify --record`): per estimator
+/// variant (`nominal`, `normalized`; `.flipped` for the flipped
+/// procedure) the σ at the dwell and the dwell needed (figures
+/// `qualify.nominal.sigma_at_dwell_arcmin`, `….dwell_needed_s`), the
+/// target, dwell and transition; the verdict of the nominal estimator on
+/// the procedure as given. `fingerprint` identifies the noise model and
+/// the procedure (the caller's [`crate::io::fingerprint`] of both).
+pub fn qualify_record(
+    doc: &crate::report::documents::QualifyDoc,
+    fingerprint: String,
+    command_key: String,
+    command_line: String,
+    document: String,
+) -> NewRecord {
+    let q = &doc.qualification;
+    let mut rec = base_record(
+        "qualify",
+        command_key,
+        fingerprint,
+        UnitIdentity::default(),
+        doc.imu.clone(),
+        doc.procedure.clone(),
+        command_line,
+        document,
+    );
+    rec.figures.push(fig("qualify.target_arcmin", q.target_arcmin, "arcmin"));
+    rec.figures.push(fig("qualify.dwell_s", q.dwell_s, "s"));
+    rec.figures.push(fig("qualify.transition_s", q.transition_s, "s"));
+    rec.figures.push(fig("qualify.latitude_deg", q.latitude_deg, "deg"));
+    for v in &q.variants {
+        let name = format!(
+            "qualify.{}{}",
+            format!("{:?}", v.estimator).to_lowercase(),
+            if v.flipped { ".flipped" } else { "" }
+        );
+        rec.figures.push(fig(
+            &format!("{name}.sigma_at_dwell_arcmin"),
+            v.sigma_at_dwell_arcmin,
+            "arcmin",
+        ));
+        if let Some(d) = v.dwell_needed_s {
+            rec.figures.push(fig(&format!("{name}.dwell_needed_s"), d, "s"));
+        }
+    }
+    rec.figures.retain(|f| f.value.is_finite());
+    rec.verdict = q
+        .variants
+        .iter()
+        .find(|v| !v.flipped && v.estimator == crate::latitude::estimate::Estimator::Nominal)
+        .or(q.variants.first())
+        .map(|v| v.verdict.clone());
+    rec
+}
+
+/// The fingerprint of an Allan analysis' input: of the log file's bytes
+/// ([`crate::io::open::file_fingerprint`]); read through a manifest, of
+/// the manifest's and its sample file's, framed in that order.
+///
+/// # Errors
+/// A file cannot be read (I/O).
+pub fn allan_fingerprint(input: &std::path::Path, manifest: bool) -> Result<String> {
+    if !manifest {
+        return Ok(format!(
+            "{:016x}",
+            crate::io::open::file_fingerprint(input)?
+        ));
+    }
+    let m = if input.is_dir() {
+        input.join("dataset.toml")
+    } else {
+        input.to_path_buf()
+    };
+    let src = crate::dataset::sample_source(&m)?;
+    let mut f = crate::io::fingerprint::Fingerprint::new();
+    f.update_framed(format!("{:016x}", crate::io::open::file_fingerprint(&m)?).as_bytes());
+    f.update_framed(format!("{:016x}", crate::io::open::file_fingerprint(&src.path)?).as_bytes());
+    Ok(format!("{:016x}", f.value()))
+}
+
+/// The fingerprint of a qualification's inputs: the noise model (every
+/// coefficient, SI) and the procedure (its steps), framed.
+pub fn qualify_fingerprint(
+    noise: &crate::sensor::imu::NoiseModel,
+    procedure: &crate::dataset::procedure::Procedure,
+) -> String {
+    let mut f = crate::io::fingerprint::Fingerprint::new();
+    f.update_framed(format!("{noise:?}").as_bytes());
+    f.update_framed(format!("{:?}", procedure.steps).as_bytes());
+    format!("{:016x}", f.value())
+}
+
+/// Open `target` (migrating it on first use) and insert `rec` unless its
+/// key is recorded.
+///
+/// # Errors
+/// The database cannot be opened or written (I/O).
+pub fn record(target: &Target, rec: &NewRecord) -> Result<Inserted> {
+    open(target)?.insert(rec)
 }
 
 /// The command line of this process, arguments joined by spaces.

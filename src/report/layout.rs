@@ -134,7 +134,7 @@ fn implied_kv(h: &Harmonic) -> (String, String) {
 /// factor SI → display (as `strapcal calibrate --units`: gyro biases °/h
 /// or °/s, scale and cross-axis terms ppm or %, g-sensitivity °/h/g or
 /// °/s/g; accelerometer biases mg, angles arcsec).
-fn display_of(name: &str, unit: &str, units: DisplayUnits) -> (&'static str, f64) {
+pub(crate) fn display_of(name: &str, unit: &str, units: DisplayUnits) -> (&'static str, f64) {
     let mems = units == DisplayUnits::Mems;
     match unit {
         "rad/s" => units.rate(),

@@ -16,6 +16,7 @@
 //! [`publish`]; printing to PDF with headless Chromium in [`pdf`].
 
 pub mod attention;
+pub mod certificate;
 pub mod documents;
 pub mod html;
 pub mod layout;

@@ -11,7 +11,10 @@ use std::path::Path;
 /// Write a rendered report into `out` in one step: `report.html`,
 /// `report.md` with its figures, `report.json`, the `extra` files (e.g. the
 /// calibration fitted by the report), and with `pdf` the HTML printed by
-/// headless Chromium ([`crate::report::pdf`]).
+/// headless Chromium ([`crate::report::pdf`]). With a `certificate`, also
+/// `certificate.html`, `certificate.md`, `certificate.json` (and with
+/// `pdf` `certificate.pdf`); without one the report's files are exactly
+/// those of a report without a certificate.
 ///
 /// # Errors
 /// As [`StagedDir::new`]; I/O; printing to PDF.
@@ -22,6 +25,7 @@ pub fn write_report(
     inputs: &[&Path],
     force: bool,
     pdf: bool,
+    certificate: Option<&crate::report::certificate::Certificate>,
 ) -> Result<()> {
     let sections = crate::report::layout::sections(report)?;
     let html = crate::report::html::render(report, &sections);
@@ -41,11 +45,23 @@ pub fn write_report(
     for (name, bytes) in extra {
         staging.write(name, bytes)?;
     }
+    if let Some(c) = certificate {
+        use crate::report::certificate::{render_html, render_markdown};
+        staging.write("certificate.html", render_html(c).as_bytes())?;
+        staging.write("certificate.md", render_markdown(c).as_bytes())?;
+        staging.write("certificate.json", crate::io::json::to_json(c)?.as_bytes())?;
+    }
     if pdf {
         crate::report::pdf::print_to_pdf(
             &staging.dir().join("report.html"),
             &staging.dir().join("report.pdf"),
         )?;
+        if certificate.is_some() {
+            crate::report::pdf::print_to_pdf(
+                &staging.dir().join("certificate.html"),
+                &staging.dir().join("certificate.pdf"),
+            )?;
+        }
     }
     staging.publish()
 }
