@@ -72,11 +72,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     if let Some(p) = &a.plot {
         plot::check_path(p)?;
     }
-    let db = if a.record {
-        Some(a.db.target()?)
-    } else {
-        None
-    };
+    let db = if a.record { Some(a.db.target()?) } else { None };
     let len = std::fs::metadata(&input).map(|m| m.len()).unwrap_or(0);
     let read_bar = progress_bar(len, "reading", quiet);
     let calc_bar = std::sync::Mutex::new(None::<indicatif::ProgressBar>);

@@ -112,7 +112,13 @@ pub(crate) fn run(
             a.max_iters,
             a.checks.strict
         );
-        let doc = document(file.clone(), &cal, mf.clone(), choice.clone(), warnings.clone());
+        let doc = document(
+            file.clone(),
+            &cal,
+            mf.clone(),
+            choice.clone(),
+            warnings.clone(),
+        );
         let rec = strapcal::records::calibration_record(
             &file,
             Some(&mf),

@@ -240,7 +240,10 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         ));
     }
     let lab = match &a.lab {
-        Some(p) => Some((p.as_path(), strapcal::report::certificate::Lab::from_path(p)?)),
+        Some(p) => Some((
+            p.as_path(),
+            strapcal::report::certificate::Lab::from_path(p)?,
+        )),
         None => None,
     };
     let issue_date = match &a.issue_date {
@@ -250,11 +253,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         ),
         None => None,
     };
-    let db = if a.record {
-        Some(a.db.target()?)
-    } else {
-        None
-    };
+    let db = if a.record { Some(a.db.target()?) } else { None };
     let created = created_unix_s()?;
     let bar = LazyBar::new("reading samples", quiet);
     let report_bytes = |done, total| bar.report(done, total);
@@ -389,11 +388,8 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     let record_id = match &db {
         Some(target) => {
             let json = strapcal::io::json::to_json(&report)?;
-            let rec = strapcal::records::report_record(
-                &report,
-                crate::cli::output::command_line(),
-                json,
-            );
+            let rec =
+                strapcal::records::report_record(&report, crate::cli::output::command_line(), json);
             let r = strapcal::records::open(target)?.insert(&rec)?;
             eprintln!("{}", args::recorded_line(r));
             Some(r.id())

@@ -652,9 +652,13 @@ pub fn report_record(
     }
     if let Some(sp) = &r.specification {
         let count = |v: &str| sp.lines.iter().filter(|l| l.verdict == v).count() as f64;
-        rec.figures.push(fig("spec.lines_failed", count("FAIL"), "1"));
         rec.figures
-            .push(fig("spec.lines_not_determined", count("NOT DETERMINED"), "1"));
+            .push(fig("spec.lines_failed", count("FAIL"), "1"));
+        rec.figures.push(fig(
+            "spec.lines_not_determined",
+            count("NOT DETERMINED"),
+            "1",
+        ));
     }
     rec.command = "report".into();
     rec.command_key = report_key(r);
@@ -801,7 +805,8 @@ pub fn allan_record(
         }
     }
     rec.figures.retain(|f| f.value.is_finite());
-    rec.figures.push(fig("allan.samples", doc.samples as f64, "1"));
+    rec.figures
+        .push(fig("allan.samples", doc.samples as f64, "1"));
     rec.figures.push(fig("allan.rate_hz", doc.rate_hz, "Hz"));
     rec.figures.retain(|f| f.value.is_finite());
     rec
@@ -832,23 +837,25 @@ pub fn qualify_record(
         command_line,
         document,
     );
-    rec.figures.push(fig("qualify.target_arcmin", q.target_arcmin, "arcmin"));
+    rec.figures
+        .push(fig("qualify.target_arcmin", q.target_arcmin, "arcmin"));
     rec.figures.push(fig("qualify.dwell_s", q.dwell_s, "s"));
-    rec.figures.push(fig("qualify.transition_s", q.transition_s, "s"));
-    rec.figures.push(fig("qualify.latitude_deg", q.latitude_deg, "deg"));
+    rec.figures
+        .push(fig("qualify.transition_s", q.transition_s, "s"));
+    rec.figures
+        .push(fig("qualify.latitude_deg", q.latitude_deg, "deg"));
     for v in &q.variants {
-        let name = format!(
-            "qualify.{}{}",
-            format!("{:?}", v.estimator).to_lowercase(),
-            if v.flipped { ".flipped" } else { "" }
-        );
+        let estimator = format!("{:?}", v.estimator).to_lowercase();
+        let flipped = if v.flipped { ".flipped" } else { "" };
+        let name = format!("qualify.{estimator}{flipped}");
         rec.figures.push(fig(
             &format!("{name}.sigma_at_dwell_arcmin"),
             v.sigma_at_dwell_arcmin,
             "arcmin",
         ));
         if let Some(d) = v.dwell_needed_s {
-            rec.figures.push(fig(&format!("{name}.dwell_needed_s"), d, "s"));
+            rec.figures
+                .push(fig(&format!("{name}.dwell_needed_s"), d, "s"));
         }
     }
     rec.figures.retain(|f| f.value.is_finite());

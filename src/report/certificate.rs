@@ -595,7 +595,10 @@ pub fn build(r: &Report, inp: &CertificateInputs<'_>) -> Certificate {
     let mut measurements = Vec::new();
     for d in &r.provenance.datasets {
         let cond = if d.role == "sweep" {
-            r.provenance.unit.as_ref().and_then(|u| u.conditions.clone())
+            r.provenance
+                .unit
+                .as_ref()
+                .and_then(|u| u.conditions.clone())
         } else {
             calibrate_unit
                 .as_ref()
@@ -690,7 +693,10 @@ pub fn build(r: &Report, inp: &CertificateInputs<'_>) -> Certificate {
         }
     }
     for w in &r.summary.attention.warnings {
-        exclusions.push(format!("deviation noted in the data ({}): {}", w.source, w.text));
+        exclusions.push(format!(
+            "deviation noted in the data ({}): {}",
+            w.source, w.text
+        ));
     }
     let before_after = r
         .sweep
@@ -761,7 +767,9 @@ pub fn build(r: &Report, inp: &CertificateInputs<'_>) -> Certificate {
         &r.summary.qualification_verdict,
         &r.summary.qualification_reason,
     ) {
-        opinions.push(format!("Qualification against a latitude target: {v} — {reason}"));
+        opinions.push(format!(
+            "Qualification against a latitude target: {v} — {reason}"
+        ));
     }
     if let Some(true) = r.summary.attention.misfit_flagged {
         if let Some(s) = &r.summary.attention.misfit_summary {
@@ -919,9 +927,7 @@ pub fn build(r: &Report, inp: &CertificateInputs<'_>) -> Certificate {
     add(
         "7.8.4.1 e",
         "statement of conformity with the decision rule",
-        conformity
-            .as_ref()
-            .map(|c| c.decision_rule.is_some()),
+        conformity.as_ref().map(|c| c.decision_rule.is_some()),
         format!("--spec and decision_rule in {lab_name}"),
     );
     add(
@@ -1028,11 +1034,17 @@ fn sections(c: &Certificate) -> Vec<Sect> {
             kv("Lot", c.item.lot.clone().unwrap_or_else(|| "—".into())),
             kv(
                 "Condition on receipt",
-                c.item.condition.clone().unwrap_or_else(|| "not stated".into()),
+                c.item
+                    .condition
+                    .clone()
+                    .unwrap_or_else(|| "not stated".into()),
             ),
             kv(
                 "Date of receipt",
-                c.item.received.clone().unwrap_or_else(|| "not stated".into()),
+                c.item
+                    .received
+                    .clone()
+                    .unwrap_or_else(|| "not stated".into()),
             ),
         ])],
     });
@@ -1056,37 +1068,30 @@ fn sections(c: &Certificate) -> Vec<Sect> {
             kv("Software", c.method.software.clone()),
         ])],
     });
+    let mut dates = Vec::new();
+    for m in &c.measurements {
+        let which = format!("{} dataset {}", m.role, m.fingerprint);
+        dates.push(kv(
+            &format!("Date of measurement ({which})"),
+            or_missing(&m.date),
+        ));
+        dates.push(kv(
+            &format!("Temperature ({which})"),
+            match m.temperature_c {
+                Some(t) if t.is_finite() => format!("{t:.1} °C"),
+                _ => "MISSING".into(),
+            },
+        ));
+        dates.push(kv(
+            &format!("Operator ({which})"),
+            m.operator.clone().unwrap_or_else(|| "—".into()),
+        ));
+        dates.push(kv(&format!("Station ({which})"), or_missing(&m.station)));
+    }
+    dates.push(kv("Date of issue", or_missing(&c.issue_date)));
     s.push(Sect {
         title: "Dates and environmental conditions (§7.8.2.1 i, j; §7.8.4.1 b)".into(),
-        parts: vec![
-            Part::Table {
-                headers: vec![
-                    "dataset",
-                    "date of measurement",
-                    "temperature, °C",
-                    "operator",
-                    "station",
-                ],
-                numeric: vec![false, false, true, false, false],
-                rows: c
-                    .measurements
-                    .iter()
-                    .map(|m| {
-                        vec![
-                            format!("{} ({})", m.role, m.fingerprint),
-                            or_missing(&m.date),
-                            match m.temperature_c {
-                                Some(t) if t.is_finite() => format!("{t:.1}"),
-                                _ => "MISSING".into(),
-                            },
-                            m.operator.clone().unwrap_or_else(|| "—".into()),
-                            or_missing(&m.station),
-                        ]
-                    })
-                    .collect(),
-            },
-            Part::KeyValues(vec![kv("Date of issue", or_missing(&c.issue_date))]),
-        ],
+        parts: vec![Part::KeyValues(dates)],
     });
     let mut results = vec![Part::Table {
         headers: vec!["parameter", "value", "U (k = 2)", "unit"],
@@ -1129,11 +1134,15 @@ fn sections(c: &Certificate) -> Vec<Sect> {
                         vec![
                             b.quantity.clone(),
                             n_or_dash(Some(b.before)),
-                            b.before_u
-                                .map_or_else(|| "—".into(), |u| format!("± {}", sig_plain(Some(u)))),
+                            b.before_u.map_or_else(
+                                || "—".into(),
+                                |u| format!("± {}", sig_plain(Some(u))),
+                            ),
                             n_or_dash(b.after),
-                            b.after_u
-                                .map_or_else(|| "—".into(), |u| format!("± {}", sig_plain(Some(u)))),
+                            b.after_u.map_or_else(
+                                || "—".into(),
+                                |u| format!("± {}", sig_plain(Some(u))),
+                            ),
                             b.unit.clone(),
                         ]
                     })
@@ -1210,9 +1219,9 @@ fn sections(c: &Certificate) -> Vec<Sect> {
                     ),
                     kv(
                         "Decision rule",
-                        k.decision_rule_text
-                            .clone()
-                            .unwrap_or_else(|| "MISSING (decision_rule in the laboratory file)".into()),
+                        k.decision_rule_text.clone().unwrap_or_else(|| {
+                            "MISSING (decision_rule in the laboratory file)".into()
+                        }),
                     ),
                 ]),
                 Part::Table {
@@ -1343,7 +1352,10 @@ pub fn render_html(c: &Certificate) -> String {
         .replace("\"NUMBER\"", &format!("\"{}\"", css_string(&number_line)))
         .replace(
             "\"TITLE\"",
-            &format!("\"{}\"", css_string(&format!("{} — {}", c.title, c.item.description))),
+            &format!(
+                "\"{}\"",
+                css_string(&format!("{} — {}", c.title, c.item.description))
+            ),
         );
     let mut out = String::new();
     let _ = write!(

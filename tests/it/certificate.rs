@@ -109,8 +109,14 @@ fn unescape(s: &str) -> String {
 fn expected_items() -> Vec<(&'static str, &'static str)> {
     vec![
         ("7.8.2.1 a title", "Calibration certificate"),
-        ("7.8.2.1 b laboratory", "Example Inertial Calibration Laboratory"),
-        ("7.8.2.1 b address", "12 Example Avenue, 03056 Kyiv, Ukraine"),
+        (
+            "7.8.2.1 b laboratory",
+            "Example Inertial Calibration Laboratory",
+        ),
+        (
+            "7.8.2.1 b address",
+            "12 Example Avenue, 03056 Kyiv, Ukraine",
+        ),
         ("7.8.2.1 c place", "permanent laboratory, room 104"),
         ("7.8.2.1 d end mark", "End of certificate EICL-"),
         ("7.8.2.1 e customer", "Example Navigation Systems Ltd."),
@@ -136,8 +142,14 @@ fn expected_items() -> Vec<(&'static str, &'static str)> {
         ("7.8.4.1 c certificate", "UA-CAL-2025/0417"),
         ("7.8.4.1 c due", "2027-01-31"),
         ("7.8.4.1 c traceable to", "national standards of Ukraine"),
-        ("7.8.4.1 d before/after", "RMS latitude error over the heading sweep"),
-        ("7.8.4.1 e decision rule", "guarded acceptance with guard band w = U"),
+        (
+            "7.8.4.1 d before/after",
+            "RMS latitude error over the heading sweep",
+        ),
+        (
+            "7.8.4.1 e decision rule",
+            "guarded acceptance with guard band w = U",
+        ),
         ("7.8.4.1 e statement", "the specification"),
     ]
 }
@@ -158,7 +170,12 @@ fn every_item_is_in_the_html_and_the_markdown() {
     let dir = complete(t.path(), &[]);
     let c = read_json(&dir.join("certificate.json"));
     assert_eq!(c["format"], "strapcal-certificate");
-    assert_eq!(c["missing"].as_array().unwrap().len(), 0, "{:#}", c["missing"]);
+    assert_eq!(
+        c["missing"].as_array().unwrap().len(),
+        0,
+        "{:#}",
+        c["missing"]
+    );
     for cl in c["clauses"].as_array().unwrap() {
         assert_ne!(cl["status"], "missing", "{cl}");
     }
@@ -296,7 +313,10 @@ fn an_overdue_reference_is_warned() {
         "cert",
         &["--certificate", "--lab", lab2.to_str().unwrap()],
     );
-    assert!(stderr.contains("warning: the calibration of reference table T-2 was due 2026-05-01"), "{stderr}");
+    assert!(
+        stderr.contains("warning: the calibration of reference table T-2 was due 2026-05-01"),
+        "{stderr}"
+    );
     let html = std::fs::read_to_string(dir.join("certificate.html")).unwrap();
     assert!(html.contains("was due 2026-05-01 before the measurement"));
 }
@@ -336,13 +356,17 @@ fn without_lab_the_missing_items_are_listed() {
         "7.8.4.1 e",
     ] {
         assert!(
-            missing.iter().any(|m| m.starts_with(&format!("§{clause} "))),
+            missing
+                .iter()
+                .any(|m| m.starts_with(&format!("§{clause} "))),
             "{clause} not listed: {missing:?}"
         );
     }
     // Items the inputs do supply are not listed.
     for clause in ["7.8.2.1 a", "7.8.2.1 f", "7.8.2.1 m", "7.8.4.1 a"] {
-        assert!(!missing.iter().any(|m| m.starts_with(&format!("§{clause} "))));
+        assert!(!missing
+            .iter()
+            .any(|m| m.starts_with(&format!("§{clause} "))));
     }
     assert!(c["number"].as_str().unwrap().starts_with("CAL-"));
     let html = unescape(&std::fs::read_to_string(dir.join("certificate.html")).unwrap());
@@ -371,7 +395,10 @@ fn deterministic_and_the_report_unchanged() {
     let (b, _) = kyiv(t.path(), &s, &c, "b", &args);
     let (plain, _) = kyiv(t.path(), &s, &c, "plain", &[]);
     for f in ["certificate.html", "certificate.md", "certificate.json"] {
-        let (x, y) = (std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap());
+        let (x, y) = (
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+        );
         assert!(x == y, "{f} differs between runs");
     }
     let files = |dir: &Path| {
@@ -388,13 +415,16 @@ fn deterministic_and_the_report_unchanged() {
         std::fs::read_to_string(p)
             .unwrap()
             .lines()
-            .filter(|l| !l.contains("strapcal report") && !l.contains("\"command_line\""))
+            .filter(|l| !l.contains(" --out ") && !l.contains("\"command_line\""))
             .collect::<Vec<_>>()
             .join("\n")
     };
     for f in files(&plain) {
         if f.ends_with(".svg") {
-            assert_eq!(std::fs::read(a.join(&f)).unwrap(), std::fs::read(plain.join(&f)).unwrap());
+            assert_eq!(
+                std::fs::read(a.join(&f)).unwrap(),
+                std::fs::read(plain.join(&f)).unwrap()
+            );
         } else {
             assert_eq!(strip(&a.join(&f)), strip(&plain.join(&f)), "{f}");
         }
@@ -407,7 +437,11 @@ fn bad_lab_and_issue_date() {
     let t = tempfile::tempdir().unwrap();
     let d = root().join("data/sim/kyiv-rlg");
     let lab2 = t.path().join("lab.toml");
-    std::fs::write(&lab2, "decision_rule = \"guarded\"\n[customer]\nname = \"x\"\nphone = 1\n").unwrap();
+    std::fs::write(
+        &lab2,
+        "decision_rule = \"guarded\"\n[customer]\nname = \"x\"\nphone = 1\n",
+    )
+    .unwrap();
     let o = strapcal(t.path())
         .arg("report")
         .arg("--sweep")
@@ -469,7 +503,10 @@ fn every_item_and_page_x_of_y_in_the_pdf() {
         .unwrap();
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
-    let pages: Vec<&str> = text.split('\u{c}').filter(|p| !p.trim().is_empty()).collect();
+    let pages: Vec<&str> = text
+        .split('\u{c}')
+        .filter(|p| !p.trim().is_empty())
+        .collect();
     let n = pages.len();
     assert!(n >= 2, "{n} pages");
     for (i, p) in pages.iter().enumerate() {

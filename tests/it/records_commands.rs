@@ -38,14 +38,15 @@ fn allan_records_its_noise_terms_once() {
     let log = root().join("data/sim/kyiv-rlg/heading-sweep-30/steps/step-01.csv.gz");
     let plain = json(&ok(bin().args(["allan", "--json"]).arg(&log)));
     for b in backends("records_cmd_allan", dir.path()) {
-        let o = ok(bin()
-            .args(["allan", "--record", "--db", &b.db])
-            .arg(&log));
+        let o = ok(bin().args(["allan", "--record", "--db", &b.db]).arg(&log));
         assert!(stderr(&o).contains("recorded as record"), "{}", stderr(&o));
-        let o = ok(bin()
-            .args(["allan", "--record", "--db", &b.db])
-            .arg(&log));
-        assert!(stderr(&o).contains("already recorded"), "{}: {}", b.name, stderr(&o));
+        let o = ok(bin().args(["allan", "--record", "--db", &b.db]).arg(&log));
+        assert!(
+            stderr(&o).contains("already recorded"),
+            "{}: {}",
+            b.name,
+            stderr(&o)
+        );
         let recs = by_command(&b.db, "allan");
         assert_eq!(recs.len(), 1, "{}", b.name);
         let r = &recs[0];
@@ -75,18 +76,17 @@ fn allan_records_its_noise_terms_once() {
 #[test]
 fn qualify_records_its_verdict_once() {
     let dir = tempfile::tempdir().unwrap();
-    let args = [
+    let base = [
         "qualify",
         "--imu",
         "paper-rlg",
         "--procedure",
         "tumble-24",
-        "--target-arcmin",
-        "1",
         "--latitude-deg",
         "50.45",
     ];
-    let plain = json(&ok(bin().args(args).arg("--json")));
+    let args = [&base[..], &["--target-arcmin", "1"]].concat();
+    let plain = json(&ok(bin().args(&args).arg("--json")));
     let nominal = plain["qualification"]["variants"]
         .as_array()
         .unwrap()
@@ -95,8 +95,8 @@ fn qualify_records_its_verdict_once() {
         .unwrap()
         .clone();
     for b in backends("records_cmd_qualify", dir.path()) {
-        ok(bin().args(args).args(["--record", "--db", &b.db]));
-        ok(bin().args(args).args(["--record", "--db", &b.db]));
+        ok(bin().args(&args).args(["--record", "--db", &b.db]));
+        ok(bin().args(&args).args(["--record", "--db", &b.db]));
         let recs = by_command(&b.db, "qualify");
         assert_eq!(recs.len(), 1, "{}", b.name);
         let r = &recs[0];
@@ -108,7 +108,7 @@ fn qualify_records_its_verdict_once() {
         assert_eq!(figure(r, "qualify.target_arcmin"), Some(1.0));
         // Another target is another record.
         ok(bin()
-            .args(args)
+            .args(base)
             .args(["--target-arcmin", "2", "--record", "--db", &b.db]));
         assert_eq!(by_command(&b.db, "qualify").len(), 2);
     }
@@ -197,7 +197,10 @@ fn report_records_once_and_numbers_the_certificate() {
             let recs = by_command(&b.db, "report");
             assert_eq!(recs.len(), 1, "{}", b.name);
             let r = &recs[0];
-            assert_eq!(numbers.last().unwrap(), &format!("CAL-{:06}", r["id"].as_i64().unwrap()));
+            assert_eq!(
+                numbers.last().unwrap(),
+                &format!("CAL-{:06}", r["id"].as_i64().unwrap())
+            );
             assert_eq!(r["verdict"], rep["summary"]["specification_verdict"]);
             assert_eq!(
                 figure(r, "sweep.rms_after_arcmin"),
