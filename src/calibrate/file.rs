@@ -285,8 +285,55 @@ pub struct CalibrationFile {
     /// The free fixture's figures (free-fixture files only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub free: Option<FileFree>,
+    /// The ROS recording the dataset read (ROS 1, ROS 2 and MCAP inputs
+    /// only; omitted otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recording: Option<FileRecording>,
     /// Program that wrote the file.
     pub created_by: String,
+}
+
+/// Provenance of a calibration from a ROS recording: which topic of
+/// which container, its message type, frame ids and message count.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FileRecording {
+    /// `ros1`, `ros2` or `mcap`.
+    pub format: String,
+    /// The storage file's name (without its folder).
+    pub file: String,
+    /// The `sensor_msgs/Imu` topic read.
+    pub topic: String,
+    /// Its message type as recorded (`sensor_msgs/Imu`,
+    /// `sensor_msgs/msg/Imu`).
+    pub message_type: String,
+    /// Messages of the topic (all read as samples).
+    pub messages: u64,
+    /// The distinct `header.frame_id`s, in order of first appearance.
+    pub frame_ids: Vec<String>,
+    /// `header` (header.stamp) or `receive` (log time).
+    pub time: String,
+    /// Topics in the recording.
+    pub topics: usize,
+}
+
+impl FileRecording {
+    /// The provenance of a dataset's recording.
+    pub fn of(r: &crate::dataset::Recording) -> FileRecording {
+        FileRecording {
+            format: r.format.name().to_string(),
+            file: r
+                .file
+                .file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+            topic: r.topic.clone(),
+            message_type: r.message_type.clone(),
+            messages: r.messages,
+            frame_ids: r.frame_ids.clone(),
+            time: r.time.clone(),
+            topics: r.topics.len(),
+        }
+    }
 }
 
 fn comb(c: &Combination) -> FileCombination {
@@ -395,6 +442,7 @@ impl CalibrationFile {
             fit: fit_of(&r.statistics),
             covariance: Some(covariance_of(r)),
             free: None,
+            recording: None,
             created_by: format!("strapcal {}", env!("CARGO_PKG_VERSION")),
         }
     }
@@ -541,6 +589,7 @@ impl CalibrationFile {
                 motion_direction_rms_rad: motion_rms,
                 weighting: a.weighting.name().into(),
             }),
+            recording: None,
             created_by: format!("strapcal {}", env!("CARGO_PKG_VERSION")),
         }
     }

@@ -229,8 +229,12 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         eprintln!("warning: {}", strapcal::error::one_line(&w));
         warnings.push(w);
     }
-    let file =
+    let mut file =
         CalibrationFile::from_result(&cal, &ds.manifest.imu, &ds.procedure.name, &ds.fingerprint);
+    file.recording = ds
+        .recording
+        .as_ref()
+        .map(strapcal::calibrate::file::FileRecording::of);
     let json = file.to_json()?;
     let unit_doc = || {
         CalibrateDoc::new(file.clone(), &cal, warnings.clone())

@@ -84,7 +84,7 @@ pub(crate) fn run(
     if let Some(lat) = latitude_rad {
         site.latitude_rad = lat;
     }
-    let file = CalibrationFile::from_free(
+    let mut file = CalibrationFile::from_free(
         &cal,
         &ds.manifest.imu,
         &ds.procedure.name,
@@ -92,6 +92,10 @@ pub(crate) fn run(
         &site,
         latitude_rad.is_some(),
     );
+    file.recording = ds
+        .recording
+        .as_ref()
+        .map(strapcal::calibrate::file::FileRecording::of);
     let json = file.to_json()?;
     if let Some(out) = &a.out {
         write_atomic(out, json.as_bytes(), "out")?;

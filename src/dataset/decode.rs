@@ -328,7 +328,8 @@ impl Context {
         let time = self.time_column(which);
         let mut time_name = None;
         if let Some((t, table)) = time {
-            let (idx, name) = self.column_index(&cols, t, path, table, "time_column")?;
+            let (idx, name) =
+                self.column_index(&cols, t, path, ts.delimiter, table, "time_column")?;
             columns.push(idx);
             time_name = Some(name);
         }
@@ -347,7 +348,8 @@ impl Context {
                 continue;
             }
             for (a, cref) in spec.columns.iter().enumerate() {
-                let (idx, name) = self.column_index(&cols, cref, path, table, "columns")?;
+                let (idx, name) =
+                    self.column_index(&cols, cref, path, ts.delimiter, table, "columns")?;
                 if columns.contains(&idx) {
                     return Err(Error::input(
                         manifest_loc(&self.mt, table, "columns").with_field(name.as_str()),
@@ -363,7 +365,8 @@ impl Context {
         }
         let label = match (&self.manifest.samples.label_column, with_label) {
             (Some(l), true) => {
-                let (idx, name) = self.column_index(&cols, l, path, "samples", "label_column")?;
+                let (idx, name) =
+                    self.column_index(&cols, l, path, ts.delimiter, "samples", "label_column")?;
                 if columns.contains(&idx) {
                     return Err(Error::input(
                         manifest_loc(&self.mt, "samples", "label_column"),
@@ -648,10 +651,20 @@ impl Context {
         cols: &Columns,
         cref: &ColumnRef,
         path: &Path,
+        delimiter: Delimiter,
         table: &str,
         key: &str,
     ) -> Result<(usize, String)> {
         let file = path.display();
+        // One field per row under another delimiter: most likely a
+        // whitespace-separated file read as comma-separated.
+        let one_field = |one_with_blank: bool| {
+            if delimiter != Delimiter::Whitespace && one_with_blank {
+                format!("; rows of {file} are one field with blanks in it under delimiter {}: a whitespace-separated file? expected delimiter = \"whitespace\" in [samples] (or in the triad's own table for its own file)", delimiter_name(delimiter))
+            } else {
+                String::new()
+            }
+        };
         match (cols, cref) {
             (Columns::Header(h), ColumnRef::Name(name)) => {
                 match h.names.iter().position(|n| n == name) {
@@ -659,9 +672,13 @@ impl Context {
                     None => Err(Error::input(
                         Location::file(path).line(h.line).with_field(name.as_str()),
                         format!(
-                            "missing column '{}': expected it in the header, which has {}",
+                            "missing column '{}': expected it in the header, which has {}{}",
                             crate::error::echo(name),
-                            crate::error::echo(&h.names.join(", "))
+                            crate::error::echo(&h.names.join(", ")),
+                            one_field(
+                                h.names.len() == 1
+                                    && h.names[0].trim().contains([' ', '\t'])
+                            )
                         ),
                     )),
                 }
@@ -681,13 +698,44 @@ impl Context {
             (Columns::Indexed(n), ColumnRef::Index(i)) if i >= n => Err(Error::input(
                 manifest_loc(&self.mt, table, key),
                 format!(
-                    "column index {i} is out of range: rows of {file} have {n} fields, expected an index from 0 to {}",
-                    n - 1
+                    "column index {i} is out of range: rows of {file} have {n} fields, expected an index from 0 to {}{}",
+                    n - 1,
+                    one_field(*n == 1 && first_row_has_blanks(path))
                 ),
             )),
             (Columns::Indexed(_), ColumnRef::Index(i)) => Ok((*i, format!("column {}", i + 1))),
         }
     }
+}
+
+/// The manifest's spelling of a delimiter.
+fn delimiter_name(d: Delimiter) -> &'static str {
+    match d {
+        Delimiter::Comma => "','",
+        Delimiter::Semicolon => "';'",
+        Delimiter::Pipe => "'|'",
+        Delimiter::Tab => "'tab'",
+        Delimiter::Whitespace => "'whitespace'",
+    }
+}
+
+/// Whether the first line of `path` that is not blank or a comment has
+/// blanks between non-blank characters (for the whitespace hint only: an
+/// unreadable file says no).
+fn first_row_has_blanks(path: &Path) -> bool {
+    use std::io::Read;
+    let Ok(input) = crate::io::open::open(path) else {
+        return false;
+    };
+    let mut head = Vec::new();
+    if input.take(1 << 16).read_to_end(&mut head).is_err() {
+        return false;
+    }
+    String::from_utf8_lossy(&head)
+        .lines()
+        .map(str::trim)
+        .find(|l| !l.is_empty() && !l.starts_with('#'))
+        .is_some_and(|l| l.contains([' ', '\t']))
 }
 
 /// Row-level checks and decoding shared by all layouts: time stamps

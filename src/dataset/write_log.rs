@@ -93,13 +93,13 @@ pub fn rewrite_samples(
         text: crate::io::open::read_text(&ds.manifest_path)?,
     };
     let format = m.samples.format.unwrap_or_default();
-    if ds.recording.is_some() || format == super::manifest::SampleFormat::Binary {
-        let name = ds.recording.as_ref().map_or("binary", |r| r.format.name());
+    if let Some(rec) = &ds.recording {
+        return rewrite_recording(ds, rec, out_dir, map);
+    }
+    if format == super::manifest::SampleFormat::Binary {
         return Err(Error::input(
             super::manifest_loc(&mt, "samples", "format"),
-            format!(
-                "the samples are a {name} recording: rewriting it is not supported yet (only text sample files are rewritten); expected --averages-only for the corrected step averages"
-            ),
+            "the samples are a binary recording: rewriting it is not supported yet (text sample files and ROS recordings are rewritten); expected --averages-only for the corrected step averages",
         ));
     }
     let split = [&m.gyro, &m.accel]
@@ -168,6 +168,58 @@ pub fn rewrite_samples(
     Ok(Rewritten {
         manifest: out,
         files,
+        procedure_file,
+    })
+}
+
+/// A ROS recording rewritten as one MCAP file `samples/STEM.mcap`
+/// ([`crate::io::ros::rewrite`]: every topic copied, the Imu topic's six
+/// values through `map`), and the manifest that reads it (`format =
+/// "mcap"`, the same topic, time source and steps).
+fn rewrite_recording(
+    ds: &Dataset,
+    rec: &super::Recording,
+    out_dir: &Path,
+    map: &dyn Fn(&mut [f64; CHANNELS]),
+) -> Result<Rewritten> {
+    let m = &ds.manifest;
+    match std::fs::create_dir(out_dir.join("samples")) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+        Err(e) => return Err(Error::io(out_dir, e)),
+    }
+    let stem = rec
+        .file
+        .file_stem()
+        .map_or_else(|| "recording".into(), |n| n.to_string_lossy().to_string());
+    let name = format!("samples/{stem}.mcap");
+    let mut each = |x: &mut [f64; CHANNELS]| map(x);
+    let done = crate::io::ros::rewrite::rewrite_to_mcap(
+        &rec.file,
+        rec.format,
+        &rec.topic,
+        &out_dir.join(&name),
+        &mut each,
+    )?;
+    let mut out = m.clone();
+    out.imu = format!("{} (corrected)", m.imu);
+    out.samples.format = Some(super::manifest::SampleFormat::Mcap);
+    out.samples.file = Some(name.clone());
+    out.samples.topic = Some(rec.topic.clone());
+    // The reader filled in the Imu's fixed fields; the manifest names none.
+    out.gyro.columns.clear();
+    out.accel.columns.clear();
+    let procedure_file = match &m.procedure.path {
+        Some(p) => {
+            let bytes = crate::io::open::read_all(&ds.dir.join(p))?;
+            out.procedure.path = Some("procedure.toml".into());
+            Some(("procedure.toml".to_string(), bytes))
+        }
+        None => None,
+    };
+    Ok(Rewritten {
+        manifest: out,
+        files: vec![(name, done.imu_messages)],
         procedure_file,
     })
 }

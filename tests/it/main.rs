@@ -46,6 +46,7 @@ mod faults;
 mod faults_campaign2;
 mod first_contact;
 mod fit_recovery;
+mod formats_apply;
 mod formats_external;
 mod formats_reference;
 mod free_fixture;

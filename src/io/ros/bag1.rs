@@ -33,12 +33,24 @@ const OP_CHUNK: u8 = 0x05;
 const OP_CHUNK_INFO: u8 = 0x06;
 const OP_CONNECTION: u8 = 0x07;
 
-/// A record's header fields.
-struct Fields<'a>(Vec<(&'a [u8], &'a [u8])>);
+/// A record's header fields: the header bytes, checked once by
+/// [`Fields::parse`] and searched in place (no allocation per record).
+struct Fields<'a>(&'a [u8]);
+
+/// The `name=value` fields of a checked header, in order.
+fn field_iter(b: &[u8]) -> impl Iterator<Item = (&[u8], &[u8])> {
+    let mut i = 0usize;
+    std::iter::from_fn(move || {
+        let n = le_u32(b, i)? as usize;
+        let f = b.get(i + 4..(i + 4).checked_add(n)?)?;
+        i += 4 + n;
+        let eq = f.iter().position(|&c| c == b'=')?;
+        Some((&f[..eq], &f[eq + 1..]))
+    })
+}
 
 impl<'a> Fields<'a> {
     fn parse(b: &'a [u8], at: u64) -> Result<Fields<'a>, RosError> {
-        let mut v = Vec::new();
         let mut i = 0usize;
         while i < b.len() {
             let n = le_u32(b, i)
@@ -52,20 +64,21 @@ impl<'a> Fields<'a> {
                     RosError::at(at, "a record header field is longer than its header")
                 })?;
             i += n;
-            let eq = f
-                .iter()
-                .position(|&c| c == b'=')
-                .ok_or_else(|| RosError::at(at, "a record header field has no '='"))?;
-            v.push((&f[..eq], &f[eq + 1..]));
+            if !f.contains(&b'=') {
+                return Err(RosError::at(at, "a record header field has no '='"));
+            }
         }
-        Ok(Fields(v))
+        Ok(Fields(b))
+    }
+
+    fn iter(&self) -> impl Iterator<Item = (&'a [u8], &'a [u8])> {
+        field_iter(self.0)
     }
 
     fn get(&self, name: &str) -> Option<&'a [u8]> {
-        self.0
-            .iter()
+        self.iter()
             .find(|(k, _)| *k == name.as_bytes())
-            .map(|(_, v)| *v)
+            .map(|(_, v)| v)
     }
 
     fn op(&self, at: u64) -> Result<u8, RosError> {
@@ -267,6 +280,29 @@ pub fn topics(path: &Path) -> Result<Vec<TopicInfo>, RosError> {
     Ok(super::merge_topics(list))
 }
 
+/// A connection record as `apply` copies it: its id, topic and the
+/// fields of its connection header (`type`, `md5sum`,
+/// `message_definition`, `callerid`, `latching`, …).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ConnectionRecord {
+    /// The connection id (`conn`).
+    pub id: u32,
+    /// The topic.
+    pub topic: String,
+    /// The connection header's fields, in their order.
+    pub fields: Vec<(String, String)>,
+}
+
+impl ConnectionRecord {
+    /// A field of the connection header (empty when absent).
+    pub fn field(&self, name: &str) -> &str {
+        self.fields
+            .iter()
+            .find(|(k, _)| k == name)
+            .map_or("", |(_, v)| v.as_str())
+    }
+}
+
 /// Every message of `topic`, in file order: `(receive time in ns, data)`.
 /// `on_raw` sees every byte read from the file, in order.
 ///
@@ -276,8 +312,70 @@ pub fn topics(path: &Path) -> Result<Vec<TopicInfo>, RosError> {
 pub fn messages(
     path: &Path,
     topic: &str,
-    mut on_raw: impl FnMut(&[u8]),
+    on_raw: impl FnMut(&[u8]),
     mut each: impl FnMut(u64, &[u8]) -> Result<(), RosError>,
+) -> Result<(), RosError> {
+    let wanted: std::cell::RefCell<Vec<u32>> = std::cell::RefCell::new(Vec::new());
+    scan(
+        path,
+        on_raw,
+        |id, header, _| {
+            let mut w = wanted.borrow_mut();
+            if header.get("topic") == Some(topic.as_bytes()) && !w.contains(&id) {
+                w.push(id);
+            }
+            Ok(())
+        },
+        |id| wanted.borrow().contains(&id),
+        |_, ns, data| each(ns, data),
+    )
+}
+
+/// Every message of every connection, in file order: `(connection id,
+/// receive time in ns, data)`; `on_connection` sees each connection
+/// record (once per id, before its first message).
+///
+/// # Errors
+/// As [`messages`]; any error of the callbacks.
+pub fn all_messages(
+    path: &Path,
+    mut on_connection: impl FnMut(&ConnectionRecord) -> Result<(), RosError>,
+    mut each: impl FnMut(u32, u64, &[u8]) -> Result<(), RosError>,
+) -> Result<(), RosError> {
+    let mut seen: Vec<u32> = Vec::new();
+    scan(
+        path,
+        |_| {},
+        |id, header, data| {
+            if seen.contains(&id) {
+                return Ok(());
+            }
+            seen.push(id);
+            let inner = Fields::parse(data, 0)?;
+            let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
+            let c = ConnectionRecord {
+                id,
+                topic: text(header.get("topic").unwrap_or_default()),
+                fields: inner.iter().map(|(k, v)| (text(k), text(v))).collect(),
+            };
+            on_connection(&c)
+        },
+        |_| true,
+        &mut each,
+    )
+}
+
+/// The one pass over a bag: connection records to `on_connection`
+/// (`(id, record header, connection header bytes)`), messages of the
+/// connections `keep` accepts to `each`. Records inside a chunk are read
+/// in place from the decompressed chunk (one buffer reused for every
+/// chunk); messages of other connections are skipped without copying.
+fn scan(
+    path: &Path,
+    mut on_raw: impl FnMut(&[u8]),
+    mut on_connection: impl FnMut(u32, &Fields<'_>, &[u8]) -> Result<(), RosError>,
+    mut keep: impl FnMut(u32) -> bool,
+    mut each: impl FnMut(u32, u64, &[u8]) -> Result<(), RosError>,
 ) -> Result<(), RosError> {
     let f = std::fs::File::open(path).map_err(|e| RosError::io(0, e))?;
     crate::io::open::record_input(path);
@@ -286,9 +384,23 @@ pub fn messages(
         hook: &mut on_raw,
     };
     check_magic(&mut r)?;
-    let mut wanted: Vec<u32> = Vec::new();
     let mut at = MAGIC.len() as u64;
     let mut inner = Vec::new();
+    let mut record = |h: &Fields<'_>, data: &[u8], at: u64| -> Result<(), RosError> {
+        match h.op(at)? {
+            OP_CONNECTION => on_connection(h.u32("conn", at)?, h, data),
+            OP_MSG => {
+                let id = h.u32("conn", at)?;
+                if keep(id) {
+                    let t = h.u64("time", at)?;
+                    let ns = u64::from(t as u32) * 1_000_000_000 + (t >> 32);
+                    each(id, ns, data)?;
+                }
+                Ok(())
+            }
+            _ => Ok(()),
+        }
+    };
     while let Some((header, data)) = read_record(&mut r, at)? {
         let h = Fields::parse(&header, at)?;
         match h.op(at)? {
@@ -303,10 +415,7 @@ pub fn messages(
                 }
                 inner.clear();
                 let got = match compression {
-                    b"none" => {
-                        inner.extend_from_slice(&data);
-                        Ok(data.len())
-                    }
+                    b"none" => Ok(data.len()),
                     b"bz2" => bzip2::read::BzDecoder::new(&data[..])
                         .take(u64::from(size) + 1)
                         .read_to_end(&mut inner),
@@ -331,47 +440,43 @@ pub fn messages(
                         format!("a chunk decompresses to {got} bytes but says {size}"),
                     ));
                 }
-                let mut cr = &inner[..];
-                while let Some((ih, idata)) = read_record(&mut cr, at)? {
-                    let f = Fields::parse(&ih, at)?;
-                    records(&f, &idata, at, topic, &mut wanted, &mut each)?;
+                let chunk: &[u8] = if compression == b"none" {
+                    &data
+                } else {
+                    &inner
+                };
+                let mut pos = 0usize;
+                while pos < chunk.len() {
+                    let (ih, idata, next) = record_in(chunk, pos, at)?;
+                    let f = Fields::parse(ih, at)?;
+                    record(&f, idata, at)?;
+                    pos = next;
                 }
             }
-            _ => records(&h, &data, at, topic, &mut wanted, &mut each)?,
+            _ => record(&h, &data, at)?,
         }
         at += 8 + header.len() as u64 + data.len() as u64;
     }
     Ok(())
 }
 
-/// One record outside or inside a chunk: a connection of `topic` adds its
-/// id to `wanted`; a message of a wanted connection goes to `each`.
-fn records(
-    h: &Fields<'_>,
-    data: &[u8],
-    at: u64,
-    topic: &str,
-    wanted: &mut Vec<u32>,
-    each: &mut impl FnMut(u64, &[u8]) -> Result<(), RosError>,
-) -> Result<(), RosError> {
-    match h.op(at)? {
-        OP_CONNECTION => {
-            let (id, c) = connection(h, data, at)?;
-            if c.topic == topic && !wanted.contains(&id) {
-                wanted.push(id);
-            }
-        }
-        OP_MSG => {
-            let id = h.u32("conn", at)?;
-            if wanted.contains(&id) {
-                let t = h.u64("time", at)?;
-                let ns = u64::from(t as u32) * 1_000_000_000 + (t >> 32);
-                each(ns, data)?;
-            }
-        }
-        _ => {}
-    }
-    Ok(())
+/// The record at `pos` of a decompressed chunk, in place: its header, its
+/// data and where the next record starts.
+fn record_in(chunk: &[u8], pos: usize, at: u64) -> Result<(&[u8], &[u8], usize), RosError> {
+    let cut = || RosError::at(at, "a chunk ends inside a record");
+    let hlen = le_u32(chunk, pos).ok_or_else(cut)? as usize;
+    let h0 = pos + 4;
+    let h1 = h0
+        .checked_add(hlen)
+        .filter(|&e| e <= chunk.len())
+        .ok_or_else(cut)?;
+    let dlen = le_u32(chunk, h1).ok_or_else(cut)? as usize;
+    let d0 = h1 + 4;
+    let d1 = d0
+        .checked_add(dlen)
+        .filter(|&e| e <= chunk.len())
+        .ok_or_else(cut)?;
+    Ok((&chunk[h0..h1], &chunk[d0..d1], d1))
 }
 
 /// A reader that shows every byte it reads to a hook.

@@ -82,3 +82,91 @@ pub fn messages(
     }
     Ok(())
 }
+
+/// A row of the `topics` table as `apply` copies it, with the topic
+/// type's definition from `message_definitions` when the bag has that
+/// table (rosbag2 since Iron).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TopicRow {
+    /// `topics.id`.
+    pub id: i64,
+    /// The topic name.
+    pub name: String,
+    /// The message type (`sensor_msgs/msg/Imu`, …).
+    pub msg_type: String,
+    /// `serialization_format` (`cdr`).
+    pub serialization_format: String,
+    /// `offered_qos_profiles` (empty when the column is absent).
+    pub offered_qos_profiles: String,
+    /// `(encoding, encoded_message_definition)` of the type, when stored.
+    pub definition: Option<(String, String)>,
+}
+
+/// Every row of the `topics` table, by id.
+///
+/// # Errors
+/// As [`topics`].
+pub fn topic_rows(path: &Path) -> Result<Vec<TopicRow>, RosError> {
+    let c = open(path)?;
+    let has_definitions: bool = c
+        .query_row(
+            "SELECT count(*) FROM sqlite_master WHERE type = 'table' AND name = 'message_definitions'",
+            [],
+            |r| r.get::<_, i64>(0),
+        )
+        .map_err(sql)?
+        > 0;
+    let mut st = c.prepare("SELECT * FROM topics ORDER BY id").map_err(sql)?;
+    let mut rows = st.query([]).map_err(sql)?;
+    let mut out = Vec::new();
+    while let Some(r) = rows.next().map_err(sql)? {
+        out.push(TopicRow {
+            id: r.get("id").map_err(sql)?,
+            name: r.get("name").map_err(sql)?,
+            msg_type: r.get("type").map_err(sql)?,
+            serialization_format: r.get("serialization_format").map_err(sql)?,
+            offered_qos_profiles: r.get("offered_qos_profiles").unwrap_or_default(),
+            definition: None,
+        });
+    }
+    drop(rows);
+    if has_definitions {
+        let mut st = c
+            .prepare("SELECT encoding, encoded_message_definition FROM message_definitions WHERE topic_type = ?1 ORDER BY id LIMIT 1")
+            .map_err(sql)?;
+        for t in &mut out {
+            let mut q = st.query([&t.msg_type]).map_err(sql)?;
+            if let Some(r) = q.next().map_err(sql)? {
+                t.definition = Some((r.get(0).map_err(sql)?, r.get(1).map_err(sql)?));
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Every message of every topic in play order (`timestamp`, ties by row
+/// id): `(topic id, receive time in ns, CDR data)`.
+///
+/// # Errors
+/// As [`topics`]; any error of `each`.
+pub fn all_messages(
+    path: &Path,
+    mut each: impl FnMut(i64, u64, &[u8]) -> Result<(), RosError>,
+) -> Result<(), RosError> {
+    let c = open(path)?;
+    let mut st = c
+        .prepare("SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp, id")
+        .map_err(sql)?;
+    let mut rows = st.query([]).map_err(sql)?;
+    while let Some(row) = rows.next().map_err(sql)? {
+        let id: i64 = row.get(0).map_err(sql)?;
+        let ts: i64 = row.get(1).map_err(sql)?;
+        let bytes = row
+            .get_ref(2)
+            .map_err(sql)?
+            .as_blob()
+            .map_err(|e| RosError::at(0, format!("a message's data is not a blob: {e}")))?;
+        each(id, ts.max(0) as u64, bytes)?;
+    }
+    Ok(())
+}

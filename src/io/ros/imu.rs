@@ -39,114 +39,123 @@ pub fn is_imu_type(type_name: &str) -> bool {
     IMU_TYPES.contains(&type_name)
 }
 
-/// A little cursor over the message bytes.
-struct Cursor<'a> {
-    b: &'a [u8],
-    at: usize,
-    /// Where CDR alignment counts from.
-    origin: usize,
-    big: bool,
+/// Where the fields of one serialized `sensor_msgs/Imu` are, found
+/// without copying: the stamp, the `frame_id` bytes and the byte offsets
+/// of `angular_velocity.x` and `linear_acceleration.x` (each followed by
+/// `y`, `z`: three consecutive `float64` in the message's byte order).
+/// What the reader decodes in place and what `apply` rewrites in place.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Wire<'a> {
+    /// `header.stamp`: seconds and nanoseconds.
+    pub stamp: (i64, u32),
+    /// `header.frame_id` as stored (without a CDR terminating NUL).
+    pub frame_id: &'a [u8],
+    /// Big-endian values (a CDR message with encapsulation `00 00`).
+    pub big: bool,
+    /// Byte offset of `angular_velocity.x`.
+    pub angular_velocity_at: usize,
+    /// Byte offset of `linear_acceleration.x`.
+    pub linear_acceleration_at: usize,
 }
 
-impl Cursor<'_> {
-    fn take(&mut self, n: usize) -> Result<&[u8], String> {
-        let end = self.at.checked_add(n).filter(|&e| e <= self.b.len());
-        let Some(end) = end else {
-            return Err(format!(
-                "the message ends after {} bytes, inside a field: expected a complete sensor_msgs/Imu",
-                self.b.len()
-            ));
-        };
-        let s = &self.b[self.at..end];
-        self.at = end;
-        Ok(s)
-    }
-
-    fn align(&mut self, n: usize) -> Result<(), String> {
-        let rel = self.at - self.origin;
-        let pad = (n - rel % n) % n;
-        self.take(pad).map(|_| ())
-    }
-
-    fn u32(&mut self) -> Result<u32, String> {
-        let b: [u8; 4] = self.take(4)?.try_into().unwrap_or_default();
-        Ok(if self.big {
-            u32::from_be_bytes(b)
-        } else {
-            u32::from_le_bytes(b)
-        })
-    }
-
-    fn f64(&mut self) -> Result<f64, String> {
-        let b: [u8; 8] = self.take(8)?.try_into().unwrap_or_default();
-        Ok(if self.big {
-            f64::from_be_bytes(b)
-        } else {
-            f64::from_le_bytes(b)
-        })
-    }
-
-    fn string(&mut self, cdr: bool) -> Result<String, String> {
-        let n = self.u32()? as usize;
-        let raw = self.take(n)?;
-        // CDR strings count and carry their terminating NUL.
-        let raw = if cdr {
-            raw.strip_suffix(&[0]).unwrap_or(raw)
-        } else {
-            raw
-        };
-        Ok(String::from_utf8_lossy(raw).into_owned())
-    }
-
-    /// orientation, its covariance, angular velocity, its covariance,
-    /// linear acceleration (the rest is not needed).
-    fn body(
-        &mut self,
-        cdr: bool,
-        stamp: (i64, u32),
-        frame_id: String,
-    ) -> Result<ImuMessage, String> {
-        if cdr {
-            self.align(8)?;
+impl Wire<'_> {
+    /// The three `float64` at `at` of `bytes` (the message this was found
+    /// in; the offsets were checked against its length).
+    #[inline]
+    pub fn vector(&self, bytes: &[u8], at: usize) -> [f64; 3] {
+        let mut v = [0.0; 3];
+        for (k, x) in v.iter_mut().enumerate() {
+            let b: [u8; 8] = bytes[at + 8 * k..at + 8 * k + 8]
+                .try_into()
+                .unwrap_or_default();
+            *x = if self.big {
+                f64::from_be_bytes(b)
+            } else {
+                f64::from_le_bytes(b)
+            };
         }
-        self.take(8 * (4 + 9))?;
-        let w = [self.f64()?, self.f64()?, self.f64()?];
-        self.take(8 * 9)?;
-        let a = [self.f64()?, self.f64()?, self.f64()?];
-        self.take(8 * 9)?;
-        Ok(ImuMessage {
-            stamp,
-            frame_id,
-            angular_velocity_rad_s: w,
-            linear_acceleration_m_s2: a,
-        })
+        v
+    }
+
+    /// Overwrite the three `float64` at `at` of `bytes` in the message's
+    /// byte order.
+    pub fn set_vector(&self, bytes: &mut [u8], at: usize, v: [f64; 3]) {
+        for (k, x) in v.iter().enumerate() {
+            let b = if self.big {
+                x.to_be_bytes()
+            } else {
+                x.to_le_bytes()
+            };
+            bytes[at + 8 * k..at + 8 * k + 8].copy_from_slice(&b);
+        }
     }
 }
 
-/// Decode a ROS 1 serialized `sensor_msgs/Imu`.
+/// Bytes of the message body after `frame_id` (before CDR alignment):
+/// orientation (4), its covariance (9), angular velocity (3), its
+/// covariance (9), linear acceleration (3), its covariance (9) `float64`.
+const BODY_BYTES: usize = 8 * (4 + 9 + 3 + 9 + 3 + 9);
+
+fn short(len: usize) -> String {
+    format!(
+        "the message ends after {len} bytes, inside a field: expected a complete sensor_msgs/Imu"
+    )
+}
+
+/// The offsets of the body that starts at `body` in a message of `len`
+/// bytes.
+fn body_at(body: usize, len: usize) -> Result<(usize, usize), String> {
+    match body.checked_add(BODY_BYTES) {
+        Some(end) if end <= len => Ok((body + 8 * 13, body + 8 * (13 + 3 + 9))),
+        _ => Err(short(len)),
+    }
+}
+
+fn u32_at(bytes: &[u8], at: usize, big: bool) -> Result<u32, String> {
+    let b: [u8; 4] = bytes
+        .get(at..at + 4)
+        .ok_or_else(|| short(bytes.len()))?
+        .try_into()
+        .unwrap_or_default();
+    Ok(if big {
+        u32::from_be_bytes(b)
+    } else {
+        u32::from_le_bytes(b)
+    })
+}
+
+/// The fields of a ROS 1 serialized `sensor_msgs/Imu`: `uint32 seq`,
+/// `uint32 sec`, `uint32 nsec`, `uint32` length and the `frame_id` bytes,
+/// then the body packed.
 ///
 /// # Errors
-/// The bytes end inside a field (the message as a one-line reason).
-pub fn decode_ros1(bytes: &[u8]) -> Result<ImuMessage, String> {
-    let mut c = Cursor {
-        b: bytes,
-        at: 0,
-        origin: 0,
+/// The bytes end inside a field.
+pub fn wire_ros1(bytes: &[u8]) -> Result<Wire<'_>, String> {
+    let sec = u32_at(bytes, 4, false)?;
+    let nsec = u32_at(bytes, 8, false)?;
+    let n = u32_at(bytes, 12, false)? as usize;
+    let frame_id = bytes
+        .get(16..16usize.saturating_add(n))
+        .filter(|_| n <= bytes.len())
+        .ok_or_else(|| short(bytes.len()))?;
+    let (w, a) = body_at(16 + n, bytes.len())?;
+    Ok(Wire {
+        stamp: (i64::from(sec), nsec),
+        frame_id,
         big: false,
-    };
-    let _seq = c.u32()?;
-    let sec = c.u32()?;
-    let nsec = c.u32()?;
-    let frame = c.string(false)?;
-    c.body(false, (i64::from(sec), nsec), frame)
+        angular_velocity_at: w,
+        linear_acceleration_at: a,
+    })
 }
 
-/// Decode a ROS 2 CDR `sensor_msgs/msg/Imu` (with its 4-byte
-/// encapsulation header).
+/// The fields of a ROS 2 CDR `sensor_msgs/msg/Imu` (with its 4-byte
+/// encapsulation header; alignment counts from the end of it):
+/// `int32 sec`, `uint32 nanosec`, the `frame_id` string (a `uint32`
+/// length counting its terminating NUL), padding to 8, then the body.
 ///
 /// # Errors
 /// An unknown encapsulation; the bytes end inside a field.
-pub fn decode_cdr(bytes: &[u8]) -> Result<ImuMessage, String> {
+pub fn wire_cdr(bytes: &[u8]) -> Result<Wire<'_>, String> {
     let big = match bytes.get(..2) {
         Some([0, 1]) => false,
         Some([0, 0]) => true,
@@ -158,19 +167,94 @@ pub fn decode_cdr(bytes: &[u8]) -> Result<ImuMessage, String> {
         }
         None => return Err("the message is shorter than its CDR encapsulation header".into()),
     };
-    let mut c = Cursor {
-        b: bytes,
-        at: 4.min(bytes.len()),
-        origin: 4,
-        big,
-    };
     if bytes.len() < 4 {
         return Err("the message is shorter than its CDR encapsulation header".into());
     }
-    let sec = c.u32()? as i32;
-    let nsec = c.u32()?;
-    let frame = c.string(true)?;
-    c.body(true, (i64::from(sec), nsec), frame)
+    let sec = u32_at(bytes, 4, big)? as i32;
+    let nsec = u32_at(bytes, 8, big)?;
+    let n = u32_at(bytes, 12, big)? as usize;
+    let raw = bytes
+        .get(16..16usize.saturating_add(n))
+        .filter(|_| n <= bytes.len())
+        .ok_or_else(|| short(bytes.len()))?;
+    // CDR strings count and carry their terminating NUL.
+    let frame_id = raw.strip_suffix(&[0]).unwrap_or(raw);
+    let rel = 16 + n - 4;
+    let body = 16 + n + (8 - rel % 8) % 8;
+    let (w, a) = body_at(body, bytes.len())?;
+    Ok(Wire {
+        stamp: (i64::from(sec), nsec),
+        frame_id,
+        big,
+        angular_velocity_at: w,
+        linear_acceleration_at: a,
+    })
+}
+
+fn message(bytes: &[u8], w: Wire<'_>) -> ImuMessage {
+    ImuMessage {
+        stamp: w.stamp,
+        frame_id: String::from_utf8_lossy(w.frame_id).into_owned(),
+        angular_velocity_rad_s: w.vector(bytes, w.angular_velocity_at),
+        linear_acceleration_m_s2: w.vector(bytes, w.linear_acceleration_at),
+    }
+}
+
+/// Decode a ROS 1 serialized `sensor_msgs/Imu`.
+///
+/// # Errors
+/// The bytes end inside a field (the message as a one-line reason).
+pub fn decode_ros1(bytes: &[u8]) -> Result<ImuMessage, String> {
+    wire_ros1(bytes).map(|w| message(bytes, w))
+}
+
+/// Decode a ROS 2 CDR `sensor_msgs/msg/Imu` (with its 4-byte
+/// encapsulation header).
+///
+/// # Errors
+/// An unknown encapsulation; the bytes end inside a field.
+pub fn decode_cdr(bytes: &[u8]) -> Result<ImuMessage, String> {
+    wire_cdr(bytes).map(|w| message(bytes, w))
+}
+
+/// The ROS 2 CDR form (little endian) of a ROS 1 serialized
+/// `sensor_msgs/Imu`: the same stamp, `frame_id` and 37 `float64`, the
+/// ROS 1 header's `seq` dropped (ROS 2's header has none).
+///
+/// # Errors
+/// As [`wire_ros1`].
+pub fn ros1_to_cdr(bytes: &[u8]) -> Result<Vec<u8>, String> {
+    let w = wire_ros1(bytes)?;
+    let n = w.frame_id.len() + 1;
+    let mut out = Vec::with_capacity(24 + n + BODY_BYTES);
+    out.extend_from_slice(&[0, 1, 0, 0]);
+    out.extend_from_slice(&(w.stamp.0 as i32).to_le_bytes());
+    out.extend_from_slice(&w.stamp.1.to_le_bytes());
+    out.extend_from_slice(&(n as u32).to_le_bytes());
+    out.extend_from_slice(w.frame_id);
+    out.push(0);
+    while (out.len() - 4) % 8 != 0 {
+        out.push(0);
+    }
+    let body = 16 + w.frame_id.len();
+    out.extend_from_slice(&bytes[body..body + BODY_BYTES]);
+    Ok(out)
+}
+
+/// The `ros2msg` schema of `sensor_msgs/msg/Imu` for an MCAP channel: the
+/// message definition followed by those of the types it uses, each after a
+/// line of 80 `=` and `MSG: package/Type` (the form rosbag2 and the MCAP
+/// registry's "ros2msg" encoding use). Comments are left out.
+pub fn imu_ros2msg_schema() -> String {
+    let sep = "=".repeat(80);
+    [
+        "std_msgs/Header header\ngeometry_msgs/Quaternion orientation\nfloat64[9] orientation_covariance\ngeometry_msgs/Vector3 angular_velocity\nfloat64[9] angular_velocity_covariance\ngeometry_msgs/Vector3 linear_acceleration\nfloat64[9] linear_acceleration_covariance".to_string(),
+        format!("{sep}\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id"),
+        format!("{sep}\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec"),
+        format!("{sep}\nMSG: geometry_msgs/Quaternion\nfloat64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1"),
+        format!("{sep}\nMSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z"),
+    ]
+    .join("\n")
 }
 
 /// A time of seconds and nanoseconds as the `f64` nearest to its exact

@@ -84,3 +84,17 @@ pub fn messages(
     }
     Ok(())
 }
+
+/// Every message of every channel in file order, with its channel.
+///
+/// # Errors
+/// As [`topics`]; any error of `each`.
+pub fn all_messages(
+    bytes: &[u8],
+    mut each: impl FnMut(&mcap::Message<'_>) -> Result<(), RosError>,
+) -> Result<(), RosError> {
+    for m in mcap::MessageStream::new(bytes).map_err(mcap_error)? {
+        each(&m.map_err(mcap_error)?)?;
+    }
+    Ok(())
+}

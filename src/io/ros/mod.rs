@@ -16,6 +16,7 @@ pub mod bag1;
 pub mod db3;
 pub mod imu;
 pub mod mcap_file;
+pub mod rewrite;
 
 use crate::error::{Error, Location, Result};
 use crate::io::text::Block;
@@ -109,6 +110,8 @@ pub struct RosError {
     offset: u64,
     message: String,
     io: Option<std::io::Error>,
+    /// A failure writing an output ([`rewrite`]), not the input's.
+    write: Option<Box<mcap::McapError>>,
 }
 
 impl RosError {
@@ -117,6 +120,27 @@ impl RosError {
             offset,
             message: message.into(),
             io: None,
+            write: None,
+        }
+    }
+
+    pub(crate) fn write(e: mcap::McapError) -> Self {
+        RosError {
+            offset: 0,
+            message: String::new(),
+            io: None,
+            write: Some(Box::new(e)),
+        }
+    }
+
+    pub(crate) fn is_write(&self) -> bool {
+        self.write.is_some()
+    }
+
+    pub(crate) fn into_write(self) -> mcap::McapError {
+        match self.write {
+            Some(e) => *e,
+            None => mcap::McapError::UnexpectedEof,
         }
     }
 
@@ -125,6 +149,7 @@ impl RosError {
             offset,
             message: String::new(),
             io: Some(e),
+            write: None,
         }
     }
 
@@ -324,15 +349,16 @@ pub fn for_each_block(
     let mut first_row = 0u64;
     let mut failure: Option<Error> = None;
     let cdr = format != RosFormat::Ros1;
+    let mut last_frame: Option<Vec<u8>> = None;
     let mut each = |receive_ns: u64, data: &[u8]| -> std::result::Result<(), RosError> {
         let n = summary.messages + 1;
-        let m = if cdr {
-            imu::decode_cdr(data)
+        let w = if cdr {
+            imu::wire_cdr(data)
         } else {
-            imu::decode_ros1(data)
+            imu::wire_ros1(data)
         };
-        let m = match m {
-            Ok(m) => m,
+        let w = match w {
+            Ok(w) => w,
             Err(e) => {
                 failure = Some(Error::input(
                     Location::file(path).line(n).with_field(topic),
@@ -341,17 +367,22 @@ pub fn for_each_block(
                 return Err(RosError::at(0, "stopped"));
             }
         };
-        if !summary.frame_ids.contains(&m.frame_id) {
-            summary.frame_ids.push(m.frame_id.clone());
+        // A new frame id allocates; the usual one frame id is compared in
+        // place.
+        if last_frame.as_deref() != Some(w.frame_id) {
+            let id = String::from_utf8_lossy(w.frame_id).into_owned();
+            if !summary.frame_ids.contains(&id) {
+                summary.frame_ids.push(id);
+            }
+            last_frame = Some(w.frame_id.to_vec());
         }
         let t = match time {
-            TimeSource::Header => imu::stamp_seconds(m.stamp.0, m.stamp.1),
+            TimeSource::Header => imu::stamp_seconds(w.stamp.0, w.stamp.1),
             TimeSource::Receive => imu::nanos_seconds(receive_ns),
         };
-        let vals = m
-            .angular_velocity_rad_s
-            .iter()
-            .chain(&m.linear_acceleration_m_s2);
+        let gyro = w.vector(data, w.angular_velocity_at);
+        let accel = w.vector(data, w.linear_acceleration_at);
+        let vals = gyro.iter().chain(&accel);
         if let Some((i, v)) = vals.enumerate().find(|(_, v)| !v.is_finite()) {
             failure = Some(Error::input(
                 Location::file(path)
@@ -362,8 +393,8 @@ pub fn for_each_block(
             return Err(RosError::at(0, "stopped"));
         }
         values.push(t);
-        values.extend_from_slice(&m.angular_velocity_rad_s);
-        values.extend_from_slice(&m.linear_acceleration_m_s2);
+        values.extend_from_slice(&gyro);
+        values.extend_from_slice(&accel);
         summary.messages = n;
         if values.len() >= BLOCK_MESSAGES * STRIDE {
             let block = Block::from_values(std::mem::take(&mut values), STRIDE, first_row);
