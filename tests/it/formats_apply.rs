@@ -138,3 +138,67 @@ fn apply_refuses_to_write_its_ros_output_over_the_input() {
     assert_eq!(std::fs::read(tmp.join("ros1.bag")).unwrap(), before);
     let _ = std::fs::remove_dir_all(&tmp);
 }
+
+#[test]
+fn a_calibration_of_a_ros_input_records_its_recording_and_a_text_one_does_not() {
+    let tmp = scratch("provenance");
+    for (m, want) in [("ros1_lz4.toml", true), ("twin.toml", false)] {
+        let out = tmp.join(format!("{m}.json"));
+        let o = strapcal_quiet_in(&dir())
+            .args(["calibrate", "--model", "full", m, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+        let rec = &doc["recording"];
+        if want {
+            // make.py writes 300 sensor_msgs/Imu messages in frame imu_link
+            // and a /status topic beside them.
+            assert_eq!(rec["format"], "ros1");
+            assert_eq!(rec["file"], "ros1_lz4.bag");
+            assert_eq!(rec["topic"], "/imu/data");
+            assert_eq!(rec["message_type"], "sensor_msgs/Imu");
+            assert_eq!(rec["messages"], 300);
+            assert_eq!(rec["frame_ids"], serde_json::json!(["imu_link"]));
+            assert_eq!(rec["time"], "header");
+            assert_eq!(rec["topics"], 2);
+        } else {
+            assert!(rec.is_null(), "a text input has no recording: {rec}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
+#[test]
+fn a_whitespace_file_read_as_comma_separated_gets_the_delimiter_hint() {
+    let tmp = scratch("whitespace");
+    std::fs::write(
+        tmp.join("ws.txt"),
+        "t gx gy gz ax ay az\n0 0 0 0 0 0 9.8\n0.1 0 0 0 0 0 9.8\n",
+    )
+    .unwrap();
+    let head = "format_version = 1\nimu = \"x\"\n[site]\nname = \"s\"\nlatitude = \"50\"\n[procedure]\nname = \"six-position\"\n";
+    for (cols, extra) in [
+        (["\"gx\", \"gy\", \"gz\"", "\"ax\", \"ay\", \"az\""], ""),
+        (["1, 2, 3", "4, 5, 6"], "header = false\nskip_lines = 1\n"),
+    ] {
+        let m = format!(
+            "{head}[gyro]\nunit = \"rad/s\"\ncolumns = [{}]\n[accel]\nunit = \"m/s2\"\ncolumns = [{}]\n[samples]\nlayout = \"continuous\"\nrate_hz = 10.0\n{extra}file = \"ws.txt\"\nsegmentation = \"auto\"\n",
+            cols[0], cols[1]
+        );
+        std::fs::write(tmp.join("ws.toml"), m).unwrap();
+        let o = strapcal_quiet_in(&tmp)
+            .args(["inspect", "ws.toml"])
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(
+            err.contains("expected delimiter = \"whitespace\""),
+            "no hint: {err}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+}

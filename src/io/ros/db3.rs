@@ -34,23 +34,34 @@ fn sql(e: rusqlite::Error) -> RosError {
 /// Not an SQLite database, or one without rosbag2's tables.
 pub fn topics(path: &Path) -> Result<Vec<TopicInfo>, RosError> {
     let c = open(path)?;
+    // One pass over the messages for every topic's count (a subquery per
+    // topic would scan the table once per topic).
+    let mut counts = std::collections::BTreeMap::<i64, i64>::new();
+    {
+        let mut st = c
+            .prepare("SELECT topic_id, count(*) FROM messages GROUP BY topic_id")
+            .map_err(sql)?;
+        let mut rows = st.query([]).map_err(sql)?;
+        while let Some(r) = rows.next().map_err(sql)? {
+            counts.insert(r.get(0).map_err(sql)?, r.get(1).map_err(sql)?);
+        }
+    }
     let mut st = c
-        .prepare(
-            "SELECT t.name, t.type, (SELECT count(*) FROM messages m WHERE m.topic_id = t.id) FROM topics t ORDER BY t.id",
-        )
+        .prepare("SELECT id, name, type FROM topics ORDER BY id")
         .map_err(sql)?;
     let rows = st
         .query_map([], |r| {
             Ok((
-                r.get::<_, String>(0)?,
+                r.get::<_, i64>(0)?,
                 r.get::<_, String>(1)?,
-                r.get::<_, i64>(2)?,
+                r.get::<_, String>(2)?,
             ))
         })
         .map_err(sql)?;
     let mut out = Vec::new();
     for row in rows {
-        let (name, ty, n) = row.map_err(sql)?;
+        let (id, name, ty) = row.map_err(sql)?;
+        let n = counts.get(&id).copied().unwrap_or(0);
         out.push((name, ty, n.max(0) as u64));
     }
     Ok(super::merge_topics(out))

@@ -31,12 +31,94 @@ pub fn read(path: &Path, on_raw: impl FnOnce(&[u8])) -> Result<Vec<u8>, RosError
     Ok(bytes)
 }
 
-/// The topics of an MCAP file with their types and message counts (one
-/// pass over the messages; a channel without schema has an empty type).
+/// The topics of the MCAP file `path`: from its summary section read
+/// through the file (a few kilobytes at its end), without reading the
+/// messages; a file without summary statistics is read whole and counted
+/// ([`topics`]).
+///
+/// # Errors
+/// As [`topics`]; I/O.
+pub fn topics_of_file(path: &Path) -> Result<Vec<TopicInfo>, RosError> {
+    use std::io::{Read, Seek};
+    crate::io::open::record_input(path);
+    let mut f = std::fs::File::open(path).map_err(|e| RosError::io(0, e))?;
+    let mut head = [0u8; 8];
+    let n = f.read(&mut head).map_err(|e| RosError::io(0, e))?;
+    if head[..n] != *MAGIC {
+        return Err(RosError::at(
+            0,
+            "not an MCAP file: expected its magic bytes at the start",
+        ));
+    }
+    let size = f.metadata().map_err(|e| RosError::io(0, e))?.len();
+    // A summary that cannot be read (absent, corrupt) falls back to
+    // counting the messages.
+    let summary = (|| -> Option<mcap::Summary> {
+        let mut r = mcap::sans_io::SummaryReader::new_with_options(
+            mcap::sans_io::SummaryReaderOptions::default().with_file_size(size),
+        );
+        while let Some(event) = r.next_event() {
+            match event.ok()? {
+                mcap::sans_io::SummaryReadEvent::ReadRequest(n) => {
+                    let got = f.read(r.insert(n)).ok()?;
+                    r.notify_read(got);
+                }
+                mcap::sans_io::SummaryReadEvent::SeekRequest(to) => {
+                    let pos = f.seek(to).ok()?;
+                    r.notify_seeked(pos);
+                }
+            }
+        }
+        r.finish()
+    })();
+    match summary {
+        Some(summary) if summary.stats.is_some() => Ok(summary_topics(&summary)),
+        _ => {
+            let bytes = read(path, |_| {})?;
+            topics(&bytes)
+        }
+    }
+}
+
+/// The topics of a summary with statistics.
+fn summary_topics(summary: &mcap::Summary) -> Vec<TopicInfo> {
+    let counts = summary
+        .stats
+        .as_ref()
+        .map(|s| s.channel_message_counts.clone())
+        .unwrap_or_default();
+    let mut channels: Vec<_> = summary.channels.values().collect();
+    channels.sort_by_key(|c| c.id);
+    let rows = channels
+        .into_iter()
+        .map(|c| {
+            (
+                c.topic.clone(),
+                c.schema
+                    .as_ref()
+                    .map(|s| s.name.clone())
+                    .unwrap_or_default(),
+                counts.get(&c.id).copied().unwrap_or(0),
+            )
+        })
+        .collect();
+    super::merge_topics(rows)
+}
+
+/// The topics of an MCAP file with their types and message counts (from
+/// the summary section's statistics, else one pass over the messages; a
+/// channel without schema has an empty type).
 ///
 /// # Errors
 /// Not MCAP; a corrupt record or chunk.
 pub fn topics(bytes: &[u8]) -> Result<Vec<TopicInfo>, RosError> {
+    // The summary section's statistics count the messages per channel
+    // without decompressing a chunk; a file without them is counted.
+    if let Ok(Some(summary)) = mcap::Summary::read(bytes) {
+        if summary.stats.is_some() {
+            return Ok(summary_topics(&summary));
+        }
+    }
     let mut counts: BTreeMap<u16, (String, String, u64)> = BTreeMap::new();
     for m in mcap::MessageStream::new(bytes).map_err(mcap_error)? {
         let m = m.map_err(mcap_error)?;

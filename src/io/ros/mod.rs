@@ -252,7 +252,7 @@ pub fn topics(path: &Path, format: RosFormat) -> Result<Vec<TopicInfo>> {
     let r = match format {
         RosFormat::Ros1 => bag1::topics(path),
         RosFormat::Ros2 => db3::topics(path),
-        RosFormat::Mcap => mcap_file::read(path, |_| {}).and_then(|b| mcap_file::topics(&b)),
+        RosFormat::Mcap => mcap_file::topics_of_file(path),
     };
     r.map_err(|e| e.into_error(path))
 }
