@@ -5,7 +5,9 @@
 //! By default the corrected **sample log**: the input's layout, files,
 //! columns, units, time stamps and compression, every sample corrected
 //! ([`strapcal::dataset::write_log`], [`strapcal::calibrate::correct::SampleCorrector`]),
-//! so every command reads it as it read the input. With `--averages-only`
+//! so every command reads it as it read the input; a ROS 1, ROS 2 or MCAP
+//! input gives one MCAP file with every topic copied and the Imu topic
+//! corrected ([`strapcal::io::ros::rewrite`]). With `--averages-only`
 //! (and for an input that is itself an averages dataset) the corrected step
 //! averages as an averages-layout dataset (`DIR/dataset.toml`,
 //! `DIR/averages.csv`, `DIR/procedure.toml`; turn steps are left out, the

@@ -19,6 +19,11 @@
 //! one triad only (triads in separate files) the other triad's values are
 //! zero.
 //!
+//! A ROS recording (ROS 1, ROS 2, MCAP) is written as one MCAP file,
+//! `samples/STEM.mcap`, every topic copied and the Imu topic's six values
+//! mapped in place ([`crate::io::ros::rewrite`]); its manifest says
+//! `format = "mcap"`.
+//!
 //! Output files are named `samples/NAME` after their input file's name
 //! (numbered when two inputs share a name); the written manifest points at
 //! them, names the IMU "… (corrected)", and copies a procedure file given
