@@ -214,6 +214,9 @@ pub struct FileBody {
     /// Covariance of the sensor parameters (absent in files written before
     /// it was added: the sweep's after-curve σ are then noise-only).
     pub covariance: Option<FileCovariance>,
+    /// The ROS recording the dataset read (ROS 1, ROS 2 and MCAP inputs
+    /// only; omitted otherwise).
+    pub recording: Option<FileRecording>,
     /// Program that wrote the file.
     pub created_by: String,
 }
@@ -279,6 +282,8 @@ struct Wire {
     covariance: Option<FileCovariance>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     free: Option<FileFree>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    recording: Option<FileRecording>,
     created_by: String,
 }
 
@@ -310,6 +315,7 @@ impl From<CalibrationFile> for Wire {
             fit: b.fit,
             covariance: b.covariance,
             free,
+            recording: b.recording,
             created_by: b.created_by,
         }
     }
@@ -334,6 +340,7 @@ impl TryFrom<Wire> for CalibrationFile {
             observability: w.observability,
             fit: w.fit,
             covariance: w.covariance,
+            recording: w.recording,
             created_by: w.created_by,
         };
         match (w.fixture, w.free) {
@@ -345,6 +352,49 @@ impl TryFrom<Wire> for CalibrationFile {
             (Fixture::Free, None) => {
                 Err("`fixture: \"free\"` without the free fixture's `free` block".into())
             }
+        }
+    }
+}
+
+/// Provenance of a calibration from a ROS recording: which topic of
+/// which container, its message type, frame ids and message count.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FileRecording {
+    /// `ros1`, `ros2` or `mcap`.
+    pub format: String,
+    /// The storage file's name (without its folder).
+    pub file: String,
+    /// The `sensor_msgs/Imu` topic read.
+    pub topic: String,
+    /// Its message type as recorded (`sensor_msgs/Imu`,
+    /// `sensor_msgs/msg/Imu`).
+    pub message_type: String,
+    /// Messages of the topic (all read as samples).
+    pub messages: u64,
+    /// The distinct `header.frame_id`s, in order of first appearance.
+    pub frame_ids: Vec<String>,
+    /// `header` (header.stamp) or `receive` (log time).
+    pub time: String,
+    /// Topics in the recording.
+    pub topics: usize,
+}
+
+impl FileRecording {
+    /// The provenance of a dataset's recording.
+    pub fn of(r: &crate::dataset::Recording) -> FileRecording {
+        FileRecording {
+            format: r.format.name().to_string(),
+            file: r
+                .file
+                .file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+            topic: r.topic.clone(),
+            message_type: r.message_type.clone(),
+            messages: r.messages,
+            frame_ids: r.frame_ids.clone(),
+            time: r.time.clone(),
+            topics: r.topics.len(),
         }
     }
 }
@@ -426,6 +476,7 @@ impl CalibrationFile {
             },
             fit: r.statistics.clone(),
             covariance: Some(covariance_of(r)),
+            recording: None,
             created_by: format!("strapcal {}", env!("CARGO_PKG_VERSION")),
         })
     }
@@ -548,6 +599,7 @@ impl CalibrationFile {
                     .collect(),
             }),
             parameters,
+            recording: None,
             created_by: format!("strapcal {}", env!("CARGO_PKG_VERSION")),
         };
         CalibrationFile::Free(

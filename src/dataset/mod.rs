@@ -1153,8 +1153,13 @@ fn report_step(
                     .as_ref()
                     .and_then(|t| t.gyro_bias_deg_s)
                     .map(|d| d * RAD_PER_DEG);
-                let rate_max =
-                    declared.map_or(STATIC_RATE_MAX_RAD_S, |d| d.max(STATIC_RATE_MAX_RAD_S));
+                // So does the declared grade's turn-on tolerance (consumer
+                // MEMS: 25 °/s zero-rate output).
+                let graded = ctx.grade.map(|g| g.raw_gyro_tolerance_rad_s());
+                let rate_max = declared
+                    .into_iter()
+                    .chain(graded)
+                    .fold(STATIC_RATE_MAX_RAD_S, f64::max);
                 if w > rate_max {
                     magnitude.ok = false;
                     warnings.push(format!(

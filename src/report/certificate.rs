@@ -638,7 +638,7 @@ pub fn build(r: &Report, inp: &CertificateInputs<'_>) -> Certificate {
     let method = Method {
         procedures,
         fixture: cal.map(|c| {
-            match c.fixture {
+            match c.fixture() {
                 crate::calibrate::file::Fixture::Table => "table",
                 crate::calibrate::file::Fixture::Free => "free",
             }

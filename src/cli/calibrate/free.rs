@@ -76,7 +76,7 @@ pub(super) fn run(
     if let Some(lat) = latitude_rad {
         site.latitude_rad = lat;
     }
-    let file = CalibrationFile::from_free(
+    let mut file = CalibrationFile::from_free(
         &cal,
         &ds.manifest.imu,
         &ds.procedure.name,
@@ -84,6 +84,10 @@ pub(super) fn run(
         &site,
         latitude_rad.is_some(),
     );
+    file.recording = ds
+        .recording
+        .as_ref()
+        .map(strapcal::calibrate::file::FileRecording::of);
     let json = file.to_json()?;
     if a.record {
         let target = a.db.target()?;
@@ -104,7 +108,7 @@ pub(super) fn run(
             a.max_iters,
             a.checks.strict
         );
-        let doc = document(
+        let doc = FreeCalibrateDoc::new(
             file.clone(),
             &cal,
             mf.clone(),
