@@ -546,7 +546,7 @@ pub struct FreeAccelCalibration {
     /// How the positions were weighted.
     pub weighting: Weighting,
     /// The factor the σ were widened by for the floor's few degrees of
-    /// freedom (Student-t, see [`fit_with_floor`]'s note; 1 without a
+    /// freedom (Student-t, see `Weighting::SemWithFloor` and docs/calibration.md; 1 without a
     /// floor).
     pub sigma_widening: f64,
     /// The floor added in quadrature to every SEM, m/s²
