@@ -186,12 +186,13 @@ fn harmonic_line(name: &str, h: &Option<Harmonic>) -> String {
     let Some(h) = h else {
         return format!("{name:<8} (too few positions for a first harmonic)");
     };
-    let parts = |total: f64, noise: f64, cal: f64, unit: &str, d: usize| {
+    let parts = |total: f64, noise: f64, cal: f64, drift: Option<f64>, unit: &str, d: usize| {
         format!(
-            "{}{unit} (noise {}{unit}, calibration {}{unit})",
+            "{}{unit} (noise {}{unit}, calibration {}{unit}{})",
             fmt_num(total, d),
             fmt_num(noise, d),
-            fmt_num(cal, d)
+            fmt_num(cal, d),
+            drift.map_or(String::new(), |v| format!(", drift {}{unit}", fmt_num(v, d)))
         )
     };
     let (ms, as_, ps) = match &h.sigma_parts {
@@ -200,6 +201,7 @@ fn harmonic_line(name: &str, h: &Option<Harmonic>) -> String {
                 h.mean_sigma_arcmin,
                 p.mean_noise_arcmin,
                 p.mean_calibration_arcmin,
+                p.mean_drift_arcmin,
                 "′",
                 3,
             ),
@@ -207,6 +209,7 @@ fn harmonic_line(name: &str, h: &Option<Harmonic>) -> String {
                 h.amplitude_sigma_arcmin,
                 p.amplitude_noise_arcmin,
                 p.amplitude_calibration_arcmin,
+                p.amplitude_drift_arcmin,
                 "′",
                 3,
             ),
@@ -214,6 +217,7 @@ fn harmonic_line(name: &str, h: &Option<Harmonic>) -> String {
                 h.phase_sigma_deg,
                 p.phase_noise_deg,
                 p.phase_calibration_deg,
+                p.phase_drift_deg,
                 "°",
                 1,
             ),
