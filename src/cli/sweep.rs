@@ -192,7 +192,10 @@ fn harmonic_line(name: &str, h: &Option<Harmonic>) -> String {
             fmt_num(total, d),
             fmt_num(noise, d),
             fmt_num(cal, d),
-            drift.map_or(String::new(), |v| format!(", drift {}{unit}", fmt_num(v, d)))
+            drift.map_or(String::new(), |v| format!(
+                ", drift {}{unit}",
+                fmt_num(v, d)
+            ))
         )
     };
     let (ms, as_, ps) = match &h.sigma_parts {

@@ -391,3 +391,37 @@ fn sweep_with_rad_s_declared_as_deg_h_warns_without_a_grade() {
         assert_eq!(e.trim_end().lines().count(), 1, "{e}");
     }
 }
+
+/// A hand-held consumer session whose gyro bias is 14 °/s (instance 1000
+/// of the consumer preset, within the ±20–25 °/s datasheets allow): the
+/// static-hold bound of 10 °/s warns without a grade and is raised to the
+/// grade's 25 °/s turn-on tolerance by `--grade consumer` (or the
+/// manifest's `imu_grade`).
+#[test]
+fn a_declared_consumer_grade_raises_the_static_rate_bound() {
+    let t = tempfile::tempdir().unwrap();
+    let ds = simulate(
+        t.path(),
+        &[
+            "--imu",
+            "consumer-mems",
+            "--instance-seed",
+            "1000",
+            "--procedure",
+            "free-positions",
+            "--positions",
+            "12",
+            "--latitude-deg",
+            "50.45",
+        ],
+    );
+    // `inspect` lists the warnings in its own output.
+    let (plain, _) = ok(strapcal().arg("inspect").arg(&ds));
+    assert!(plain.contains("at rest exceeds 10 °/s"), "{plain}");
+    let (graded, e) = ok(strapcal()
+        .arg("inspect")
+        .arg(&ds)
+        .args(["--grade", "consumer"]));
+    assert!(!graded.contains("at rest exceeds"), "{graded}");
+    assert!(!e.contains("at rest exceeds"), "{e}");
+}
