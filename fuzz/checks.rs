@@ -1656,8 +1656,13 @@ pub fn binary(data: &[u8]) {
     );
     let len = layout.record_len() as u64;
     let payload = (body.len() as u64).saturating_sub(layout.skip_bytes);
+    // A body with gzip or zstd magic is decompressed first (as every input
+    // file): its record count is not the raw length's (the fuzzer's first
+    // finding was a zstd frame taken for a partial record).
+    let compressed = body.starts_with(&[0x1f, 0x8b]) || body.starts_with(&[0x28, 0xb5, 0x2f, 0xfd]);
     match r {
         Err(e) => one_line("binary-error-newline", &e),
+        Ok(()) if compressed => {}
         Ok(()) => {
             if (body.len() as u64) < layout.skip_bytes || payload % len != 0 {
                 violation("binary-partial-accepted", || {
