@@ -21,7 +21,6 @@ use strapcal::report::{
     build, declared_grade, parameter_magnitudes, CalibrationInput, Inputs, NoiseInput,
     QualificationInput, Session,
 };
-use strapcal::sensor::imu::{resolve_imu, ImuSource};
 
 /// Arguments of `strapcal report`.
 #[derive(Debug, clap::Args)]
@@ -186,22 +185,7 @@ fn qualification_input(a: &Args, noise: &[NoiseInput]) -> Result<Option<Qualific
         ));
     }
     let (source, model, notes) = match (&a.imu, noise.first()) {
-        (Some(name), _) => {
-            let path = Path::new(name);
-            let allan_json = strapcal::io::open::read_text(path)
-                .ok()
-                .filter(|t| AllanDoc::is_allan_json(t));
-            match allan_json {
-                Some(t) => {
-                    let (m, notes) = AllanDoc::from_json_str(&t, path)?.noise_model(path)?;
-                    (format!("allan:{name}"), m, notes)
-                }
-                None => match resolve_imu(name, Path::new("."))? {
-                    ImuSource::Preset(p) => (p.name.clone(), p.noise(), Vec::new()),
-                    ImuSource::Instance(i) => (i.name.clone(), i.noise.clone(), Vec::new()),
-                },
-            }
-        }
+        (Some(name), _) => strapcal::allan::report::noise_model_named(name)?,
         (None, Some(n)) => {
             let (m, notes) = n.doc.noise_model(&n.path)?;
             (format!("allan:{}", n.path.display()), m, notes)
