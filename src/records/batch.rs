@@ -291,7 +291,16 @@ pub fn run(
                         break;
                     }
                     let (path, serial) = &mine[i];
-                    let outcome = one_unit(path, serial, o, &key, db, &mut store, command_line);
+                    // With several units in flight the cores are already
+                    // busy: one parsing thread per unit avoids
+                    // oversubscription (results never depend on it).
+                    let outcome = if jobs > 1 {
+                        crate::io::text::with_parse_workers(1, || {
+                            one_unit(path, serial, o, &key, db, &mut store, command_line)
+                        })
+                    } else {
+                        one_unit(path, serial, o, &key, db, &mut store, command_line)
+                    };
                     if let Ok(mut slot) = results[i].lock() {
                         *slot = Some(outcome);
                     }
