@@ -1042,3 +1042,60 @@ fn case4_no_dns_query_while_chromium_prints() {
         .collect();
     assert!(dns.is_empty(), "DNS traffic: {dns:?}");
 }
+
+/// A little-endian MCAP string or byte array: its length, then the bytes.
+fn mcap_prefixed(len_bytes: usize, b: &[u8]) -> Vec<u8> {
+    let mut v = (b.len() as u64).to_le_bytes()[..len_bytes].to_vec();
+    v.extend_from_slice(b);
+    v
+}
+
+fn mcap_record(opcode: u8, body: &[u8]) -> Vec<u8> {
+    let mut v = vec![opcode];
+    v.extend_from_slice(&(body.len() as u64).to_le_bytes());
+    v.extend_from_slice(body);
+    v
+}
+
+/// Fuzz finding of issue 23 item 12 (target `mcap`): a zstd chunk whose
+/// first inner record claims 2⁶⁰ bytes made the `mcap` crate reserve them
+/// (exit 1 "out of memory" at best). Built by hand from the MCAP
+/// specification (mcap.dev/spec: header 0x01, chunk 0x06 with
+/// start/end time, uncompressed size and CRC, compression string and
+/// records byte array; data end 0x0F; footer 0x02): bad input, exit 2,
+/// one line naming the file.
+#[test]
+fn case12_an_mcap_chunk_claiming_a_huge_record_is_bad_input() {
+    let t = tempfile::tempdir().unwrap();
+    let cwd = t.path();
+    let mut inner = vec![0x05u8];
+    inner.extend_from_slice(&(1u64 << 60).to_le_bytes());
+    inner.extend_from_slice(&[0u8; 16]);
+    let compressed = zstd::encode_all(&inner[..], 3).unwrap();
+    let mut chunk = Vec::new();
+    chunk.extend_from_slice(&0u64.to_le_bytes());
+    chunk.extend_from_slice(&0u64.to_le_bytes());
+    chunk.extend_from_slice(&(inner.len() as u64).to_le_bytes());
+    chunk.extend_from_slice(&0u32.to_le_bytes());
+    chunk.extend(mcap_prefixed(4, b"zstd"));
+    chunk.extend(mcap_prefixed(8, &compressed));
+    let mut header = mcap_prefixed(4, b"ros2");
+    header.extend(mcap_prefixed(4, b"hand-made"));
+    let mut file = b"\x89MCAP0\r\n".to_vec();
+    file.extend(mcap_record(0x01, &header));
+    file.extend(mcap_record(0x06, &chunk));
+    file.extend(mcap_record(0x0F, &0u32.to_le_bytes()));
+    file.extend(mcap_record(0x02, &[0u8; 20]));
+    file.extend_from_slice(b"\x89MCAP0\r\n");
+    std::fs::write(cwd.join("corrupt.mcap"), &file).unwrap();
+    for args in [
+        s(&["allan", "corrupt.mcap", "--topic", "/imu/data"]),
+        s(&["allan", "corrupt.mcap"]),
+    ] {
+        let (code, err) = run(strapcal(cwd).args(&args));
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+        assert!(err.contains("corrupt.mcap"), "{args:?}: {err}");
+        assert!(!err.contains("out of memory"), "{args:?}: {err}");
+    }
+}

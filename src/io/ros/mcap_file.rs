@@ -3,8 +3,12 @@
 //! or compressed with zstd or lz4, channels with their schemas
 //! (`ros2msg` schema name = the message type) and messages in file order.
 //!
-//! The file is read whole into memory (the `mcap` crate's reader works on
-//! a byte slice); a recording larger than memory is not supported.
+//! The file is read whole into memory; a recording larger than memory is
+//! not supported. Messages are streamed through the crate's sans-io
+//! `MessageReader` with a record length limit ([`RECORD_LIMIT_BYTES`]): a
+//! corrupt record or chunk length is an error instead of an allocation of
+//! the length it claims (the crate's `MessageStream` has no limit, and a
+//! fuzzed chunk made it reserve 2.4·10¹⁸ bytes).
 
 use super::{RosError, TopicInfo};
 use std::collections::BTreeMap;
@@ -12,6 +16,36 @@ use std::path::Path;
 
 /// The first 8 bytes of every MCAP file.
 pub const MAGIC: &[u8] = b"\x89MCAP0\r\n";
+
+/// The longest record (and the longest decompressed chunk content read at
+/// once) accepted: 256 MiB, ten times a raw 4K RGB image, far above any
+/// `sensor_msgs/Imu` message. A longer one is reported as corrupt.
+pub const RECORD_LIMIT_BYTES: usize = 256 << 20;
+
+/// Every message of the MCAP bytes in file order, with its channel, read
+/// with [`RECORD_LIMIT_BYTES`].
+fn each_message(
+    bytes: &[u8],
+    mut each: impl FnMut(&mcap::Message<'static>) -> Result<(), RosError>,
+) -> Result<(), RosError> {
+    use mcap::sans_io::{LinearReaderOptions, MessageReadEvent, MessageReader};
+    let mut r = MessageReader::new_with_options(
+        LinearReaderOptions::default().with_record_length_limit(RECORD_LIMIT_BYTES),
+    );
+    let mut rest = bytes;
+    while let Some(event) = r.next_event() {
+        match event.map_err(mcap_error)? {
+            MessageReadEvent::ReadRequest(n) => {
+                let k = n.min(rest.len());
+                r.insert(k).copy_from_slice(&rest[..k]);
+                r.notify_read(k);
+                rest = &rest[k..];
+            }
+            MessageReadEvent::Message(m) => each(&m)?,
+        }
+    }
+    Ok(())
+}
 
 fn mcap_error(e: mcap::McapError) -> RosError {
     RosError::at(0, format!("cannot read it as MCAP: {e}"))
@@ -120,8 +154,7 @@ pub fn topics(bytes: &[u8]) -> Result<Vec<TopicInfo>, RosError> {
         }
     }
     let mut counts: BTreeMap<u16, (String, String, u64)> = BTreeMap::new();
-    for m in mcap::MessageStream::new(bytes).map_err(mcap_error)? {
-        let m = m.map_err(mcap_error)?;
+    each_message(bytes, |m| {
         let e = counts.entry(m.channel.id).or_insert_with(|| {
             (
                 m.channel.topic.clone(),
@@ -134,7 +167,8 @@ pub fn topics(bytes: &[u8]) -> Result<Vec<TopicInfo>, RosError> {
             )
         });
         e.2 += 1;
-    }
+        Ok(())
+    })?;
     Ok(super::merge_topics(counts.into_values().collect()))
 }
 
@@ -148,10 +182,9 @@ pub fn messages(
     topic: &str,
     mut each: impl FnMut(u64, &[u8]) -> Result<(), RosError>,
 ) -> Result<(), RosError> {
-    for m in mcap::MessageStream::new(bytes).map_err(mcap_error)? {
-        let m = m.map_err(mcap_error)?;
+    each_message(bytes, |m| {
         if m.channel.topic != topic {
-            continue;
+            return Ok(());
         }
         if m.channel.message_encoding != "cdr" {
             return Err(RosError::at(
@@ -162,9 +195,8 @@ pub fn messages(
                 ),
             ));
         }
-        each(m.log_time, &m.data)?;
-    }
-    Ok(())
+        each(m.log_time, &m.data)
+    })
 }
 
 /// Every message of every channel in file order, with its channel.
@@ -173,10 +205,7 @@ pub fn messages(
 /// As [`topics`]; any error of `each`.
 pub fn all_messages(
     bytes: &[u8],
-    mut each: impl FnMut(&mcap::Message<'_>) -> Result<(), RosError>,
+    each: impl FnMut(&mcap::Message<'_>) -> Result<(), RosError>,
 ) -> Result<(), RosError> {
-    for m in mcap::MessageStream::new(bytes).map_err(mcap_error)? {
-        each(&m.map_err(mcap_error)?)?;
-    }
-    Ok(())
+    each_message(bytes, each)
 }
