@@ -59,7 +59,9 @@ pub struct Args {
     #[arg(long)]
     pub target_arcmin: Option<f64>,
     /// Noise model of the qualification: a preset, an IMU file or a
-    /// `strapcal allan --json` file (default: the first --allan analysis).
+    /// `strapcal allan --json` file (default: the first --allan analysis);
+    /// when given, also the biases' drift since the calibration session in
+    /// the sweep's after σ (as `strapcal sweep --imu`).
     #[arg(long)]
     pub imu: Option<String>,
     /// Dwell per position of the qualification, s (default: the dataset's
@@ -348,6 +350,12 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         None => (0.0, 0.0),
     };
     let units = a.units.resolve(grade.map(|g| g.grade), rate, ratio);
+    // The drift of the sweep's after σ from the same --imu as the
+    // qualification (an Allan log given with --allan is not used for it).
+    let drift_noise = match &a.imu {
+        Some(name) => Some(strapcal::allan::report::noise_model_named(name)?.1),
+        None => None,
+    };
     let report = build(Inputs {
         grade,
         units,
@@ -366,6 +374,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         spec,
         command_line: crate::cli::output::command_line(),
         created_unix_s: created,
+        drift_noise,
     })?;
     // The record first: its number is the certificate's. A run whose
     // publication fails is recorded all the same; run again, it finds its

@@ -312,10 +312,7 @@ fn table(
             "drift       the biases' change since the calibration session in the after σ: gyro {} °/h, accel {} mg per axis (1σ, from the noise model; {})",
             fmt_num(d.gyro_bias_sigma_rad_s / strapcal::geo::units::RAD_S_PER_DEG_H, 4),
             fmt_num(d.accel_bias_sigma_m_s2 / (1e-3 * strapcal::geo::units::STANDARD_GRAVITY_M_S2), 4),
-            match d.basis {
-                strapcal::sensor::drift::BiasDriftBasis::DeclaredDates => "time between the sessions from the manifests' dates".to_string(),
-                strapcal::sensor::drift::BiasDriftBasis::SessionsOnly => "time between the sessions unknown: bias instability at its full spread, rate random walk over the sessions only".to_string(),
-            }
+            d.basis.describe()
         );
     }
     let _ = writeln!(s);

@@ -79,14 +79,22 @@ fn table(headers: &[&str], numeric: &[bool], rows: Vec<Vec<String>>) -> Block {
 /// and calibration parts when the calibration's covariance was propagated.
 fn harmonic_text(h: &Harmonic) -> String {
     let parts = h.sigma_parts.as_ref().map_or(String::new(), |p| {
+        // With the biases' drift in the after σ, its part is the third.
+        let drift = |v: Option<f64>, unit: &str, d: usize| {
+            v.map_or(String::new(), |v| format!(" / {}{unit}", num(Some(v), d)))
+        };
         format!(
-            "; σ parts (noise / calibration): mean {}′ / {}′, amplitude {}′ / {}′, phase {}° / {}°",
+            "; σ parts (noise / calibration{}): mean {}′ / {}′{}, amplitude {}′ / {}′{}, phase {}° / {}°{}",
+            if p.mean_drift_arcmin.is_some() { " / drift" } else { "" },
             num(Some(p.mean_noise_arcmin), 3),
             num(Some(p.mean_calibration_arcmin), 3),
+            drift(p.mean_drift_arcmin, "′", 3),
             num(Some(p.amplitude_noise_arcmin), 3),
             num(Some(p.amplitude_calibration_arcmin), 3),
+            drift(p.amplitude_drift_arcmin, "′", 3),
             num(Some(p.phase_noise_deg), 1),
-            num(Some(p.phase_calibration_deg), 1)
+            num(Some(p.phase_calibration_deg), 1),
+            drift(p.phase_drift_deg, "°", 1)
         )
     });
     format!(
@@ -169,6 +177,22 @@ fn error_bar_parts(a: AfterSigma) -> &'static str {
     }
 }
 
+/// The biases' drift in the after σ, in words (as `strapcal sweep` prints it).
+fn drift_text(d: &crate::sensor::drift::BiasDrift) -> String {
+    format!(
+        "gyro {} °/h, accel {} mg per axis, 1σ, from the IMU's noise model; {}",
+        num(
+            Some(d.gyro_bias_sigma_rad_s / crate::geo::units::RAD_S_PER_DEG_H),
+            4
+        ),
+        num(
+            Some(d.accel_bias_sigma_m_s2 / (1e-3 * crate::geo::units::STANDARD_GRAVITY_M_S2)),
+            4
+        ),
+        d.basis.describe()
+    )
+}
+
 /// The first page's "Attention" block: the misfit check, every warning,
 /// every parameter not determined; says so when there is none.
 fn attention_block(r: &Report) -> Block {
@@ -241,11 +265,15 @@ fn fig3(r: &Report, sr: &crate::calibrate::sweep::SweepReport) -> Result<Block> 
             ),
         )?,
         caption: format!(
-            "Latitude error versus table heading, before and after calibration ({}), estimator {}, site latitude {}°. Error bars ±1σ: {}",
+            "Latitude error versus table heading, before and after calibration ({}), estimator {}, site latitude {}°. Error bars ±1σ: {}{}",
             r.summary.after_description,
             sr.estimator,
             num(Some(sr.site_latitude_deg), 6),
-            error_bar_parts(sr.after_sigma)
+            error_bar_parts(sr.after_sigma),
+            sr.bias_drift.as_ref().map_or(String::new(), |d| format!(
+                " The after σ also include the biases' drift since the calibration session ({}).",
+                drift_text(d)
+            ))
         ),
     })
 }
@@ -689,6 +717,16 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
                     AfterSigma::None => "no calibration applied".into(),
                 },
             ));
+            if let Some(d) = &sr.bias_drift {
+                k.push(kv(
+                    "Bias drift in the after σ",
+                    format!(
+                        "{}; RMS of the points' drift part {}′",
+                        drift_text(d),
+                        num(sr.drift_sigma_rms_arcmin, 3)
+                    ),
+                ));
+            }
             k.push(kv(
                 "RMS error",
                 format!(
@@ -700,8 +738,9 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
             ));
             b.push(Block::KeyValues(k));
             b.push(Block::Heading("Per position".into()));
+            let with_drift = sr.bias_drift.is_some();
             b.push(table(
-                &["position", "heading °", "latitude °", "error ′", "1σ ′", "latitude after °", "error after ′", "1σ after ′", "of which noise / calibration ′"],
+                &["position", "heading °", "latitude °", "error ′", "1σ ′", "latitude after °", "error after ′", "1σ after ′", if with_drift { "of which noise / calibration / drift ′" } else { "of which noise / calibration ′" }],
                 &[false, true, true, true, true, true, true, true, true],
                 sr.positions
                     .iter()
@@ -719,6 +758,10 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
                                 (Some(n), Some(c)) => format!("{} / {}", num(Some(n), 3), num(Some(c), 3)),
                                 (Some(n), None) => format!("{} / —", num(Some(n), 3)),
                                 _ => "—".into(),
+                            } + &if with_drift {
+                                format!(" / {}", q.sigma_after_drift_arcmin.map_or("—".into(), |v| num(Some(v), 3)))
+                            } else {
+                                String::new()
                             },
                         ]
                     })

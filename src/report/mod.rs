@@ -29,7 +29,7 @@ pub mod spec;
 use crate::allan::report::AllanDoc;
 use crate::calibrate::file::CalibrationFile;
 use crate::calibrate::session::site_for;
-use crate::calibrate::sweep::{sweep, After, AfterKind};
+use crate::calibrate::sweep::{drift_since_calibration, sweep_with_drift, After, AfterKind};
 use crate::calibrate::CalibrationResult;
 use crate::dataset::Dataset;
 use crate::error::Result;
@@ -227,6 +227,10 @@ pub struct Inputs<'a> {
     pub command_line: String,
     /// Creation time, seconds since 1970-01-01 UTC.
     pub created_unix_s: u64,
+    /// The IMU's noise model (`--imu`) for the biases' drift since the
+    /// calibration session in the sweep's after σ
+    /// ([`crate::calibrate::sweep::sweep_with_drift`]); `None`: left out.
+    pub drift_noise: Option<crate::sensor::imu::NoiseModel>,
 }
 
 /// The report document (`report.json`).
@@ -625,7 +629,21 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
                 ),
                 _ => After::None,
             };
-            let r = sweep(&ds.procedure, &site, &ds.averages(), inp.estimator, after)?;
+            let averages = ds.averages();
+            let drift = match (&inp.drift_noise, &after) {
+                (Some(n), After::Errors(_, _, AfterKind::OutOfSample)) => {
+                    Some(drift_since_calibration(n, &ds.procedure, &averages)?)
+                }
+                _ => None,
+            };
+            let r = sweep_with_drift(
+                &ds.procedure,
+                &site,
+                &averages,
+                inp.estimator,
+                after,
+                drift.as_ref(),
+            )?;
             let cref = inp.calibration.as_ref().map(|c| (c.file(), c.path()));
             let mut doc = SweepDoc::new(ds, cref, r);
             // As `strapcal sweep --json`: the identity check's warnings.

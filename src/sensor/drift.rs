@@ -47,6 +47,17 @@ pub enum BiasDriftBasis {
     SessionsOnly,
 }
 
+impl BiasDriftBasis {
+    /// What the time between the sessions was taken from, in words (the
+    /// text of `sweep` and of the report).
+    pub fn describe(self) -> &'static str {
+        match self {
+            BiasDriftBasis::DeclaredDates => "time between the sessions from the manifests' dates",
+            BiasDriftBasis::SessionsOnly => "time between the sessions unknown: bias instability at its full spread, rate random walk over the sessions only",
+        }
+    }
+}
+
 /// The two sessions' static times and, when known, the time between
 /// their starts.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -44,6 +44,7 @@
 use crate::error::{Error, Location, Result};
 use crate::geo::units::{RAD_PER_ARCSEC, RAD_PER_DEG, RAD_S_PER_DEG_H, STANDARD_GRAVITY_M_S2};
 use crate::sensor::errors::{SensorErrors, TriadErrors};
+use crate::sensor::grade::Grade;
 use nalgebra::{Matrix3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha20Rng;
@@ -170,6 +171,12 @@ pub struct ImuPreset {
     /// One-line description.
     #[serde(default)]
     pub description: String,
+    /// The grade of the class (`navigation`, `tactical`, `industrial`,
+    /// `consumer`): its tolerances and plausible ranges
+    /// ([`crate::sensor::grade::Grade`]); `simulate` writes it into its
+    /// manifests as `imu_grade`. Optional.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grade: Option<Grade>,
     /// Where the numbers come from (datasheets, papers).
     #[serde(default)]
     pub sources: Vec<String>,
@@ -261,6 +268,8 @@ pub struct ImuInstance {
     pub preset: String,
     /// The seed it was drawn with (`None` when written by hand).
     pub instance_seed: Option<u64>,
+    /// The grade, from its preset or its file (`None`: not declared).
+    pub grade: Option<Grade>,
     /// Constant errors.
     pub errors: SensorErrors,
     /// Noise parameters.
@@ -405,6 +414,7 @@ impl ImuPreset {
             name: format!("{} #{instance_seed}", self.name),
             preset: self.name.clone(),
             instance_seed: Some(instance_seed),
+            grade: self.grade,
             errors: SensorErrors {
                 gyro: TriadErrors { bias: gb, m: mg },
                 accel: TriadErrors { bias: ab, m: ma },
@@ -493,6 +503,9 @@ pub struct InstanceFile {
     /// Seed it was drawn with.
     #[serde(default)]
     pub instance_seed: Option<u64>,
+    /// The grade of its preset (optional; see [`ImuPreset::grade`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grade: Option<Grade>,
     /// Sources of the preset.
     #[serde(default)]
     pub sources: Vec<String>,
@@ -545,6 +558,7 @@ impl ImuInstance {
             name: self.name.clone(),
             preset: self.preset.clone(),
             instance_seed: self.instance_seed,
+            grade: self.grade,
             sources: self.sources.clone(),
             bias_instability_tau_s: n.bias_instability_tau_s.clone(),
             gyro: GyroInstanceFile {
@@ -630,6 +644,7 @@ impl ImuInstance {
             name: f.name.clone(),
             preset: f.preset.clone(),
             instance_seed: f.instance_seed,
+            grade: f.grade,
             errors: SensorErrors {
                 gyro: TriadErrors {
                     bias: Vector3::from(g.bias_deg_h) * RAD_S_PER_DEG_H,

@@ -7,6 +7,7 @@
 pub mod average;
 pub mod drift;
 pub mod errors;
+pub mod grade;
 pub mod imu;
 pub mod limits;
 pub mod noise;

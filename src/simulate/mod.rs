@@ -1268,7 +1268,7 @@ pub fn manifest(cfg: &SimConfig, files: &[(String, String)]) -> Manifest {
     Manifest {
         format_version: FORMAT_VERSION,
         imu: cfg.imu.name.clone(),
-        imu_grade: None,
+        imu_grade: cfg.imu.grade.map(|g| g.to_string()),
         tolerances: None,
         serial: cfg.identity.serial.clone(),
         model: cfg.identity.model.clone(),
@@ -1419,6 +1419,7 @@ pub fn expected_true_outputs(
         name: "ideal".into(),
         preset: "ideal".into(),
         instance_seed: None,
+        grade: None,
         errors: SensorErrors::zero(),
         noise: crate::sensor::imu::NoiseModel {
             gyro: crate::sensor::imu::TriadNoise {

@@ -28,7 +28,16 @@ fn session(dir: &Path, name: &str, edit: &dyn Fn(&str) -> String) -> PathBuf {
 type Edit = Box<dyn Fn(&str) -> String>;
 
 fn slips() -> Vec<(&'static str, Edit, &'static str)> {
-    let nav = |t: &str| t.replacen("\nimu = ", "\nimu_grade = \"navigation\"\nimu = ", 1);
+    // The shipped manifests declare their preset's grade (`simulate`
+    // writes it); the slips are checked at navigation grade.
+    let nav = |t: &str| {
+        let t: String = t
+            .lines()
+            .filter(|l| !l.starts_with("imu_grade = "))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        t.replacen("\nimu = ", "\nimu_grade = \"navigation\"\nimu = ", 1)
+    };
     vec![
         (
             "m/s2 data declared as g",

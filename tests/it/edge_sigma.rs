@@ -95,3 +95,52 @@ fn sweep_with_a_noise_model_includes_and_names_the_drift() {
             > 0.0
     );
 }
+
+#[test]
+fn report_with_imu_includes_the_drift_in_the_sweep() {
+    // `report --imu` carries the same drift into the report's sweep
+    // section as `sweep --imu` (the report's sweep is that document).
+    let t = tempfile::tempdir().unwrap();
+    let sweep_json = |extra: &[&str]| -> serde_json::Value {
+        let out = crate::support::strapcal_quiet()
+            .args([
+                "sweep",
+                "data/sim/kyiv-rlg/heading-sweep-30",
+                "--calibration",
+                "data/calibrations/kyiv-rlg-tumble-24-full.json",
+                "--json",
+            ])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(out.status.success());
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let imu = "data/sim/kyiv-rlg/paper-rlg-unit11.toml";
+    let out = crate::support::strapcal_quiet()
+        .args([
+            "report",
+            "--sweep",
+            "data/sim/kyiv-rlg/heading-sweep-30",
+            "--calibration",
+            "data/calibrations/kyiv-rlg-tumble-24-full.json",
+            "--imu",
+            imu,
+            "--out",
+        ])
+        .arg(t.path().join("r"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(t.path().join("r/report.json")).unwrap()).unwrap();
+    let want = sweep_json(&["--imu", imu]);
+    let got = &report["sweep"]["harmonic_after"]["mean_sigma_arcmin"];
+    assert!(got.is_number(), "{}", report["sweep"]);
+    assert_eq!(*got, want["harmonic_after"]["mean_sigma_arcmin"]);
+    assert!(report["sweep"]["bias_drift"].is_object());
+}

@@ -295,8 +295,15 @@ fn r0_a_sample_past_the_physical_bound_is_refused_at_ingest_not_a_hang() {
     let params = doc["parameters"].as_array().unwrap();
     assert!(!params.is_empty());
     for p in params {
-        for k in ["value", "sigma"] {
-            let v = p[k].as_f64();
+        // A term the corrupt sample left undetermined at the declared
+        // (tactical) grade is held: no σ, the σ it would have had instead.
+        let sigma = if p["determined"] == false {
+            "undetermined.sigma_if_fitted"
+        } else {
+            "sigma"
+        };
+        for k in ["value", sigma] {
+            let v = k.split('.').fold(p, |v, f| &v[f]).as_f64();
             assert!(
                 v.is_some_and(f64::is_finite),
                 "{}: {k} {:?}",

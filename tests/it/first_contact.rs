@@ -358,7 +358,8 @@ fn sweep_with_rad_s_declared_as_deg_h_warns_without_a_grade() {
         ],
     );
     let m = ds.join("dataset.toml");
-    let text = std::fs::read_to_string(&m).unwrap();
+    // `simulate` declares its preset's grade; this case is the one without.
+    let text = without_grade(&std::fs::read_to_string(&m).unwrap());
     assert!(!text.contains("imu_grade"));
     let slipped = text.replacen("unit = \"rad/s\"", "unit = \"deg/h\"", 1);
     assert_ne!(slipped, text);
@@ -415,7 +416,16 @@ fn a_declared_consumer_grade_raises_the_static_rate_bound() {
             "50.45",
         ],
     );
-    // `inspect` lists the warnings in its own output.
+    // As simulated, the manifest declares the preset's grade (issue 19
+    // item 6): no warning.
+    let m = ds.join("dataset.toml");
+    let text = std::fs::read_to_string(&m).unwrap();
+    assert!(text.contains("imu_grade = \"consumer\""), "{text}");
+    let (as_simulated, e) = ok(strapcal().arg("inspect").arg(&ds));
+    assert!(!as_simulated.contains("at rest exceeds"), "{as_simulated}");
+    assert!(!e.contains("at rest exceeds"), "{e}");
+    // Without a declared grade `inspect` lists the warning in its output.
+    std::fs::write(&m, without_grade(&text)).unwrap();
     let (plain, _) = ok(strapcal().arg("inspect").arg(&ds));
     assert!(plain.contains("at rest exceeds 10 °/s"), "{plain}");
     let (graded, e) = ok(strapcal()
@@ -424,4 +434,12 @@ fn a_declared_consumer_grade_raises_the_static_rate_bound() {
         .args(["--grade", "consumer"]));
     assert!(!graded.contains("at rest exceeds"), "{graded}");
     assert!(!e.contains("at rest exceeds"), "{e}");
+}
+
+/// A manifest's text without its `imu_grade` line.
+fn without_grade(text: &str) -> String {
+    text.lines()
+        .filter(|l| !l.starts_with("imu_grade = "))
+        .map(|l| format!("{l}\n"))
+        .collect()
 }
