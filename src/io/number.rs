@@ -169,11 +169,10 @@ fn digit_run(s: &[u8], mut i: usize, mant: &mut u64) -> usize {
 /// path takes over). Needs 17 readable bytes.
 #[inline(always)]
 pub(crate) fn parse_short(s: &[u8]) -> Option<(f64, f64, usize)> {
-    let (neg, start) = match s[0] {
-        b'-' => (true, 1),
-        b'+' => (false, 1),
-        _ => (false, 0),
-    };
+    // Branch-free: the sign of a noisy channel's values is random.
+    let c0 = s[0];
+    let neg = c0 == b'-';
+    let start = usize::from(neg | (c0 == b'+'));
     let lo = load8(s, start);
     let nd = non_digit_mask(lo);
     if nd == 0 {
@@ -205,8 +204,22 @@ pub(crate) fn parse_short(s: &[u8]) -> Option<(f64, f64, usize)> {
     if matches!(s[end], b'e' | b'E') {
         return None;
     }
-    let v = m as f64;
-    Some((if neg { -v } else { v }, POW10[frac], end))
+    // `m < 10⁸`: exact, and the sign set by its bit (as `-v` does for a
+    // non-negative `v`, −0 included) without a branch.
+    let v = exact_small_f64(m);
+    let v = f64::from_bits(v.to_bits() | (u64::from(neg) << 63));
+    Some((v, POW10[frac], end))
+}
+
+/// `m as f64` for `m < 2⁵²`, bit for bit, without `cvtsi2sd`: that
+/// instruction merges into its destination register, a false dependency
+/// that chained every number of a row to the previous one. `2⁵² + m` is
+/// an `f64` with `m` as its low mantissa bits; subtracting `2⁵²` is exact.
+#[inline(always)]
+fn exact_small_f64(m: u64) -> f64 {
+    debug_assert!(m < 1 << 52);
+    const TWO_52: u64 = 0x4330_0000_0000_0000;
+    f64::from_bits(TWO_52 | m) - f64::from_bits(TWO_52)
 }
 
 /// Any length: plain decimals and exponents on the Clinger fast path,

@@ -619,6 +619,36 @@ struct Parsed {
     error: Option<CellError>,
 }
 
+/// Buffers handed back for reuse: the byte blocks (parsing threads to the
+/// reading thread) and the value buffers (consumer to the parsing
+/// threads). Reusing them saves an allocation, the page faults of fresh
+/// memory and the zeroing of every block; at most [`POOL_MAX`] of each
+/// are kept, so memory stays bounded.
+#[derive(Default)]
+struct Pool {
+    bytes: std::sync::Mutex<Vec<Vec<u8>>>,
+    values: std::sync::Mutex<Vec<Vec<f64>>>,
+}
+
+/// Most buffers of each kind a [`Pool`] keeps.
+const POOL_MAX: usize = 8;
+
+impl Pool {
+    fn take<T>(list: &std::sync::Mutex<Vec<Vec<T>>>) -> Vec<T> {
+        list.lock().ok().and_then(|mut l| l.pop()).unwrap_or_default()
+    }
+    fn give<T>(list: &std::sync::Mutex<Vec<Vec<T>>>, v: Vec<T>) {
+        if v.capacity() == 0 {
+            return;
+        }
+        if let Ok(mut l) = list.lock() {
+            if l.len() < POOL_MAX {
+                l.push(v);
+            }
+        }
+    }
+}
+
 std::thread_local! {
     /// The parsing threads of [`for_each_block`] calls made on this
     /// thread ([`with_parse_workers`]); 0: the machine's cores.
@@ -668,6 +698,7 @@ where
     let skip = sel.lines_before_data();
     let parser = LineParser::new(sel);
     let n_workers = workers();
+    let pool = Pool::default();
     std::thread::scope(|scope| -> Result<()> {
         let mut job_tx: Vec<SyncSender<Job>> = Vec::new();
         let mut res_rx: Vec<Receiver<Parsed>> = Vec::new();
@@ -678,10 +709,17 @@ where
             job_tx.push(jtx);
             res_rx.push(rrx);
             let p = &parser;
+            let pool = &pool;
             parsers.push(scope.spawn(move || {
+                let mut scratch = Scratch::default();
                 for job in jrx {
                     let parsed = match job {
-                        Job::Lines(bytes) => p.parse(&bytes),
+                        Job::Lines(bytes) => {
+                            let values = Pool::take(&pool.values);
+                            let parsed = p.parse(&bytes, values, &mut scratch);
+                            Pool::give(&pool.bytes, bytes);
+                            parsed
+                        }
                         Job::TooLong => Parsed {
                             block: Block {
                                 stride: p.stride,
@@ -701,7 +739,8 @@ where
                 }
             }));
         }
-        let reader = scope.spawn(move || read_blocks(input, skip, &job_tx));
+        let pool_ref = &pool;
+        let reader = scope.spawn(move || read_blocks(input, skip, &job_tx, pool_ref));
         // Consume in order.
         let mut seq = 0usize;
         let mut row = 0u64;
@@ -713,9 +752,11 @@ where
             let mut block = parsed.block;
             block.first_row = row;
             block.first_line = line;
+            let rows = block.rows() as u64;
             if let Err(e) = consume(&block) {
                 break Err(e);
             }
+            Pool::give(&pool.values, std::mem::take(&mut block.values));
             if let Some(err) = parsed.error {
                 let at = line + err.rel_line;
                 let loc = if err.column == 0 {
@@ -729,7 +770,7 @@ where
                 };
                 break Err(Error::input(loc, err.message));
             }
-            row += block.rows() as u64;
+            row += rows;
             line += parsed.lines;
             seq += 1;
         };
@@ -750,7 +791,12 @@ where
 /// The reading thread: blocks of whole lines after the first `skip` lines,
 /// dealt round-robin to the workers. Stops quietly when the consumer has
 /// stopped.
-fn read_blocks(mut src: open::Input<'_>, skip: u64, job_tx: &[SyncSender<Job>]) -> Result<()> {
+fn read_blocks(
+    mut src: open::Input<'_>,
+    skip: u64,
+    job_tx: &[SyncSender<Job>],
+    pool: &Pool,
+) -> Result<()> {
     let mut carry: Vec<u8> = Vec::new();
     let mut seq = 0usize;
     let mut skipped = 0u64;
@@ -761,15 +807,24 @@ fn read_blocks(mut src: open::Input<'_>, skip: u64, job_tx: &[SyncSender<Job>]) 
         ok
     };
     loop {
-        let mut buf = Vec::with_capacity(BLOCK_BYTES + carry.len());
-        buf.append(&mut carry);
-        let carried = buf.len();
-        // `take` + `read_to_end` fills the spare capacity without zeroing
-        // it first.
-        let got = (&mut src)
-            .take(BLOCK_BYTES as u64)
-            .read_to_end(&mut buf)
-            .map_err(|e| src.error(e))?;
+        // A reused buffer is still initialised up to its old length (about
+        // a block), so the resize zeroes only the growth; `read_to_end`
+        // would zero the whole spare capacity before every read.
+        let mut buf = Pool::take(&pool.bytes);
+        let carried = carry.len();
+        buf.resize(carried + BLOCK_BYTES, 0);
+        buf[..carried].copy_from_slice(&carry);
+        carry.clear();
+        let mut got = 0usize;
+        while got < BLOCK_BYTES {
+            match src.read(&mut buf[carried + got..]) {
+                Ok(0) => break,
+                Ok(k) => got += k,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(src.error(e)),
+            }
+        }
+        buf.truncate(carried + got);
         let eof = got < BLOCK_BYTES;
         if at_start {
             at_start = false;
@@ -848,7 +903,7 @@ pub fn parse_bytes(
     columns: &[usize],
 ) -> Result<Block> {
     let sel = Selection::headerless(PathBuf::new(), delimiter, nfields, columns.to_vec());
-    let parsed = LineParser::new(&sel).parse(bytes);
+    let parsed = LineParser::new(&sel).parse(bytes, Vec::new(), &mut Scratch::default());
     if let Some(e) = parsed.error {
         return Err(Error::input(
             Location::default().at(e.rel_line + 1, e.column as u64),
@@ -870,6 +925,17 @@ struct LineParser {
     reference: &'static str,
     /// The text (label) field, or `usize::MAX`.
     label: usize,
+    /// Whether every output slot is filled by exactly one field of every
+    /// parsed row (distinct columns inside the row): then a reused buffer
+    /// need not be cleared first, since no stale value can show.
+    dense: bool,
+}
+
+/// A parsing thread's working buffers, kept from block to block.
+#[derive(Default)]
+struct Scratch {
+    /// The divisor of every value (see [`LineParser::parse`]).
+    divisors: Vec<f64>,
 }
 
 /// Where a row's label cell is: a byte range of the block (plain cells)
@@ -888,7 +954,13 @@ impl LineParser {
                 wanted[c] = slot;
             }
         }
+        let stride = sel.columns.len();
+        let mut filled = vec![false; stride];
+        for &slot in wanted.iter().filter(|&&s| s < stride) {
+            filled[slot] = true;
+        }
         LineParser {
+            dense: filled.iter().all(|&f| f),
             delimiter: sel.delimiter,
             nfields: sel.nfields,
             wanted,
@@ -902,7 +974,10 @@ impl LineParser {
         }
     }
 
-    fn parse(&self, bytes: &[u8]) -> Parsed {
+    /// Parse a block of whole lines into `values` (a reused buffer, any
+    /// content), with `divisors` as scratch.
+    fn parse(&self, bytes: &[u8], mut values: Vec<f64>, scratch: &mut Scratch) -> Parsed {
+        let divisors = &mut scratch.divisors;
         let stride = self.stride;
         // Buffers sized from the first data line's length (IMU logs have
         // rows of nearly equal width) plus 1/8: rarely regrown; a block
@@ -924,10 +999,17 @@ impl LineParser {
             let est_rows = bytes.len() / first_len.max(1) + 1;
             (est_rows + est_rows / 8 + 16) * stride
         };
-        let mut values = vec![0.0f64; initial];
         // Fast-path numbers are stored as (signed mantissa, power of ten)
         // and divided in one vectorisable pass at the end of the block.
-        let mut divisors = vec![1.0f64; initial];
+        // Reused buffers keep their old content when every row overwrites
+        // all of its slots ([`LineParser::dense`]); only the growth is
+        // initialised.
+        if !self.dense {
+            values.clear();
+            divisors.clear();
+        }
+        values.resize(initial, 0.0);
+        divisors.resize(initial, 1.0);
         let mut skipped = Vec::new();
         let mut labels: Vec<u32> = Vec::new();
         let mut label_texts: Vec<String> = Vec::new();
@@ -997,7 +1079,7 @@ impl LineParser {
             rel_line += 1;
         }
         values.truncate(rows * stride);
-        for (v, d) in values.iter_mut().zip(&divisors) {
+        for (v, d) in values.iter_mut().zip(divisors.iter()) {
             *v /= *d;
         }
         if values.capacity() > values.len() + values.len() / 4 + 1024 {
