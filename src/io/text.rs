@@ -711,12 +711,11 @@ where
             let p = &parser;
             let pool = &pool;
             parsers.push(scope.spawn(move || {
-                let mut scratch = Scratch::default();
                 for job in jrx {
                     let parsed = match job {
                         Job::Lines(bytes) => {
                             let values = Pool::take(&pool.values);
-                            let parsed = p.parse(&bytes, values, &mut scratch);
+                            let parsed = p.parse(&bytes, values);
                             Pool::give(&pool.bytes, bytes);
                             parsed
                         }
@@ -903,7 +902,7 @@ pub fn parse_bytes(
     columns: &[usize],
 ) -> Result<Block> {
     let sel = Selection::headerless(PathBuf::new(), delimiter, nfields, columns.to_vec());
-    let parsed = LineParser::new(&sel).parse(bytes, Vec::new(), &mut Scratch::default());
+    let parsed = LineParser::new(&sel).parse(bytes, Vec::new());
     if let Some(e) = parsed.error {
         return Err(Error::input(
             Location::default().at(e.rel_line + 1, e.column as u64),
@@ -929,13 +928,6 @@ struct LineParser {
     /// parsed row (distinct columns inside the row): then a reused buffer
     /// need not be cleared first, since no stale value can show.
     dense: bool,
-}
-
-/// A parsing thread's working buffers, kept from block to block.
-#[derive(Default)]
-struct Scratch {
-    /// The divisor of every value (see [`LineParser::parse`]).
-    divisors: Vec<f64>,
 }
 
 /// Where a row's label cell is: a byte range of the block (plain cells)
@@ -975,9 +967,8 @@ impl LineParser {
     }
 
     /// Parse a block of whole lines into `values` (a reused buffer, any
-    /// content), with `divisors` as scratch.
-    fn parse(&self, bytes: &[u8], mut values: Vec<f64>, scratch: &mut Scratch) -> Parsed {
-        let divisors = &mut scratch.divisors;
+    /// content).
+    fn parse(&self, bytes: &[u8], mut values: Vec<f64>) -> Parsed {
         let stride = self.stride;
         // Buffers sized from the first data line's length (IMU logs have
         // rows of nearly equal width) plus 1/8: rarely regrown; a block
@@ -999,17 +990,13 @@ impl LineParser {
             let est_rows = bytes.len() / first_len.max(1) + 1;
             (est_rows + est_rows / 8 + 16) * stride
         };
-        // Fast-path numbers are stored as (signed mantissa, power of ten)
-        // and divided in one vectorisable pass at the end of the block.
-        // Reused buffers keep their old content when every row overwrites
+        // A reused buffer keeps its old content when every row overwrites
         // all of its slots ([`LineParser::dense`]); only the growth is
         // initialised.
         if !self.dense {
             values.clear();
-            divisors.clear();
         }
         values.resize(initial, 0.0);
-        divisors.resize(initial, 1.0);
         let mut skipped = Vec::new();
         let mut labels: Vec<u32> = Vec::new();
         let mut label_texts: Vec<String> = Vec::new();
@@ -1030,20 +1017,17 @@ impl LineParser {
                 if at + stride > values.len() {
                     let len = values.len() + values.len() / 2 + stride;
                     values.resize(len, 0.0);
-                    divisors.resize(len, 1.0);
                 }
                 let out = &mut values[at..at + stride];
-                let divs = &mut divisors[at..at + stride];
                 let mut cell = LabelCell::None;
                 let fast = match self.delimiter.byte() {
-                    Some(d) => self.parse_row_fast(bytes, pos, d, out, divs, &mut cell),
+                    Some(d) => self.parse_row_fast(bytes, pos, d, out, &mut cell),
                     None => None,
                 };
                 let parsed = match fast {
                     Some(next) => Ok(next),
                     None => {
-                        divs.fill(1.0);
-                        self.parse_row(bytes, pos, out, divs, &mut cell)
+                        self.parse_row(bytes, pos, out, &mut cell)
                     }
                 };
                 match parsed {
@@ -1079,9 +1063,6 @@ impl LineParser {
             rel_line += 1;
         }
         values.truncate(rows * stride);
-        for (v, d) in values.iter_mut().zip(divisors.iter()) {
-            *v /= *d;
-        }
         if values.capacity() > values.len() + values.len() / 4 + 1024 {
             values.shrink_to_fit();
         }
@@ -1110,11 +1091,9 @@ impl LineParser {
         mut pos: usize,
         delim: u8,
         out: &mut [f64],
-        divs: &mut [f64],
         cell: &mut LabelCell,
     ) -> Option<usize> {
         let n = b.len();
-        let divs = &mut divs[..out.len()];
         let last = self.nfields.checked_sub(1)?;
         for (field, &slot) in self.wanted.iter().enumerate() {
             if slot < out.len() {
@@ -1134,8 +1113,7 @@ impl LineParser {
                         r
                     }
                 };
-                out[slot] = v;
-                divs[slot] = d;
+                out[slot] = v / d;
                 pos += len;
             } else {
                 let start = pos;
@@ -1181,7 +1159,6 @@ impl LineParser {
         b: &[u8],
         mut pos: usize,
         out: &mut [f64],
-        divs: &mut [f64],
         cell: &mut LabelCell,
     ) -> std::result::Result<usize, (usize, String)> {
         let n = b.len();
@@ -1239,8 +1216,7 @@ impl LineParser {
                         ),
                     ));
                 }
-                out[slot] = v;
-                divs[slot] = div;
+                out[slot] = v / div;
             } else if field == self.label {
                 let (text, next) = label_text(b, pos, d).map_err(|m| (field + 1, m))?;
                 *cell = LabelCell::Owned(text);
