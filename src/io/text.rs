@@ -635,7 +635,10 @@ const POOL_MAX: usize = 8;
 
 impl Pool {
     fn take<T>(list: &std::sync::Mutex<Vec<Vec<T>>>) -> Vec<T> {
-        list.lock().ok().and_then(|mut l| l.pop()).unwrap_or_default()
+        list.lock()
+            .ok()
+            .and_then(|mut l| l.pop())
+            .unwrap_or_default()
     }
     fn give<T>(list: &std::sync::Mutex<Vec<Vec<T>>>, v: Vec<T>) {
         if v.capacity() == 0 {
@@ -1026,9 +1029,7 @@ impl LineParser {
                 };
                 let parsed = match fast {
                     Some(next) => Ok(next),
-                    None => {
-                        self.parse_row(bytes, pos, out, &mut cell)
-                    }
+                    None => self.parse_row(bytes, pos, out, &mut cell),
                 };
                 match parsed {
                     Ok(next) => {
