@@ -58,7 +58,8 @@ pub fn parse_number(s: &[u8]) -> Option<(f64, usize)> {
 /// [`parse_number`] without its final division: `(numerator, divisor,
 /// length)`, the value being `numerator / divisor` (one correctly rounded
 /// division; the divisor is 1 outside the negative-exponent fast path).
-/// Lets a caller divide a whole block of values in one vectorised pass.
+/// (The text reader divides at once: a deferred pass over a block of
+/// divisors measured slower.)
 #[inline(always)]
 pub fn parse_split(s: &[u8]) -> Option<(f64, f64, usize)> {
     if s.len() >= 17 {

@@ -29,7 +29,9 @@
 //! threads parse alternate blocks into row-major `f64` buffers holding only
 //! the selected columns, and the caller's thread consumes the blocks
 //! strictly in file order. Every queue is bounded (two blocks per worker),
-//! so memory does not depend on the file's length.
+//! so memory does not depend on the file's length. Byte blocks and value
+//! buffers are handed back for reuse (at most eight of each kept), so a
+//! long file costs no allocation, page fault or zeroing per block.
 //!
 //! Every error carries `file:line:column` and the column's name. Values are
 //! returned exactly as written (no unit conversion): units are the
