@@ -24,6 +24,7 @@ use super::{
 };
 use crate::error::{Error, Location, Result};
 use crate::geo::units::{angle_increment_to_rad, velocity_increment_to_m_s, AccelUnit, RateUnit};
+use crate::io::number_format::compact;
 use crate::io::text::{self, ColumnSpec, TimeColumn};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -656,9 +657,9 @@ fn analyse_read(
             if (ts.mean_interval_s - t0).abs() > 0.01 * t0 {
                 warnings.push(format!(
                     "the given sample rate {r} Hz gives τ₀ = {} s but the time column '{}' has mean interval {} s; using the given rate: every τ scales with τ₀",
-                    identify::fmt_g(t0),
+                    compact(t0),
                     ts.column,
-                    identify::fmt_g(ts.mean_interval_s)
+                    compact(ts.mean_interval_s)
                 ));
             }
             t0
@@ -680,7 +681,7 @@ fn analyse_read(
             Location::file(path),
             format!(
                 "sample interval τ₀ = {} s: expected a finite positive interval (time stamps in seconds)",
-                identify::fmt_g(tau0_s)
+                compact(tau0_s)
             ),
         ));
     }
@@ -700,7 +701,7 @@ fn analyse_read(
             let affected = if (m10 as usize) <= m_max {
                 format!(
                     "at least 10 % of the terms straddle a gap for τ ≥ {} s",
-                    identify::fmt_g(m10 * tau0_s)
+                    compact(m10 * tau0_s)
                 )
             } else {
                 "fewer than 10 % of the terms straddle a gap at every τ of the curve".to_string()
@@ -709,7 +710,7 @@ fn analyse_read(
                 .map(|g| {
                     format!(
                         " (largest {} s after t = {} at line {})",
-                        identify::fmt_g(g.interval_s),
+                        compact(g.interval_s),
                         g.t_before_s,
                         g.line
                     )
@@ -725,9 +726,9 @@ fn analyse_read(
                 "{} interval(s) in '{}' shorter than half the nominal {} s (first at line {}): non-uniform sampling, not resampled; it affects mostly the short τ (τ ≲ 10 τ₀ = {} s)",
                 ts.n_short,
                 ts.column,
-                identify::fmt_g(ts.nominal_interval_s),
+                compact(ts.nominal_interval_s),
                 ts.first_short_line.unwrap_or(0),
-                identify::fmt_g(10.0 * tau0_s)
+                compact(10.0 * tau0_s)
             ));
         }
     }
@@ -776,7 +777,7 @@ fn analyse_read(
                 Location::file(path).with_field(column.as_str()),
                 format!(
                     "the Allan deviation at τ = {} s is not finite: values too large for the arithmetic",
-                    identify::fmt_g(m as f64 * tau0_s)
+                    compact(m as f64 * tau0_s)
                 ),
             ));
         }

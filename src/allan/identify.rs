@@ -39,6 +39,7 @@
 //!    not reached its minimum).
 
 use super::{AllanCurve, AllanPoint, Sensor};
+use crate::io::number_format::compact;
 use serde::Serialize;
 
 /// Tolerance on the local slope for a term to be supported.
@@ -417,8 +418,8 @@ fn identify_one(
             fmt_slope(s),
             smin,
             smax,
-            fmt_g(pts[0].tau_s),
-            fmt_g(pts[pts.len() - 1].tau_s)
+            compact(pts[0].tau_s),
+            compact(pts[pts.len() - 1].tau_s)
         ));
     };
     let span = pts[b].tau_s / pts[a].tau_s;
@@ -426,16 +427,16 @@ fn identify_one(
         return TermResult::NotIdentified(format!(
             "slope {} ± {SLOPE_TOLERANCE} holds only over τ {} … {} s (a factor {:.1}; needs {MIN_SPAN})",
             fmt_slope(s),
-            fmt_g(pts[a].tau_s),
-            fmt_g(pts[b].tau_s),
+            compact(pts[a].tau_s),
+            compact(pts[b].tau_s),
             span
         ));
     }
     if kind == TermKind::Quantization && a > 1 {
         return TermResult::NotIdentified(format!(
             "slope −1 over τ {} … {} s does not reach the shortest τ: that is the signature of a periodic disturbance (e.g. vibration), not of quantisation",
-            fmt_g(pts[a].tau_s),
-            fmt_g(pts[b].tau_s)
+            compact(pts[a].tau_s),
+            compact(pts[b].tau_s)
         ));
     }
     let run = &pts[a..=b];
@@ -457,15 +458,15 @@ fn identify_one(
         if min.at_longest_tau {
             return TermResult::NotIdentified(format!(
                 "the curve still falls at its longest τ ({} s): the minimum is beyond the record",
-                fmt_g(min.tau_s)
+                compact(min.tau_s)
             ));
         }
         if min.tau_s < pts[a].tau_s * (1.0 - 1e-12) || min.tau_s > pts[b].tau_s * (1.0 + 1e-12) {
             return TermResult::NotIdentified(format!(
                 "the Allan minimum (τ = {} s) lies outside the flat region τ {} … {} s",
-                fmt_g(min.tau_s),
-                fmt_g(pts[a].tau_s),
-                fmt_g(pts[b].tau_s)
+                compact(min.tau_s),
+                compact(pts[a].tau_s),
+                compact(pts[b].tau_s)
             ));
         }
         return TermResult::Identified(Identified {
@@ -592,22 +593,4 @@ pub fn upper_bound(kind: TermKind, curve: &AllanCurve) -> Option<f64> {
         .filter(|p| p.ci_high > 0.0 && p.ci_high.is_finite())
         .map(|p| kind.coefficient_from_line(p.ci_high / p.tau_s.powf(kind.slope())))
         .min_by(|a, b| a.total_cmp(b))
-}
-
-/// Compact number formatting for messages (4 significant digits).
-pub fn fmt_g(v: f64) -> String {
-    if !v.is_finite() {
-        return "—".into();
-    }
-    let a = v.abs();
-    if a != 0.0 && !(1e-3..1e5).contains(&a) {
-        format!("{v:.3e}")
-    } else {
-        let digits = if a == 0.0 {
-            0
-        } else {
-            (3 - a.log10().floor() as i32).max(0) as usize
-        };
-        format!("{v:.digits$}")
-    }
 }

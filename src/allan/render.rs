@@ -4,9 +4,10 @@
 //! its unit column. Field names: `docs/allan.md`.
 
 use super::analysis::{Analysis, AxisResult};
-use super::identify::{fmt_g, TermKind, TermResult};
+use super::identify::{TermKind, TermResult};
 use super::report::dev_units;
 use super::InputKind;
+use crate::io::number_format::compact;
 
 /// The curves as CSV: one row per (axis, τ).
 pub fn analysis_csv(a: &Analysis) -> String {
@@ -43,9 +44,9 @@ pub fn analysis_text(a: &Analysis) -> String {
         "{}: {} samples per channel, τ₀ = {} s ({} Hz), {} h of {}\n",
         a.path.display(),
         a.samples,
-        fmt_g(a.tau0_s),
-        fmt_g(1.0 / a.tau0_s),
-        fmt_g(a.duration_s / 3600.0),
+        compact(a.tau0_s),
+        compact(1.0 / a.tau0_s),
+        compact(a.duration_s / 3600.0),
         match a.input {
             InputKind::Rate => "rates",
             InputKind::Increment => "increments",
@@ -67,11 +68,11 @@ pub fn analysis_text(a: &Analysis) -> String {
         }
         s.push('\n');
         for (j, p) in first.curve.points.iter().enumerate() {
-            s.push_str(&format!("{:>12} {:>10}", fmt_g(p.tau_s), p.n_terms));
+            s.push_str(&format!("{:>12} {:>10}", compact(p.tau_s), p.n_terms));
             for x in &live {
                 let (_, _, f) = dev_units(x.sensor);
                 match x.curve.points.get(j) {
-                    Some(q) => s.push_str(&format!(" {:>11}", fmt_g(q.adev * f))),
+                    Some(q) => s.push_str(&format!(" {:>11}", compact(q.adev * f))),
                     None => s.push_str(&format!(" {:>11}", "—")),
                 }
             }
@@ -100,21 +101,21 @@ pub fn analysis_text(a: &Analysis) -> String {
                         .map(|(u, f)| {
                             format!(
                                 "{} [{} … {}] {u}",
-                                fmt_g(i.value * f),
-                                fmt_g(i.ci_low * f),
-                                fmt_g(i.ci_high * f)
+                                compact(i.value * f),
+                                compact(i.ci_low * f),
+                                compact(i.ci_high * f)
                             )
                         })
                         .collect();
                     let read = match k.read_at_tau_s() {
-                        Some(t) => format!(", read at τ = {} s", fmt_g(t)),
+                        Some(t) => format!(", read at τ = {} s", compact(t)),
                         None => ", = Allan minimum / 0.664".into(),
                     };
                     s.push_str(&format!(
                         "    {label}: {} (τ {} … {} s{read})\n",
                         vals.join(" = "),
-                        fmt_g(i.tau_min_s),
-                        fmt_g(i.tau_max_s)
+                        compact(i.tau_min_s),
+                        compact(i.tau_max_s)
                     ));
                 }
                 TermResult::NotIdentified(r) => {
@@ -126,11 +127,11 @@ pub fn analysis_text(a: &Analysis) -> String {
             let (si, disp, f) = dev_units(x.sensor);
             s.push_str(&format!(
                 "    Allan minimum: {} [{} … {}] {disp} = {} {si} at τ = {} s{}\n",
-                fmt_g(m.adev * f),
-                fmt_g(m.ci_low * f),
-                fmt_g(m.ci_high * f),
-                fmt_g(m.adev),
-                fmt_g(m.tau_s),
+                compact(m.adev * f),
+                compact(m.ci_low * f),
+                compact(m.ci_high * f),
+                compact(m.adev),
+                compact(m.tau_s),
                 if m.at_longest_tau {
                     " (last point: still falling)"
                 } else {

@@ -445,7 +445,7 @@ impl AllanDoc {
                     };
                     notes.push(format!(
                         "{name}: white noise not identified on any axis; using min over τ of σ(τ)·√τ = {} (SI) as its density (an upper bound)",
-                        crate::allan::identify::fmt_g(b)
+                        crate::io::number_format::compact(b)
                     ));
                     b
                 }

@@ -34,6 +34,7 @@
 use super::model::ObsKind;
 use super::CalibrationResult;
 use crate::dataset::Dataset;
+use crate::io::number_format::short;
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -399,9 +400,9 @@ impl Misfit {
                         "{} residuals {:.1}× what the sensor's noise and drift explain ({} {} needed, {} {} supported by the {})",
                         g.group,
                         g.ratio.unwrap_or(0.0),
-                        sig3(g.needed),
+                        short(g.needed),
                         g.unit,
-                        sig3(g.supported.unwrap_or(0.0)),
+                        short(g.supported.unwrap_or(0.0)),
                         g.unit,
                         self.source
                     )
@@ -438,14 +439,5 @@ impl Misfit {
             ));
         }
         (!parts.is_empty()).then(|| parts.join(". "))
-    }
-}
-
-/// Three significant digits, scientific when small or large.
-fn sig3(v: f64) -> String {
-    if v != 0.0 && !(1e-3..1e4).contains(&v.abs()) {
-        format!("{v:.3e}")
-    } else {
-        format!("{v:.4}")
     }
 }

@@ -1,9 +1,9 @@
 //! `strapcal budget`: the paper's requirements table (§4, eqs. 4.5 and 4.8).
 
-use crate::cli::output::fmt_num;
 use strapcal::error::{Error, Location, Result};
 use strapcal::geo::units::parse_angle_deg;
 use strapcal::io::json::to_json_sorted;
+use strapcal::io::number_format::fixed;
 use strapcal::latitude::budget::requirements;
 use strapcal::latitude::budget::BudgetRow;
 
@@ -11,7 +11,7 @@ use strapcal::latitude::budget::BudgetRow;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Site latitude (degrees or D:M:S).
-    #[arg(long, allow_hyphen_values = true, default_value = "60", value_parser = crate::cli::args::latitude_deg)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = strapcal::geo::latitude::PAPER_TABLE_DEG, value_parser = crate::cli::args::latitude_deg)]
     pub latitude_deg: f64,
     /// Target latitude error, degrees (repeatable). Default: the paper's seven targets.
     #[arg(long = "target-deg", allow_hyphen_values = true)]
@@ -66,8 +66,8 @@ pub fn run(a: &Args) -> Result<()> {
         let d = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{:+.3}%", 100.0 * x));
         println!(
             "{:>12} {:>10} | {:>14.6e} {:>14} {:>9} | {:>12.6e} {:>12} {:>9}",
-            fmt_num(r.target_deg, 9),
-            fmt_num(r.target_arcmin, 6),
+            fixed(r.target_deg, 9),
+            fixed(r.target_arcmin, 6),
             r.vertical_gyro_drift_deg_h,
             p(r.paper_vertical_gyro_drift_deg_h),
             d(r.drift_relative_difference),

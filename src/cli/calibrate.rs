@@ -6,7 +6,7 @@
 //! `docs/calibration.md`).
 
 use crate::cli::args;
-use crate::cli::output::{fmt_num, LazyBar};
+use crate::cli::output::LazyBar;
 use std::path::PathBuf;
 use strapcal::calibrate::file::CalibrationFile;
 use strapcal::calibrate::misfit::{assess, Misfit, Supported};
@@ -20,6 +20,7 @@ use strapcal::error::Result;
 use strapcal::geo::units::DisplayUnits;
 use strapcal::io::atomic::{ensure_not_input, write_atomic};
 use strapcal::io::json::to_json;
+use strapcal::io::number_format::{self, fixed};
 use strapcal::report::documents::CalibrateDoc;
 
 mod free;
@@ -306,9 +307,9 @@ fn table(
         if cal.model.gyro_absent {
             "not used (accelerometer only)".to_string()
         } else {
-            format!("{}°", fmt_num(cal.model.site.latitude_rad.to_degrees(), 6))
+            format!("{}°", fixed(cal.model.site.latitude_rad.to_degrees(), 6))
         },
-        fmt_num(cal.model.site.gravity_m_s2, 6),
+        fixed(cal.model.site.gravity_m_s2, 6),
         ds.fingerprint
     );
     if cal.model.gyro_absent {
@@ -322,10 +323,10 @@ fn table(
         "fit           {} after {} iterations; χ² = {} for {} dof; σ scaled by √(χ²/dof) = {}; largest |residual| {} σ at '{}'",
         st.status,
         st.iterations,
-        fmt_num(st.chi2, 2),
+        fixed(st.chi2, 2),
         st.dof,
-        fmt_num(st.sigma_scale, 3),
-        fmt_num(cal.max_abs_residual, 2),
+        fixed(st.sigma_scale, 3),
+        fixed(cal.max_abs_residual, 2),
         cal.max_residual_step
     );
     // The extra floors the fit needed (in-run drift and anything the
@@ -334,9 +335,9 @@ fn table(
     let _ = writeln!(
         s,
         "noise floors  added in quadrature to the steps' standard errors (in-run drift, unmodelled errors): gyro {} deg/h, accel {} mg, turn angle {} arcsec",
-        fmt_num(nf.gyro_rad_s / strapcal::geo::units::RAD_S_PER_DEG_H, 4),
-        fmt_num(nf.accel_m_s2 * 1000.0 / strapcal::geo::units::STANDARD_GRAVITY_M_S2, 4),
-        fmt_num(nf.angle_rad / strapcal::geo::units::RAD_PER_ARCSEC, 3)
+        fixed(nf.gyro_rad_s / strapcal::geo::units::RAD_S_PER_DEG_H, 4),
+        fixed(nf.accel_m_s2 * 1000.0 / strapcal::geo::units::STANDARD_GRAVITY_M_S2, 4),
+        fixed(nf.angle_rad / strapcal::geo::units::RAD_PER_ARCSEC, 3)
     );
     if st.default_sems_used {
         let _ = writeln!(
@@ -349,7 +350,7 @@ fn table(
         "observability rank {} of {} parameters; condition number {}",
         cal.observability.rank,
         cal.observability.n_params,
-        fmt_num(cal.observability.condition, 1)
+        fixed(cal.observability.condition, 1)
     );
     let _ = writeln!(s);
     let _ = writeln!(s, "{:<26} {:>16} {:>14}  unit", "parameter", "value", "1σ");
@@ -360,8 +361,8 @@ fn table(
                 s,
                 "{:<26} {:>16} {:>14}  {}",
                 p.name,
-                fmt_sig(p.value * k),
-                p.sigma.map_or("—".into(), |v| fmt_sigma(v * k)),
+                number_format::signed(p.value * k),
+                p.sigma.map_or("—".into(), |v| number_format::sigma(v * k)),
                 unit
             );
         } else if !p.determined {
@@ -408,7 +409,7 @@ fn misfit_table(m: &Misfit) -> String {
         s,
         "misfit check  σ the fit needed (SEM ⊕ noise floor) against the scatter the data support ({}); above {}× the model does not describe the data",
         m.source,
-        fmt_num(m.ratio_max, 1)
+        fixed(m.ratio_max, 1)
     );
     for g in &m.groups {
         let (unit, k) = g.group.display();
@@ -416,15 +417,15 @@ fn misfit_table(m: &Misfit) -> String {
             s,
             "  {:<6} needed {} {unit}, supported {}, ratio {}",
             g.group,
-            fmt_num(g.needed * k, 4),
+            fixed(g.needed * k, 4),
             g.supported
                 .map_or("— (no figure for this group)".into(), |v| format!(
                     "{} {unit}",
-                    fmt_num(v * k, 4)
+                    fixed(v * k, 4)
                 )),
             g.ratio.map_or("—".into(), |r| format!(
                 "{}{}",
-                fmt_num(r, 2),
+                fixed(r, 2),
                 if r > m.ratio_max { "  MISFIT" } else { "" }
             ))
         );
@@ -434,7 +435,7 @@ fn misfit_table(m: &Misfit) -> String {
         "  worst steps {}",
         m.worst_steps
             .iter()
-            .map(|w| format!("'{}' {} σ", w.step, fmt_num(w.standardized_residual, 2)))
+            .map(|w| format!("'{}' {} σ", w.step, fixed(w.standardized_residual, 2)))
             .collect::<Vec<_>>()
             .join(", ")
     );
@@ -444,7 +445,7 @@ fn misfit_table(m: &Misfit) -> String {
             "  outliers {}",
             m.outliers
                 .iter()
-                .map(|w| format!("'{}' {} σ", w.step, fmt_num(w.standardized_residual, 2)))
+                .map(|w| format!("'{}' {} σ", w.step, fixed(w.standardized_residual, 2)))
                 .collect::<Vec<_>>()
                 .join(", ")
         );
@@ -453,21 +454,4 @@ fn misfit_table(m: &Misfit) -> String {
         let _ = writeln!(s, "  {w}");
     }
     s
-}
-
-/// A σ: [`fmt_sig`] without the sign (a standard deviation has none).
-fn fmt_sigma(v: f64) -> String {
-    fmt_sig(v.abs()).trim_start_matches('+').to_string()
-}
-
-fn fmt_sig(v: f64) -> String {
-    if !v.is_finite() {
-        return "—".into();
-    }
-    let a = v.abs();
-    if a != 0.0 && !(1e-3..1e6).contains(&a) {
-        format!("{v:+.4e}")
-    } else {
-        format!("{v:+.4}")
-    }
 }

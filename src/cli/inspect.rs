@@ -4,11 +4,12 @@
 //! default (rates in °/h, specific force in m/s²), `--json` for the full
 //! report in SI units (field names in `docs/dataset.md`).
 
-use crate::cli::output::{fmt_num, LazyBar};
+use crate::cli::output::LazyBar;
 use std::path::PathBuf;
 use strapcal::dataset::{load, Dataset, LoadOptions};
 use strapcal::error::Result;
 use strapcal::io::json::to_json_sorted;
+use strapcal::io::number_format::fixed;
 
 /// Arguments of `strapcal inspect`.
 #[derive(Debug, clap::Args)]
@@ -112,8 +113,8 @@ fn table(ds: &Dataset, units: strapcal::geo::units::DisplayUnits) -> String {
         } else {
             &m.site.name
         },
-        fmt_num(ds.site.height_m, 1),
-        fmt_num(ds.site.gravity_m_s2, 6)
+        fixed(ds.site.height_m, 1),
+        fixed(ds.site.gravity_m_s2, 6)
     );
     let _ = writeln!(s, "fingerprint {}", ds.fingerprint);
     if let Some(r) = &ds.recording {
@@ -144,7 +145,7 @@ fn table(ds: &Dataset, units: strapcal::geo::units::DisplayUnits) -> String {
         let _ = writeln!(
             s,
             "rate        {} Hz, inferred from the time stamps (median interval; no rate_hz)",
-            fmt_num(hz, 6)
+            fixed(hz, 6)
         );
     }
     if let Some(d) = &ds.detection {
@@ -154,13 +155,13 @@ fn table(ds: &Dataset, units: strapcal::geo::units::DisplayUnits) -> String {
             d.statics.len(),
             d.motions.len(),
             d.block_len,
-            fmt_num(d.accel_floor_m_s2, 5)
+            fixed(d.accel_floor_m_s2, 5)
         );
         let _ = writeln!(
             s,
             "            holds of at least {} s; quiet threshold {} m/s² from {}",
             d.params.min_static_s,
-            fmt_num(d.floor.accel_threshold_m_s2, 5),
+            fixed(d.floor.accel_threshold_m_s2, 5),
             match d.floor.init_rest_s {
                 Some(t) => format!("the initial rest ({t} s)"),
                 None => format!(
@@ -200,13 +201,11 @@ fn table(ds: &Dataset, units: strapcal::geo::units::DisplayUnits) -> String {
     );
     for st in &ds.steps {
         let a = &st.average;
-        let w = |v: f64| fmt_num(v * rate_k, 4);
+        let w = |v: f64| fixed(v * rate_k, 4);
         let sig_w = st
             .std_omega_rad_s
-            .map_or("—".to_string(), |v| fmt_num(v.max() * rate_k, 2));
-        let sig_f = st
-            .std_f_m_s2
-            .map_or("—".to_string(), |v| fmt_num(v.max(), 5));
+            .map_or("—".to_string(), |v| fixed(v.max() * rate_k, 2));
+        let sig_f = st.std_f_m_s2.map_or("—".to_string(), |v| fixed(v.max(), 5));
         let check = if !st.warnings.is_empty() {
             "WARN"
         } else {
@@ -218,13 +217,13 @@ fn table(ds: &Dataset, units: strapcal::geo::units::DisplayUnits) -> String {
             a.label,
             st.kind,
             a.count,
-            fmt_num(a.duration_s, 2),
+            fixed(a.duration_s, 2),
             w(a.omega_rad_s[0]),
             w(a.omega_rad_s[1]),
             w(a.omega_rad_s[2]),
-            fmt_num(a.f_m_s2[0], 6),
-            fmt_num(a.f_m_s2[1], 6),
-            fmt_num(a.f_m_s2[2], 6),
+            fixed(a.f_m_s2[0], 6),
+            fixed(a.f_m_s2[1], 6),
+            fixed(a.f_m_s2[2], 6),
             sig_w,
             sig_f,
             check
@@ -240,9 +239,9 @@ fn table(ds: &Dataset, units: strapcal::geo::units::DisplayUnits) -> String {
                 w(sem_w[0]),
                 w(sem_w[1]),
                 w(sem_w[2]),
-                fmt_num(sem_f[0], 6),
-                fmt_num(sem_f[1], 6),
-                fmt_num(sem_f[2], 6)
+                fixed(sem_f[0], 6),
+                fixed(sem_f[1], 6),
+                fixed(sem_f[2], 6)
             );
         }
         if let Some(ang) = a.integrated_angle_rad {
@@ -250,9 +249,9 @@ fn table(ds: &Dataset, units: strapcal::geo::units::DisplayUnits) -> String {
                 s,
                 "{:<14} integrated angle ({}, {}, {})°",
                 "",
-                fmt_num(ang[0].to_degrees(), 3),
-                fmt_num(ang[1].to_degrees(), 3),
-                fmt_num(ang[2].to_degrees(), 3)
+                fixed(ang[0].to_degrees(), 3),
+                fixed(ang[1].to_degrees(), 3),
+                fixed(ang[2].to_degrees(), 3)
             );
         }
         if let Some(c) = &st.static_check {

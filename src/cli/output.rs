@@ -55,16 +55,6 @@ impl LazyBar {
     }
 }
 
-/// Format a number with `decimals` decimals, or `—` when it is not finite
-/// (never prints NaN).
-pub fn fmt_num(v: f64, decimals: usize) -> String {
-    if v.is_finite() {
-        format!("{v:.decimals$}")
-    } else {
-        "—".into()
-    }
-}
-
 /// The command line as typed, the program named `strapcal`, arguments
 /// other than plain words single-quoted for a POSIX shell; lossless for
 /// non-UTF-8 arguments only as far as `to_string_lossy` (never a panic).

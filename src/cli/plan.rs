@@ -15,7 +15,6 @@
 //! frame), `--dwell-s`, `--motion-s`, `--rate-hz`; the method is
 //! [`strapcal::calibrate::free::plan`]'s.
 
-use crate::cli::output::fmt_num;
 use serde::Serialize;
 use strapcal::calibrate::free::plan::{
     golden_spiral, plan_free, read_directions_path, FreePlan, FreePlanOptions, DEFAULT_PLAN_RATE_HZ,
@@ -26,6 +25,7 @@ use strapcal::dataset::procedure::resolve;
 use strapcal::error::{Error, Location, Result};
 use strapcal::geo::earth::Site;
 use strapcal::io::json::to_json;
+use strapcal::io::number_format::{fixed, scientific};
 use strapcal::sensor::imu::resolve_imu;
 
 /// Arguments of `strapcal plan`.
@@ -58,7 +58,7 @@ pub struct Args {
     #[arg(long)]
     pub imu: String,
     /// Site latitude (degrees or D:M:S).
-    #[arg(long, default_value = "45", allow_hyphen_values = true, value_parser = crate::cli::args::estimable_latitude_deg)]
+    #[arg(long, default_value_t = strapcal::geo::latitude::PLANNING_DEG, allow_hyphen_values = true, value_parser = crate::cli::args::estimable_latitude_deg)]
     pub latitude_deg: f64,
     /// Dwell of every static position, s (default: the procedure's, else
     /// 300 s; 10 s with `--fixture free`).
@@ -193,27 +193,27 @@ pub fn run(a: &Args) -> Result<()> {
         procedure.steps.len(),
         imu.name,
         imu.preset,
-        fmt_num(lat, 4),
+        fixed(lat, 4),
         opts.model.kind
     );
     println!(
         "noise         gyro white {} rad/√s, bias instability {} rad/s; accel white {} m/s/√s, bias instability {} m/s²",
-        fmt_e(noise.gyro.white),
-        fmt_e(noise.gyro.bias_instability),
-        fmt_e(noise.accel.white),
-        fmt_e(noise.accel.bias_instability)
+        scientific(noise.gyro.white),
+        scientific(noise.gyro.bias_instability),
+        scientific(noise.accel.white),
+        scientific(noise.accel.bias_instability)
     );
     println!(
         "observability rank {} of {}; condition number {}",
         p.observability.rank,
         p.observability.n_params,
-        fmt_num(p.observability.condition, 1)
+        fixed(p.observability.condition, 1)
     );
     println!();
     println!("{:<26} {:>14}  unit", "parameter", "expected 1σ");
     for q in &params {
         match (q.observable, q.expected_sigma_display) {
-            (true, Some(s)) => println!("{:<26} {:>14}  {}", q.name, fmt_e(s), q.display_unit),
+            (true, Some(s)) => println!("{:<26} {:>14}  {}", q.name, scientific(s), q.display_unit),
             _ => println!("{:<26} {:>14}", q.name, "not observable"),
         }
     }
@@ -228,7 +228,7 @@ pub fn run(a: &Args) -> Result<()> {
     match lat_arcmin {
         Some(s) => println!(
             "latitude fitted with the sensor errors: expected 1σ {}′",
-            fmt_num(s, 3)
+            fixed(s, 3)
         ),
         None => println!(
             "latitude fitted with the sensor errors: not observable with this procedure and model"
@@ -346,25 +346,25 @@ fn run_free(a: &Args) -> Result<()> {
         opts.rate_hz,
         imu.name,
         imu.preset,
-        fmt_num(lat, 4)
+        fixed(lat, 4)
     );
     println!(
         "noise         gyro white {} rad/√s, bias instability {} rad/s; accel white {} m/s/√s, bias instability {} m/s²",
-        fmt_e(noise.gyro.white),
-        fmt_e(noise.gyro.bias_instability),
-        fmt_e(noise.accel.white),
-        fmt_e(noise.accel.bias_instability)
+        scientific(noise.gyro.white),
+        scientific(noise.gyro.bias_instability),
+        scientific(noise.accel.white),
+        scientific(noise.accel.bias_instability)
     );
     println!(
         "static mean   expected SEM per axis: accel {} m/s², gyro {} rad/s",
-        fmt_e(p.accel_sem_m_s2),
-        fmt_e(p.gyro_sem_rad_s)
+        scientific(p.accel_sem_m_s2),
+        scientific(p.gyro_sem_rad_s)
     );
     println!(
         "accelerometer rank {} of {}; condition number {}",
         p.accel.rank,
         p.accel.n_params,
-        p.accel.condition.map_or("—".into(), |c| fmt_num(c, 1))
+        p.accel.condition.map_or("—".into(), |c| fixed(c, 1))
     );
     match p.gyro {
         Some(g) => println!(
@@ -372,7 +372,7 @@ fn run_free(a: &Args) -> Result<()> {
             p.motions,
             g.rank,
             g.n_params,
-            g.condition.map_or("—".into(), |c| fmt_num(c, 1))
+            g.condition.map_or("—".into(), |c| fixed(c, 1))
         ),
         None => println!("gyro          no motion"),
     }
@@ -380,7 +380,7 @@ fn run_free(a: &Args) -> Result<()> {
     println!("{:<26} {:>14}  unit", "parameter", "expected 1σ");
     for q in &params {
         match (q.observable, q.expected_sigma_display) {
-            (true, Some(s)) => println!("{:<26} {:>14}  {}", q.name, fmt_e(s), q.display_unit),
+            (true, Some(s)) => println!("{:<26} {:>14}  {}", q.name, scientific(s), q.display_unit),
             _ => println!("{:<26} {:>14}", q.name, "not observable"),
         }
     }
@@ -409,12 +409,4 @@ fn free_params(p: &FreePlan) -> Vec<PlanParam> {
             }
         })
         .collect()
-}
-
-fn fmt_e(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v:.3e}")
-    } else {
-        "—".into()
-    }
 }

@@ -2,7 +2,6 @@
 //! rotation-table procedures, and what an error-free IMU on a level table
 //! would read at each step (true ω in deg/h, f in m/s²) at a latitude.
 
-use crate::cli::output::fmt_num;
 use serde::Serialize;
 use std::path::Path;
 use strapcal::dataset::procedure::{resolve, Step, BUILTIN};
@@ -11,6 +10,7 @@ use strapcal::geo::earth::normal_gravity_m_s2;
 use strapcal::geo::frames::Face;
 use strapcal::geo::units::RAD_S_PER_DEG_H;
 use strapcal::io::json::to_json_sorted;
+use strapcal::io::number_format::fixed;
 
 /// Arguments of `strapcal procedure`.
 #[derive(Debug, clap::Args)]
@@ -34,7 +34,7 @@ pub enum Action {
         /// A shipped name or a path to a procedure TOML file.
         name: String,
         /// Site latitude (degrees or D:M:S); default Kyiv, 50:27:00.
-        #[arg(long, allow_hyphen_values = true, default_value = "50.45", value_parser = crate::cli::args::latitude_deg)]
+        #[arg(long, allow_hyphen_values = true, default_value_t = strapcal::geo::latitude::KYIV_DEG, value_parser = crate::cli::args::latitude_deg)]
         latitude_deg: f64,
         /// Height above the ellipsoid, m (for normal gravity).
         #[arg(long, allow_hyphen_values = true, default_value_t = 0.0)]
@@ -234,23 +234,23 @@ fn show(name: &str, lat_deg: f64, height_m: f64, up: Option<&str>, json: bool) -
             s.label,
             s.kind,
             s.face,
-            fmt_num(s.table_deg, 1),
+            fixed(s.table_deg, 1),
             motion,
-            s.duration_s.map_or("—".into(), |d| fmt_num(d, 0)),
-            fmt_num(s.omega_deg_h[0], 4),
-            fmt_num(s.omega_deg_h[1], 4),
-            fmt_num(s.omega_deg_h[2], 4),
-            fmt_num(s.f_m_s2[0], 5),
-            fmt_num(s.f_m_s2[1], 5),
-            fmt_num(s.f_m_s2[2], 5),
+            s.duration_s.map_or("—".into(), |d| fixed(d, 0)),
+            fixed(s.omega_deg_h[0], 4),
+            fixed(s.omega_deg_h[1], 4),
+            fixed(s.omega_deg_h[2], 4),
+            fixed(s.f_m_s2[0], 5),
+            fixed(s.f_m_s2[1], 5),
+            fixed(s.f_m_s2[2], 5),
         );
         if let Some(a) = s.true_angle_deg {
             println!(
                 "{:<10} integrated true angle, deg: {} {} {}",
                 "",
-                fmt_num(a[0], 6),
-                fmt_num(a[1], 6),
-                fmt_num(a[2], 6)
+                fixed(a[0], 6),
+                fixed(a[1], 6),
+                fixed(a[2], 6)
             );
         }
     }

@@ -30,7 +30,7 @@ pub struct Args {
     #[arg(long, allow_hyphen_values = true)]
     pub target_arcmin: f64,
     /// Site latitude (degrees or D:M:S).
-    #[arg(long, default_value = "45", allow_hyphen_values = true, value_parser = crate::cli::args::estimable_latitude_deg)]
+    #[arg(long, default_value_t = strapcal::geo::latitude::PLANNING_DEG, allow_hyphen_values = true, value_parser = crate::cli::args::estimable_latitude_deg)]
     pub latitude_deg: f64,
     /// Dwell per position, s (default: the procedure's, else 300).
     #[arg(long, allow_hyphen_values = true)]

@@ -3,11 +3,11 @@
 //! `--json` the stable document, SI values with their units).
 
 use crate::cli::args::DbArgs;
-use crate::cli::output::fmt_num;
 use serde::Serialize;
 use strapcal::dataset::conditions::Timestamp;
 use strapcal::error::{Error, Location, Result};
 use strapcal::io::json::to_json;
+use strapcal::io::number_format::fixed;
 use strapcal::records::{Filter, Migrated, Record, Target};
 
 /// Arguments of `strapcal records`.
@@ -145,7 +145,7 @@ pub fn run(a: &Args) -> Result<()> {
                 }
                 println!(
                     "{} record{}",
-                    fmt_num(records.len() as f64, 0),
+                    fixed(records.len() as f64, 0),
                     if records.len() == 1 { "" } else { "s" }
                 );
             }

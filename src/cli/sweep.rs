@@ -5,7 +5,7 @@
 //! JSON field names in `docs/calibration.md`.
 
 use crate::cli::args;
-use crate::cli::output::{fmt_num, LazyBar};
+use crate::cli::output::LazyBar;
 use std::path::PathBuf;
 use strapcal::calibrate::file::CalibrationFile;
 use strapcal::calibrate::model::{LatitudeMode, ModelKind, ModelOptions};
@@ -20,6 +20,7 @@ use strapcal::dataset::{load, LoadOptions};
 use strapcal::error::Result;
 use strapcal::io::atomic::ensure_not_input;
 use strapcal::io::json::to_json;
+use strapcal::io::number_format::fixed;
 use strapcal::latitude::estimate::Estimator;
 use strapcal::report::documents::SweepDoc;
 
@@ -189,13 +190,10 @@ fn harmonic_line(name: &str, h: &Option<Harmonic>) -> String {
     let parts = |total: f64, noise: f64, cal: f64, drift: Option<f64>, unit: &str, d: usize| {
         format!(
             "{}{unit} (noise {}{unit}, calibration {}{unit}{})",
-            fmt_num(total, d),
-            fmt_num(noise, d),
-            fmt_num(cal, d),
-            drift.map_or(String::new(), |v| format!(
-                ", drift {}{unit}",
-                fmt_num(v, d)
-            ))
+            fixed(total, d),
+            fixed(noise, d),
+            fixed(cal, d),
+            drift.map_or(String::new(), |v| format!(", drift {}{unit}", fixed(v, d)))
         )
     };
     let (ms, as_, ps) = match &h.sigma_parts {
@@ -226,34 +224,34 @@ fn harmonic_line(name: &str, h: &Option<Harmonic>) -> String {
             ),
         ),
         None => (
-            format!("{}′", fmt_num(h.mean_sigma_arcmin, 3)),
-            format!("{}′", fmt_num(h.amplitude_sigma_arcmin, 3)),
-            format!("{}°", fmt_num(h.phase_sigma_deg, 1)),
+            format!("{}′", fixed(h.mean_sigma_arcmin, 3)),
+            format!("{}′", fixed(h.amplitude_sigma_arcmin, 3)),
+            format!("{}°", fixed(h.phase_sigma_deg, 1)),
         ),
     };
     let i = &h.implied;
     let implied = match i.basis {
         ImpliedBasis::FirstOrderModel => format!(
             "|b_a,horizontal| ≈ {} ± {} mg (first-order model with the calibration's scale and cross-axis terms; bias-only Aγ {} mg; the calibration predicts amplitude {}′), vertical gyro bias {} deg/h",
-            fmt_num(i.horizontal_accel_bias_mg, 4),
-            fmt_num(i.horizontal_accel_bias_sigma_mg, 4),
-            fmt_num(i.bias_only_horizontal_accel_bias_mg, 4),
-            i.calibration_predicted_amplitude_arcmin.map_or("—".into(), |v| fmt_num(v, 3)),
-            fmt_num(i.vertical_gyro_bias_equivalent_deg_h, 5)
+            fixed(i.horizontal_accel_bias_mg, 4),
+            fixed(i.horizontal_accel_bias_sigma_mg, 4),
+            fixed(i.bias_only_horizontal_accel_bias_mg, 4),
+            i.calibration_predicted_amplitude_arcmin.map_or("—".into(), |v| fixed(v, 3)),
+            fixed(i.vertical_gyro_bias_equivalent_deg_h, 5)
         ),
         ImpliedBasis::BiasOnlyApproximation => format!(
             "|b_a,horizontal| ≈ {} ± {} mg, vertical-gyro-bias equivalent of the mean {} deg/h (bias-only approximation)",
-            fmt_num(i.horizontal_accel_bias_mg, 4),
-            fmt_num(i.horizontal_accel_bias_sigma_mg, 4),
-            fmt_num(i.vertical_gyro_bias_equivalent_deg_h, 5)
+            fixed(i.horizontal_accel_bias_mg, 4),
+            fixed(i.horizontal_accel_bias_sigma_mg, 4),
+            fixed(i.vertical_gyro_bias_equivalent_deg_h, 5)
         ),
     };
     format!(
         "{name:<8} mean {}′ ± {ms}, amplitude {}′ ± {as_} at heading {}° ± {ps}, residual RMS {}′ → {implied}",
-        fmt_num(h.mean_arcmin, 3),
-        fmt_num(h.amplitude_arcmin, 3),
-        fmt_num(h.phase_deg, 1),
-        fmt_num(h.residual_rms_arcmin, 3),
+        fixed(h.mean_arcmin, 3),
+        fixed(h.amplitude_arcmin, 3),
+        fixed(h.phase_deg, 1),
+        fixed(h.residual_rms_arcmin, 3),
     )
 }
 
@@ -270,8 +268,8 @@ fn table(
         "sweep       {} positions, IMU {imu}, estimator {}, site latitude {}°, g = {} m/s²",
         r.positions.len(),
         r.estimator,
-        fmt_num(r.site_latitude_deg, 6),
-        fmt_num(r.gravity_m_s2, 5)
+        fixed(r.site_latitude_deg, 6),
+        fixed(r.gravity_m_s2, 5)
     );
     match (r.after, cal) {
         (AfterKind::OutOfSample, Some(c)) => {
@@ -310,8 +308,8 @@ fn table(
         let _ = writeln!(
             s,
             "drift       the biases' change since the calibration session in the after σ: gyro {} °/h, accel {} mg per axis (1σ, from the noise model; {})",
-            fmt_num(d.gyro_bias_sigma_rad_s / strapcal::geo::units::RAD_S_PER_DEG_H, 4),
-            fmt_num(d.accel_bias_sigma_m_s2 / (1e-3 * strapcal::geo::units::STANDARD_GRAVITY_M_S2), 4),
+            fixed(d.gyro_bias_sigma_rad_s / strapcal::geo::units::RAD_S_PER_DEG_H, 4),
+            fixed(d.accel_bias_sigma_m_s2 / (1e-3 * strapcal::geo::units::STANDARD_GRAVITY_M_S2), 4),
             match d.basis {
                 strapcal::sensor::drift::BiasDriftBasis::DeclaredDates => "time between the sessions from the manifests' dates".to_string(),
                 strapcal::sensor::drift::BiasDriftBasis::SessionsOnly => "time between the sessions unknown: bias instability at its full spread, rate random walk over the sessions only".to_string(),
@@ -338,17 +336,17 @@ fn table(
             s,
             "{:<12} {:>9} {:>14} {:>11} {:>9} {:>14} {:>11} {:>9} {:>9} {:>9}",
             p.label,
-            fmt_num(p.heading_deg, 1),
-            fmt_num(p.latitude_deg, 6),
-            fmt_num(p.error_arcmin, 3),
-            p.sigma_arcmin.map_or("—".into(), |v| fmt_num(v, 3)),
-            p.latitude_after_deg.map_or("—".into(), |v| fmt_num(v, 6)),
-            p.error_after_arcmin.map_or("—".into(), |v| fmt_num(v, 3)),
-            p.sigma_after_arcmin.map_or("—".into(), |v| fmt_num(v, 3)),
+            fixed(p.heading_deg, 1),
+            fixed(p.latitude_deg, 6),
+            fixed(p.error_arcmin, 3),
+            p.sigma_arcmin.map_or("—".into(), |v| fixed(v, 3)),
+            p.latitude_after_deg.map_or("—".into(), |v| fixed(v, 6)),
+            p.error_after_arcmin.map_or("—".into(), |v| fixed(v, 3)),
+            p.sigma_after_arcmin.map_or("—".into(), |v| fixed(v, 3)),
             p.sigma_after_noise_arcmin
-                .map_or("—".into(), |v| fmt_num(v, 3)),
+                .map_or("—".into(), |v| fixed(v, 3)),
             p.sigma_after_calibration_arcmin
-                .map_or("—".into(), |v| fmt_num(v, 3)),
+                .map_or("—".into(), |v| fixed(v, 3)),
         );
     }
     let _ = writeln!(s);
@@ -359,20 +357,20 @@ fn table(
     let _ = writeln!(
         s,
         "RMS error   before {}′{}; noise-limited σ (RMS of the points) {}",
-        fmt_num(r.rms_before_arcmin, 3),
+        fixed(r.rms_before_arcmin, 3),
         r.rms_after_arcmin
-            .map_or(String::new(), |v| format!(", after {}′", fmt_num(v, 3))),
+            .map_or(String::new(), |v| format!(", after {}′", fixed(v, 3))),
         r.noise_sigma_rms_arcmin
             .map_or("— (no standard errors)".into(), |v| format!(
                 "{}′",
-                fmt_num(v, 3)
+                fixed(v, 3)
             ))
     );
     if let Some(c) = r.calibration_sigma_rms_arcmin {
         let _ = writeln!(
             s,
             "calibration σ after (RMS of the points) {}′",
-            fmt_num(c, 3)
+            fixed(c, 3)
         );
     }
     if let Some(p) = plot {

@@ -14,6 +14,21 @@
 //!   the sensor errors grows as `1/cos φ` (paper eq. 4.3; 57× at 89°, ∞ at
 //!   90°): `plan` and `qualify` refuse a site where the prediction would be
 //!   meaningless.
+//!
+//! A third, narrower check belongs to one table only: the §4 requirements
+//! table ([`Latitude::off_pole`], strictly inside ±90°) divides by cos φ.
+//!
+//! **Defaults.** A command that can run without a latitude takes the one
+//! default of its use, defined here and nowhere else (every flag's
+//! `default_value_t` names one of these constants):
+//!
+//! * [`PAPER_TABLE_DEG`] (60°) for `budget`: the latitude of the paper's
+//!   §4 requirements table, so that the default output is that table;
+//! * [`KYIV_DEG`] (50°27′00″) for `procedure show`: the site of the
+//!   paper's Kyiv experiment, where the shipped procedures were measured;
+//! * [`PLANNING_DEG`] (45°) for `plan` and `qualify`: a mid-latitude, where
+//!   the horizontal and vertical Earth rates are equal, for predictions
+//!   made before the site is known.
 
 use crate::geo::units::parse_angle_deg;
 use std::fmt;
@@ -23,6 +38,16 @@ pub const SITE_MAX_DEG: f64 = 90.0;
 /// Largest |latitude| at which a latitude is estimated or qualified,
 /// degrees (see the module docs).
 pub const ESTIMABLE_MAX_DEG: f64 = 89.0;
+
+/// The default latitude of `budget`, degrees: the paper's §4 requirements
+/// table is computed at φ = 60° (method §4, `requirements-table.csv`).
+pub const PAPER_TABLE_DEG: f64 = 60.0;
+/// The default latitude of `procedure show`, degrees: Kyiv, 50°27′00″, the
+/// site of the paper's first experiment (method, experiments table).
+pub const KYIV_DEG: f64 = 50.45;
+/// The default latitude of `plan` and `qualify`, degrees: 45°, where
+/// `Ω cos φ = Ω sin φ`, for a prediction made before the site is known.
+pub const PLANNING_DEG: f64 = 45.0;
 
 /// A site latitude within ±90°. It keeps the value as given and its
 /// conversion (degrees given → radians by `to_radians`, or the reverse),
@@ -97,6 +122,19 @@ impl Latitude {
         }
     }
 
+    /// The rule of the §4 requirements table: strictly inside ±90°, where
+    /// cos φ > 0 (the table's eqs. 4.5 and 4.8 divide by it).
+    ///
+    /// # Errors
+    /// The reason, for a latitude at a pole.
+    pub fn off_pole(self) -> Result<Latitude, String> {
+        if self.rad().abs() < std::f64::consts::FRAC_PI_2 {
+            Ok(self)
+        } else {
+            Err("latitude must be strictly between -90 and 90 degrees".into())
+        }
+    }
+
     /// Radians.
     pub fn rad(self) -> f64 {
         self.rad
@@ -136,5 +174,11 @@ mod tests {
         assert!(Latitude::from_deg(89.01).unwrap().estimable().is_err());
         assert!(Latitude::from_rad(std::f64::consts::FRAC_PI_2).is_ok());
         assert!(Latitude::parse("-0:30:00").unwrap().deg() == -0.5);
+        assert!(Latitude::from_deg(89.999).unwrap().off_pole().is_ok());
+        assert!(Latitude::from_deg(-90.0).unwrap().off_pole().is_err());
+        assert!(Latitude::from_rad(std::f64::consts::FRAC_PI_2)
+            .unwrap()
+            .off_pole()
+            .is_err());
     }
 }

@@ -1,5 +1,6 @@
 //! Files in and out: opening inputs with gzip recognised by its magic
-//! bytes ([`open`]), the one number parser ([`number`]) and the one
+//! bytes ([`open`]), the one number parser ([`number`]), the one number formatter
+//! ([`number_format`]) and the one
 //! delimited-text reader ([`text`]) of every text input, fixed-size binary
 //! records ([`binary`]), ROS 1/ROS 2/MCAP recordings of `sensor_msgs/Imu`
 //! ([`ros`]), content
@@ -12,6 +13,7 @@ pub mod binary;
 pub mod fingerprint;
 pub mod json;
 pub mod number;
+pub mod number_format;
 pub mod open;
 pub mod ros;
 pub mod text;

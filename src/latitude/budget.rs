@@ -7,6 +7,7 @@
 
 use crate::error::{Error, Location, Result};
 use crate::geo::earth::EARTH_RATE_RAD_S;
+use crate::geo::latitude::{Latitude, PAPER_TABLE_DEG};
 use crate::geo::units::{RAD_S_PER_DEG_H, STANDARD_GRAVITY_M_S2};
 
 /// Allowed vertical-gyro drift for a latitude error `dlat_rad` at latitude
@@ -128,19 +129,16 @@ pub fn parse_paper_table(text: &str, origin: &std::path::Path) -> Result<Vec<(f6
 /// are used, and wherever a target equals one of the paper's (to 1e-9°)
 /// the printed values and relative differences are added.
 pub fn requirements(lat_rad: f64, targets_deg: &[f64]) -> Result<Vec<BudgetRow>> {
-    if !lat_rad.is_finite() || lat_rad.abs() >= std::f64::consts::FRAC_PI_2 {
-        return Err(Error::input(
-            Location::argument("latitude_deg"),
-            "latitude must be strictly between -90 and 90 degrees",
-        ));
-    }
+    Latitude::from_rad(lat_rad)
+        .and_then(Latitude::off_pole)
+        .map_err(|m| Error::input(Location::argument("latitude_deg"), m))?;
     let paper = paper_table()?;
     let targets: Vec<f64> = if targets_deg.is_empty() {
         paper.iter().map(|r| r.0).collect()
     } else {
         targets_deg.to_vec()
     };
-    let paper_lat = 60f64.to_radians();
+    let paper_lat = PAPER_TABLE_DEG.to_radians();
     let mut rows = Vec::new();
     for t in targets {
         if !t.is_finite() || t <= 0.0 {

@@ -4,10 +4,11 @@
 //! axes (µg) get separate panels side by side. SVG or PNG by extension,
 //! text in the embedded DejaVu Sans font ([`crate::plot`]).
 
-use crate::allan::identify::{fmt_g, TermKind};
+use crate::allan::identify::TermKind;
 use crate::allan::report::{AllanDoc, AxisDoc};
 use crate::allan::Sensor;
 use crate::error::Result;
+use crate::io::number_format::compact;
 use crate::plot::{format_of, log_ticks, tick_label, Figure, FONT};
 use plotters::coord::combinators::BindKeyPoints;
 use plotters::coord::Shift;
@@ -144,15 +145,15 @@ where
                 format!(
                     "{} flat at {} {unit} = 0.664 B, B = {} {unit}",
                     x.name,
-                    fmt_g(line_c * uf),
-                    fmt_g(value * uf)
+                    compact(line_c * uf),
+                    compact(value * uf)
                 )
             } else {
                 format!(
                     "{} {}: {} {unit}",
                     x.name,
                     k.short(x.sensor),
-                    fmt_g(value * uf)
+                    compact(value * uf)
                 )
             };
             let s = k.slope();

@@ -5,6 +5,7 @@
 //! and the standardized residuals per step as a horizontal bar chart with
 //! reference lines at 1 and 3.
 
+use crate::io::number_format::fixed;
 use std::fmt::Write;
 
 /// Escape text for SVG/XML content and attributes.
@@ -165,8 +166,8 @@ pub fn residuals_svg(rows: &[(String, f64, f64)]) -> String {
             sx(*rms) - label_w,
             row_h - 4.0,
             xml_escape(label),
-            fmt(*rms),
-            fmt(*max),
+            fixed(*rms, 2),
+            fixed(*max, 2),
             sx(*max),
             y + 1.0,
             sx(*max),
@@ -203,14 +204,6 @@ pub fn residuals_svg(rows: &[(String, f64, f64)]) -> String {
     );
     s.push_str("</svg>\n");
     s
-}
-
-fn fmt(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v:.2}")
-    } else {
-        "—".into()
-    }
 }
 
 #[cfg(test)]

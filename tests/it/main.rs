@@ -64,6 +64,7 @@ mod latitude_paper;
 mod layers;
 mod misfit;
 mod nist_strd;
+mod number_format;
 mod perf_allan_bounded;
 mod perf_ingest_parallel;
 mod plan_free;

@@ -366,12 +366,9 @@ fn check(directions: &[Vector3<f64>], opts: &FreePlanOptions) -> Result<()> {
             ),
         ));
     }
-    if !opts.latitude_rad.is_finite() {
-        return Err(Error::input(
-            Location::argument("latitude_deg"),
-            "latitude not finite",
-        ));
-    }
+    crate::geo::latitude::Latitude::from_rad(opts.latitude_rad)
+        .and_then(crate::geo::latitude::Latitude::estimable)
+        .map_err(|m| Error::input(Location::argument("latitude_deg"), m))?;
     for (k, u) in directions.iter().enumerate() {
         let off = (u.norm() - 1.0).abs();
         if off.is_nan() || off >= 1e-9 {

@@ -6,8 +6,8 @@
 //! and the misfit check; `--json` prints [`FreeCalibrateDoc`] (units in the field names:
 //! SI, angles between directions in degrees; see `docs/calibration.md`).
 
-use super::{fmt_sig, fmt_sigma, misfit_table, Args};
-use crate::cli::output::{fmt_num, LazyBar};
+use super::{misfit_table, Args};
+use crate::cli::output::LazyBar;
 use strapcal::calibrate::file::CalibrationFile;
 use strapcal::calibrate::free::earth_vertical_rad_s;
 use strapcal::calibrate::free::fixture::{
@@ -20,6 +20,7 @@ use strapcal::error::{Error, Location, Result};
 use strapcal::geo::units::DisplayUnits;
 use strapcal::io::atomic::write_atomic;
 use strapcal::io::json::to_json;
+use strapcal::io::number_format::{self, fixed};
 use strapcal::latitude::estimate::Grade;
 use strapcal::report::documents::rms;
 use strapcal::report::documents::{FixtureChoice, FreeCalibrateDoc};
@@ -185,7 +186,7 @@ fn text(
         cal.labels.len(),
         n_motions,
         n_turns,
-        fmt_num(acc.gravity_m_s2, 6),
+        fixed(acc.gravity_m_s2, 6),
         ds.fingerprint
     );
     let _ = writeln!(
@@ -194,11 +195,11 @@ fn text(
         acc.residuals_m_s2.len(),
         acc.fitted.iter().filter(|&&f| f).count(),
         acc.weighting.name(),
-        fmt_num(acc.chi2, 2),
+        fixed(acc.chi2, 2),
         acc.dof,
-        fmt_num(acc.noise_floor_m_s2 * 1e3, 4),
+        fixed(acc.noise_floor_m_s2 * 1e3, 4),
         acc.rank,
-        acc.condition.map_or("—".into(), |c| fmt_num(c, 1)),
+        acc.condition.map_or("—".into(), |c| fixed(c, 1)),
         if acc.sigma_from_sems_only {
             "; dof 0: σ from the SEMs alone"
         } else {
@@ -208,8 +209,8 @@ fn text(
     let _ = writeln!(
         s,
         "              |f_calibrated| − g: RMS {} mm/s², largest {} mm/s²",
-        fmt_num(acc.rms_m_s2 * 1e3, 4),
-        fmt_num(
+        fixed(acc.rms_m_s2 * 1e3, 4),
+        fixed(
             acc.residuals_m_s2
                 .iter()
                 .fold(0.0f64, |m, v| m.max(v.abs()))
@@ -225,18 +226,18 @@ fn text(
                 cal.gyro_data
                     .as_ref()
                     .map_or(0, |d| 2 * d.motions.len() + 3 * d.turns.len()),
-                fmt_num(gf.chi2, 2),
+                fixed(gf.chi2, 2),
                 gf.dof,
-                fmt_num(gf.motion_floor_rad.to_degrees() * 3600.0, 1),
+                fixed(gf.motion_floor_rad.to_degrees() * 3600.0, 1),
                 gf.rank,
-                gf.condition.map_or("—".into(), |c| fmt_num(c, 1))
+                gf.condition.map_or("—".into(), |c| fixed(c, 1))
             );
             if let Some(r) = rms(&gf.motion_errors_rad) {
                 let _ = writeln!(
                     s,
                     "              gravity direction after each motion (calibrated gyro vs accelerometer): RMS {}°, largest {}°",
-                    fmt_num(r.to_degrees(), 4),
-                    fmt_num(
+                    fixed(r.to_degrees(), 4),
+                    fixed(
                         gf.motion_errors_rad.iter().fold(0.0f64, |m, v| m.max(*v)).to_degrees(),
                         4
                     )
@@ -246,7 +247,7 @@ fn text(
                 let _ = writeln!(
                     s,
                     "              turn '{l}': calibrated angle about its axis {}°",
-                    fmt_num(a.to_degrees(), 3)
+                    fixed(a.to_degrees(), 3)
                 );
             }
         }
@@ -271,14 +272,14 @@ fn text(
             h.train_motion_rms_rad
                 .map_or(String::new(), |_| " and the motions from them".into()),
             h.test_positions.len(),
-            fmt_num(h.test_norm_rms_m_s2 * 1e3, 4),
-            fmt_num(h.train_norm_rms_m_s2 * 1e3, 4),
+            fixed(h.test_norm_rms_m_s2 * 1e3, 4),
+            fixed(h.train_norm_rms_m_s2 * 1e3, 4),
             match (h.test_motion_rms_rad, h.train_motion_rms_rad) {
                 (Some(t), Some(r)) => format!(
                     "; {} held-out motions: gravity direction RMS {}° (in-sample {}°)",
                     h.test_motions.len(),
-                    fmt_num(t.to_degrees(), 4),
-                    fmt_num(r.to_degrees(), 4)
+                    fixed(t.to_degrees(), 4),
+                    fixed(r.to_degrees(), 4)
                 ),
                 _ => String::new(),
             }
@@ -297,8 +298,8 @@ fn text(
                 s,
                 "{:<26} {:>16} {:>14}  {}",
                 p.name,
-                fmt_sig(p.value * f),
-                p.sigma.map_or("—".into(), |v| fmt_sigma(v * f)),
+                number_format::signed(p.value * f),
+                p.sigma.map_or("—".into(), |v| number_format::sigma(v * f)),
                 unit
             );
         } else if !p.determined {
