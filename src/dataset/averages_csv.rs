@@ -156,6 +156,27 @@ pub fn read_averages(
             "empty file: expected a header line naming the columns",
         ));
     };
+    let cols = header_columns(&headers, header_line, origin, gyro_unit, accel_unit)?;
+    require_columns(&cols, header_line, origin)?;
+    let mut rows = Vec::new();
+    for (line, rec) in records {
+        rows.push(read_row(&cols, line, &rec, origin)?);
+    }
+    if rows.is_empty() {
+        return Err(Error::input(Location::file(origin), "no data rows"));
+    }
+    Ok(rows)
+}
+
+/// The header's columns with their roles; an unknown or duplicated column
+/// is an error at its header cell.
+fn header_columns(
+    headers: &[String],
+    header_line: u64,
+    origin: &Path,
+    gyro_unit: Option<RateUnit>,
+    accel_unit: Option<AccelUnit>,
+) -> Result<Vec<(String, Col)>> {
     let mut cols = Vec::new();
     for (i, h) in headers.iter().enumerate() {
         let loc = Location::file(origin)
@@ -186,6 +207,11 @@ pub fn read_averages(
         }
         cols.push((h.clone(), c));
     }
+    Ok(cols)
+}
+
+/// The label and the six means must have a column.
+fn require_columns(cols: &[(String, Col)], header_line: u64, origin: &Path) -> Result<()> {
     type Pred = fn(&Col) -> bool;
     let need: [(&str, Pred); 7] = [
         ("label", |c| matches!(c, Col::Label)),
@@ -204,159 +230,187 @@ pub fn read_averages(
             ));
         }
     }
-    let mut rows = Vec::new();
-    for (line, rec) in records {
-        if rec.len() != cols.len() {
-            let column = rec.len().min(cols.len()) + 1;
-            let mut loc = Location::file(origin).at(line, column as u64);
-            if let Some((name, _)) = cols.get(column - 1) {
-                loc = loc.with_field(name.as_str());
-            }
-            return Err(Error::input(
-                loc,
-                format!(
-                    "row has {} field(s): expected {} as in the header",
-                    rec.len(),
-                    cols.len()
-                ),
-            ));
+    Ok(())
+}
+
+/// One data row (`rec`, at `line`) read against the header's columns.
+fn read_row(
+    cols: &[(String, Col)],
+    line: u64,
+    rec: &[String],
+    origin: &Path,
+) -> Result<AveragesRow> {
+    if rec.len() != cols.len() {
+        let column = rec.len().min(cols.len()) + 1;
+        let mut loc = Location::file(origin).at(line, column as u64);
+        if let Some((name, _)) = cols.get(column - 1) {
+            loc = loc.with_field(name.as_str());
         }
-        let mut label = String::new();
-        let mut w = Vector3::zeros();
-        let mut f = Vector3::zeros();
-        let mut ws: Option<Vector3<f64>> = None;
-        let mut fs: Option<Vector3<f64>> = None;
-        let mut half = [0.0; 6];
-        let mut reference: Option<f64> = None;
-        let mut heading = None;
-        let mut published = Published::default();
-        for (i, ((name, col), cell)) in cols.iter().zip(rec.iter()).enumerate() {
-            let cell = cell.as_str();
-            let loc = Location::file(origin)
-                .at(line, i as u64 + 1)
-                .with_field(name.as_str());
-            let num = |cell: &str| parse_cell(cell, &loc);
-            // A value and its rounding, converted to SI: both must stay
-            // finite (1e308 g is not a specific force).
-            let si = |cell: &str, k: f64| -> Result<(f64, f64)> {
-                let (v, h) = (num(cell)? * k, half_unit(cell) * k);
-                if v.is_finite() && h.is_finite() {
-                    Ok((v, h))
+        return Err(Error::input(
+            loc,
+            format!(
+                "row has {} field(s): expected {} as in the header",
+                rec.len(),
+                cols.len()
+            ),
+        ));
+    }
+    let mut values = RowValues::default();
+    for (i, ((name, col), cell)) in cols.iter().zip(rec.iter()).enumerate() {
+        let loc = Location::file(origin)
+            .at(line, i as u64 + 1)
+            .with_field(name.as_str());
+        values.read_cell(*col, cell.as_str(), loc)?;
+    }
+    values.into_row(line, origin)
+}
+
+/// The values of one row, filled in as its cells are read (SI; the means
+/// zero until their cells are read).
+#[derive(Default)]
+struct RowValues {
+    label: String,
+    w: Vector3<f64>,
+    f: Vector3<f64>,
+    ws: Option<Vector3<f64>>,
+    fs: Option<Vector3<f64>>,
+    half: [f64; 6],
+    reference: Option<f64>,
+    heading: Option<f64>,
+    published: Published,
+}
+
+impl RowValues {
+    /// Read the cell of column `col` at `loc`.
+    fn read_cell(&mut self, col: Col, cell: &str, loc: Location) -> Result<()> {
+        match col {
+            Col::Label => self.label = cell.to_string(),
+            Col::RefLat => {
+                if cell.is_empty() {
+                    return Ok(());
+                }
+                let v = latitude_cell(cell, &loc)?;
+                if let Some(prev) = self.reference {
+                    if (prev - v).abs() > 0.5 / 3600.0 {
+                        return Err(Error::input(loc, format!("reference latitude {v}° disagrees with the other reference column ({prev}°)")));
+                    }
                 } else {
-                    Err(Error::input(
-                        loc.clone(),
-                        format!("'{cell}' is out of range once converted to SI: expected a physical value"),
-                    ))
+                    self.reference = Some(v);
                 }
-            };
-            // A mean rate or specific force within its physical bound.
-            let bounded = |cell: &str, k: f64, gyro: bool| -> Result<(f64, f64)> {
-                let (v, h) = si(cell, k)?;
-                crate::sensor::limits::check(gyro, v).map_err(|m| Error::input(loc.clone(), m))?;
-                Ok((v, h))
-            };
-            let angle =
-                |cell: &str| parse_angle_deg(cell).map_err(|m| Error::input(loc.clone(), m));
-            let latitude = |cell: &str| -> Result<f64> {
-                let v = angle(cell)?;
-                crate::geo::latitude::Latitude::from_deg(v).map_err(|m| {
-                    Error::input(loc.clone(), format!("'{cell}' is not a latitude: {m}"))
-                })?;
-                Ok(v)
-            };
-            match *col {
-                Col::Label => label = cell.to_string(),
-                Col::RefLat => {
-                    if cell.is_empty() {
-                        continue;
-                    }
-                    let v = latitude(cell)?;
-                    if let Some(prev) = reference {
-                        if (prev - v).abs() > 0.5 / 3600.0 {
-                            return Err(Error::input(loc, format!("reference latitude {v}° disagrees with the other reference column ({prev}°)")));
-                        }
-                    } else {
-                        reference = Some(v);
-                    }
-                }
-                Col::Heading => {
-                    if !cell.is_empty() {
-                        let h = num(cell)?;
-                        if h.abs() > 3600.0 {
-                            return Err(Error::input(
-                                loc,
-                                format!(
-                                    "'{cell}' is not a table heading: expected −3600° to 3600°"
-                                ),
-                            ));
-                        }
-                        heading = Some(h.to_radians());
-                    }
-                }
-                Col::Omega(a, k) => (w[a], half[a]) = bounded(cell, k, true)?,
-                Col::F(a, k) => (f[a], half[3 + a]) = bounded(cell, k, false)?,
-                Col::OmegaSem(a, k) => {
-                    if !cell.is_empty() {
-                        ws.get_or_insert_with(Vector3::zeros)[a] = bounded(cell, k, true)?.0;
-                    }
-                }
-                Col::FSem(a, k) => {
-                    if !cell.is_empty() {
-                        fs.get_or_insert_with(Vector3::zeros)[a] = bounded(cell, k, false)?.0;
-                    }
-                }
-                Col::PubNormOmega(k) => {
-                    if !cell.is_empty() {
-                        published.norm_omega_rad_s = Some(bounded(cell, k, true)?);
-                    }
-                }
-                Col::PubNormF(k) => {
-                    if !cell.is_empty() {
-                        published.norm_f_m_s2 = Some(bounded(cell, k, false)?);
-                    }
-                }
-                Col::PubLat => {
-                    if !cell.is_empty() && published.latitude_rad.is_none() {
-                        let v = latitude(cell)?;
-                        // D:M:S cells are rounded to their last field.
-                        let h = if cell.contains(['°', ':', '\'', '"', 'd']) {
-                            let secs = cell.contains('"') || cell.matches(':').count() == 2;
-                            if secs {
-                                0.5 / 3600.0
-                            } else {
-                                0.5 / 60.0
-                            }
-                        } else {
-                            half_unit(cell)
-                        };
-                        published.latitude_rad = Some((v.to_radians(), h.to_radians()));
-                    }
-                }
-                Col::Ignored => {}
             }
+            Col::Heading => {
+                if !cell.is_empty() {
+                    let h = parse_cell(cell, &loc)?;
+                    if h.abs() > 3600.0 {
+                        return Err(Error::input(
+                            loc,
+                            format!("'{cell}' is not a table heading: expected −3600° to 3600°"),
+                        ));
+                    }
+                    self.heading = Some(h.to_radians());
+                }
+            }
+            Col::Omega(a, k) => (self.w[a], self.half[a]) = bounded(cell, k, true, &loc)?,
+            Col::F(a, k) => (self.f[a], self.half[3 + a]) = bounded(cell, k, false, &loc)?,
+            Col::OmegaSem(a, k) => {
+                if !cell.is_empty() {
+                    self.ws.get_or_insert_with(Vector3::zeros)[a] = bounded(cell, k, true, &loc)?.0;
+                }
+            }
+            Col::FSem(a, k) => {
+                if !cell.is_empty() {
+                    self.fs.get_or_insert_with(Vector3::zeros)[a] =
+                        bounded(cell, k, false, &loc)?.0;
+                }
+            }
+            Col::PubNormOmega(k) => {
+                if !cell.is_empty() {
+                    self.published.norm_omega_rad_s = Some(bounded(cell, k, true, &loc)?);
+                }
+            }
+            Col::PubNormF(k) => {
+                if !cell.is_empty() {
+                    self.published.norm_f_m_s2 = Some(bounded(cell, k, false, &loc)?);
+                }
+            }
+            Col::PubLat => {
+                if !cell.is_empty() && self.published.latitude_rad.is_none() {
+                    let v = latitude_cell(cell, &loc)?;
+                    let h = latitude_half_unit_deg(cell);
+                    self.published.latitude_rad = Some((v.to_radians(), h.to_radians()));
+                }
+            }
+            Col::Ignored => {}
         }
-        if label.is_empty() {
+        Ok(())
+    }
+
+    /// The row, once every cell is read; an empty label is an error.
+    fn into_row(self, line: u64, origin: &Path) -> Result<AveragesRow> {
+        if self.label.is_empty() {
             return Err(Error::input(
                 Location::file(origin).line(line).with_field("label"),
                 "empty label",
             ));
         }
-        let mut step = StepAverage::from_means(label, w, f);
-        step.omega_sem_rad_s = ws;
-        step.f_sem_m_s2 = fs;
-        rows.push(AveragesRow {
+        let mut step = StepAverage::from_means(self.label, self.w, self.f);
+        step.omega_sem_rad_s = self.ws;
+        step.f_sem_m_s2 = self.fs;
+        Ok(AveragesRow {
             step,
-            reference_latitude_rad: reference.map(f64::to_radians),
-            table_heading_rad: heading,
-            rounding_half_units: half,
-            published,
+            reference_latitude_rad: self.reference.map(f64::to_radians),
+            table_heading_rad: self.heading,
+            rounding_half_units: self.half,
+            published: self.published,
             line,
-        });
+        })
     }
-    if rows.is_empty() {
-        return Err(Error::input(Location::file(origin), "no data rows"));
+}
+
+/// A value and its rounding, converted to SI by `k`: both must stay
+/// finite (1e308 g is not a specific force).
+fn si(cell: &str, k: f64, loc: &Location) -> Result<(f64, f64)> {
+    let (v, h) = (parse_cell(cell, loc)? * k, half_unit(cell) * k);
+    if v.is_finite() && h.is_finite() {
+        Ok((v, h))
+    } else {
+        Err(Error::input(
+            loc.clone(),
+            format!("'{cell}' is out of range once converted to SI: expected a physical value"),
+        ))
     }
-    Ok(rows)
+}
+
+/// A mean rate (`gyro`) or specific force within its physical bound, and
+/// its rounding, SI.
+fn bounded(cell: &str, k: f64, gyro: bool, loc: &Location) -> Result<(f64, f64)> {
+    let (v, h) = si(cell, k, loc)?;
+    crate::sensor::limits::check(gyro, v).map_err(|m| Error::input(loc.clone(), m))?;
+    Ok((v, h))
+}
+
+/// A latitude cell (degrees or D:M:S) under the site rule, degrees.
+fn latitude_cell(cell: &str, loc: &Location) -> Result<f64> {
+    let v = parse_angle_deg(cell).map_err(|m| Error::input(loc.clone(), m))?;
+    crate::geo::latitude::Latitude::from_deg(v)
+        .map_err(|m| Error::input(loc.clone(), format!("'{cell}' is not a latitude: {m}")))?;
+    Ok(v)
+}
+
+/// Half a unit of a published latitude's last printed field, degrees:
+/// D:M:S cells are rounded to their last field (seconds or minutes),
+/// decimal ones to their last decimal.
+fn latitude_half_unit_deg(cell: &str) -> f64 {
+    if cell.contains(['°', ':', '\'', '"', 'd']) {
+        let secs = cell.contains('"') || cell.matches(':').count() == 2;
+        if secs {
+            0.5 / 3600.0
+        } else {
+            0.5 / 60.0
+        }
+    } else {
+        half_unit(cell)
+    }
 }
 
 /// A numeric cell by the readers' one number rule ([`crate::io::number`]).

@@ -638,12 +638,77 @@ fn undetermined_design_error(
 /// `which`: the positions and motions fitted ([`Split`]).
 /// `gyro_mask`: which of the nine gyro scale and misalignment terms are
 /// fitted (the others held at 0).
+///
+/// The steps, in order: the accelerometer from the fitted positions
+/// ([`fit_accel_stage`]), the calibrated gravity directions at every
+/// position ([`gravity_directions`]), the gyro when every position has one
+/// ([`fit_gyro_stage`]), and the sensor-model form of the whole
+/// ([`sensor_form`]).
 fn fit_all(
     input: &FreeInput,
     opts: &FreeOptions,
     which: Split,
     gyro_mask: [bool; gyro::N_PARAMS],
 ) -> Result<FreeCalibration> {
+    let AccelStage {
+        all_acc,
+        train_idx,
+        accel,
+        mut warnings,
+    } = fit_accel_stage(input, opts, which)?;
+    let (dirs, dir_sigma) = gravity_directions(input, &accel, &all_acc);
+    let gyro_present =
+        input.positions.iter().all(|p| p.omega.is_some()) && !input.positions.is_empty();
+    let gyro = if gyro_present {
+        let ctx = GyroContext {
+            input,
+            opts,
+            which,
+            gyro_mask,
+            accel: &accel,
+            all_acc: &all_acc,
+            train_idx: &train_idx,
+            dirs: &dirs,
+            dir_sigma: &dir_sigma,
+        };
+        fit_gyro_stage(&ctx, &mut warnings)?
+    } else {
+        GyroStage::default()
+    };
+    let (errors, estimates, covariance) = sensor_form(
+        &accel,
+        gyro.bias.as_ref(),
+        gyro.fit.as_ref(),
+        gyro.cross.as_ref(),
+    )?;
+    Ok(FreeCalibration {
+        labels: input.positions.iter().map(|p| p.label.clone()).collect(),
+        accel,
+        gyro_bias: gyro.bias,
+        gyro: gyro.fit,
+        gyro_data: gyro.data,
+        motion_labels: gyro.motion_labels,
+        turn_angles_rad: gyro.turn_angles_rad,
+        errors,
+        estimates,
+        covariance,
+        warnings,
+        holdout: None,
+    })
+}
+
+/// The accelerometer half of [`fit_all`]: every position's accelerometer
+/// mean, the indices of the fitted ones, their fit and its warnings.
+struct AccelStage {
+    all_acc: Vec<FreePosition>,
+    train_idx: Vec<usize>,
+    accel: FreeAccelCalibration,
+    warnings: Vec<String>,
+}
+
+/// Fit the accelerometer on the positions `which` picks (misalignment
+/// held at 0, with a warning, below [`super::MIN_POSITIONS`]).
+fn fit_accel_stage(input: &FreeInput, opts: &FreeOptions, which: Split) -> Result<AccelStage> {
     let g = input.gravity_m_s2;
     let all_acc: Vec<FreePosition> = input.positions.iter().map(|p| p.accel).collect();
     let train_idx: Vec<usize> = which.pick(&(0..input.positions.len()).collect::<Vec<_>>());
@@ -660,8 +725,23 @@ fn fit_all(
             super::MIN_POSITIONS
         ));
     }
-    // Calibrated gravity directions at every position (the held-out ones
-    // included: their directions are data for the held-out motions).
+    Ok(AccelStage {
+        all_acc,
+        train_idx,
+        accel,
+        warnings,
+    })
+}
+
+/// Calibrated gravity directions at every position (the held-out ones
+/// included: their directions are data for the held-out motions), and
+/// each direction's σ, rad (the mean's SEM with the fit's noise floor,
+/// over |f|).
+fn gravity_directions(
+    input: &FreeInput,
+    accel: &FreeAccelCalibration,
+    all_acc: &[FreePosition],
+) -> (Vec<Vector3<f64>>, Vec<f64>) {
     let dirs: Vec<Vector3<f64>> = all_acc
         .iter()
         .map(|q| accel.params.calibrate(&q.f_m_s2).normalize())
@@ -677,286 +757,366 @@ fn fit_all(
             s / f
         })
         .collect();
-    let gyro_present =
-        input.positions.iter().all(|p| p.omega.is_some()) && !input.positions.is_empty();
-    let (mut gyro_bias, mut gyro_fit, mut gyro_data) = (None, None, None);
-    let mut motion_labels = Vec::new();
-    let mut turn_angles_rad = Vec::new();
-    let mut cross: Option<CrossBlocks> = None;
-    if gyro_present {
-        let means: Vec<Vector3<f64>> = train_idx
+    (dirs, dir_sigma)
+}
+
+/// What the gyro half of [`fit_all`] reads: the input, the options, the
+/// accelerometer fit and the gravity directions it gave.
+struct GyroContext<'a> {
+    input: &'a FreeInput,
+    opts: &'a FreeOptions,
+    which: Split,
+    gyro_mask: [bool; gyro::N_PARAMS],
+    accel: &'a FreeAccelCalibration,
+    all_acc: &'a [FreePosition],
+    train_idx: &'a [usize],
+    dirs: &'a [Vector3<f64>],
+    dir_sigma: &'a [f64],
+}
+
+/// The gyro half of [`fit_all`]'s result (all empty without a gyro).
+#[derive(Default)]
+struct GyroStage {
+    bias: Option<GyroBias>,
+    fit: Option<gyro::FreeGyroCalibration>,
+    data: Option<GyroData>,
+    motion_labels: Vec<(String, String)>,
+    turn_angles_rad: Vec<(String, f64)>,
+    cross: Option<CrossBlocks>,
+}
+
+/// The gyro: its static bias (with the g-sensitivity when asked), the
+/// motions through the gate, the scale and misalignment from the motions
+/// and turns (re-gated with the calibrated gyro), and the two-stage
+/// sensitivities to the accelerometer fit. Warnings go to `warnings`.
+fn fit_gyro_stage(ctx: &GyroContext<'_>, warnings: &mut Vec<String>) -> Result<GyroStage> {
+    let input = ctx.input;
+    let (bias, b, gmat) = static_gyro_bias(ctx)?;
+    let arw = angle_random_walk(input);
+    // The motions to use: this subset's, through the gate — first with
+    // the raw gyro (identity scale), then with the gyro calibrated by
+    // that first fit (below), so that a nominal scale far off does not
+    // reject real motions.
+    let candidates: Vec<(usize, gyro::Motion)> = input
+        .motions
+        .iter()
+        .enumerate()
+        .filter(|(mi, _)| ctx.which.contains(*mi))
+        .map(|(mi, m)| motion_of(m, &b, &gmat, &ctx.accel.params).map(|mo| (mi, mo)))
+        .collect::<Result<Vec<_>>>()?;
+    let gate = |a: &Matrix3<f64>| gate_motions(&candidates, a, ctx.dirs);
+    let (mut kept, mut skipped) = gate(&Matrix3::identity());
+    // With too few motions through the raw gate, a first fit on the
+    // motions that miss by less than LOOSE_GATE_DEG gives the gyro
+    // scale the strict gate is then judged with.
+    let needed = ctx.gyro_mask.iter().filter(|&&f| f).count();
+    if 2 * kept.len() + 3 * input.turns.len() < needed + 1 && !candidates.is_empty() {
+        let loose: Vec<usize> = candidates
             .iter()
-            .map(|&i| input.positions[i].omega.map(|o| o.0).unwrap_or_default())
-            .collect();
-        let sems: Vec<Vector3<f64>> = train_idx
-            .iter()
-            .map(|&i| input.positions[i].omega.map(|o| o.1).unwrap_or_default())
-            .collect();
-        // The vertical Earth rate is along f_k: with the g-sensitivity it
-        // would alias into G's diagonal, so it is removed whenever the
-        // latitude is known.
-        let vertical = opts.earth_vertical_rad_s.or(if opts.g_sensitivity {
-            opts.latitude_rad.map(|l| EARTH_RATE_RAD_S * l.sin())
-        } else {
-            None
-        });
-        let earth: Option<Vec<Vector3<f64>>> =
-            vertical.map(|w| train_idx.iter().map(|&i| dirs[i] * w).collect());
-        let (b, sb, gsens, bcov) = if opts.g_sensitivity {
-            let fk: Vec<Vector3<f64>> = train_idx
-                .iter()
-                .map(|&i| accel.params.calibrate(&all_acc[i].f_m_s2))
-                .collect();
-            let (b, g, covs) =
-                gyro::static_bias_g_sensitivity(&means, &sems, &fk, earth.as_deref())?;
-            // [b, G row-major]: per axis i, b_i ↔ 0 + i, G_i· ↔ 3 + 3i + j.
-            let mut c = DMatrix::zeros(12, 12);
-            for (i, ci) in covs.iter().enumerate() {
-                let idx = [i, 3 + 3 * i, 4 + 3 * i, 5 + 3 * i];
-                for (p, &a) in idx.iter().enumerate() {
-                    for (q, &bq) in idx.iter().enumerate() {
-                        c[(a, bq)] = ci[(p, q)];
-                    }
-                }
-            }
-            let sb = Vector3::new(c[(0, 0)].sqrt(), c[(1, 1)].sqrt(), c[(2, 2)].sqrt());
-            (b, sb, Some(g), c)
-        } else {
-            let (b, sb) = gyro::static_bias(&means, &sems, earth.as_deref())?;
-            let c = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
-                3,
-                sb.iter().map(|v| v * v),
-            ));
-            (b, sb, None, c)
-        };
-        let gmat = gsens.unwrap_or_else(Matrix3::zeros);
-        gyro_bias = Some(GyroBias {
-            bias_rad_s: b,
-            sigma_rad_s: sb,
-            g_sensitivity: gsens,
-            covariance: bcov,
-        });
-        // Angle random walk: median over positions and axes of SEM·√T.
-        let mut arw: Vec<f64> = input
-            .positions
-            .iter()
-            .filter_map(|p| p.omega.map(|o| (o.1, p.duration_s)))
-            .flat_map(|(s, t)| {
-                s.iter()
-                    .map(move |v| v * t.max(0.0).sqrt())
-                    .collect::<Vec<_>>()
+            .filter(|(_, mo)| {
+                direction_miss(&Matrix3::identity(), mo, ctx.dirs) <= LOOSE_GATE_DEG.to_radians()
             })
-            .filter(|v| v.is_finite())
+            .map(|(mi, _)| *mi)
             .collect();
-        arw.sort_by(f64::total_cmp);
-        let arw = arw.get(arw.len() / 2).copied().unwrap_or(0.0);
-        // The motions to use: this subset's, through the gate — first with
-        // the raw gyro (identity scale), then with the gyro calibrated by
-        // that first fit (below), so that a nominal scale far off does not
-        // reject real motions.
-        let candidates: Vec<(usize, gyro::Motion)> = input
-            .motions
-            .iter()
-            .enumerate()
-            .filter(|(mi, _)| which.contains(*mi))
-            .map(|(mi, m)| motion_of(m, &b, &gmat, &accel.params).map(|mo| (mi, mo)))
-            .collect::<Result<Vec<_>>>()?;
-        let gate = |a: &Matrix3<f64>| -> (Vec<usize>, Vec<(usize, f64)>) {
-            let mut kept = Vec::new();
-            let mut skipped = Vec::new();
-            for (mi, mo) in &candidates {
-                // A stretch whose gyro rotation misses the next hold's
-                // direction by more than MOTION_GATE_DEG was not recorded
-                // as a motion (a log of concatenated sections, a gap).
-                let miss = direction_miss(a, mo, &dirs);
-                if miss > MOTION_GATE_DEG.to_radians() {
-                    skipped.push((*mi, miss));
-                } else {
-                    kept.push(*mi);
-                }
-            }
-            (kept, skipped)
-        };
-        let (mut kept, mut skipped) = gate(&Matrix3::identity());
-        // With too few motions through the raw gate, a first fit on the
-        // motions that miss by less than LOOSE_GATE_DEG gives the gyro
-        // scale the strict gate is then judged with.
-        let needed = gyro_mask.iter().filter(|&&f| f).count();
-        if 2 * kept.len() + 3 * input.turns.len() < needed + 1 && !candidates.is_empty() {
-            let loose: Vec<usize> = candidates
-                .iter()
-                .filter(|(_, mo)| {
-                    direction_miss(&Matrix3::identity(), mo, &dirs) <= LOOSE_GATE_DEG.to_radians()
-                })
-                .map(|(mi, _)| *mi)
-                .collect();
-            if 2 * loose.len() + 3 * input.turns.len() > needed {
-                kept = loose;
-            }
+        if 2 * loose.len() + 3 * input.turns.len() > needed {
+            kept = loose;
         }
-        let earth_h = opts
+    }
+    let builder = GyroDataBuilder {
+        input,
+        all_acc: ctx.all_acc,
+        dir_sigma: ctx.dir_sigma,
+        arw_rad_sqrt_s: arw,
+        earth_horizontal_rad_s: ctx
+            .opts
             .latitude_rad
-            .map_or(EARTH_RATE_RAD_S, |l| EARTH_RATE_RAD_S * l.cos());
-        let turns_used = which == Split::All;
-        // The gyro fit's data for accelerometer parameters `ap` and bias
-        // `bb` (rebuilt for the two-stage sensitivities below).
-        let make_with = |kept: &[usize],
-                         ap: &super::FreeAccelParams,
-                         bb: &Vector3<f64>,
-                         gg: &Matrix3<f64>|
-         -> Result<GyroData> {
-            let d: Vec<Vector3<f64>> = all_acc
-                .iter()
-                .map(|q| ap.calibrate(&q.f_m_s2).normalize())
-                .collect();
-            let motions = kept
-                .iter()
-                .map(|&mi| motion_of(&input.motions[mi], bb, gg, ap))
-                .collect::<Result<Vec<_>>>()?;
-            let turns = if turns_used {
-                input
-                    .turns
-                    .iter()
-                    .map(|t| KnownTurn {
-                        label: t.label.clone(),
-                        integrated_rad: t.integrated_rad
-                            - bb * t.duration_s
-                            - gg * ap.calibrate(&t.f_mean_m_s2) * t.duration_s,
-                        declared_rad: turn_axis(ap, t) * t.angle_rad,
-                        sem_rad: t.sem_rad.map(|v| v.max(1e-9)),
-                    })
-                    .collect()
-            } else {
-                Vec::new()
-            };
-            Ok(GyroData {
-                directions: d,
-                direction_sigma_rad: dir_sigma.clone(),
-                motions,
-                arw_rad_sqrt_s: arw,
-                earth_horizontal_rad_s: earth_h,
-                turns,
-            })
+            .map_or(EARTH_RATE_RAD_S, |l| EARTH_RATE_RAD_S * l.cos()),
+        turns_used: ctx.which == Split::All,
+    };
+    let fit_mask = |data: &GyroData| fit_masked(data, ctx.gyro_mask, ctx.opts.max_iters);
+    let mut data = builder.build(&kept, &ctx.accel.params, &b, &gmat)?;
+    let mut first = fit_mask(&data);
+    // Re-gate with the calibrated gyro and refit while the set of
+    // motions changes (a few rounds at most).
+    for _ in 0..4 {
+        let Ok(Some(gf)) = &first else {
+            break;
         };
-        let mut data = make_with(&kept, &accel.params, &b, &gmat)?;
-        let fit_mask = |data: &GyroData| -> Result<Option<gyro::FreeGyroCalibration>> {
-            if gyro_mask.iter().all(|&f| !f) || (data.motions.is_empty() && data.turns.is_empty()) {
-                return Ok(None);
-            }
-            gyro::fit_within(data, gyro_mask, opts.max_iters).map(Some)
-        };
-        let mut first = fit_mask(&data);
-        // Re-gate with the calibrated gyro and refit while the set of
-        // motions changes (a few rounds at most).
-        for _ in 0..4 {
-            let Ok(Some(gf)) = &first else {
-                break;
-            };
-            let (k2, s2) = gate(&gf.a());
-            if k2 == kept {
-                skipped = s2;
-                break;
-            }
-            kept = k2;
+        let (k2, s2) = gate(&gf.a());
+        if k2 == kept {
             skipped = s2;
-            data = make_with(&kept, &accel.params, &b, &gmat)?;
-            first = fit_mask(&data);
+            break;
         }
-        if !skipped.is_empty() {
-            let listed: Vec<String> = skipped
-                .iter()
-                .map(|(mi, miss)| {
-                    let m = &input.motions[*mi];
-                    format!(
-                        "'{}' → '{}' ({:.1}°)",
-                        input.positions[m.from].label,
-                        input.positions[m.from + 1].label,
-                        miss.to_degrees()
-                    )
-                })
-                .collect();
+        kept = k2;
+        skipped = s2;
+        data = builder.build(&kept, &ctx.accel.params, &b, &gmat)?;
+        first = fit_mask(&data);
+    }
+    if !skipped.is_empty() {
+        warnings.push(skipped_motions_warning(input, &skipped, candidates.len()));
+    }
+    let make = |ap: &super::FreeAccelParams,
+                bb: &Vector3<f64>,
+                gg: &Matrix3<f64>|
+     -> Result<GyroData> { builder.build(&kept, ap, bb, gg) };
+    let first = first.map_err(|e| gate_error(e, &skipped, candidates.len()))?;
+    let (mut fit, mut cross, mut turn_angles_rad) = (None, None, Vec::new());
+    if first.is_none() {
+        if ctx.gyro_mask.iter().any(|&f| f) {
+            warnings.push(
+                "no motions between the static positions (the recording is not continuous) and no \
+                 known-angle turns: the gyro scale and misalignment are not observable and stay \
+                 uncorrected; only the gyro bias is estimated"
+                    .into(),
+            );
+        }
+    } else if let Some(mut gf) = first {
+        let n_fit = ctx.gyro_mask.iter().filter(|&&f| f).count();
+        if gf.rank < n_fit {
             warnings.push(format!(
-                "{} of {} stretches between consecutive holds are not used as motions: the gyro's \
-                 rotation over them (calibrated by a first fit where one was possible) misses the \
-                 next hold's gravity direction by more than {MOTION_GATE_DEG}° (a log of concatenated \
-                 sections or a gap in the recording; if most are rejected, a gyro scale or unit far \
-                 off): {}",
-                skipped.len(),
-                candidates.len(),
-                listed.join(", ")
+                "the gyro residuals determine only {} of the {n_fit} gyro scale and misalignment \
+                 terms: the motions (or turns) do not rotate about all three axes",
+                gf.rank
             ));
         }
-        let make = |ap: &super::FreeAccelParams,
-                    bb: &Vector3<f64>,
-                    gg: &Matrix3<f64>|
-         -> Result<GyroData> { make_with(&kept, ap, bb, gg) };
-        let first = first.map_err(|e| gate_error(e, &skipped, candidates.len()))?;
-        if first.is_none() {
-            if gyro_mask.iter().any(|&f| f) {
-                warnings.push(
-                    "no motions between the static positions (the recording is not continuous) and no \
-                     known-angle turns: the gyro scale and misalignment are not observable and stay \
-                     uncorrected; only the gyro bias is estimated"
-                        .into(),
-                );
-            }
-        } else if let Some(mut gf) = first {
-            let n_fit = gyro_mask.iter().filter(|&&f| f).count();
-            if gf.rank < n_fit {
-                warnings.push(format!(
-                    "the gyro residuals determine only {} of the {n_fit} gyro scale and misalignment \
-                     terms: the motions (or turns) do not rotate about all three axes",
-                    gf.rank
-                ));
-            }
-            let bias = gyro_bias.as_ref().expect("set above");
-            cross = two_stage(&accel, bias, &data, &mut gf, &make)?;
-            let a = gf.a();
-            turn_angles_rad = input
-                .turns
-                .iter()
-                .zip(&data.turns)
-                .map(|(t, k)| {
-                    (
-                        t.label.clone(),
-                        (a * k.integrated_rad).dot(&turn_axis(&accel.params, t)),
-                    )
-                })
-                .collect();
-            gyro_fit = Some(gf);
-        }
-        motion_labels = kept
+        cross = two_stage(ctx.accel, &bias, &data, &mut gf, &make)?;
+        let a = gf.a();
+        turn_angles_rad = input
+            .turns
             .iter()
-            .map(|&mi| {
-                let m = &input.motions[mi];
+            .zip(&data.turns)
+            .map(|(t, k)| {
                 (
-                    input.positions[m.from].label.clone(),
-                    input.positions[m.from + 1].label.clone(),
+                    t.label.clone(),
+                    (a * k.integrated_rad).dot(&turn_axis(&ctx.accel.params, t)),
                 )
             })
             .collect();
-        gyro_data = Some(data);
+        fit = Some(gf);
     }
-    let (errors, estimates, covariance) = sensor_form(
-        &accel,
-        gyro_bias.as_ref(),
-        gyro_fit.as_ref(),
-        cross.as_ref(),
-    )?;
-    Ok(FreeCalibration {
-        labels: input.positions.iter().map(|p| p.label.clone()).collect(),
-        accel,
-        gyro_bias,
-        gyro: gyro_fit,
-        gyro_data,
+    let motion_labels = kept
+        .iter()
+        .map(|&mi| {
+            let m = &input.motions[mi];
+            (
+                input.positions[m.from].label.clone(),
+                input.positions[m.from + 1].label.clone(),
+            )
+        })
+        .collect();
+    Ok(GyroStage {
+        bias: Some(bias),
+        fit,
+        data: Some(data),
         motion_labels,
         turn_angles_rad,
-        errors,
-        estimates,
-        covariance,
-        warnings,
-        holdout: None,
+        cross,
     })
+}
+
+/// The gyro's static bias from the fitted positions' means (with the
+/// g-sensitivity `G` when asked; the vertical Earth rate removed where
+/// known), and the bias and `G` (zero when not fitted) the motions are
+/// corrected with.
+fn static_gyro_bias(ctx: &GyroContext<'_>) -> Result<(GyroBias, Vector3<f64>, Matrix3<f64>)> {
+    let (input, opts) = (ctx.input, ctx.opts);
+    let means: Vec<Vector3<f64>> = ctx
+        .train_idx
+        .iter()
+        .map(|&i| input.positions[i].omega.map(|o| o.0).unwrap_or_default())
+        .collect();
+    let sems: Vec<Vector3<f64>> = ctx
+        .train_idx
+        .iter()
+        .map(|&i| input.positions[i].omega.map(|o| o.1).unwrap_or_default())
+        .collect();
+    // The vertical Earth rate is along f_k: with the g-sensitivity it
+    // would alias into G's diagonal, so it is removed whenever the
+    // latitude is known.
+    let vertical = opts.earth_vertical_rad_s.or(if opts.g_sensitivity {
+        opts.latitude_rad.map(|l| EARTH_RATE_RAD_S * l.sin())
+    } else {
+        None
+    });
+    let earth: Option<Vec<Vector3<f64>>> =
+        vertical.map(|w| ctx.train_idx.iter().map(|&i| ctx.dirs[i] * w).collect());
+    let (b, sb, gsens, bcov) = if opts.g_sensitivity {
+        let fk: Vec<Vector3<f64>> = ctx
+            .train_idx
+            .iter()
+            .map(|&i| ctx.accel.params.calibrate(&ctx.all_acc[i].f_m_s2))
+            .collect();
+        let (b, g, covs) = gyro::static_bias_g_sensitivity(&means, &sems, &fk, earth.as_deref())?;
+        // [b, G row-major]: per axis i, b_i ↔ 0 + i, G_i· ↔ 3 + 3i + j.
+        let mut c = DMatrix::zeros(12, 12);
+        for (i, ci) in covs.iter().enumerate() {
+            let idx = [i, 3 + 3 * i, 4 + 3 * i, 5 + 3 * i];
+            for (p, &a) in idx.iter().enumerate() {
+                for (q, &bq) in idx.iter().enumerate() {
+                    c[(a, bq)] = ci[(p, q)];
+                }
+            }
+        }
+        let sb = Vector3::new(c[(0, 0)].sqrt(), c[(1, 1)].sqrt(), c[(2, 2)].sqrt());
+        (b, sb, Some(g), c)
+    } else {
+        let (b, sb) = gyro::static_bias(&means, &sems, earth.as_deref())?;
+        let c = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
+            3,
+            sb.iter().map(|v| v * v),
+        ));
+        (b, sb, None, c)
+    };
+    let gmat = gsens.unwrap_or_else(Matrix3::zeros);
+    let bias = GyroBias {
+        bias_rad_s: b,
+        sigma_rad_s: sb,
+        g_sensitivity: gsens,
+        covariance: bcov,
+    };
+    Ok((bias, b, gmat))
+}
+
+/// Angle random walk, rad/√s: the median over positions and axes of
+/// SEM·√T.
+fn angle_random_walk(input: &FreeInput) -> f64 {
+    let mut arw: Vec<f64> = input
+        .positions
+        .iter()
+        .filter_map(|p| p.omega.map(|o| (o.1, p.duration_s)))
+        .flat_map(|(s, t)| {
+            s.iter()
+                .map(move |v| v * t.max(0.0).sqrt())
+                .collect::<Vec<_>>()
+        })
+        .filter(|v| v.is_finite())
+        .collect();
+    arw.sort_by(f64::total_cmp);
+    arw.get(arw.len() / 2).copied().unwrap_or(0.0)
+}
+
+/// The motion gate for the gyro scale `a`: the candidates kept, and those
+/// skipped with their miss, rad. A stretch whose gyro rotation misses the
+/// next hold's direction by more than [`MOTION_GATE_DEG`] was not recorded
+/// as a motion (a log of concatenated sections, a gap).
+fn gate_motions(
+    candidates: &[(usize, gyro::Motion)],
+    a: &Matrix3<f64>,
+    dirs: &[Vector3<f64>],
+) -> (Vec<usize>, Vec<(usize, f64)>) {
+    let mut kept = Vec::new();
+    let mut skipped = Vec::new();
+    for (mi, mo) in candidates {
+        let miss = direction_miss(a, mo, dirs);
+        if miss > MOTION_GATE_DEG.to_radians() {
+            skipped.push((*mi, miss));
+        } else {
+            kept.push(*mi);
+        }
+    }
+    (kept, skipped)
+}
+
+/// The warning naming the stretches the gate skipped.
+fn skipped_motions_warning(
+    input: &FreeInput,
+    skipped: &[(usize, f64)],
+    candidates: usize,
+) -> String {
+    let listed: Vec<String> = skipped
+        .iter()
+        .map(|(mi, miss)| {
+            let m = &input.motions[*mi];
+            format!(
+                "'{}' → '{}' ({:.1}°)",
+                input.positions[m.from].label,
+                input.positions[m.from + 1].label,
+                miss.to_degrees()
+            )
+        })
+        .collect();
+    format!(
+        "{} of {} stretches between consecutive holds are not used as motions: the gyro's \
+         rotation over them (calibrated by a first fit where one was possible) misses the \
+         next hold's gravity direction by more than {MOTION_GATE_DEG}° (a log of concatenated \
+         sections or a gap in the recording; if most are rejected, a gyro scale or unit far \
+         off): {}",
+        skipped.len(),
+        candidates,
+        listed.join(", ")
+    )
+}
+
+/// The gyro fit of the terms `gyro_mask` frees; `None` when none is freed
+/// or there is nothing to fit them to.
+fn fit_masked(
+    data: &GyroData,
+    gyro_mask: [bool; gyro::N_PARAMS],
+    max_iters: u64,
+) -> Result<Option<gyro::FreeGyroCalibration>> {
+    if gyro_mask.iter().all(|&f| !f) || (data.motions.is_empty() && data.turns.is_empty()) {
+        return Ok(None);
+    }
+    gyro::fit_within(data, gyro_mask, max_iters).map(Some)
+}
+
+/// Builds the gyro fit's data for accelerometer parameters, gyro bias and
+/// g-sensitivity (rebuilt for the two-stage sensitivities, [`two_stage`]).
+struct GyroDataBuilder<'a> {
+    input: &'a FreeInput,
+    all_acc: &'a [FreePosition],
+    dir_sigma: &'a [f64],
+    arw_rad_sqrt_s: f64,
+    earth_horizontal_rad_s: f64,
+    /// The known-angle turns are data only when every position is fitted.
+    turns_used: bool,
+}
+
+impl GyroDataBuilder<'_> {
+    /// The data of the motions `kept` with accelerometer parameters `ap`,
+    /// bias `bb` and g-sensitivity `gg`.
+    fn build(
+        &self,
+        kept: &[usize],
+        ap: &super::FreeAccelParams,
+        bb: &Vector3<f64>,
+        gg: &Matrix3<f64>,
+    ) -> Result<GyroData> {
+        let input = self.input;
+        let d: Vec<Vector3<f64>> = self
+            .all_acc
+            .iter()
+            .map(|q| ap.calibrate(&q.f_m_s2).normalize())
+            .collect();
+        let motions = kept
+            .iter()
+            .map(|&mi| motion_of(&input.motions[mi], bb, gg, ap))
+            .collect::<Result<Vec<_>>>()?;
+        let turns = if self.turns_used {
+            input
+                .turns
+                .iter()
+                .map(|t| KnownTurn {
+                    label: t.label.clone(),
+                    integrated_rad: t.integrated_rad
+                        - bb * t.duration_s
+                        - gg * ap.calibrate(&t.f_mean_m_s2) * t.duration_s,
+                    declared_rad: turn_axis(ap, t) * t.angle_rad,
+                    sem_rad: t.sem_rad.map(|v| v.max(1e-9)),
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        Ok(GyroData {
+            directions: d,
+            direction_sigma_rad: self.dir_sigma.to_vec(),
+            motions,
+            arw_rad_sqrt_s: self.arw_rad_sqrt_s,
+            earth_horizontal_rad_s: self.earth_horizontal_rad_s,
+            turns,
+        })
+    }
 }
 
 fn calibrate_with_holdout(input: &FreeInput, opts: &FreeOptions) -> Result<FreeCalibration> {

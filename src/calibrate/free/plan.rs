@@ -481,20 +481,77 @@ pub fn plan_free_attitudes(
     plan_with(&directions, atts, noise, opts)
 }
 
-/// The plan for `directions` held at attitudes `atts` (`R_kᵀ e_U = u_k`).
+/// The plan for `directions` held at attitudes `atts` (`R_kᵀ e_U = u_k`),
+/// in the steps of the module docs: the accelerometer (step 2,
+/// [`plan_accel`]), the gyro bias (step 4, [`gyro_bias_sigma`]), the gyro
+/// scale and misalignment from the motions (step 3, [`plan_gyro`]) and the
+/// file's names (step 5, [`planned_parameters`]).
 fn plan_with(
     directions: &[Vector3<f64>],
     atts: &[Matrix3<f64>],
     noise: &NoiseModel,
     opts: &FreePlanOptions,
 ) -> Result<FreePlan> {
-    let n = directions.len();
     let g = opts.gravity_m_s2;
     let sem_f = mean_sem(&noise.accel, opts.dwell_s).max(1e-12);
     let sem_w = mean_sem(&noise.gyro, opts.dwell_s).max(1e-15);
     let mut warnings = Vec::new();
+    let accel = plan_accel(directions, g, sem_f, &mut warnings);
+    let lat = opts.latitude_rad;
+    let (earth_h, earth_v) = (EARTH_RATE_RAD_S * lat.cos(), EARTH_RATE_RAD_S * lat.sin());
+    let sigma_b = gyro_bias_sigma(directions, sem_w, earth_h, earth_v);
+    let gw = GyroWeights {
+        dir_sigma: sem_f / g,
+        arw: noise.gyro.white,
+        earth_h,
+        g,
+    };
+    let gyro = plan_gyro(directions, atts, opts, &gw, &accel, &sigma_b, &mut warnings)?;
+    let parameters = planned_parameters(&accel, &sigma_b, gyro.sigma.as_ref());
+    Ok(FreePlan {
+        directions: directions.to_vec(),
+        accel_sem_m_s2: sem_f,
+        gyro_sem_rad_s: sem_w,
+        motions: gyro.motions,
+        motion_angles_rad: gyro.motion_angles_rad,
+        parameters,
+        accel: accel.rank,
+        gyro: gyro.rank,
+        design: accel.design,
+        warnings,
+    })
+}
 
-    // Accelerometer (step 2).
+/// The accelerometer part of a plan: the design check, the rank and the
+/// covariance of the fitted parameters.
+struct AccelPlan {
+    design: Option<DesignCheck>,
+    rank: DesignRank,
+    cov: Option<CovEst>,
+    /// The fitted parameters' indices (`PARAM_NAMES` order), one per
+    /// covariance column.
+    cols: Vec<usize>,
+}
+
+impl AccelPlan {
+    /// σ of accelerometer parameter `p` (`PARAM_NAMES` order), when
+    /// estimable.
+    fn sigma(&self, p: usize) -> Option<f64> {
+        let (cov, est) = self.cov.as_ref()?;
+        let c = self.cols.iter().position(|&q| q == p)?;
+        est[c].then(|| cov[(c, c)].max(0.0).sqrt())
+    }
+}
+
+/// Step 2: the accelerometer's covariance from |f| at the `directions`
+/// (static means of SEM `sem_f`, m/s²).
+fn plan_accel(
+    directions: &[Vector3<f64>],
+    g: f64,
+    sem_f: f64,
+    warnings: &mut Vec<String>,
+) -> AccelPlan {
+    let n = directions.len();
     let positions: Vec<FreePosition> = directions
         .iter()
         .map(|u| FreePosition {
@@ -518,34 +575,62 @@ fn plan_with(
     problem.fitted = fitted;
     let k = fitted.iter().filter(|&&f| f).count();
     let ja = problem.jacobian_matrix(&vec![0.0; k]);
-    let (accel, acc_cov) = covariance(&ja);
-    if accel.rank < k {
+    let (rank, cov) = covariance(&ja);
+    if rank.rank < k {
         warnings.push(format!(
             "the accelerometer design has rank {} < {k}: these positions do not determine every \
              accelerometer parameter",
-            accel.rank
+            rank.rank
         ));
     }
-    let acc_cols: Vec<usize> = (0..super::N_PARAMS).filter(|&c| fitted[c]).collect();
-    // σ of accel parameter p (PARAM_NAMES order), when estimable.
-    let acc_sigma = |p: usize| -> Option<f64> {
-        let (cov, est) = acc_cov.as_ref()?;
-        let c = acc_cols.iter().position(|&q| q == p)?;
-        est[c].then(|| cov[(c, c)].max(0.0).sqrt())
-    };
+    let cols: Vec<usize> = (0..super::N_PARAMS).filter(|&c| fitted[c]).collect();
+    AccelPlan {
+        design,
+        rank,
+        cov,
+        cols,
+    }
+}
 
-    // Gyro bias (step 4).
-    let lat = opts.latitude_rad;
-    let (earth_h, earth_v) = (EARTH_RATE_RAD_S * lat.cos(), EARTH_RATE_RAD_S * lat.sin());
-    let nf = n as f64;
+/// Step 4: the gyro bias's σ per axis, rad/s, from the static means (SEM
+/// `sem_w`) with the Earth rate (horizontal `earth_h`, vertical `earth_v`)
+/// the positions leave in them.
+fn gyro_bias_sigma(
+    directions: &[Vector3<f64>],
+    sem_w: f64,
+    earth_h: f64,
+    earth_v: f64,
+) -> Vector3<f64> {
+    let nf = directions.len() as f64;
     let mean_u = directions.iter().fold(Vector3::zeros(), |s, u| s + u) / nf;
-    let sigma_b = Vector3::from_fn(|i, _| {
+    Vector3::from_fn(|i, _| {
         let horiz: f64 = directions.iter().map(|u| (1.0 - u[i] * u[i]) / 2.0).sum();
         (sem_w * sem_w / nf + earth_h * earth_h * horiz / (nf * nf) + (earth_v * mean_u[i]).powi(2))
             .sqrt()
-    });
+    })
+}
 
-    // Gyro scale and misalignment (step 3).
+/// The gyro part of a plan: the motions, the design's rank and the σ of
+/// the nine scale and misalignment terms (with which are estimable).
+struct GyroPlan {
+    motions: usize,
+    motion_angles_rad: Vec<f64>,
+    rank: Option<DesignRank>,
+    sigma: Option<(Vec<Option<f64>>, Vec<bool>)>,
+}
+
+/// Step 3: the gyro scale and misalignment from the motions between
+/// consecutive attitudes, with the two-stage terms of the accelerometer
+/// and gyro-bias uncertainty ([`two_stage_covariance`]).
+fn plan_gyro(
+    directions: &[Vector3<f64>],
+    atts: &[Matrix3<f64>],
+    opts: &FreePlanOptions,
+    gw: &GyroWeights,
+    accel: &AccelPlan,
+    sigma_b: &Vector3<f64>,
+    warnings: &mut Vec<String>,
+) -> Result<GyroPlan> {
     let mut motion_angles_rad = Vec::new();
     let rates: Vec<(Vec<f64>, Vec<Vector3<f64>>)> = atts
         .windows(2)
@@ -555,16 +640,10 @@ fn plan_with(
             profile_rates(&axis, angle, opts.motion_s, opts.rate_hz)
         })
         .collect();
-    let gw = GyroWeights {
-        dir_sigma: sem_f / g,
-        arw: noise.gyro.white,
-        earth_h,
-        g,
-    };
     let zero_a = FreeAccelParams::from_slice(&[0.0; super::N_PARAMS]);
-    let data = gyro_data(directions, &rates, &zero_a, &Vector3::zeros(), &gw)?;
-    let mut gyro_rank = None;
-    let mut gyro_sigma: Option<(Vec<Option<f64>>, Vec<bool>)> = None;
+    let data = gyro_data(directions, &rates, &zero_a, &Vector3::zeros(), gw)?;
+    let mut rank = None;
+    let mut sigma: Option<(Vec<Option<f64>>, Vec<bool>)> = None;
     if data.motions.is_empty() {
         warnings.push(
             "a single position: no motion, so the gyro scale and misalignment are not observable"
@@ -575,7 +654,7 @@ fn plan_with(
         let x0 = [0.0; gyro::N_PARAMS];
         let jg = p.jacobian_matrix(&x0);
         let (info, cov) = covariance(&jg);
-        gyro_rank = Some(info);
+        rank = Some(info);
         if info.rank < gyro::N_PARAMS {
             warnings.push(format!(
                 "the gyro design has rank {} < 9: the motions do not rotate about all three axes \
@@ -585,62 +664,16 @@ fn plan_with(
         }
         if let Some((mut cov, est)) = cov {
             if est.iter().all(|&e| e) {
-                // Two-stage terms (Murphy & Topel 1985), as the fit carries
-                // them: S_a Σ_a S_aᵀ + S_b Σ_b S_bᵀ.
-                let nr = p.n_residuals();
-                let h = 1e-7;
-                let resid = |d: &GyroData| gyro::FreeGyroProblem::new(d).residuals(&x0);
-                let mut dr_da = DMatrix::zeros(nr, acc_cols.len());
-                for (c, &pi) in acc_cols.iter().enumerate() {
-                    let mut col = nalgebra::DVector::zeros(nr);
-                    for sgn in [1.0, -1.0] {
-                        let mut x = [0.0; super::N_PARAMS];
-                        x[pi] = sgn * h;
-                        let d = gyro_data(
-                            directions,
-                            &rates,
-                            &FreeAccelParams::from_slice(&x),
-                            &Vector3::zeros(),
-                            &gw,
-                        )?;
-                        col += resid(&d) * (sgn / (2.0 * h));
-                    }
-                    dr_da.set_column(c, &col);
-                }
-                let mut dr_db = DMatrix::zeros(nr, 3);
-                for i in 0..3 {
-                    let mut col = nalgebra::DVector::zeros(nr);
-                    for sgn in [1.0, -1.0] {
-                        let mut b = Vector3::zeros();
-                        b[i] = sgn * h;
-                        let d = gyro_data(directions, &rates, &zero_a, &b, &gw)?;
-                        col += resid(&d) * (sgn / (2.0 * h));
-                    }
-                    dr_db.set_column(i, &col);
-                }
-                if let (Some(sa), Some(sb)) =
-                    (p.sensitivity(&x0, &dr_da), p.sensitivity(&x0, &dr_db))
-                {
-                    if let Some((ca, est_a)) = acc_cov.as_ref() {
-                        // Only the accelerometer parameters the design
-                        // determines (the others have no σ to carry).
-                        let mut ca = ca.clone();
-                        for (c, &e) in est_a.iter().enumerate() {
-                            if !e {
-                                ca.row_mut(c).fill(0.0);
-                                ca.column_mut(c).fill(0.0);
-                            }
-                        }
-                        cov += &sa * ca * sa.transpose();
-                    }
-                    let cb = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
-                        3,
-                        sigma_b.iter().map(|v| v * v),
-                    ));
-                    cov += &sb * cb * sb.transpose();
-                }
+                let stages = TwoStage {
+                    directions,
+                    rates: &rates,
+                    gw,
+                    accel,
+                    sigma_b,
+                };
+                stages.add_to(&p, &mut cov)?;
             }
-            gyro_sigma = Some((
+            sigma = Some((
                 (0..gyro::N_PARAMS)
                     .map(|c| est[c].then(|| cov[(c, c)].max(0.0).sqrt()))
                     .collect(),
@@ -648,20 +681,105 @@ fn plan_with(
             ));
         }
     }
+    Ok(GyroPlan {
+        motions: rates.len(),
+        motion_angles_rad,
+        rank,
+        sigma,
+    })
+}
 
-    // The file's names (step 5).
-    let parameters = super::fixture::sensor_param_kinds(true)
+/// What the two-stage terms of the gyro covariance are computed from.
+struct TwoStage<'a> {
+    directions: &'a [Vector3<f64>],
+    rates: &'a [(Vec<f64>, Vec<Vector3<f64>>)],
+    gw: &'a GyroWeights,
+    accel: &'a AccelPlan,
+    sigma_b: &'a Vector3<f64>,
+}
+
+impl TwoStage<'_> {
+    /// Two-stage terms (Murphy & Topel 1985), as the fit carries them:
+    /// `cov += S_a Σ_a S_aᵀ + S_b Σ_b S_bᵀ`, the sensitivities `S` of the
+    /// gyro terms to the accelerometer parameters and the gyro bias by
+    /// central differences of the residuals.
+    fn add_to(&self, p: &gyro::FreeGyroProblem<'_>, cov: &mut DMatrix<f64>) -> Result<()> {
+        let (directions, rates, gw) = (self.directions, self.rates, self.gw);
+        let acc_cols = &self.accel.cols;
+        let x0 = [0.0; gyro::N_PARAMS];
+        let zero_a = FreeAccelParams::from_slice(&[0.0; super::N_PARAMS]);
+        let nr = p.n_residuals();
+        let h = 1e-7;
+        let resid = |d: &GyroData| gyro::FreeGyroProblem::new(d).residuals(&x0);
+        let mut dr_da = DMatrix::zeros(nr, acc_cols.len());
+        for (c, &pi) in acc_cols.iter().enumerate() {
+            let mut col = nalgebra::DVector::zeros(nr);
+            for sgn in [1.0, -1.0] {
+                let mut x = [0.0; super::N_PARAMS];
+                x[pi] = sgn * h;
+                let d = gyro_data(
+                    directions,
+                    rates,
+                    &FreeAccelParams::from_slice(&x),
+                    &Vector3::zeros(),
+                    gw,
+                )?;
+                col += resid(&d) * (sgn / (2.0 * h));
+            }
+            dr_da.set_column(c, &col);
+        }
+        let mut dr_db = DMatrix::zeros(nr, 3);
+        for i in 0..3 {
+            let mut col = nalgebra::DVector::zeros(nr);
+            for sgn in [1.0, -1.0] {
+                let mut b = Vector3::zeros();
+                b[i] = sgn * h;
+                let d = gyro_data(directions, rates, &zero_a, &b, gw)?;
+                col += resid(&d) * (sgn / (2.0 * h));
+            }
+            dr_db.set_column(i, &col);
+        }
+        if let (Some(sa), Some(sb)) = (p.sensitivity(&x0, &dr_da), p.sensitivity(&x0, &dr_db)) {
+            if let Some((ca, est_a)) = self.accel.cov.as_ref() {
+                // Only the accelerometer parameters the design
+                // determines (the others have no σ to carry).
+                let mut ca = ca.clone();
+                for (c, &e) in est_a.iter().enumerate() {
+                    if !e {
+                        ca.row_mut(c).fill(0.0);
+                        ca.column_mut(c).fill(0.0);
+                    }
+                }
+                *cov += &sa * ca * sa.transpose();
+            }
+            let cb = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
+                3,
+                self.sigma_b.iter().map(|v| v * v),
+            ));
+            *cov += &sb * cb * sb.transpose();
+        }
+        Ok(())
+    }
+}
+
+/// Step 5: the expected σ under the calibration file's parameter names.
+fn planned_parameters(
+    accel: &AccelPlan,
+    sigma_b: &Vector3<f64>,
+    gyro_sigma: Option<&(Vec<Option<f64>>, Vec<bool>)>,
+) -> Vec<PlannedParameter> {
+    super::fixture::sensor_param_kinds(true)
         .into_iter()
         .map(|kind| {
             let sigma = match kind {
                 ParamKind::GyroBias(i) => Some(sigma_b[i]),
-                ParamKind::GyroScale(i) => gyro_sigma.as_ref().and_then(|(s, _)| s[4 * i]),
-                ParamKind::GyroCross(r, c) => gyro_sigma.as_ref().and_then(|(s, _)| s[3 * r + c]),
-                ParamKind::AccelBias(i) => acc_sigma(6 + i),
-                ParamKind::AccelScale(i) => acc_sigma(3 + i),
-                ParamKind::AccelCross(0, 1) => acc_sigma(0),
-                ParamKind::AccelCross(0, 2) => acc_sigma(1),
-                ParamKind::AccelCross(1, 2) => acc_sigma(2),
+                ParamKind::GyroScale(i) => gyro_sigma.and_then(|(s, _)| s[4 * i]),
+                ParamKind::GyroCross(r, c) => gyro_sigma.and_then(|(s, _)| s[3 * r + c]),
+                ParamKind::AccelBias(i) => accel.sigma(6 + i),
+                ParamKind::AccelScale(i) => accel.sigma(3 + i),
+                ParamKind::AccelCross(0, 1) => accel.sigma(0),
+                ParamKind::AccelCross(0, 2) => accel.sigma(1),
+                ParamKind::AccelCross(1, 2) => accel.sigma(2),
                 _ => None,
             };
             let sigma = sigma.filter(|s| s.is_finite());
@@ -671,19 +789,7 @@ fn plan_with(
                 observable: sigma.is_some(),
             }
         })
-        .collect();
-    Ok(FreePlan {
-        directions: directions.to_vec(),
-        accel_sem_m_s2: sem_f,
-        gyro_sem_rad_s: sem_w,
-        motions: rates.len(),
-        motion_angles_rad,
-        parameters,
-        accel,
-        gyro: gyro_rank,
-        design,
-        warnings,
-    })
+        .collect()
 }
 
 /// Up directions from a file: one `x,y,z` row per position (body frame,
