@@ -12,7 +12,8 @@
 //! into Neumaier-compensated accumulators (Neumaier 1974, the improved
 //! Kahan–Babuška sum). The variance is `(Σd² − (Σd)²/n)/(n−1)` on the
 //! shifted values `d` (the "shifted data" algorithm, Chan, Golub & LeVeque
-//! 1983). Memory is constant: besides the sums, the accumulator keeps the
+//! 1983; [`Moments::from_shifted_sums`], with the plain-sum form
+//! [`RunningMoments`] for short blocks). Memory is constant: besides the sums, the accumulator keeps the
 //! means of 16–32 equal sub-windows (their length doubles as the step
 //! grows) for the static check.
 
@@ -83,6 +84,30 @@ impl Moments {
         }
         self.n += other.n;
     }
+    /// The moments of `n` samples from their sums `s1 = Σd`, `s2 = Σd²` of
+    /// the shifted values `d = x − shift` (the "shifted data" algorithm,
+    /// Chan, Golub & LeVeque 1983): mean `shift + s1/n`, M2
+    /// `max(s2 − s1²/n, 0)`. The one place this formula is written; no
+    /// samples gives empty moments.
+    pub fn from_shifted_sums(
+        n: u64,
+        shift: &[f64; CHANNELS],
+        s1: &[f64; CHANNELS],
+        s2: &[f64; CHANNELS],
+    ) -> Moments {
+        let mut m = Moments {
+            n,
+            ..Default::default()
+        };
+        if n > 0 {
+            let nf = n as f64;
+            for c in 0..CHANNELS {
+                m.mean[c] = shift[c] + s1[c] / nf;
+                m.m2[c] = (s2[c] - s1[c] * s1[c] / nf).max(0.0);
+            }
+        }
+        m
+    }
     /// Sample standard deviation per channel (0 for fewer than 2 samples).
     pub fn std(&self) -> [f64; CHANNELS] {
         let mut s = [0.0; CHANNELS];
@@ -92,6 +117,53 @@ impl Moments {
             }
         }
         s
+    }
+}
+
+/// Running moments of the six channels by the shifted-data algorithm in
+/// plain `f64` sums: the first sample is the shift, then `Σd` and `Σd²`
+/// ([`Moments::from_shifted_sums`]). The blocks of static detection
+/// (`dataset::detect`) use it as is; [`StepAccumulator`] keeps the same
+/// shift and formula but adds its sums in chunks into compensated
+/// accumulators, for steps of millions of samples and their sub-window
+/// means.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RunningMoments {
+    n: u64,
+    shift: [f64; CHANNELS],
+    s1: [f64; CHANNELS],
+    s2: [f64; CHANNELS],
+}
+
+impl RunningMoments {
+    /// No samples yet.
+    pub fn new() -> Self {
+        Self::default()
+    }
+    /// Add one sample.
+    #[inline]
+    pub fn push(&mut self, x: &[f64; CHANNELS]) {
+        if self.n == 0 {
+            self.shift = *x;
+        }
+        for c in 0..CHANNELS {
+            let d = x[c] - self.shift[c];
+            self.s1[c] += d;
+            self.s2[c] += d * d;
+        }
+        self.n += 1;
+    }
+    /// Number of samples added.
+    pub fn count(&self) -> u64 {
+        self.n
+    }
+    /// The moments of the samples added.
+    pub fn moments(&self) -> Moments {
+        Moments::from_shifted_sums(self.n, &self.shift, &self.s1, &self.s2)
+    }
+    /// Forget every sample (the next one becomes the shift).
+    pub fn clear(&mut self) {
+        *self = Self::default();
     }
 }
 
@@ -218,20 +290,12 @@ impl StepAccumulator {
                 self.s2[c].add(self.chunk_s2[c]);
             }
         }
-        let n = self.n;
-        let mut m = Moments {
-            n,
-            ..Default::default()
-        };
-        if n > 0 {
-            let nf = n as f64;
-            for c in 0..CHANNELS {
-                let s1 = self.s1[c].value();
-                let s2 = self.s2[c].value();
-                m.mean[c] = self.shift[c] + s1 / nf;
-                m.m2[c] = (s2 - s1 * s1 / nf).max(0.0);
-            }
-        }
+        let m = Moments::from_shifted_sums(
+            self.n,
+            &self.shift,
+            &self.s1.map(|s| s.value()),
+            &self.s2.map(|s| s.value()),
+        );
         let len = self.win_len as f64;
         let window_means = self
             .windows
@@ -288,6 +352,50 @@ mod tests {
             let m: f64 = xs[j * wl..(j + 1) * wl].iter().sum::<f64>() / wl as f64;
             assert!((w[0] - m).abs() < 1e-12);
         }
+    }
+
+    /// `RunningMoments` against an independent two-pass computation (mean
+    /// first, then the squared deviations from it) on values with a large
+    /// common part, where the naive one-pass `Σx² − (Σx)²/n` loses most of
+    /// its digits. Tolerances: 1e-12 relative on the mean, 1e-9 on the
+    /// standard deviation (the two-pass result itself carries ~1e-13 of
+    /// rounding here).
+    #[test]
+    fn running_moments_match_two_pass() {
+        let xs: Vec<f64> = (0..5_003)
+            .map(|i| 1.0e4 + 1e-4 * (((i * 104_729) % 997) as f64 - 498.0))
+            .collect();
+        let mut r = RunningMoments::new();
+        for &x in &xs {
+            r.push(&[x, -x, 0.5 * x, 1.0, x - 1.0e4, 3.0]);
+        }
+        let m = r.moments();
+        let n = xs.len() as f64;
+        let mean = xs.iter().sum::<f64>() / n;
+        let sd = (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        assert_eq!(m.n, xs.len() as u64);
+        assert!((m.mean[0] - mean).abs() <= 1e-12 * mean.abs());
+        assert!((m.mean[1] + mean).abs() <= 1e-12 * mean.abs());
+        assert!((m.std()[0] - sd).abs() <= 1e-9 * sd, "{} {sd}", m.std()[0]);
+        assert!((m.std()[2] - 0.5 * sd).abs() <= 1e-9 * sd);
+        assert_eq!(m.std()[3], 0.0);
+        assert_eq!(m.std()[5], 0.0);
+        // The step accumulator (compensated chunk sums, same shift and
+        // formula) agrees to rounding.
+        let mut acc = StepAccumulator::new();
+        let mut short = RunningMoments::new();
+        for &x in &xs[..1000] {
+            acc.push(&[x, -x, 0.5 * x, 1.0, x - 1.0e4, 3.0]);
+            short.push(&[x, -x, 0.5 * x, 1.0, x - 1.0e4, 3.0]);
+        }
+        let (a, b) = (acc.finish().moments, short.moments());
+        assert_eq!(a.n, b.n);
+        for c in 0..CHANNELS {
+            assert!((a.mean[c] - b.mean[c]).abs() <= 1e-12 * (1.0 + a.mean[c].abs()));
+            assert!((a.std()[c] - b.std()[c]).abs() <= 1e-9 * (1e-12 + a.std()[c]));
+        }
+        short.clear();
+        assert_eq!(short.moments(), Moments::default());
     }
 
     #[test]

@@ -64,7 +64,7 @@
 // Channel-indexed numerics read best with explicit indices.
 #![allow(clippy::needless_range_loop)]
 
-use crate::dataset::accumulate::{Moments, CHANNELS};
+use crate::dataset::accumulate::{Moments, RunningMoments, CHANNELS};
 use crate::dataset::procedure::{Procedure, Step};
 use crate::error::{Error, Location, Result};
 use crate::geo::frames::Face;
@@ -178,10 +178,7 @@ impl BlockStats {
 #[derive(Debug, Clone)]
 pub struct BlockBuilder {
     stats: BlockStats,
-    n: u64,
-    shift: [f64; CHANNELS],
-    s1: [f64; CHANNELS],
-    s2: [f64; CHANNELS],
+    sums: RunningMoments,
 }
 
 impl BlockBuilder {
@@ -196,45 +193,23 @@ impl BlockBuilder {
                 gyro,
                 blocks: Vec::new(),
             },
-            n: 0,
-            shift: [0.0; CHANNELS],
-            s1: [0.0; CHANNELS],
-            s2: [0.0; CHANNELS],
+            sums: RunningMoments::new(),
         }
     }
     /// Add one sample `[ωx, ωy, ωz, fx, fy, fz]` (rad/s, m/s²).
     #[inline]
     pub fn push(&mut self, x: &[f64; CHANNELS]) {
-        if self.n == 0 {
-            self.shift = *x;
-        }
-        for c in 0..CHANNELS {
-            let d = x[c] - self.shift[c];
-            self.s1[c] += d;
-            self.s2[c] += d * d;
-        }
-        self.n += 1;
-        if self.n == self.stats.block_len {
+        self.sums.push(x);
+        if self.sums.count() == self.stats.block_len {
             self.close();
         }
     }
     fn close(&mut self) {
-        if self.n == 0 {
+        if self.sums.count() == 0 {
             return;
         }
-        let nf = self.n as f64;
-        let mut m = Moments {
-            n: self.n,
-            ..Default::default()
-        };
-        for c in 0..CHANNELS {
-            m.mean[c] = self.shift[c] + self.s1[c] / nf;
-            m.m2[c] = (self.s2[c] - self.s1[c] * self.s1[c] / nf).max(0.0);
-        }
-        self.stats.blocks.push(m);
-        self.n = 0;
-        self.s1 = [0.0; CHANNELS];
-        self.s2 = [0.0; CHANNELS];
+        self.stats.blocks.push(self.sums.moments());
+        self.sums.clear();
     }
     /// Finish (the last partial block is kept).
     pub fn finish(mut self) -> BlockStats {
