@@ -10,14 +10,10 @@
 //! else, and no `.NAME.tmp-PID` / `.NAME.old-PID` left.
 #![cfg(unix)]
 
-use std::collections::BTreeMap;
+use crate::support::{root, snapshot, temporaries, Lcg};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 fn bin() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_strapcal"))
@@ -38,50 +34,6 @@ fn run(c: &mut Command) -> (i32, String) {
         out.status.code().unwrap_or(-1),
         String::from_utf8_lossy(&out.stderr).into_owned(),
     )
-}
-
-/// Every file under `p` (a file or a folder) with its bytes, by relative path.
-fn snapshot(p: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
-    let mut out = BTreeMap::new();
-    fn walk(base: &Path, p: &Path, out: &mut BTreeMap<PathBuf, Vec<u8>>) {
-        if p.is_dir() {
-            let mut entries: Vec<_> = std::fs::read_dir(p).unwrap().flatten().collect();
-            entries.sort_by_key(|e| e.file_name());
-            for e in entries {
-                walk(base, &e.path(), out);
-            }
-        } else if p.exists() {
-            let rel = p.strip_prefix(base).unwrap_or(p).to_path_buf();
-            out.insert(rel, std::fs::read(p).unwrap());
-        }
-    }
-    walk(p, p, &mut out);
-    out
-}
-
-/// Temporaries left beside `target`.
-fn temporaries(target: &Path) -> Vec<String> {
-    let name = target.file_name().unwrap().to_string_lossy().into_owned();
-    let parent = target.parent().unwrap();
-    std::fs::read_dir(parent)
-        .unwrap()
-        .flatten()
-        .map(|e| e.file_name().to_string_lossy().into_owned())
-        .filter(|f| {
-            f.starts_with(&format!(".{name}.tmp-")) || f.starts_with(&format!(".{name}.old-"))
-        })
-        .collect()
-}
-
-struct Lcg(u64);
-impl Lcg {
-    fn next_f64(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
 }
 
 fn s(v: &[&str]) -> Vec<String> {

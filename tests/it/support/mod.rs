@@ -6,6 +6,7 @@
 //! Helpers that exist in one module only stay in that module.
 
 use assert_cmd::Command;
+use std::collections::BTreeMap;
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 
@@ -45,4 +46,53 @@ pub fn json(bytes: &[u8]) -> serde_json::Value {
 /// `s` as an `OsStr`, for argument lists that mix strings and paths.
 pub fn os(s: &str) -> &OsStr {
     OsStr::new(s)
+}
+
+/// Every file under `p` (a file or a folder) with its bytes, by relative path.
+pub fn snapshot(p: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    fn walk(base: &Path, p: &Path, out: &mut BTreeMap<PathBuf, Vec<u8>>) {
+        if p.is_dir() {
+            let mut entries: Vec<_> = std::fs::read_dir(p).unwrap().flatten().collect();
+            entries.sort_by_key(|e| e.file_name());
+            for e in entries {
+                walk(base, &e.path(), out);
+            }
+        } else if p.exists() {
+            let rel = p.strip_prefix(base).unwrap_or(p).to_path_buf();
+            out.insert(rel, std::fs::read(p).unwrap());
+        }
+    }
+    walk(p, p, &mut out);
+    out
+}
+
+/// Temporaries left beside `target` (`.NAME.tmp-PID`, `.NAME.old-PID`,
+/// the names `io::atomic` gives them).
+pub fn temporaries(target: &Path) -> Vec<String> {
+    let name = target.file_name().unwrap().to_string_lossy().into_owned();
+    let parent = target.parent().unwrap();
+    std::fs::read_dir(parent)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|f| {
+            f.starts_with(&format!(".{name}.tmp-")) || f.starts_with(&format!(".{name}.old-"))
+        })
+        .collect()
+}
+
+/// A 64-bit linear congruential generator (Knuth's MMIX constants): the
+/// fixed-seed pseudo-random moments of the signal and kill tests, the
+/// same every run.
+pub struct Lcg(pub u64);
+impl Lcg {
+    /// The next value, uniform in [0, 1) (the top 53 bits).
+    pub fn next_f64(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
 }
