@@ -123,10 +123,10 @@ impl Moments {
 /// Running moments of the six channels by the shifted-data algorithm in
 /// plain `f64` sums: the first sample is the shift, then `Σd` and `Σd²`
 /// ([`Moments::from_shifted_sums`]). The blocks of static detection
-/// (`dataset::detect`) use it as is; [`StepAccumulator`] keeps the same
-/// shift and formula but adds its sums in chunks into compensated
-/// accumulators, for steps of millions of samples and their sub-window
-/// means.
+/// (`dataset::detect`) use it as is; [`StepAccumulator`] sums each chunk
+/// with it and adds the chunk sums ([`RunningMoments::take_sums`]) into
+/// compensated accumulators, for steps of millions of samples and their
+/// sub-window means.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct RunningMoments {
     n: u64,
@@ -165,6 +165,20 @@ impl RunningMoments {
     pub fn clear(&mut self) {
         *self = Self::default();
     }
+    /// The shift (the first sample; zeros before any).
+    pub fn shift(&self) -> &[f64; CHANNELS] {
+        &self.shift
+    }
+    /// The sums `(Σd, Σd²)` since the last call, zeroed; the count and the
+    /// shift stay. For a caller that adds them into compensated totals
+    /// ([`StepAccumulator`]'s chunks); [`RunningMoments::moments`] is then
+    /// that caller's to form.
+    pub fn take_sums(&mut self) -> ([f64; CHANNELS], [f64; CHANNELS]) {
+        let sums = (self.s1, self.s2);
+        self.s1 = [0.0; CHANNELS];
+        self.s2 = [0.0; CHANNELS];
+        sums
+    }
 }
 
 /// The finished statistics of one step.
@@ -181,12 +195,10 @@ pub struct StepStats {
 /// The streaming accumulator (see the module documentation).
 #[derive(Debug, Clone)]
 pub struct StepAccumulator {
-    n: u64,
-    shift: [f64; CHANNELS],
+    /// The step's count and shift, and the plain sums of the current chunk.
+    chunk: RunningMoments,
     s1: [Neumaier; CHANNELS],
     s2: [Neumaier; CHANNELS],
-    chunk_s1: [f64; CHANNELS],
-    chunk_s2: [f64; CHANNELS],
     chunk_n: u64,
     chunk_target: u64,
     win_len: u64,
@@ -205,12 +217,9 @@ impl StepAccumulator {
     /// An empty accumulator.
     pub fn new() -> Self {
         StepAccumulator {
-            n: 0,
-            shift: [0.0; CHANNELS],
+            chunk: RunningMoments::new(),
             s1: [Neumaier::default(); CHANNELS],
             s2: [Neumaier::default(); CHANNELS],
-            chunk_s1: [0.0; CHANNELS],
-            chunk_s2: [0.0; CHANNELS],
             chunk_n: 0,
             chunk_target: 1,
             win_len: 1,
@@ -222,36 +231,27 @@ impl StepAccumulator {
 
     /// Number of samples added.
     pub fn count(&self) -> u64 {
-        self.n
+        self.chunk.count()
     }
 
     /// Add one sample.
     #[inline]
     pub fn push(&mut self, x: &[f64; CHANNELS]) {
-        if self.n == 0 {
-            self.shift = *x;
-        }
-        for c in 0..CHANNELS {
-            let d = x[c] - self.shift[c];
-            self.chunk_s1[c] += d;
-            self.chunk_s2[c] += d * d;
-        }
+        self.chunk.push(x);
         self.chunk_n += 1;
-        self.n += 1;
         if self.chunk_n == self.chunk_target {
             self.flush();
         }
     }
 
     fn flush(&mut self) {
+        let (chunk_s1, chunk_s2) = self.chunk.take_sums();
         for c in 0..CHANNELS {
-            self.s1[c].add(self.chunk_s1[c]);
-            self.s2[c].add(self.chunk_s2[c]);
-            self.win_sum[c].add(self.chunk_s1[c]);
+            self.s1[c].add(chunk_s1[c]);
+            self.s2[c].add(chunk_s2[c]);
+            self.win_sum[c].add(chunk_s1[c]);
         }
         self.win_n += self.chunk_n;
-        self.chunk_s1 = [0.0; CHANNELS];
-        self.chunk_s2 = [0.0; CHANNELS];
         self.chunk_n = 0;
         if self.win_n == self.win_len {
             let mut w = [0.0; CHANNELS];
@@ -285,14 +285,16 @@ impl StepAccumulator {
     pub fn finish(mut self) -> StepStats {
         if self.chunk_n > 0 {
             // Totals only: do not complete a partial window.
+            let (chunk_s1, chunk_s2) = self.chunk.take_sums();
             for c in 0..CHANNELS {
-                self.s1[c].add(self.chunk_s1[c]);
-                self.s2[c].add(self.chunk_s2[c]);
+                self.s1[c].add(chunk_s1[c]);
+                self.s2[c].add(chunk_s2[c]);
             }
         }
+        let shift = *self.chunk.shift();
         let m = Moments::from_shifted_sums(
-            self.n,
-            &self.shift,
+            self.chunk.count(),
+            &shift,
             &self.s1.map(|s| s.value()),
             &self.s2.map(|s| s.value()),
         );
@@ -303,7 +305,7 @@ impl StepAccumulator {
             .map(|w| {
                 let mut out = [0.0; CHANNELS];
                 for c in 0..CHANNELS {
-                    out[c] = self.shift[c] + w[c] / len;
+                    out[c] = shift[c] + w[c] / len;
                 }
                 out
             })
