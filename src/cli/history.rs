@@ -1,13 +1,17 @@
 //! `strapcal history SERIAL`: every recorded calibration of one unit in
 //! time order; per parameter the value with U (k = 2), the change between
 //! consecutive calibrations, z = Δ/√(σ₁² + σ₂²), drift per year, and a
-//! flag when |z| > 3 (`strapcal::records::history`). `--json` the
-//! document (SI).
+//! flag when |z| > 3 or, with `--spec`, when |Δ| exceeds the
+//! specification's stability limit (`strapcal::records::history`);
+//! `--plot FILE` one panel per parameter group (SVG or PNG by extension).
+//! `--json` the document (SI).
 
+use std::path::PathBuf;
 use strapcal::error::{Error, Location, Result};
 use strapcal::io::json::to_json;
-use strapcal::records::history::{history, History};
+use strapcal::records::history::{figure, history_with, History};
 use strapcal::records::Filter;
+use strapcal::report::spec::Spec;
 
 /// Arguments of `strapcal history`.
 #[derive(Debug, clap::Args)]
@@ -16,6 +20,15 @@ pub struct Args {
     pub serial: String,
     #[command(flatten)]
     pub db: crate::cli::args::DbArgs,
+    /// A specification (TOML, as for `report --spec`): its stability limits
+    /// (`bias_stability_deg_h`, `bias_stability_mg`, `scale_stability_ppm`,
+    /// `misalignment_stability_arcsec`) flag a change beyond them.
+    #[arg(long)]
+    pub spec: Option<PathBuf>,
+    /// Plot value ± U (k = 2) against the date, one panel per parameter
+    /// group, flagged changes ringed (.svg or .png).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -23,6 +36,12 @@ pub struct Args {
 
 /// Run `strapcal history`.
 pub fn run(a: &Args) -> Result<()> {
+    let format = a
+        .plot
+        .as_deref()
+        .map(|p| strapcal::plot::format_of(p, "plot"))
+        .transpose()?;
+    let spec = a.spec.as_deref().map(Spec::from_path).transpose()?;
     let t = a.db.target()?;
     let mut s = strapcal::records::open(&t)?;
     let records = s.list(&Filter {
@@ -40,7 +59,18 @@ pub fn run(a: &Args) -> Result<()> {
             ),
         ));
     }
-    let h = history(&a.serial, &records);
+    let h = history_with(&a.serial, &records, spec.as_ref());
+    if let (Some(p), Some(f)) = (&a.plot, format) {
+        let fig = figure(&h);
+        if fig.panels.is_empty() {
+            return Err(Error::input(
+                Location::argument("plot"),
+                format!("serial '{}' has no determined parameter to plot", a.serial),
+            ));
+        }
+        let bytes = strapcal::plot::render(&fig, f)?;
+        strapcal::io::atomic::write_atomic(p, &bytes, "plot")?;
+    }
     if a.json {
         print!("{}", to_json(&h)?);
     } else {
@@ -54,11 +84,16 @@ fn text(h: &History) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "history of {}: {} calibration(s); U with k = {}; changes flagged when |z| > {}",
+        "history of {}: {} calibration(s); U with k = {}; changes flagged when |z| > {}{}",
         h.serial,
         h.calibrations.len(),
         h.coverage_k,
-        h.flag_z
+        h.flag_z,
+        if h.stability_from_spec {
+            " or |Δ| > the specification's stability limit"
+        } else {
+            ""
+        }
     );
     for c in &h.calibrations {
         let _ = writeln!(
@@ -84,7 +119,7 @@ fn text(h: &History) -> String {
                     "  Δ {:+.4e}  z {}{}",
                     c.delta,
                     c.z.map_or("—".into(), |z| format!("{z:+.2}")),
-                    if c.flagged { "  FLAG" } else { "" }
+                    c.flag.map_or(String::new(), |f| format!("  FLAG ({f})"))
                 )
             };
             let _ = writeln!(s, "  record {:>5}  {:+.6e} ± {u}{ch}", x.record_id, x.value);

@@ -1,12 +1,14 @@
 //! `strapcal lot LOT`: the lot report from the records — every unit with
 //! its verdict, the yield with the decision rule, per parameter mean, SD,
 //! Cp/Cpk against the specification, robust-z outliers, units that moved
-//! (`strapcal::records::lot`). `--out DIR` writes `lot.json` and
-//! `lot.md` atomically; `--json` prints the document (SI).
+//! (`strapcal::records::lot`). `--out DIR` writes the lot report through
+//! the report's machinery (`strapcal::records::lot_document`): `lot.html`,
+//! `lot.md` with one histogram per parameter (`hist-*.svg`, the limits
+//! drawn), `lot.json` and with `--pdf` `lot.pdf`, atomically; `--json`
+//! prints the document (SI).
 
 use std::path::PathBuf;
 use strapcal::error::{Error, Location, Result};
-use strapcal::io::atomic::StagedDir;
 use strapcal::io::json::to_json;
 use strapcal::records::lot::{lot_report, markdown, DecisionRule};
 use strapcal::records::Filter;
@@ -25,9 +27,15 @@ pub struct Args {
     /// Decision rule: simple (|x| ≤ L) or guarded (|x| + U ≤ L, U = 2σ; ILAC-G8).
     #[arg(long, default_value = "simple")]
     pub decision: DecisionRule,
-    /// Write lot.json and lot.md into this folder (replaced whole).
+    /// Write lot.html, lot.md, lot.json and the histograms into this folder.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Also print lot.html to lot.pdf with headless Chromium (needs --out).
+    #[arg(long, requires = "out")]
+    pub pdf: bool,
+    /// Paper of the printed lot report: a4 or letter.
+    #[arg(long, default_value = "a4")]
+    pub paper: strapcal::report::Paper,
     /// Replace a non-empty --out folder.
     #[arg(long)]
     pub force: bool,
@@ -38,6 +46,15 @@ pub struct Args {
 
 /// Run `strapcal lot`.
 pub fn run(a: &Args) -> Result<()> {
+    if a.pdf && strapcal::report::pdf::find_chromium().is_none() {
+        return Err(Error::io(
+            "chromium",
+            std::io::Error::new(
+                std::io::ErrorKind::Unsupported,
+                "not found: install chromium (apt-get install -y chromium) or omit --pdf",
+            ),
+        ));
+    }
     let spec = a.spec.as_deref().map(Spec::from_path).transpose()?;
     let t = a.db.target()?;
     let mut s = strapcal::records::open(&t)?;
@@ -61,10 +78,10 @@ pub fn run(a: &Args) -> Result<()> {
     let md = markdown(&r);
     if let Some(out) = &a.out {
         let inputs: Vec<&std::path::Path> = a.spec.iter().map(|p| p.as_path()).collect();
-        let staged = StagedDir::new(out, &inputs, a.force)?;
-        staged.write("lot.json", json.as_bytes())?;
-        staged.write("lot.md", md.as_bytes())?;
-        staged.publish()?;
+        let names = strapcal::records::lot_document::write_lot_report(
+            &r, out, &inputs, a.force, a.pdf, a.paper,
+        )?;
+        eprintln!("wrote {}: {}", out.display(), names.join(", "));
     }
     if a.json {
         print!("{json}");

@@ -8,6 +8,8 @@
 
 pub mod allan;
 pub mod calibration;
+pub mod histogram;
+pub mod history;
 pub mod qualify;
 pub mod sweep;
 

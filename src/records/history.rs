@@ -7,10 +7,16 @@
 //! standard instead of expanded uncertainties), the drift rate of each
 //! change per year, and the weighted least-squares drift over the whole
 //! history. A change with |z| > 3 is flagged: a recalibration or a repair
-//! is due. SI values and units as recorded.
+//! is due. With a specification that gives a stability limit S for the
+//! parameter (`bias_stability_deg_h`, `bias_stability_mg`,
+//! `scale_stability_ppm`, `misalignment_stability_arcsec`), a change with
+//! |Δ| > S is flagged too; each change says which rule flagged it (`z`,
+//! `stability` or `both`). SI values and units as recorded.
 
 use super::Record;
 use crate::dataset::conditions::Timestamp;
+use crate::geo::units::{RAD_PER_ARCSEC, RAD_S_PER_DEG_H, STANDARD_GRAVITY_M_S2};
+use crate::report::spec::Spec;
 use crate::simulate::lot::DAYS_PER_YEAR;
 use serde::Serialize;
 
@@ -32,6 +38,8 @@ pub struct History {
     pub coverage_k: f64,
     /// The flag threshold on |z| (3).
     pub flag_z: f64,
+    /// Whether a specification's stability limits were applied.
+    pub stability_from_spec: bool,
     /// The calibrations, oldest first.
     pub calibrations: Vec<HistoryRun>,
     /// Per parameter.
@@ -73,6 +81,8 @@ pub struct ParameterHistory {
     pub drift_per_year: Option<f64>,
     /// Its 1σ, unit per year.
     pub drift_per_year_sigma: Option<f64>,
+    /// The specification's stability limit on |Δ|, SI (`null`: none).
+    pub stability_limit: Option<f64>,
 }
 
 /// One value.
@@ -109,13 +119,42 @@ pub struct Change {
     pub elapsed_years: f64,
     /// Δ per year (`null` when no time elapsed).
     pub drift_per_year: Option<f64>,
-    /// |z| > [`FLAG_Z`].
+    /// |z| > [`FLAG_Z`] or |Δ| beyond the stability limit.
     pub flagged: bool,
+    /// Which rule flagged it: `z` (|z| > 3), `stability` (|Δ| > the
+    /// specification's stability limit) or `both`; `null` when not flagged.
+    pub flag: Option<&'static str>,
 }
 
 /// The history of `serial` from its records (any order; only
-/// `calibrate` records are used).
+/// `calibrate` records are used), flagged by |z| alone.
 pub fn history(serial: &str, records: &[Record]) -> History {
+    history_with(serial, records, None)
+}
+
+/// The stability limit of parameter `name` (`gyro.bias.x`, …) under
+/// `spec`, SI.
+pub fn stability_si(spec: &Spec, name: &str) -> Option<f64> {
+    let mut parts = name.split('.');
+    let (triad, kind) = (parts.next()?, parts.next()?);
+    let t = match triad {
+        "gyro" => &spec.gyro,
+        "accel" => &spec.accel,
+        _ => return None,
+    };
+    match (triad, kind) {
+        ("gyro", "bias") => t.bias_stability_deg_h.map(|l| l * RAD_S_PER_DEG_H),
+        ("accel", "bias") => t
+            .bias_stability_mg
+            .map(|l| l * 1e-3 * STANDARD_GRAVITY_M_S2),
+        (_, "scale") => t.scale_stability_ppm.map(|l| l * 1e-6),
+        (_, "cross") => t.misalignment_stability_arcsec.map(|l| l * RAD_PER_ARCSEC),
+        _ => None,
+    }
+}
+
+/// As [`history`], also flagging changes beyond `spec`'s stability limits.
+pub fn history_with(serial: &str, records: &[Record], spec: Option<&Spec>) -> History {
     let mut runs: Vec<&Record> = records
         .iter()
         .filter(|r| r.run.command == "calibrate" && r.run.serial.as_deref() == Some(serial))
@@ -169,7 +208,11 @@ pub fn history(serial: &str, records: &[Record]) -> History {
                     })
                 })
                 .collect();
-            let changes: Vec<Change> = points.windows(2).map(|w| change(&w[0], &w[1])).collect();
+            let stability_limit = spec.and_then(|s| stability_si(s, &name));
+            let changes: Vec<Change> = points
+                .windows(2)
+                .map(|w| change(&w[0], &w[1], stability_limit))
+                .collect();
             flagged_changes += changes.iter().filter(|c| c.flagged).count();
             let (drift_per_year, drift_per_year_sigma) = match weighted_slope(&points) {
                 Some((s, e)) => (Some(s), Some(e)),
@@ -182,6 +225,7 @@ pub fn history(serial: &str, records: &[Record]) -> History {
                 changes,
                 drift_per_year,
                 drift_per_year_sigma,
+                stability_limit,
             }
         })
         .collect();
@@ -191,13 +235,14 @@ pub fn history(serial: &str, records: &[Record]) -> History {
         serial: serial.to_string(),
         coverage_k: COVERAGE_K,
         flag_z: FLAG_Z,
+        stability_from_spec: spec.is_some(),
         calibrations,
         parameters,
         flagged_changes,
     }
 }
 
-fn change(a: &HistoryPoint, b: &HistoryPoint) -> Change {
+fn change(a: &HistoryPoint, b: &HistoryPoint, stability: Option<f64>) -> Change {
     let delta = b.value - a.value;
     let sigma = match (a.sigma, b.sigma) {
         (Some(s1), Some(s2)) => Some((s1 * s1 + s2 * s2).sqrt()).filter(|s| *s > 0.0),
@@ -205,6 +250,16 @@ fn change(a: &HistoryPoint, b: &HistoryPoint) -> Change {
     };
     let z = sigma.map(|s| delta / s);
     let elapsed_years = (b.time_unix_s - a.time_unix_s) / (86_400.0 * DAYS_PER_YEAR);
+    // A parameter the procedure could not determine has no meaningful Δ.
+    let determined = a.observable && b.observable;
+    let by_z = z.is_some_and(|z| z.abs() > FLAG_Z);
+    let by_stability = determined && stability.is_some_and(|l| delta.abs() > l);
+    let flag = match (by_z, by_stability) {
+        (true, true) => Some("both"),
+        (true, false) => Some("z"),
+        (false, true) => Some("stability"),
+        (false, false) => None,
+    };
     Change {
         from_record_id: a.record_id,
         to_record_id: b.record_id,
@@ -213,7 +268,8 @@ fn change(a: &HistoryPoint, b: &HistoryPoint) -> Change {
         z,
         elapsed_years,
         drift_per_year: (elapsed_years > 0.0).then(|| delta / elapsed_years),
-        flagged: z.is_some_and(|z| z.abs() > FLAG_Z),
+        flagged: flag.is_some(),
+        flag,
     }
 }
 
@@ -257,4 +313,87 @@ fn weighted_slope(points: &[HistoryPoint]) -> Option<(f64, f64)> {
 /// RFC 3339 UTC text of a Unix time (whole seconds).
 pub fn date_of(unix_s: f64) -> String {
     Timestamp::format_utc(unix_s.floor() as i64)
+}
+
+/// A parameter's display unit: gyro biases in deg/h, accelerometer biases
+/// in mg, scale-factor errors in ppm, cross-axis terms in arcsec (the
+/// specification's units); anything else as recorded. Returns the factor
+/// from SI and the unit's name.
+pub fn display_unit(name: &str, si_unit: &str) -> (f64, String) {
+    let mut parts = name.split('.');
+    match (parts.next(), parts.next()) {
+        (Some("gyro"), Some("bias")) => (1.0 / RAD_S_PER_DEG_H, "deg/h".into()),
+        (Some("accel"), Some("bias")) => (1.0 / (1e-3 * STANDARD_GRAVITY_M_S2), "mg".into()),
+        (Some(_), Some("scale")) => (1e6, "ppm".into()),
+        (Some(_), Some("cross")) => (1.0 / RAD_PER_ARCSEC, "arcsec".into()),
+        _ => (1.0, si_unit.to_string()),
+    }
+}
+
+/// The group of a parameter: its name without the axis (`gyro.bias`).
+pub fn group_of(name: &str) -> &str {
+    name.rsplit_once('.').map_or(name, |(g, _)| g)
+}
+
+/// The history figure: one panel per parameter group with a determined
+/// point, in display units ([`display_unit`]), flagged changes marked.
+pub fn figure(h: &History) -> crate::plot::history::HistoryFigure {
+    use crate::plot::history::{HistoryFigure, Panel, Point, Series};
+    let mut panels: Vec<(String, Panel)> = Vec::new();
+    for p in &h.parameters {
+        if !p.points.iter().any(|x| x.observable) {
+            continue;
+        }
+        let group = group_of(&p.name).to_string();
+        let (k, unit) = display_unit(&p.name, &p.unit);
+        let points = p
+            .points
+            .iter()
+            .enumerate()
+            .filter(|(_, x)| x.observable)
+            .map(|(i, x)| Point {
+                time_unix_s: x.time_unix_s,
+                value: x.value * k,
+                expanded_uncertainty: x.expanded_uncertainty.map(|u| u * k),
+                flagged: i > 0 && p.changes.get(i - 1).is_some_and(|c| c.flagged),
+            })
+            .collect();
+        let series = Series {
+            name: p
+                .name
+                .rsplit_once('.')
+                .map_or(p.name.clone(), |(_, a)| a.to_string()),
+            points,
+        };
+        match panels.iter_mut().find(|(g, _)| *g == group) {
+            Some((_, panel)) => panel.series.push(series),
+            None => panels.push((
+                group.clone(),
+                Panel {
+                    title: String::new(),
+                    y_label: format!(
+                        "{} ({unit}), ± U (k = {COVERAGE_K})",
+                        group.replace('.', " ")
+                    ),
+                    series: vec![series],
+                },
+            )),
+        }
+    }
+    let panels = panels
+        .into_iter()
+        .map(|(g, mut panel)| {
+            let flagged: usize = panel
+                .series
+                .iter()
+                .map(|s| s.points.iter().filter(|p| p.flagged).count())
+                .sum();
+            panel.title = format!("{} — {flagged} flagged change(s)", g.replace('.', " "));
+            panel
+        })
+        .collect();
+    HistoryFigure {
+        title: format!("Calibration history of {}", h.serial),
+        panels,
+    }
 }

@@ -18,7 +18,11 @@
 //!   |x| + U ≤ L. A parameter without σ fails guarded acceptance's
 //!   requirement and is `NOT DETERMINED`, as is one the procedure could
 //!   not determine. Without a specification a unit passes when its fit's
-//!   misfit check passed (`fit-ok`).
+//!   misfit check passed (`fit-ok`);
+//! - histogram bins (Sturges 1926): k = ⌈log₂ n⌉ + 1 bins of equal width
+//!   w = (max − min)/k over the lot's values; a value x falls in bin
+//!   ⌊(x − min)/w⌋, the maximum in the last bin. One bin when all values
+//!   are equal.
 
 use super::history::{history, COVERAGE_K, FLAG_Z};
 use super::Record;
@@ -121,6 +125,49 @@ pub struct LotParameter {
     pub outliers: Vec<(String, f64)>,
     /// Values, in unit order (serial, value): for histograms.
     pub values: Vec<(String, f64)>,
+    /// The histogram of the values (SI).
+    pub histogram: Bins,
+}
+
+/// Histogram bins of one parameter.
+#[derive(Debug, Clone, Serialize)]
+pub struct Bins {
+    /// Bin edges, ascending, SI (`counts` + 1 of them).
+    pub edges: Vec<f64>,
+    /// Units per bin.
+    pub counts: Vec<usize>,
+}
+
+/// The Sturges bins of `values` (non-empty; see the module's formulas).
+pub fn bins(values: &[f64]) -> Bins {
+    let n = values.len();
+    let (lo, hi) = values
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    if n == 0 || hi <= lo || !(hi - lo).is_finite() {
+        let half = if lo.is_finite() && lo != 0.0 {
+            lo.abs() * 1e-3
+        } else {
+            1e-12
+        };
+        let c = if lo.is_finite() { lo } else { 0.0 };
+        return Bins {
+            edges: vec![c - half, c + half],
+            counts: vec![n],
+        };
+    }
+    let k = (n as f64).log2().ceil() as usize + 1;
+    let w = (hi - lo) / k as f64;
+    let mut edges: Vec<f64> = (0..k).map(|i| lo + i as f64 * w).collect();
+    edges.push(hi);
+    let mut counts = vec![0usize; k];
+    for &v in values {
+        let i = (((v - lo) / w).floor() as usize).min(k - 1);
+        counts[i] += 1;
+    }
+    Bins { edges, counts }
 }
 
 /// The limit of parameter `name` under `spec`, SI.
@@ -317,7 +364,9 @@ fn parameter(
     } else {
         Vec::new()
     };
+    let histogram = bins(&values.iter().map(|v| v.1).collect::<Vec<_>>());
     Some(LotParameter {
+        histogram,
         name,
         unit,
         n,

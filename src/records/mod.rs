@@ -22,6 +22,7 @@
 pub mod batch;
 pub mod history;
 pub mod lot;
+pub mod lot_document;
 pub mod postgres;
 pub mod schema;
 pub mod sqlite;

@@ -147,22 +147,40 @@ fn css(paper: super::Paper) -> String {
 
 /// Render the report as one HTML document.
 pub fn render(r: &Report, sections: &[Section]) -> String {
+    render_page(
+        &r.title,
+        &format!(
+            "strapcal {} · created {} · {}",
+            r.provenance.strapcal_version, r.provenance.created_utc, r.provenance.imu
+        ),
+        r.provenance.strapcal_version,
+        r.paper,
+        sections,
+    )
+}
+
+/// One self-contained HTML page of `sections` under the heading `title`
+/// and the line `subtitle` (both escaped here), printed on `paper`: the
+/// report's page, also used by other documents laid out as sections (the
+/// lot report, `strapcal::records::lot_document`). `version` is the
+/// generator's version.
+pub fn render_page(
+    title: &str,
+    subtitle: &str,
+    version: &str,
+    paper: super::Paper,
+    sections: &[Section],
+) -> String {
     let mut out = String::new();
     let _ = write!(
         out,
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n<meta name=\"generator\" content=\"strapcal {}\">\n<title>{}</title>\n<style>{}</style>\n</head>\n<body>\n",
-        escape(r.provenance.strapcal_version),
-        escape(&r.title),
-        css(r.paper)
+        escape(version),
+        escape(title),
+        css(paper)
     );
-    let _ = writeln!(out, "<header>\n<h1>{}</h1>", escape(&r.title));
-    let _ = writeln!(
-        out,
-        "<p class=\"sub\">strapcal {} · created {} · {}</p>\n</header>",
-        escape(r.provenance.strapcal_version),
-        escape(&r.provenance.created_utc),
-        escape(&r.provenance.imu)
-    );
+    let _ = writeln!(out, "<header>\n<h1>{}</h1>", escape(title));
+    let _ = writeln!(out, "<p class=\"sub\">{}</p>\n</header>", escape(subtitle));
     for (i, s) in sections.iter().enumerate() {
         let class = if i == 0 { "" } else { " class=\"page\"" };
         let _ = writeln!(

@@ -37,16 +37,29 @@ fn row(out: &mut String, cells: &[String]) {
 /// Render the report; returns the Markdown and the figures to write
 /// beside it (file name, SVG).
 pub fn render(r: &Report, sections: &[Section]) -> (String, Vec<(String, String)>) {
+    render_page(
+        &r.title,
+        &format!(
+            "strapcal {} · created {} · {}",
+            r.provenance.strapcal_version, r.provenance.created_utc, r.provenance.imu
+        ),
+        sections,
+    )
+}
+
+/// `sections` as Markdown under the heading `title` and the line
+/// `subtitle` (both escaped here): the report's rendering, also used by
+/// other documents laid out as sections (the lot report). Returns the
+/// Markdown and the figures to write beside it (file name, SVG).
+pub fn render_page(
+    title: &str,
+    subtitle: &str,
+    sections: &[Section],
+) -> (String, Vec<(String, String)>) {
     let mut out = String::new();
     let mut figures = Vec::new();
-    let _ = writeln!(out, "# {}\n", escape(&r.title));
-    let _ = writeln!(
-        out,
-        "strapcal {} · created {} · {}\n",
-        escape(r.provenance.strapcal_version),
-        escape(&r.provenance.created_utc),
-        escape(&r.provenance.imu)
-    );
+    let _ = writeln!(out, "# {}\n", escape(title));
+    let _ = writeln!(out, "{}\n", escape(subtitle));
     for s in sections {
         let _ = writeln!(out, "## {}\n", escape(&s.title));
         for b in &s.blocks {

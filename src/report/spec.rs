@@ -23,6 +23,12 @@
 //! rms_error_after_arcmin = 2.0
 //! ```
 //!
+//! Stability limits (`bias_stability_deg_h` under `[gyro]`,
+//! `bias_stability_mg` under `[accel]`, `scale_stability_ppm` and
+//! `misalignment_stability_arcsec` under either) bound the change of a
+//! parameter between two consecutive calibrations of one unit; the report
+//! does not use them, `strapcal history --spec` flags a change beyond them.
+//!
 //! A misalignment is a cross-axis term of the `full` model read as a small
 //! angle (a term ε couples ε rad of the other axis). A parameter the
 //! procedure could not determine is `NOT DETERMINED`, never PASS.
@@ -53,6 +59,20 @@ pub struct TriadLimits {
     pub bias_instability_deg_h: Option<f64>,
     /// Accelerometer bias instability B, mg.
     pub bias_instability_mg: Option<f64>,
+    /// Stability of the gyro bias: the largest change between two
+    /// consecutive calibrations of a unit before a recalibration or a
+    /// repair is due (`strapcal history --spec`), deg/h.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bias_stability_deg_h: Option<f64>,
+    /// Stability of the accelerometer bias (as `bias_stability_deg_h`), mg.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bias_stability_mg: Option<f64>,
+    /// Stability of the scale-factor errors, ppm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scale_stability_ppm: Option<f64>,
+    /// Stability of each misalignment (cross-axis term), arcsec.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub misalignment_stability_arcsec: Option<f64>,
 }
 
 /// Limits on the latitude result.
@@ -113,6 +133,21 @@ impl Spec {
         )?;
         check("accel.vrw_m_s_rt_h", spec.accel.vrw_m_s_rt_h)?;
         check("accel.bias_instability_mg", spec.accel.bias_instability_mg)?;
+        for (triad, t) in [("gyro", &spec.gyro), ("accel", &spec.accel)] {
+            check(
+                &format!("{triad}.bias_stability_deg_h"),
+                t.bias_stability_deg_h,
+            )?;
+            check(&format!("{triad}.bias_stability_mg"), t.bias_stability_mg)?;
+            check(
+                &format!("{triad}.scale_stability_ppm"),
+                t.scale_stability_ppm,
+            )?;
+            check(
+                &format!("{triad}.misalignment_stability_arcsec"),
+                t.misalignment_stability_arcsec,
+            )?;
+        }
         for (triad, field, hint) in [
             (
                 "gyro",
@@ -123,6 +158,18 @@ impl Spec {
                 "gyro",
                 spec.gyro.bias_instability_mg.map(|_| "bias_instability_mg"),
                 "a gyro bias-instability limit is bias_instability_deg_h",
+            ),
+            (
+                "gyro",
+                spec.gyro.bias_stability_mg.map(|_| "bias_stability_mg"),
+                "a gyro bias-stability limit is bias_stability_deg_h",
+            ),
+            (
+                "accel",
+                spec.accel
+                    .bias_stability_deg_h
+                    .map(|_| "bias_stability_deg_h"),
+                "an accelerometer bias-stability limit is bias_stability_mg",
             ),
             (
                 "accel",
