@@ -2,14 +2,18 @@
 //! `--jobs` worker threads, each recorded with `--record`, continuing past
 //! failed units (listed at the end; exit 1 if any failed), skipping units
 //! recorded before (resumable), `--shard I/N` for a deterministic share by
-//! serial (`strapcal::records::batch`, `docs/scale.md`).
+//! serial (`strapcal::records::batch`, `docs/scale.md`). `--spec` gives
+//! each unit the report's spec verdict, `--report-dir DIR` a
+//! calibration-only report in `DIR/<serial>/` (as `strapcal report
+//! --calibrate-on`).
 
 use crate::cli::output::progress_bar;
 use std::path::PathBuf;
 use strapcal::calibrate::model::{LatitudeMode, ModelKind, ModelOptions};
 use strapcal::error::{Error, Result};
 use strapcal::io::json::to_json;
-use strapcal::records::batch::{datasets, run as run_batch, Shard, UnitOptions};
+use strapcal::records::batch::{datasets, run_with, Shard, UnitOptions, UnitReports};
+use strapcal::report::spec::Spec;
 
 /// Arguments of `strapcal batch`.
 #[derive(Debug, clap::Args)]
@@ -39,6 +43,15 @@ pub struct Args {
     /// Iteration limit of the solver.
     #[arg(long, default_value_t = 200)]
     pub max_iters: u64,
+    /// A specification (TOML, as for `report --spec`): each unit's verdict
+    /// in the batch document, and section 8 of its report.
+    #[arg(long)]
+    pub spec: Option<PathBuf>,
+    /// Write a calibration-only report per unit into DIR/<serial>/
+    /// (report.html, report.md, report.json, calibration.json; each
+    /// unit's folder replaced whole).
+    #[arg(long)]
+    pub report_dir: Option<PathBuf>,
     /// Dataset warnings are errors.
     #[arg(long)]
     pub strict: bool,
@@ -56,6 +69,18 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         ));
     }
     let list = datasets(&a.list)?;
+    let spec = a.spec.as_deref().map(Spec::from_path).transpose()?;
+    if let Some(d) = &a.report_dir {
+        std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
+    }
+    let created = crate::cli::output::created_unix_s()?;
+    let units = |g, rate, ratio| crate::cli::args::UnitsArg::Auto.resolve(g, rate, ratio);
+    let reports = UnitReports {
+        spec: a.spec.as_deref().zip(spec.as_ref()),
+        dir: a.report_dir.as_deref(),
+        created_unix_s: created,
+        units: &units,
+    };
     let db = if a.record { Some(a.db.target()?) } else { None };
     let o = UnitOptions {
         model: ModelOptions {
@@ -68,12 +93,13 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         strict: a.strict,
     };
     let bar = progress_bar(0, "calibrating", quiet);
-    let r = run_batch(
+    let r = run_with(
         &list,
         a.shard,
         a.jobs,
         &o,
         db.as_ref(),
+        &reports,
         &crate::cli::output::command_line(),
         &|done, total| {
             bar.set_length(total as u64);
@@ -86,12 +112,18 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     } else {
         for u in &r.units {
             println!(
-                "{:<10} {:<16} {}{}",
+                "{:<10} {:<16} {}{}{}{}",
                 u.status,
                 u.serial,
                 u.dataset.display(),
                 u.record_id
-                    .map_or(String::new(), |i| format!("  record {i}"))
+                    .map_or(String::new(), |i| format!("  record {i}")),
+                u.spec_verdict
+                    .as_ref()
+                    .map_or(String::new(), |v| format!("  spec {v}")),
+                u.report
+                    .as_ref()
+                    .map_or(String::new(), |p| format!("  report {}", p.display()))
             );
         }
         println!(

@@ -221,3 +221,19 @@ pub fn bytes_text(n: u64) -> String {
     };
     format!("{v:.digits$} {}", UNITS[u])
 }
+
+/// The creation time: `SOURCE_DATE_EPOCH` when set (reproducible builds'
+/// convention), else now.
+pub fn created_unix_s() -> strapcal::error::Result<u64> {
+    match std::env::var("SOURCE_DATE_EPOCH") {
+        Ok(v) => v.trim().parse::<u64>().map_err(|_| {
+            strapcal::error::Error::input(
+                strapcal::error::Location::field("SOURCE_DATE_EPOCH"),
+                format!("'{v}': expected whole seconds since 1970-01-01 UTC"),
+            )
+        }),
+        Err(_) => Ok(std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs())),
+    }
+}

@@ -110,22 +110,6 @@ pub struct Args {
     pub db: args::DbArgs,
 }
 
-/// The creation time: `SOURCE_DATE_EPOCH` when set (reproducible builds'
-/// convention), else now.
-fn created_unix_s() -> Result<u64> {
-    match std::env::var("SOURCE_DATE_EPOCH") {
-        Ok(v) => v.trim().parse::<u64>().map_err(|_| {
-            Error::input(
-                Location::field("SOURCE_DATE_EPOCH"),
-                format!("'{v}': expected whole seconds since 1970-01-01 UTC"),
-            )
-        }),
-        Err(_) => Ok(std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_secs())),
-    }
-}
-
 /// The `--allan` inputs: an `allan --json` file is read back, anything
 /// else is analysed as a static log with the log options.
 fn noise_inputs(a: &Args) -> Result<Vec<NoiseInput>> {
@@ -239,7 +223,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         None => None,
     };
     let db = if a.record { Some(a.db.target()?) } else { None };
-    let created = created_unix_s()?;
+    let created = crate::cli::output::created_unix_s()?;
     let bar = LazyBar::new("reading samples", quiet);
     let report_bytes = |done, total| bar.report(done, total);
     let opts = LoadOptions {

@@ -6,6 +6,15 @@
 //! Slurm job array or a Kubernetes Indexed Job can split a lot across
 //! machines writing to one database (`docs/scale.md`).
 //!
+//! With a specification each unit's calibration gets the report's spec
+//! verdict ([`crate::report::spec::evaluate`]), and with a report folder
+//! each unit gets a calibration-only report (the `report` command's
+//! library path, [`crate::report::build`] with the calibration fitted on
+//! the unit's dataset, published by [`crate::report::publish::write_report`])
+//! in `DIR/<serial>/` (`DIR/<serial>/<dataset folder>/` when several
+//! datasets of the list share the serial: repeat sessions), replaced whole
+//! on every run; a unit whose report fails is a failed unit like any other.
+//!
 //! A shard is `FNV-1a-64(serial) mod N` (Fowler, Noll & Vo; the 64-bit
 //! offset basis and prime of the reference), the serial being the
 //! manifest's `serial`, else the dataset folder's name.
@@ -15,11 +24,14 @@ use crate::calibrate::file::CalibrationFile;
 use crate::calibrate::misfit::{assess, Supported};
 use crate::calibrate::model::{LatitudeMode, ModelOptions};
 use crate::calibrate::session::site_for;
-use crate::calibrate::{calibrate, CalibrationOptions};
+use crate::calibrate::{calibrate, CalibrationOptions, CalibrationResult};
 use crate::dataset::manifest::Manifest;
-use crate::dataset::{load, LoadOptions};
+use crate::dataset::{load, Dataset, LoadOptions};
 use crate::error::{Error, Location, Result};
+use crate::geo::units::DisplayUnits;
+use crate::latitude::estimate::Grade;
 use crate::report::documents::CalibrateDoc;
+use crate::report::spec::Spec;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -170,6 +182,52 @@ pub struct UnitOutcome {
     pub fingerprint: Option<String>,
     /// The error of a failed unit (one line).
     pub error: Option<String>,
+    /// With a specification: the report's verdict on the unit's
+    /// calibration (`PASS`, `FAIL` or `INCOMPLETE`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub spec_verdict: Option<String>,
+    /// With a report folder: the unit's report folder (`DIR/<serial>`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub report: Option<PathBuf>,
+}
+
+/// What a batch makes per unit besides the calibration: a spec verdict
+/// and a report.
+#[derive(Clone, Copy)]
+pub struct UnitReports<'a> {
+    /// The specification and the path it was read from.
+    pub spec: Option<(&'a Path, &'a Spec)>,
+    /// The folder of the units' reports (`DIR/<serial>/`).
+    pub dir: Option<&'a Path>,
+    /// The reports' creation time, Unix s.
+    pub created_unix_s: u64,
+    /// The parameter table's units from the declared grade and the largest
+    /// gyro bias (rad/s) and scale/cross term (as `report --units auto`).
+    pub units: &'a (dyn Fn(Option<Grade>, f64, f64) -> DisplayUnits + Sync),
+}
+
+impl std::fmt::Debug for UnitReports<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("UnitReports")
+            .field("spec", &self.spec)
+            .field("dir", &self.dir)
+            .field("created_unix_s", &self.created_unix_s)
+            .finish_non_exhaustive()
+    }
+}
+
+fn auto_units(_: Option<Grade>, rate: f64, ratio: f64) -> DisplayUnits {
+    DisplayUnits::auto(rate, ratio)
+}
+
+impl UnitReports<'_> {
+    /// Neither a spec verdict nor a report.
+    pub const NONE: UnitReports<'static> = UnitReports {
+        spec: None,
+        dir: None,
+        created_unix_s: 0,
+        units: &auto_units,
+    };
 }
 
 /// The document of `strapcal batch --json`.
@@ -200,6 +258,20 @@ pub fn calibrate_unit(
     dataset: &Path,
     o: &UnitOptions,
 ) -> Result<(CalibrationFile, CalibrateDoc, Manifest)> {
+    let u = calibrate_dataset(dataset, o)?;
+    Ok((u.file, u.doc, u.dataset.manifest))
+}
+
+/// A unit calibrated: the dataset (its sessions combined), the fit, the
+/// calibration file and the `calibrate --json` document.
+struct Calibrated {
+    dataset: Dataset,
+    result: CalibrationResult,
+    file: CalibrationFile,
+    doc: CalibrateDoc,
+}
+
+fn calibrate_dataset(dataset: &Path, o: &UnitOptions) -> Result<Calibrated> {
     let ds = load(
         dataset,
         &LoadOptions {
@@ -233,7 +305,101 @@ pub fn calibrate_unit(
     let doc = CalibrateDoc::new(file.clone(), &cal, warnings)
         .with_misfit(misfit)
         .with_unit(&ds.manifest);
-    Ok((file, doc, ds.manifest))
+    Ok(Calibrated {
+        dataset: ds,
+        result: cal,
+        file,
+        doc,
+    })
+}
+
+/// A folder name for a serial: the serial with every character but ASCII
+/// letters, digits, `-`, `_` and `.` replaced by `_` (and `_` for an empty
+/// or dot-only one), so that a serial cannot name a path outside `DIR`.
+pub fn report_folder(serial: &str) -> String {
+    let s: String = serial
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if s.chars().all(|c| c == '.') {
+        "_".into()
+    } else {
+        s
+    }
+}
+
+/// The spec verdict and the report of one calibrated unit (see the
+/// module's documentation); returns the verdict and the report folder.
+fn unit_report(
+    path: &Path,
+    serial: &str,
+    shared: bool,
+    u: &Calibrated,
+    reports: &UnitReports<'_>,
+    command_line: &str,
+) -> Result<(Option<String>, Option<PathBuf>)> {
+    let Some(dir) = reports.dir else {
+        let verdict = reports
+            .spec
+            .map(|(_, spec)| crate::report::spec::evaluate(spec, Some(&u.file), None, &[]).verdict);
+        return Ok((verdict, None));
+    };
+    let ds = &u.dataset;
+    let json = u.file.to_json()?;
+    let grade = crate::report::declared_grade(None, &[ds]);
+    let (rate, ratio) = crate::report::parameter_magnitudes(&u.file);
+    let report = crate::report::build(crate::report::Inputs {
+        grade,
+        units: (reports.units)(grade.map(|g| g.grade), rate, ratio),
+        paper: crate::report::Paper::A4,
+        warnings: Vec::new(),
+        noise: Vec::new(),
+        qualification: None,
+        sweep: None,
+        calibration: Some(crate::report::CalibrationInput::Fitted {
+            sessions: vec![crate::report::Session { path, dataset: ds }],
+            combined: ds,
+            result: &u.result,
+            file: u.file.clone(),
+            file_name: PathBuf::from("calibration.json"),
+            file_bytes: json.as_bytes(),
+        }),
+        estimator: crate::latitude::estimate::Estimator::Nominal,
+        latitude_deg: None,
+        spec: reports.spec.map(|(p, s)| (p, *s)),
+        command_line: format!("{command_line} # unit {}", path.display()),
+        created_unix_s: reports.created_unix_s,
+    })?;
+    let mut out = dir.join(report_folder(serial));
+    if shared {
+        let folder = path
+            .file_name()
+            .map_or_else(|| "dataset".into(), |f| f.to_string_lossy().into_owned());
+        std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
+        out = out.join(report_folder(&folder));
+    }
+    let mut inputs: Vec<&Path> = vec![path, &ds.manifest_path, &ds.dir];
+    inputs.extend(reports.spec.map(|(p, _)| p));
+    crate::report::publish::write_report(
+        &report,
+        &[("calibration.json", json.as_bytes())],
+        &out,
+        &inputs,
+        true,
+        false,
+        None,
+    )
+    .map_err(|e| Error::Computation(format!("report {}: {e}", out.display())))?;
+    Ok((
+        report.specification.as_ref().map(|s| s.verdict.clone()),
+        Some(out),
+    ))
 }
 
 /// The command key of a table calibration with these options.
@@ -265,6 +431,34 @@ pub fn run(
     command_line: &str,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<BatchReport> {
+    run_with(
+        datasets,
+        shard,
+        jobs,
+        o,
+        db,
+        &UnitReports::NONE,
+        command_line,
+        progress,
+    )
+}
+
+/// As [`run`], with a spec verdict and a report per unit as `reports`
+/// asks.
+///
+/// # Errors
+/// As [`run`].
+#[allow(clippy::too_many_arguments)]
+pub fn run_with(
+    datasets: &[PathBuf],
+    shard: Option<Shard>,
+    jobs: usize,
+    o: &UnitOptions,
+    db: Option<&Target>,
+    reports: &UnitReports<'_>,
+    command_line: &str,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<BatchReport> {
     let mine: Vec<(PathBuf, String)> = datasets
         .iter()
         .map(|d| (d.clone(), serial_of(d)))
@@ -276,6 +470,14 @@ pub fn run(
         drop(super::open(t)?);
     }
     let key = unit_key(o);
+    let mut per_serial = std::collections::BTreeMap::<&str, usize>::new();
+    for (_, s) in &mine {
+        *per_serial.entry(s.as_str()).or_default() += 1;
+    }
+    let shared: Vec<bool> = mine
+        .iter()
+        .map(|(_, s)| per_serial[s.as_str()] > 1)
+        .collect();
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
     let results: Vec<Mutex<Option<UnitOutcome>>> = mine.iter().map(|_| Mutex::new(None)).collect();
@@ -296,10 +498,30 @@ pub fn run(
                     // oversubscription (results never depend on it).
                     let outcome = if jobs > 1 {
                         crate::io::text::with_parse_workers(1, || {
-                            one_unit(path, serial, o, &key, db, &mut store, command_line)
+                            one_unit(
+                                path,
+                                serial,
+                                shared[i],
+                                o,
+                                &key,
+                                db,
+                                reports,
+                                &mut store,
+                                command_line,
+                            )
                         })
                     } else {
-                        one_unit(path, serial, o, &key, db, &mut store, command_line)
+                        one_unit(
+                            path,
+                            serial,
+                            shared[i],
+                            o,
+                            &key,
+                            db,
+                            reports,
+                            &mut store,
+                            command_line,
+                        )
                     };
                     if let Ok(mut slot) = results[i].lock() {
                         *slot = Some(outcome);
@@ -323,6 +545,8 @@ pub fn run(
                     record_id: None,
                     fingerprint: None,
                     error: Some("the worker did not finish this unit".into()),
+                    spec_verdict: None,
+                    report: None,
                 })
         })
         .collect();
@@ -339,12 +563,15 @@ pub fn run(
     })
 }
 
+#[allow(clippy::too_many_arguments)]
 fn one_unit(
     path: &Path,
     serial: &str,
+    shared: bool,
     o: &UnitOptions,
     key: &str,
     db: Option<&Target>,
+    reports: &UnitReports<'_>,
     store: &mut Option<Box<dyn Store>>,
     command_line: &str,
 ) -> UnitOutcome {
@@ -355,34 +582,24 @@ fn one_unit(
         record_id: None,
         fingerprint: None,
         error: None,
+        spec_verdict: None,
+        report: None,
     };
     let r = (|| -> Result<(&'static str, Option<i64>, String)> {
-        let (file, doc, manifest) = calibrate_unit(path, o)?;
-        let fp = file.dataset_fingerprint.clone();
-        let Some(t) = db else {
-            return Ok(("calibrated", None, fp));
-        };
-        if store.is_none() {
-            *store = Some(super::open(t)?);
-        }
-        let Some(s) = store.as_mut() else {
-            return Err(Error::Computation("records database not open".into()));
-        };
-        if let Some(id) = s.find(&fp, key)? {
-            return Ok(("skipped", Some(id), fp));
-        }
-        let json = crate::io::json::to_json(&doc)?;
-        let rec = calibration_record(
-            &file,
-            doc.misfit.as_ref(),
-            &manifest,
-            key.to_string(),
-            format!("{command_line} # unit {}", path.display()),
-            json,
-        );
-        Ok(match s.insert(&rec)? {
-            Inserted::New(id) => ("recorded", Some(id), fp),
-            Inserted::Existing(id) => ("skipped", Some(id), fp),
+        let unit = calibrate_dataset(path, o)?;
+        let fp = unit.file.dataset_fingerprint.clone();
+        out.fingerprint = Some(fp.clone());
+        // The record first, then the report: a unit whose report fails
+        // keeps its record, and the next run finds it and retries the
+        // report.
+        let recorded = record_unit(&unit, path, key, db, store, command_line)?;
+        out.record_id = recorded.map(|(_, id)| id);
+        let (verdict, report) = unit_report(path, serial, shared, &unit, reports, command_line)?;
+        out.spec_verdict = verdict;
+        out.report = report;
+        Ok(match recorded {
+            Some((status, id)) => (status, Some(id), fp),
+            None => ("calibrated", None, fp),
         })
     })();
     match r {
@@ -400,4 +617,43 @@ fn one_unit(
         }
     }
     out
+}
+
+/// Record a calibrated unit in `db` (when given): `recorded` or `skipped`
+/// with the record's id.
+fn record_unit(
+    unit: &Calibrated,
+    path: &Path,
+    key: &str,
+    db: Option<&Target>,
+    store: &mut Option<Box<dyn Store>>,
+    command_line: &str,
+) -> Result<Option<(&'static str, i64)>> {
+    let (file, doc, manifest) = (&unit.file, &unit.doc, &unit.dataset.manifest);
+    let fp = file.dataset_fingerprint.clone();
+    let Some(t) = db else {
+        return Ok(None);
+    };
+    if store.is_none() {
+        *store = Some(super::open(t)?);
+    }
+    let Some(s) = store.as_mut() else {
+        return Err(Error::Computation("records database not open".into()));
+    };
+    if let Some(id) = s.find(&fp, key)? {
+        return Ok(Some(("skipped", id)));
+    }
+    let json = crate::io::json::to_json(doc)?;
+    let rec = calibration_record(
+        file,
+        doc.misfit.as_ref(),
+        manifest,
+        key.to_string(),
+        format!("{command_line} # unit {}", path.display()),
+        json,
+    );
+    Ok(Some(match s.insert(&rec)? {
+        Inserted::New(id) => ("recorded", id),
+        Inserted::Existing(id) => ("skipped", id),
+    }))
 }
