@@ -59,6 +59,7 @@ mod fuzz_replay;
 mod holds_detect;
 #[cfg(unix)]
 mod kill;
+mod lab3;
 mod latitude_dataset;
 mod latitude_paper;
 mod layers;
