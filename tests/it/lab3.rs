@@ -221,7 +221,7 @@ fn history_flags_by_stability_limit_and_plots_each_group() {
         ));
         for p in plain["parameters"].as_array().unwrap() {
             for c in p["changes"].as_array().unwrap() {
-                let z = c["z"].as_f64().map_or(false, |z| z.abs() > 3.0);
+                let z = c["z"].as_f64().is_some_and(|z| z.abs() > 3.0);
                 assert_eq!(c["flag"].as_str(), z.then_some("z"), "{}: {c}", b.name);
             }
         }
@@ -249,7 +249,7 @@ fn history_flags_by_stability_limit_and_plots_each_group() {
                 let (a, b2) = (&pts[i], &pts[i + 1]);
                 let delta = b2["value"].as_f64().unwrap() - a["value"].as_f64().unwrap();
                 let det = a["observable"] == true && b2["observable"] == true;
-                let z = c["z"].as_f64().map_or(false, |z| z.abs() > 3.0);
+                let z = c["z"].as_f64().is_some_and(|z| z.abs() > 3.0);
                 let s = det && limit.is_some_and(|l| delta.abs() > l);
                 let expect = match (z, s) {
                     (true, true) => Some("both"),
