@@ -68,6 +68,10 @@ pub fn run(a: &Args) -> Result<()> {
                 format!("serial '{}' has no determined parameter to plot", a.serial),
             ));
         }
+        // The database file is an input too: never replaced by the plot.
+        if let strapcal::records::Target::Sqlite(db) = &t {
+            strapcal::io::atomic::ensure_not_input(p, &[db.as_path()], "plot")?;
+        }
         let bytes = strapcal::plot::render(&fig, f)?;
         strapcal::io::atomic::write_atomic(p, &bytes, "plot")?;
     }

@@ -278,6 +278,24 @@ fn history_flags_by_stability_limit_and_plots_each_group() {
             let title = format!("{g} — {f} flagged change(s)");
             assert!(text.contains(&title), "{}: panel '{title}' missing", b.name);
         }
+        if b.name == "sqlite" {
+            // The database file is never replaced by the plot.
+            let named = dir.path().join("db.svg");
+            std::fs::copy(&b.db, &named).unwrap();
+            let before = std::fs::read(&named).unwrap();
+            let named = named.display().to_string();
+            let o = bin()
+                .args(["history", "S-0001", "--db", &named, "--plot", &named])
+                .output()
+                .unwrap();
+            assert_eq!(
+                o.status.code(),
+                Some(2),
+                "{}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+            assert_eq!(std::fs::read(&named).unwrap(), before);
+        }
         let png = dir.path().join("h.png");
         ok(bin()
             .args(["history", "S-0001", "--db", &b.db, "--plot"])
