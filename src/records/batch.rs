@@ -375,6 +375,8 @@ fn unit_report(
         spec: reports.spec.map(|(p, s)| (p, *s)),
         command_line: format!("{command_line} # unit {}", path.display()),
         created_unix_s: reports.created_unix_s,
+        // No sweep in a unit's calibration report, so no drift to add.
+        drift_noise: None,
     })?;
     let mut out = dir.join(report_folder(serial));
     if shared {
