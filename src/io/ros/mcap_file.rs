@@ -29,6 +29,7 @@ fn each_message(
     mut each: impl FnMut(&mcap::Message<'static>) -> Result<(), RosError>,
 ) -> Result<(), RosError> {
     use mcap::sans_io::{LinearReaderOptions, MessageReadEvent, MessageReader};
+    check_uncompressed_chunks(bytes)?;
     let mut r = MessageReader::new_with_options(
         LinearReaderOptions::default().with_record_length_limit(RECORD_LIMIT_BYTES),
     );
@@ -43,6 +44,68 @@ fn each_message(
             }
             MessageReadEvent::Message(m) => each(&m)?,
         }
+    }
+    Ok(())
+}
+
+/// Every record inside an uncompressed chunk must fit in the chunk: the
+/// `mcap` crate (0.26) subtracts a record's length from what is left of
+/// its chunk without checking (`sans_io::linear_reader`, uncompressed
+/// chunk path), which overflows on a corrupt length (a panic where
+/// overflow checks are on, a wrapped count otherwise). The file's
+/// top-level records are walked here first (MCAP specification: opcode
+/// u8, length u64, body; a chunk's body holds message start and end time
+/// u64, uncompressed size u64, CRC u32, compression string u32 + bytes and
+/// the records u64 + bytes) and such a chunk is reported as corrupt. A
+/// walk that meets anything else it cannot follow stops and leaves the
+/// error to the crate's reader.
+fn check_uncompressed_chunks(bytes: &[u8]) -> Result<(), RosError> {
+    fn u64_at(b: &[u8], at: usize) -> Option<usize> {
+        let v = u64::from_le_bytes(b.get(at..at.checked_add(8)?)?.try_into().ok()?);
+        usize::try_from(v).ok()
+    }
+    fn u32_at(b: &[u8], at: usize) -> Option<usize> {
+        let v = u32::from_le_bytes(b.get(at..at.checked_add(4)?)?.try_into().ok()?);
+        usize::try_from(v).ok()
+    }
+    const CHUNK: u8 = 0x06;
+    let corrupt = |at: usize| {
+        RosError::at(
+            0,
+            format!(
+                "cannot read it as MCAP: a record inside the uncompressed chunk at byte {at} runs past the chunk's end (corrupt length)"
+            ),
+        )
+    };
+    let mut at = MAGIC.len();
+    // Top-level records: opcode, length, body (possibly cut by the end of
+    // the file: the crate streams, so a chunk is checked as far as it goes).
+    while let (Some(&opcode), Some(len)) = (bytes.get(at), u64_at(bytes, at + 1)) {
+        let start = at + 9;
+        let end = start.saturating_add(len).min(bytes.len());
+        let body = bytes.get(start..end).unwrap_or_default();
+        // An uncompressed chunk (compression string of length 0): its
+        // records byte array's declared length bounds every inner record.
+        if opcode == CHUNK && u32_at(body, 28) == Some(0) {
+            if let Some(declared) = u64_at(body, 32) {
+                let records = body.get(40..).unwrap_or_default();
+                let mut inner = 0usize;
+                while inner < declared {
+                    let Some(n) = u64_at(records, inner + 1) else {
+                        break;
+                    };
+                    let need = n.checked_add(9).ok_or_else(|| corrupt(at))?;
+                    if need > declared - inner {
+                        return Err(corrupt(at));
+                    }
+                    inner += need;
+                }
+            }
+        }
+        if start.saturating_add(len) > bytes.len() {
+            break;
+        }
+        at = end;
     }
     Ok(())
 }
