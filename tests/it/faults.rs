@@ -324,7 +324,7 @@ fn r0_a_sample_past_the_physical_bound_is_refused_at_ingest_not_a_hang() {
     one_line(&err);
     assert!(
         err.contains(
-            "dataset.toml:47:8: field 'step.label': position '+x 180': |f| = 218.11592 m/s2"
+            "dataset.toml:48:8: field 'step.label': position '+x 180': |f| = 218.11592 m/s2"
         ) && err.contains("(an error in strict mode)"),
         "{err}"
     );

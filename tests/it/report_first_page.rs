@@ -245,12 +245,14 @@ fn kyiv_labels_match_the_numbers() {
         assert!(!line.contains("bias-only"), "{line}");
         assert!(line.contains(&mg), "{line}");
         // Fig. 3's caption names the parts of the error bars: the after
-        // σ of report.json are noise ⊕ calibration.
+        // σ of report.json are noise ⊕ calibration ⊕ the biases' drift
+        // (the example's --imu gives the noise model).
         assert!(
             page.contains("Error bars ±1σ: before, the noise"),
             "caption"
         );
         assert!(page.contains("the root-sum-square of that noise and the calibration's σ"));
+        assert!(page.contains("The after σ also include the biases' drift since the calibration session"));
         assert!(page.contains("Misfit check passed"));
         assert!(page.contains("Every parameter of the calibration is determined."));
     }
@@ -261,7 +263,8 @@ fn kyiv_labels_match_the_numbers() {
             p["sigma_after_noise_arcmin"].as_f64().unwrap(),
             p["sigma_after_calibration_arcmin"].as_f64().unwrap(),
         );
-        assert!((t - n.hypot(c)).abs() < 1e-12 * t.max(1.0));
+        let d = p["sigma_after_drift_arcmin"].as_f64().unwrap();
+        assert!((t - n.hypot(c).hypot(d)).abs() < 1e-12 * t.max(1.0));
     }
     // Drift marks follow the legend: a drift ratio above 5 (the legend's
     // threshold, docs/dataset.md) is never marked ok.
