@@ -252,7 +252,8 @@ fn kyiv_labels_match_the_numbers() {
             "caption"
         );
         assert!(page.contains("the root-sum-square of that noise and the calibration's σ"));
-        assert!(page.contains("The after σ also include the biases' drift since the calibration session"));
+        assert!(page
+            .contains("The after σ also include the biases' drift since the calibration session"));
         assert!(page.contains("Misfit check passed"));
         assert!(page.contains("Every parameter of the calibration is determined."));
     }
