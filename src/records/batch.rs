@@ -498,21 +498,7 @@ pub fn run_with(
                     // With several units in flight the cores are already
                     // busy: one parsing thread per unit avoids
                     // oversubscription (results never depend on it).
-                    let outcome = if jobs > 1 {
-                        crate::io::text::with_parse_workers(1, || {
-                            one_unit(
-                                path,
-                                serial,
-                                shared[i],
-                                o,
-                                &key,
-                                db,
-                                reports,
-                                &mut store,
-                                command_line,
-                            )
-                        })
-                    } else {
+                    let mut run_unit = || {
                         one_unit(
                             path,
                             serial,
@@ -524,6 +510,11 @@ pub fn run_with(
                             &mut store,
                             command_line,
                         )
+                    };
+                    let outcome = if jobs > 1 {
+                        crate::io::text::with_parse_workers(1, run_unit)
+                    } else {
+                        run_unit()
                     };
                     if let Ok(mut slot) = results[i].lock() {
                         *slot = Some(outcome);
