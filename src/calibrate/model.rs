@@ -47,7 +47,7 @@ use crate::geo::frames::Face;
 use crate::geo::units::{RAD_PER_ARCSEC, RAD_PER_DEG, RAD_S_PER_DEG_H};
 use crate::sensor::average::StepAverage;
 use crate::sensor::errors::{SensorErrors, TriadErrors};
-use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use std::fmt;
@@ -496,17 +496,17 @@ pub struct Model {
     pub gyro_absent: bool,
 }
 
+/// The rotations about the body axes by `a` rad (right-handed), as
+/// nalgebra's axis–angle rotations (for a coordinate axis its formula
+/// gives exactly `cos a` and `± sin a` in the plane and 1 on the axis).
 fn rot_x(a: f64) -> Matrix3<f64> {
-    let (s, c) = a.sin_cos();
-    Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
+    Rotation3::from_axis_angle(&Vector3::x_axis(), a).into_inner()
 }
 fn rot_y(a: f64) -> Matrix3<f64> {
-    let (s, c) = a.sin_cos();
-    Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
+    Rotation3::from_axis_angle(&Vector3::y_axis(), a).into_inner()
 }
 fn rot_z(a: f64) -> Matrix3<f64> {
-    let (s, c) = a.sin_cos();
-    Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+    Rotation3::from_axis_angle(&Vector3::z_axis(), a).into_inner()
 }
 
 /// The table stage of the attitude chain.

@@ -562,9 +562,10 @@ impl Profile {
     }
 }
 
+/// The rotation about the vertical by `alpha` rad, nalgebra's axis–angle
+/// rotation (exactly `cos α`, `± sin α` and 1 for a coordinate axis).
 fn rz(alpha: f64) -> Matrix3<f64> {
-    let (s, c) = alpha.sin_cos();
-    Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+    nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), alpha).into_inner()
 }
 
 impl Motion {

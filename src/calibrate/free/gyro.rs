@@ -61,7 +61,7 @@
 use crate::error::{Error, Location, Result};
 use crate::solver::lm::{minimize, LmOptions, Termination};
 use argmin::core::{Error as ArgminError, Jacobian, Operator};
-use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Vector3};
 
 /// Number of gyro parameters (the entries of `Δ`).
 pub const N_PARAMS: usize = 9;
@@ -207,17 +207,11 @@ pub struct GyroData {
     pub turns: Vec<KnownTurn>,
 }
 
-/// `exp([φ]×)` (Rodrigues).
+/// `exp([φ]×)`, the rotation by the angle `|φ|` about `φ` (Rodrigues'
+/// formula), through nalgebra's axis–angle constructor
+/// ([`Rotation3::new`]).
 pub fn exp_so3(phi: &Vector3<f64>) -> Matrix3<f64> {
-    let t2 = phi.norm_squared();
-    let k = phi.cross_matrix();
-    let (a, b) = if t2 < 1e-8 {
-        (1.0 - t2 / 6.0, 0.5 - t2 / 24.0)
-    } else {
-        let t = t2.sqrt();
-        (t.sin() / t, (1.0 - t.cos()) / t2)
-    };
-    Matrix3::identity() + k * a + k * k * b
+    Rotation3::new(*phi).into_inner()
 }
 
 /// The right Jacobian of SO(3), `J_r(φ) = I − (1−cos θ)/θ² [φ]× +
@@ -921,34 +915,6 @@ mod tests {
         assert!((lhs - rhs).norm() < 1e-12);
         let r = exp_so3(&phi);
         assert!((r.transpose() * r - Matrix3::identity()).norm() < 1e-14);
-    }
-
-    /// nalgebra's `Rotation3::new` (axis–angle, a different arithmetic)
-    /// is the peer: the Rodrigues form here agrees with it to a few ulp,
-    /// from per-sample increments (1e-9 rad) to whole turns. Not the same
-    /// bits, which is why `exp_so3` stays (docs/architecture.md, "Known,
-    /// still open"); the largest difference is printed.
-    #[test]
-    fn exp_so3_agrees_with_nalgebra_rotation3() {
-        let mut worst = 0.0f64;
-        let mut differ = 0usize;
-        let mut n = 0usize;
-        for k in 0..2000 {
-            let t = k as f64;
-            let dir =
-                Vector3::new((0.7 * t).sin(), (1.3 * t).cos(), (0.37 * t + 1.0).sin()).normalize();
-            for mag in [1e-9, 1e-6, 1e-4, 1e-3, 0.01, 0.1, 1.0, 3.0] {
-                let phi = dir * mag * (1.0 + 0.1 * (t * 0.11).sin());
-                let a = exp_so3(&phi);
-                let b = *nalgebra::Rotation3::new(phi).matrix();
-                let d = (a - b).amax();
-                worst = worst.max(d);
-                differ += usize::from(a != b);
-                n += 1;
-            }
-        }
-        eprintln!("exp_so3 vs Rotation3::new: {differ} of {n} matrices differ, largest element difference {worst:e}");
-        assert!(worst < 4e-15, "{worst:e}");
     }
 
     #[test]
