@@ -21,28 +21,93 @@ pub fn line_col(text: &str, offset: usize) -> (u64, u64) {
     (line, col)
 }
 
-/// The dotted key (`table.key`) written on 1-based `line`, or the table
-/// when the line is a header or not a `key = value` line.
-pub fn key_at_line(text: &str, line: u64) -> Option<String> {
-    let mut table = String::new();
-    for (i, l) in text.lines().enumerate() {
-        let t = l.trim();
-        if t.starts_with('[') {
-            table = t.trim_matches(|c| c == '[' || c == ']').trim().to_string();
-        }
-        if i as u64 + 1 == line {
-            let key = t.split('=').next()?.trim();
-            if t.starts_with('[') || key.is_empty() || !t.contains('=') {
-                return (!table.is_empty()).then_some(table);
-            }
-            return Some(if table.is_empty() {
+/// The dotted key (`table.key`) an error at byte `offset` of `text` is
+/// about, from the TOML parser's spans (`toml::de::DeTable`, parsed with
+/// recovery so a syntax error still has its keys): the deepest key whose
+/// value contains the offset; else the deepest key written on the
+/// offset's line; else the table whose header is on that line or above
+/// it. Tables of an array (`[[step]]`) are named without their index
+/// (`step.dwell_s`): the line and column say which one. `None` when the
+/// offset is before every key and header.
+pub fn key_at(text: &str, offset: usize) -> Option<String> {
+    use toml::de::{DeTable, DeValue};
+    /// One key of the document: its dotted path, the line of its key and
+    /// the byte range of its value; `header` for a table's `[header]`.
+    struct Entry {
+        path: String,
+        key_line: u64,
+        value: std::ops::Range<usize>,
+        header: bool,
+    }
+    fn walk(t: &DeTable<'_>, prefix: &str, text: &str, out: &mut Vec<Entry>) {
+        for (k, v) in t.iter() {
+            let key: &str = k.get_ref().as_ref();
+            let path = if prefix.is_empty() {
                 key.to_string()
             } else {
-                format!("{table}.{key}")
-            });
+                format!("{prefix}.{key}")
+            };
+            let written = text.get(v.span()).unwrap_or("");
+            let is_table = matches!(v.get_ref(), DeValue::Table(_));
+            // A table made by a dotted key or a deeper header (`a` of
+            // `[a.b]`) has no value of its own to point at.
+            let implicit = is_table && !written.starts_with(['[', '{']);
+            if !implicit {
+                out.push(Entry {
+                    path: path.clone(),
+                    key_line: line_col(text, k.span().start).0,
+                    value: v.span(),
+                    header: is_table && written.starts_with('['),
+                });
+            }
+            match v.get_ref() {
+                DeValue::Table(inner) => walk(inner, &path, text, out),
+                DeValue::Array(items) => {
+                    for item in items.iter() {
+                        if let DeValue::Table(inner) = item.get_ref() {
+                            if text.get(item.span()).is_some_and(|s| s.starts_with("[[")) {
+                                out.push(Entry {
+                                    path: path.clone(),
+                                    key_line: line_col(text, item.span().start).0,
+                                    value: item.span(),
+                                    header: true,
+                                });
+                            }
+                            walk(inner, &path, text, out);
+                        }
+                    }
+                }
+                _ => {}
+            }
         }
     }
-    None
+    let (root, _) = DeTable::parse_recoverable(text);
+    let mut entries = Vec::new();
+    walk(root.get_ref(), "", text, &mut entries);
+    let line = line_col(text, offset).0;
+    let depth = |e: &&Entry| e.path.matches('.').count();
+    let inside = entries
+        .iter()
+        .filter(|e| {
+            !e.header && e.value.start <= offset && offset < e.value.end.max(e.value.start + 1)
+        })
+        .max_by_key(depth);
+    let on_line = || {
+        entries
+            .iter()
+            .filter(|e| !e.header && e.key_line == line)
+            .max_by_key(depth)
+    };
+    let table = || {
+        entries
+            .iter()
+            .filter(|e| e.header && e.value.start <= offset)
+            .max_by_key(|e| e.value.start)
+    };
+    inside
+        .or_else(on_line)
+        .or_else(table)
+        .map(|e| e.path.clone())
 }
 
 /// Parse `text` as `T`; errors located in `origin` (see the module docs).
@@ -56,7 +121,7 @@ pub fn parse<T: DeserializeOwned>(text: &str, origin: &Path) -> Result<T> {
         if let Some(span) = e.span() {
             let (line, col) = line_col(text, span.start);
             loc = loc.at(line, col);
-            if let Some(field) = key_at_line(text, line) {
+            if let Some(field) = key_at(text, span.start) {
                 loc = loc.with_field(field);
             }
         }
@@ -161,6 +226,27 @@ mod tests {
         assert_eq!(s.lines().count(), 1, "{s}");
         let e = parse::<T>("[samples\n", Path::new("m.toml")).unwrap_err();
         assert_eq!(e.to_string().lines().count(), 1, "{e}");
+    }
+
+    /// The key an error is about, from the spans: a value's key (also in a
+    /// syntax error, a multi-line array and a dotted key), a header's
+    /// table, a table of an array without its index, nothing before the
+    /// first key.
+    #[test]
+    fn error_keys_come_from_the_parser_spans() {
+        let t = "name = \"x\"\nrate_hz = 12x\n[samples]\nfile = \"a.csv\"\ncolumns = [\n  1,\n  2]\n\n[[step]]\ndwell_s = 5\n[[step]]\ndwell_s = \"q\"\n[a.b]\nc.d = 3\n";
+        let at = |needle: &str| key_at(t, t.find(needle).unwrap());
+        assert_eq!(at("12x").as_deref(), Some("rate_hz"));
+        assert_eq!(at("\"x\"").as_deref(), Some("name"));
+        assert_eq!(at("[samples]").as_deref(), Some("samples"));
+        assert_eq!(at("a.csv").as_deref(), Some("samples.file"));
+        assert_eq!(at("2]").as_deref(), Some("samples.columns"));
+        assert_eq!(at("\n\n[[step]]").as_deref(), Some("samples"));
+        assert_eq!(at("\"q\"").as_deref(), Some("step.dwell_s"));
+        assert_eq!(at("[[step]]\ndwell_s = \"q").as_deref(), Some("step"));
+        assert_eq!(at("3\n").as_deref(), Some("a.b.c.d"));
+        assert_eq!(at("[a.b]").as_deref(), Some("a.b"));
+        assert_eq!(key_at("# c\nx = 1\n", 0), None);
     }
 
     #[test]
