@@ -9,6 +9,7 @@ use strapcal::geo::units::{RAD_PER_ARCMIN, RAD_PER_DEG};
 use strapcal::io::json::to_json;
 use strapcal::qualify::{qualify, Qualification, LINEAR_LIMIT_RAD};
 use strapcal::report::documents::QualifyDoc;
+use strapcal::report::qualification_table::{self, BeyondModel};
 use strapcal::sensor::imu::{
     accel_noise_si, gyro_noise_si, resolve_imu, ImuSource, NoiseModel, DEFAULT_GM_TAU_S,
 };
@@ -249,14 +250,8 @@ pub fn run(a: &Args) -> Result<()> {
 
 fn print_table(q: &Qualification, imu: &str, procedure: &str) {
     // σ beyond the first-order model's range mean nothing: print the bound.
-    let limit = LINEAR_LIMIT_RAD / RAD_PER_ARCMIN;
-    let cell = |v: f64| {
-        if v <= limit {
-            format!("{v:.3}")
-        } else {
-            format!(">{limit:.0}")
-        }
-    };
+    let limit = qualification_table::limit_arcmin();
+    let cell = |v: f64| qualification_table::sigma_cell(v, BeyondModel::Bound);
     println!(
         "Qualification of {imu} with {procedure} at φ = {:.4}°: target 1σ = {:.3}′, dwell {:.0} s per position (+{:.0} s between positions)",
         q.latitude_deg, q.target_arcmin, q.dwell_s, q.transition_s
@@ -278,29 +273,15 @@ fn print_table(q: &Qualification, imu: &str, procedure: &str) {
         "best σ′",
         "dwell needed"
     );
-    let mut beyond = false;
-    for v in &q.variants {
-        let p = v.parts_at_dwell_arcmin;
-        let accel = p.accel();
-        beyond |= v.sigma_at_dwell_arcmin > limit || v.best_sigma_arcmin > limit;
+    for [estimator, flips, pos, sigma, white, bi, rw, accel, best, dwell, verdict] in
+        qualification_table::rows(q, BeyondModel::Bound)
+    {
         println!(
-            "{:<11} {:<6} {:>4} | {:>9}         {:>9} {:>9} {:>9} {:>9} | {:>9} {:>12} | {}",
-            v.estimator.to_string(),
-            if v.flipped { "yes" } else { "no" },
-            v.positions,
-            cell(v.sigma_at_dwell_arcmin),
-            cell(p.gyro_white),
-            cell(p.gyro_bias_instability),
-            cell(p.gyro_random_walk),
-            cell(accel),
-            cell(v.best_sigma_arcmin),
-            v.dwell_needed_s
-                .map_or("none".to_string(), |t| format!("{t:.0} s")),
-            v.verdict
+            "{estimator:<11} {flips:<6} {pos:>4} | {sigma:>9}         {white:>9} {bi:>9} {rw:>9} {accel:>9} | {best:>9} {dwell:>12} | {verdict}"
         );
     }
     println!("  (accel = RSS of its white, bias-instability and random-walk parts)");
-    if beyond {
+    if qualification_table::any_beyond_model(q) {
         println!(
             "  >{limit:.0}: beyond the first-order model ({:.0}°), where the predicted σ has no meaning",
             LINEAR_LIMIT_RAD.to_degrees()

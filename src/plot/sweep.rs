@@ -12,7 +12,10 @@
 use crate::calibrate::sweep::{Harmonic, SweepReport};
 use crate::error::Result;
 use crate::io::atomic::write_atomic;
+use crate::io::number_format::{fixed, fixed_opt};
 use crate::plot::{format_of, Figure, FONT};
+use plotters::coord::cartesian::Cartesian2d;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -38,32 +41,30 @@ fn heading_label(x: f64) -> String {
     }
 }
 
-fn fmt2(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v:.2}")
-    } else {
-        "—".into()
-    }
-}
-
 /// `δφ = m + A cos(ψ − ψ_A)` with the fitted numbers.
 pub fn formula(h: &Harmonic) -> String {
     let m = if h.mean_arcmin < 0.0 {
-        format!("−{}", fmt2(-h.mean_arcmin))
+        format!("−{}", fixed(-h.mean_arcmin, 2))
     } else {
-        fmt2(h.mean_arcmin)
+        fixed(h.mean_arcmin, 2)
     };
     format!(
         "δφ = {m}′ + {}′ cos(ψ − {}°)",
-        fmt2(h.amplitude_arcmin),
-        if h.phase_deg.is_finite() {
-            format!("{:.1}", h.phase_deg)
-        } else {
-            "—".into()
-        }
+        fixed(h.amplitude_arcmin, 2),
+        fixed(h.phase_deg, 1)
     )
 }
 
+/// The chart's coordinates: heading 0–360° × latitude error, arc-minutes.
+type SweepChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+fn err<E: std::error::Error + Send + Sync>(x: DrawingAreaErrorKind<E>) -> String {
+    x.to_string()
+}
+
+/// Draw the figure in four steps: the axes ([`y_range`], [`heading_ticks`],
+/// [`draw_heading_ticks`]), the before points and harmonic
+/// ([`draw_before`]), the after ones ([`draw_after`]), and the legend.
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
     r: &SweepReport,
@@ -72,8 +73,48 @@ fn draw<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
-    root.fill(&WHITE).map_err(e)?;
+    root.fill(&WHITE).map_err(err)?;
+    let (lo, hi) = y_range(r);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, (FONT, 22))
+        .margin(16)
+        .x_label_area_size(50)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0f64..360f64, lo..hi)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("table heading ψ, degrees (clockwise)")
+        .y_desc("latitude error, arc-minutes")
+        .x_labels(0)
+        .y_label_formatter(&|v| crate::plot::tick_label(*v))
+        .disable_x_mesh()
+        .label_style((FONT, 15))
+        .axis_desc_style((FONT, 17))
+        .draw()
+        .map_err(err)?;
+    draw_heading_ticks(&mut chart, &heading_ticks(r), lo, hi)?;
+    chart
+        .draw_series(LineSeries::new([(0.0, 0.0), (360.0, 0.0)], BLACK.mix(0.4)))
+        .map_err(err)?;
+    draw_before(&mut chart, r)?;
+    draw_after(&mut chart, r)?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.5))
+        .label_font((FONT, 14))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// The y range: every point with its ±1σ and both harmonics' extremes,
+/// always including 0, padded, with headroom above the data for the
+/// legend (five lines at most).
+fn y_range(r: &SweepReport) -> (f64, f64) {
     let mut lo = f64::INFINITY;
     let mut hi = f64::NEG_INFINITY;
     for p in &r.positions {
@@ -104,7 +145,12 @@ where
     hi = hi.max(0.0);
     let pad = ((hi - lo) * 0.08).max(0.05);
     // Headroom above the data for the legend (five lines at most).
-    let (lo, hi) = (lo - pad, hi + pad + (hi - lo) * 0.5);
+    (lo - pad, hi + pad + (hi - lo) * 0.5)
+}
+
+/// The x ticks: the sweep's headings in [0°, 360°), each once; every 30°
+/// when the sweep has fewer than two.
+fn heading_ticks(r: &SweepReport) -> Vec<f64> {
     let mut ticks: Vec<f64> = r
         .positions
         .iter()
@@ -115,30 +161,24 @@ where
     if ticks.len() < 2 {
         ticks = (0..12).map(|k| f64::from(k) * 30.0).collect();
     }
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, (FONT, 22))
-        .margin(16)
-        .x_label_area_size(50)
-        .y_label_area_size(70)
-        .build_cartesian_2d(0f64..360f64, lo..hi)
-        .map_err(e)?;
-    chart
-        .configure_mesh()
-        .x_desc("table heading ψ, degrees (clockwise)")
-        .y_desc("latitude error, arc-minutes")
-        .x_labels(0)
-        .y_label_formatter(&|v| crate::plot::tick_label(*v))
-        .disable_x_mesh()
-        .label_style((FONT, 15))
-        .axis_desc_style((FONT, 17))
-        .draw()
-        .map_err(e)?;
-    // x ticks at the sweep's headings: light grid line, tick and label.
+    ticks
+}
+
+/// x ticks at the sweep's headings: a light grid line, a tick and a label.
+fn draw_heading_ticks<DB: DrawingBackend>(
+    chart: &mut SweepChart<'_, DB>,
+    ticks: &[f64],
+    lo: f64,
+    hi: f64,
+) -> std::result::Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
     let grid = RGBColor(235, 235, 235);
-    for &t in &ticks {
+    for &t in ticks {
         chart
             .draw_series(LineSeries::new([(t, lo), (t, hi)], grid.stroke_width(1)))
-            .map_err(e)?;
+            .map_err(err)?;
         chart
             .draw_series(std::iter::once(
                 EmptyElement::at((t, lo))
@@ -154,23 +194,39 @@ where
                         ),
                     ),
             ))
-            .map_err(e)?;
+            .map_err(err)?;
     }
-    chart
-        .draw_series(LineSeries::new([(0.0, 0.0), (360.0, 0.0)], BLACK.mix(0.4)))
-        .map_err(e)?;
-    let before = RGBColor(200, 60, 40);
-    let after = RGBColor(30, 90, 200);
-    // ±1σ error bars: a vertical segment with 2° wide caps.
-    let bars = |vals: Vec<(f64, f64, f64)>, c: RGBColor| {
-        vals.into_iter().flat_map(move |(x, y, s)| {
-            [
-                PathElement::new(vec![(x, y - s), (x, y + s)], c.stroke_width(1)),
-                PathElement::new(vec![(x - 2.0, y - s), (x + 2.0, y - s)], c.stroke_width(1)),
-                PathElement::new(vec![(x - 2.0, y + s), (x + 2.0, y + s)], c.stroke_width(1)),
-            ]
-        })
-    };
+    Ok(())
+}
+
+const BEFORE: RGBColor = RGBColor(200, 60, 40);
+const AFTER: RGBColor = RGBColor(30, 90, 200);
+
+/// ±1σ error bars of (heading, error, σ) points: a vertical segment with
+/// 2° wide caps.
+fn error_bars(
+    vals: Vec<(f64, f64, f64)>,
+    c: RGBColor,
+) -> impl Iterator<Item = PathElement<(f64, f64)>> {
+    vals.into_iter().flat_map(move |(x, y, s)| {
+        [
+            PathElement::new(vec![(x, y - s), (x, y + s)], c.stroke_width(1)),
+            PathElement::new(vec![(x - 2.0, y - s), (x + 2.0, y - s)], c.stroke_width(1)),
+            PathElement::new(vec![(x - 2.0, y + s), (x + 2.0, y + s)], c.stroke_width(1)),
+        ]
+    })
+}
+
+/// The uncalibrated points (circles) with their error bars and their
+/// first harmonic.
+fn draw_before<DB: DrawingBackend>(
+    chart: &mut SweepChart<'_, DB>,
+    r: &SweepReport,
+) -> std::result::Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let before = BEFORE;
     let pts_b: Vec<(f64, f64, f64)> = r
         .positions
         .iter()
@@ -182,26 +238,42 @@ where
             )
         })
         .collect();
-    chart.draw_series(bars(pts_b.clone(), before)).map_err(e)?;
+    chart
+        .draw_series(error_bars(pts_b.clone(), before))
+        .map_err(err)?;
     chart
         .draw_series(
             pts_b
                 .iter()
                 .map(|&(x, y, _)| Circle::new((x, y), 5, before.filled())),
         )
-        .map_err(e)?
+        .map_err(err)?
         .label(format!(
             "before calibration, RMS {}′ (error bars ±1σ)",
-            fmt2(r.rms_before_arcmin)
+            fixed(r.rms_before_arcmin, 2)
         ))
         .legend(move |(x, y)| Circle::new((x + 10, y), 5, before.filled()));
     if let Some(h) = &r.harmonic_before {
         chart
             .draw_series(LineSeries::new(harmonic_curve(h), before.stroke_width(2)))
-            .map_err(e)?
+            .map_err(err)?
             .label(format!("first harmonic before: {}", formula(h)))
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], before.stroke_width(2)));
     }
+    Ok(())
+}
+
+/// The calibrated points (triangles) with their error bars and their
+/// first harmonic, labelled with the kind of "after"; nothing without a
+/// calibration.
+fn draw_after<DB: DrawingBackend>(
+    chart: &mut SweepChart<'_, DB>,
+    r: &SweepReport,
+) -> std::result::Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let after = AFTER;
     let pts_a: Vec<(f64, f64, f64)> = r
         .positions
         .iter()
@@ -228,38 +300,31 @@ where
             }
             crate::calibrate::sweep::AfterKind::None => "after",
         };
-        chart.draw_series(bars(pts_a.clone(), after)).map_err(e)?;
+        chart
+            .draw_series(error_bars(pts_a.clone(), after))
+            .map_err(err)?;
         chart
             .draw_series(
                 pts_a
                     .iter()
                     .map(|&(x, y, _)| TriangleMarker::new((x, y), 7, after.filled())),
             )
-            .map_err(e)?
+            .map_err(err)?
             .label(format!(
                 "{label}, RMS {}′ (error bars ±1σ)",
-                r.rms_after_arcmin.map_or("—".into(), fmt2)
+                fixed_opt(r.rms_after_arcmin, 2)
             ))
             .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 7, after.filled()));
         if let Some(h) = &r.harmonic_after {
             chart
                 .draw_series(LineSeries::new(harmonic_curve(h), after.stroke_width(2)))
-                .map_err(e)?
+                .map_err(err)?
                 .label(format!("first harmonic after: {}", formula(h)))
                 .legend(move |(x, y)| {
                     PathElement::new([(x, y), (x + 20, y)], after.stroke_width(2))
                 });
         }
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.5))
-        .label_font((FONT, 14))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(e)?;
-    root.present().map_err(e)?;
     Ok(())
 }
 

@@ -15,9 +15,10 @@ use super::history::{display_unit, FLAG_Z};
 use super::lot::{LotParameter, LotReport, ROBUST_Z_MAX};
 use crate::error::Result;
 use crate::io::atomic::StagedDir;
+use crate::io::number_format::{fixed_opt, signed, signed_opt};
 use crate::plot::histogram::Histogram;
 use crate::report::layout::{Block, Section, Table};
-use crate::report::{sig, Paper};
+use crate::report::Paper;
 use std::path::Path;
 
 /// The file name of a parameter's histogram (`hist-gyro.bias.x.svg`).
@@ -50,7 +51,7 @@ pub fn histogram(lot: &str, p: &LotParameter) -> Histogram {
 }
 
 fn cell(v: Option<f64>, k: f64) -> String {
-    sig(v.map(|x| x * k))
+    signed_opt(v.map(|x| x * k))
 }
 
 fn table(headers: &[&str], numeric: &[bool], rows: Vec<Vec<String>>) -> Block {
@@ -68,6 +69,33 @@ fn table(headers: &[&str], numeric: &[bool], rows: Vec<Vec<String>>) -> Block {
 /// # Errors
 /// A histogram that cannot be drawn.
 pub fn sections(r: &LotReport) -> Result<Vec<Section>> {
+    Ok(vec![
+        Section {
+            id: "summary",
+            title: "1 Summary".into(),
+            blocks: summary_blocks(r),
+        },
+        Section {
+            id: "units",
+            title: "2 Units".into(),
+            blocks: vec![units_table(r)],
+        },
+        Section {
+            id: "parameters",
+            title: "3 Parameters".into(),
+            blocks: parameter_blocks(r)?,
+        },
+        Section {
+            id: "outliers",
+            title: "4 Outliers and moved units".into(),
+            blocks: outlier_blocks(r),
+        },
+    ])
+}
+
+/// 1: the lot, its yield and decision rule, and how the statistics are
+/// made (Montgomery 2013, §8.3; Iglewicz & Hoaglin 1993).
+fn summary_blocks(r: &LotReport) -> Vec<Block> {
     let mut summary = vec![
         Block::KeyValues(vec![
             ("Lot".into(), r.lot.clone()),
@@ -93,7 +121,12 @@ pub fn sections(r: &LotReport) -> Result<Vec<Section>> {
             "No specification was given: no limits are drawn and no Cp/Cpk is computed.".into(),
         ));
     }
-    let units = table(
+    summary
+}
+
+/// 2: every unit with its verdict, the parameters that failed and moved.
+fn units_table(r: &LotReport) -> Block {
+    table(
         &[
             "serial",
             "record",
@@ -116,7 +149,15 @@ pub fn sections(r: &LotReport) -> Result<Vec<Section>> {
                 ]
             })
             .collect(),
-    );
+    )
+}
+
+/// 3: the parameter table (mean, SD, limit, Cp, Cpk) and one histogram per
+/// parameter with its specification limits.
+///
+/// # Errors
+/// A histogram that cannot be drawn.
+fn parameter_blocks(r: &LotReport) -> Result<Vec<Block>> {
     let mut rows = Vec::new();
     for p in &r.parameters {
         let (k, unit) = display_unit(&p.name, &p.unit);
@@ -127,8 +168,8 @@ pub fn sections(r: &LotReport) -> Result<Vec<Section>> {
             cell(Some(p.mean), k),
             cell(p.sd, k),
             cell(p.limit, k),
-            crate::report::num(p.cp, 3),
-            crate::report::num(p.cpk, 3),
+            fixed_opt(p.cp, 3),
+            fixed_opt(p.cpk, 3),
         ]);
     }
     let mut params = vec![table(
@@ -151,8 +192,8 @@ pub fn sections(r: &LotReport) -> Result<Vec<Section>> {
         let limits = p.limit.map_or("no specification limit".to_string(), |l| {
             format!(
                 "specification limits LSL {} and USL {} {unit}",
-                sig(Some(-l * k)),
-                sig(Some(l * k))
+                signed(-l * k),
+                signed(l * k)
             )
         });
         params.push(Block::Heading(p.name.clone()));
@@ -164,11 +205,16 @@ pub fn sections(r: &LotReport) -> Result<Vec<Section>> {
                 p.name,
                 p.n,
                 p.histogram.counts.len(),
-                sig(Some(p.mean * k)),
-                sig(p.sd.map(|s| s * k)),
+                signed(p.mean * k),
+                signed_opt(p.sd.map(|s| s * k)),
             ),
         });
     }
+    Ok(params)
+}
+
+/// 4: the outliers by robust z and the units whose last calibration moved.
+fn outlier_blocks(r: &LotReport) -> Vec<Block> {
     let mut notes = Vec::new();
     for p in &r.parameters {
         for (serial, z) in &p.outliers {
@@ -194,33 +240,12 @@ pub fn sections(r: &LotReport) -> Result<Vec<Section>> {
     } else {
         Block::List(moved)
     };
-    Ok(vec![
-        Section {
-            id: "summary",
-            title: "1 Summary".into(),
-            blocks: summary,
-        },
-        Section {
-            id: "units",
-            title: "2 Units".into(),
-            blocks: vec![units],
-        },
-        Section {
-            id: "parameters",
-            title: "3 Parameters".into(),
-            blocks: params,
-        },
-        Section {
-            id: "outliers",
-            title: "4 Outliers and moved units".into(),
-            blocks: vec![
-                Block::Heading("Outliers".into()),
-                outliers,
-                Block::Heading("Moved since the previous calibration".into()),
-                moved,
-            ],
-        },
-    ])
+    vec![
+        Block::Heading("Outliers".into()),
+        outliers,
+        Block::Heading("Moved since the previous calibration".into()),
+        moved,
+    ]
 }
 
 fn title(r: &LotReport) -> String {

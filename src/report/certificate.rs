@@ -37,12 +37,13 @@
 
 use super::html::escape;
 use super::layout::display_of;
-use super::{sig, sig_plain, Report};
+use super::Report;
 use crate::calibrate::file::CalibrationFile;
 use crate::dataset::conditions::{Timestamp, UnitIdentity};
 use crate::error::{Error, Location, Result};
 use crate::geo::units::{RAD_PER_ARCSEC, RAD_S_PER_DEG_H, STANDARD_GRAVITY_M_S2};
 use crate::io::fingerprint::Fingerprint;
+use crate::io::number_format::{signed, unsigned, unsigned_opt};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write;
 use std::path::Path;
@@ -566,7 +567,10 @@ fn conformity(r: &Report, rule: Option<DecisionRule>) -> Option<Conformity> {
     })
 }
 
-/// Build the certificate of a report.
+/// Build the certificate of a report: its number, the item, the method,
+/// the measurements, the results and exclusions, the before/after table,
+/// the traceability, the conformity and the opinions, then the check of
+/// every §7.8 clause against what the certificate holds.
 pub fn build(r: &Report, inp: &CertificateInputs<'_>) -> Certificate {
     let default_lab = Lab::default();
     let lab = inp.lab.map_or(&default_lab, |(_, l)| l);
@@ -590,8 +594,68 @@ pub fn build(r: &Report, inp: &CertificateInputs<'_>) -> Certificate {
         .clone()
         .or(calibrate_unit.clone())
         .unwrap_or_default();
-    // Measurements: the primary dataset's conditions (the report's
-    // provenance) and the calibration's (the calibrate document).
+    let measurements = measurements_of(r, calibrate_unit.as_ref());
+    let item = Item {
+        description: r.provenance.imu.clone(),
+        model: unit.model.clone(),
+        serial: unit.serial.clone(),
+        lot: unit.lot.clone(),
+        condition: lab.item.condition.clone(),
+        received: lab.item.received.as_ref().map(|t| t.as_str().to_string()),
+    };
+    let (results, exclusions) = results_and_exclusions(r, cal);
+    let (traceability, warnings) = traceability_of(lab, &measurements);
+    let issue_date = inp
+        .issue_date
+        .clone()
+        .or(lab.issue_date.clone())
+        .map(|t| t.as_str().to_string());
+    let uncertainty_statement = format!(
+        "The expanded uncertainty U is the standard uncertainty u multiplied by the coverage factor k = {COVERAGE_FACTOR}, which for a normal distribution corresponds to a coverage probability of approximately 95 % (JCGM 100:2008, §6.2–6.3). u is the 1σ of the least-squares fit: its covariance scaled by √(χ²/dof), from the noise of the step averages propagated through the procedure's model, including the fixture's nuisance angles. Contributions of the reference equipment beyond those are not included. In the heading-sweep table, U is that of one position's latitude error (RMS over the positions)."
+    );
+    let mut c = Certificate {
+        format: "strapcal-certificate",
+        format_version: FORMAT_VERSION,
+        title: "Calibration certificate".into(),
+        number,
+        number_source,
+        clauses: Vec::new(),
+        missing: Vec::new(),
+        laboratory: lab.laboratory.clone(),
+        customer: lab.customer.clone(),
+        item,
+        method: method_of(r, cal, lab),
+        measurements,
+        issue_date,
+        results,
+        exclusions,
+        uncertainty_statement,
+        before_after: before_after_of(r),
+        traceability,
+        conformity: conformity(r, lab.decision_rule),
+        opinions: opinions_of(r),
+        authoriser: lab.authoriser.clone(),
+        statements: vec![ONLY_THE_ITEM.into()],
+        warnings,
+        report_created_utc: r.provenance.created_utc.clone(),
+        paper: r.paper,
+    };
+    // §7.8 item by item, from what the certificate holds.
+    let mut clauses = general_clauses(&c, &lab_name);
+    clauses.extend(calibration_clauses(&c, &lab_name));
+    c.missing = clauses
+        .iter()
+        .filter(|c| c.status == "missing")
+        .map(|c| format!("§{} {}: not supplied (from {})", c.clause, c.item, c.source))
+        .collect();
+    c.clauses = clauses;
+    c
+}
+
+/// Measurements: the primary dataset's conditions (the report's
+/// provenance) and the calibration's (the calibrate document), one per
+/// dataset read.
+fn measurements_of(r: &Report, calibrate_unit: Option<&UnitIdentity>) -> Vec<Measurement> {
     let mut measurements = Vec::new();
     for d in &r.provenance.datasets {
         let cond = if d.role == "sweep" {
@@ -601,7 +665,6 @@ pub fn build(r: &Report, inp: &CertificateInputs<'_>) -> Certificate {
                 .and_then(|u| u.conditions.clone())
         } else {
             calibrate_unit
-                .as_ref()
                 .and_then(|u| u.conditions.clone())
                 .or_else(|| {
                     r.provenance
@@ -621,21 +684,20 @@ pub fn build(r: &Report, inp: &CertificateInputs<'_>) -> Certificate {
             station: cond.station.clone(),
         });
     }
-    let item = Item {
-        description: r.provenance.imu.clone(),
-        model: unit.model.clone(),
-        serial: unit.serial.clone(),
-        lot: unit.lot.clone(),
-        condition: lab.item.condition.clone(),
-        received: lab.item.received.as_ref().map(|t| t.as_str().to_string()),
-    };
+    measurements
+}
+
+/// The method: the datasets' procedures (each once, in order), the
+/// calibration's fixture and model, the laboratory's method document and
+/// the software.
+fn method_of(r: &Report, cal: Option<&CalibrationFile>, lab: &Lab) -> Method {
     let mut procedures: Vec<String> = Vec::new();
     for d in &r.provenance.datasets {
         if !procedures.contains(&d.procedure) {
             procedures.push(d.procedure.clone());
         }
     }
-    let method = Method {
+    Method {
         procedures,
         fixture: cal.map(|c| {
             match c.fixture() {
@@ -650,8 +712,16 @@ pub fn build(r: &Report, inp: &CertificateInputs<'_>) -> Certificate {
             "strapcal {} (commit {})",
             r.provenance.strapcal_version, r.provenance.git_commit
         ),
-    };
-    // Results: every determined parameter with its U; the rest excluded.
+    }
+}
+
+/// Results: every determined sensor parameter with its U (k = 2); the
+/// rest (nuisance angles, parameters not determined or without σ) and
+/// every data warning as exclusions (§7.8.2.1 n).
+fn results_and_exclusions(
+    r: &Report,
+    cal: Option<&CalibrationFile>,
+) -> (Vec<ResultLine>, Vec<String>) {
     let mut results = Vec::new();
     let mut exclusions = Vec::new();
     if let Some(c) = cal {
@@ -663,8 +733,8 @@ pub fn build(r: &Report, inp: &CertificateInputs<'_>) -> Certificate {
                 Some(s) if !sensor && determined && p.value.is_finite() => exclusions.push(format!(
                     "{}: a nuisance angle of the fixture or the mounting ({} ± {} {unit}, k = 2), not a property of the item; not reported as a result",
                     p.name,
-                    sig(Some(p.value * k)),
-                    sig_plain(Some(COVERAGE_FACTOR * s * k))
+                    signed(p.value * k),
+                    unsigned(COVERAGE_FACTOR * s * k)
                 )),
                 _ if !sensor => exclusions.push(format!(
                     "{}: a nuisance angle of the fixture or the mounting, not determined; not reported",
@@ -698,8 +768,13 @@ pub fn build(r: &Report, inp: &CertificateInputs<'_>) -> Certificate {
             w.source, w.text
         ));
     }
-    let before_after = r
-        .sweep
+    (results, exclusions)
+}
+
+/// The RMS latitude error over the heading sweep before and after the
+/// calibration, each with its U (k = 2).
+fn before_after_of(r: &Report) -> Vec<BeforeAfter> {
+    r.sweep
         .as_ref()
         .map(|s| {
             let sr = &s.report;
@@ -717,13 +792,18 @@ pub fn build(r: &Report, inp: &CertificateInputs<'_>) -> Certificate {
                 after_u: sr.rms_after_arcmin.and(after_u),
             }]
         })
-        .unwrap_or_default();
-    // Traceability: the stations the measurements name.
+        .unwrap_or_default()
+}
+
+/// Traceability: the reference equipment of the stations the measurements
+/// name, the stations without one, and the references overdue at a
+/// measurement (also returned as the certificate's warnings).
+fn traceability_of(lab: &Lab, measurements: &[Measurement]) -> (Traceability, Vec<String>) {
     let mut references: Vec<Reference> = Vec::new();
     let mut unknown_stations = Vec::new();
     let mut overdue = Vec::new();
     let mut warnings = Vec::new();
-    for m in &measurements {
+    for m in measurements {
         let Some(st) = &m.station else { continue };
         match lab.reference.iter().find(|x| x.station == *st) {
             Some(rf) => {
@@ -761,7 +841,11 @@ pub fn build(r: &Report, inp: &CertificateInputs<'_>) -> Certificate {
         unknown_stations,
         overdue,
     };
-    let conformity = conformity(r, lab.decision_rule);
+    (traceability, warnings)
+}
+
+/// Opinions: the qualification's verdict and the misfit check's flag.
+fn opinions_of(r: &Report) -> Vec<String> {
     let mut opinions = Vec::new();
     if let (Some(v), Some(reason)) = (
         &r.summary.qualification_verdict,
@@ -776,44 +860,51 @@ pub fn build(r: &Report, inp: &CertificateInputs<'_>) -> Certificate {
             opinions.push(format!("The fit's misfit check flags the data: {s}"));
         }
     }
-    let issue_date = inp
-        .issue_date
-        .clone()
-        .or(lab.issue_date.clone())
-        .map(|t| t.as_str().to_string());
+    opinions
+}
 
-    // §7.8 item by item.
+fn clause_item(
+    clause: &'static str,
+    item: &'static str,
+    ok: Option<bool>,
+    source: String,
+) -> ClauseItem {
+    ClauseItem {
+        clause,
+        item,
+        status: match ok {
+            Some(true) => "present",
+            Some(false) => "missing",
+            None => "not-applicable",
+        },
+        source,
+    }
+}
+
+/// ISO/IEC 17025:2017 §7.8.2.1 a–p (every report): whether the
+/// certificate holds each item, and where it comes from. A linear list of
+/// sixteen independent clause rows; splitting it would only move lines.
+fn general_clauses(c: &Certificate, lab_name: &str) -> Vec<ClauseItem> {
     let mut clauses = Vec::new();
-    let mut add = |clause: &'static str, item: &'static str, ok: Option<bool>, source: String| {
-        clauses.push(ClauseItem {
-            clause,
-            item,
-            status: match ok {
-                Some(true) => "present",
-                Some(false) => "missing",
-                None => "not-applicable",
-            },
-            source,
-        });
-    };
+    let mut add = |clause, item, ok, source| clauses.push(clause_item(clause, item, ok, source));
     add("7.8.2.1 a", "title", Some(true), "fixed".into());
     add(
         "7.8.2.1 b",
         "name and address of the laboratory",
-        Some(present(&lab.laboratory.name) && present(&lab.laboratory.address)),
+        Some(present(&c.laboratory.name) && present(&c.laboratory.address)),
         format!("[laboratory] name, address in {lab_name}"),
     );
     add(
         "7.8.2.1 c",
         "place of calibration",
-        Some(present(&lab.laboratory.place_of_calibration)),
+        Some(present(&c.laboratory.place_of_calibration)),
         format!("[laboratory] place_of_calibration in {lab_name}"),
     );
     add(
         "7.8.2.1 d",
         "unique identification on every page, page x of y, end of certificate",
         Some(true),
-        match number_source {
+        match c.number_source {
             "records-database" => "the record number (--record)".into(),
             _ => "derived from the dataset fingerprints".into(),
         },
@@ -821,37 +912,37 @@ pub fn build(r: &Report, inp: &CertificateInputs<'_>) -> Certificate {
     add(
         "7.8.2.1 e",
         "name and contact information of the customer",
-        Some(present(&lab.customer.name) && present(&lab.customer.contact)),
+        Some(present(&c.customer.name) && present(&c.customer.contact)),
         format!("[customer] name, contact in {lab_name}"),
     );
     add(
         "7.8.2.1 f",
         "identification of the method",
-        Some(!method.procedures.is_empty() && cal.is_some()),
+        Some(!c.method.procedures.is_empty() && c.method.model.is_some()),
         "the datasets' procedure, the calibration's fixture and model".into(),
     );
     add(
         "7.8.2.1 g",
         "description and unambiguous identification of the item (model, serial)",
-        Some(present(&item.model) && present(&item.serial)),
+        Some(present(&c.item.model) && present(&c.item.serial)),
         "manifest model, serial".into(),
     );
     add(
         "7.8.2.1 h",
         "date of receipt of the item",
-        item.received.as_ref().map(|_| true),
+        c.item.received.as_ref().map(|_| true),
         format!("[item] received in {lab_name} (where critical)"),
     );
     add(
         "7.8.2.1 i",
         "date(s) of the measurements",
-        Some(!measurements.is_empty() && measurements.iter().all(|m| m.date.is_some())),
+        Some(!c.measurements.is_empty() && c.measurements.iter().all(|m| m.date.is_some())),
         "manifest [conditions] date of every dataset".into(),
     );
     add(
         "7.8.2.1 j",
         "date of issue",
-        Some(issue_date.is_some()),
+        Some(c.issue_date.is_some()),
         format!("--issue-date, else issue_date in {lab_name}"),
     );
     add(
@@ -869,7 +960,7 @@ pub fn build(r: &Report, inp: &CertificateInputs<'_>) -> Certificate {
     add(
         "7.8.2.1 m",
         "results with units",
-        Some(!results.is_empty()),
+        Some(!c.results.is_empty()),
         "the calibration's determined parameters".into(),
     );
     add(
@@ -881,7 +972,7 @@ pub fn build(r: &Report, inp: &CertificateInputs<'_>) -> Certificate {
     add(
         "7.8.2.1 o",
         "person authorising the certificate (name, function)",
-        Some(present(&lab.authoriser.name) && present(&lab.authoriser.function)),
+        Some(present(&c.authoriser.name) && present(&c.authoriser.function)),
         format!("[authoriser] name, function in {lab_name}"),
     );
     add(
@@ -890,26 +981,35 @@ pub fn build(r: &Report, inp: &CertificateInputs<'_>) -> Certificate {
         None,
         "none: every result is the laboratory's".into(),
     );
+    clauses
+}
+
+/// ISO/IEC 17025:2017 §7.8.4.1 a–f (calibration certificates).
+fn calibration_clauses(c: &Certificate, lab_name: &str) -> Vec<ClauseItem> {
+    let mut clauses = Vec::new();
+    let mut add = |clause, item, ok, source| clauses.push(clause_item(clause, item, ok, source));
     add(
         "7.8.4.1 a",
         "measurement uncertainty (U, k = 2) beside every result",
-        Some(!results.is_empty()),
+        Some(!c.results.is_empty()),
         "the fit's covariance".into(),
     );
     add(
         "7.8.4.1 b",
         "environmental conditions",
-        Some(!measurements.is_empty() && measurements.iter().all(|m| m.temperature_c.is_some())),
+        Some(
+            !c.measurements.is_empty() && c.measurements.iter().all(|m| m.temperature_c.is_some()),
+        ),
         "manifest [conditions] temperature_c".into(),
     );
     add(
         "7.8.4.1 c",
         "metrological traceability (reference equipment, certificate, due date)",
         Some(
-            !measurements.is_empty()
-                && measurements.iter().all(|m| m.station.is_some())
-                && traceability.unknown_stations.is_empty()
-                && traceability
+            !c.measurements.is_empty()
+                && c.measurements.iter().all(|m| m.station.is_some())
+                && c.traceability.unknown_stations.is_empty()
+                && c.traceability
                     .references
                     .iter()
                     .all(|x| present(&x.certificate) && x.due.is_some()),
@@ -921,56 +1021,22 @@ pub fn build(r: &Report, inp: &CertificateInputs<'_>) -> Certificate {
     add(
         "7.8.4.1 d",
         "results before and after adjustment",
-        (!before_after.is_empty()).then_some(true),
+        (!c.before_after.is_empty()).then_some(true),
         "the heading sweep, uncalibrated and calibrated".into(),
     );
     add(
         "7.8.4.1 e",
         "statement of conformity with the decision rule",
-        conformity.as_ref().map(|c| c.decision_rule.is_some()),
+        c.conformity.as_ref().map(|c| c.decision_rule.is_some()),
         format!("--spec and decision_rule in {lab_name}"),
     );
     add(
         "7.8.4.1 f",
         "opinions and interpretations",
-        (!opinions.is_empty()).then_some(true),
+        (!c.opinions.is_empty()).then_some(true),
         "the qualification and the misfit check".into(),
     );
-    let missing = clauses
-        .iter()
-        .filter(|c| c.status == "missing")
-        .map(|c| format!("§{} {}: not supplied (from {})", c.clause, c.item, c.source))
-        .collect();
-    let uncertainty_statement = format!(
-        "The expanded uncertainty U is the standard uncertainty u multiplied by the coverage factor k = {COVERAGE_FACTOR}, which for a normal distribution corresponds to a coverage probability of approximately 95 % (JCGM 100:2008, §6.2–6.3). u is the 1σ of the least-squares fit: its covariance scaled by √(χ²/dof), from the noise of the step averages propagated through the procedure's model, including the fixture's nuisance angles. Contributions of the reference equipment beyond those are not included. In the heading-sweep table, U is that of one position's latitude error (RMS over the positions)."
-    );
-    Certificate {
-        format: "strapcal-certificate",
-        format_version: FORMAT_VERSION,
-        title: "Calibration certificate".into(),
-        number,
-        number_source,
-        clauses,
-        missing,
-        laboratory: lab.laboratory.clone(),
-        customer: lab.customer.clone(),
-        item,
-        method,
-        measurements,
-        issue_date,
-        results,
-        exclusions,
-        uncertainty_statement,
-        before_after,
-        traceability,
-        conformity,
-        opinions,
-        authoriser: lab.authoriser.clone(),
-        statements: vec![ONLY_THE_ITEM.into()],
-        warnings,
-        report_created_utc: r.provenance.created_utc.clone(),
-        paper: r.paper,
-    }
+    clauses
 }
 
 // ---------------------------------------------------------------------
@@ -998,14 +1064,33 @@ fn or_missing(v: &Option<String>) -> String {
     }
 }
 
-fn n_or_dash(v: Option<f64>) -> String {
-    sig_plain(v)
+fn kv(k: &str, v: String) -> (String, String) {
+    (k.to_string(), v)
 }
 
+/// The certificate's sections in print order.
 fn sections(c: &Certificate) -> Vec<Sect> {
-    let mut s = Vec::new();
-    let kv = |k: &str, v: String| (k.to_string(), v);
-    s.push(Sect {
+    let mut s = vec![
+        laboratory_section(c),
+        item_section(c),
+        method_section(c),
+        dates_section(c),
+        results_section(c),
+    ];
+    s.extend(before_after_section(c));
+    s.extend([
+        exclusions_section(c),
+        traceability_section(c),
+        conformity_section(c),
+        opinions_section(c),
+        authorisation_section(c),
+    ]);
+    s
+}
+
+/// The laboratory and the customer (§7.8.2.1 b, c, e).
+fn laboratory_section(c: &Certificate) -> Sect {
+    Sect {
         title: "Laboratory and customer (§7.8.2.1 b, c, e)".into(),
         parts: vec![Part::KeyValues(vec![
             kv("Laboratory", or_missing(&c.laboratory.name)),
@@ -1024,8 +1109,12 @@ fn sections(c: &Certificate) -> Vec<Sect> {
             kv("Customer", or_missing(&c.customer.name)),
             kv("Customer contact", or_missing(&c.customer.contact)),
         ])],
-    });
-    s.push(Sect {
+    }
+}
+
+/// The item calibrated (§7.8.2.1 g, h).
+fn item_section(c: &Certificate) -> Sect {
+    Sect {
         title: "Item calibrated (§7.8.2.1 g, h)".into(),
         parts: vec![Part::KeyValues(vec![
             kv("Description", c.item.description.clone()),
@@ -1047,8 +1136,12 @@ fn sections(c: &Certificate) -> Vec<Sect> {
                     .unwrap_or_else(|| "not stated".into()),
             ),
         ])],
-    });
-    s.push(Sect {
+    }
+}
+
+/// The method (§7.8.2.1 f).
+fn method_section(c: &Certificate) -> Sect {
+    Sect {
         title: "Method (§7.8.2.1 f)".into(),
         parts: vec![Part::KeyValues(vec![
             kv(
@@ -1067,7 +1160,11 @@ fn sections(c: &Certificate) -> Vec<Sect> {
             ),
             kv("Software", c.method.software.clone()),
         ])],
-    });
+    }
+}
+
+/// The dates and environmental conditions of every measurement (§7.8.2.1 i, j; §7.8.4.1 b).
+fn dates_section(c: &Certificate) -> Sect {
     let mut dates = Vec::new();
     for m in &c.measurements {
         let which = format!("{} dataset {}", m.role, m.fingerprint);
@@ -1089,10 +1186,14 @@ fn sections(c: &Certificate) -> Vec<Sect> {
         dates.push(kv(&format!("Station ({which})"), or_missing(&m.station)));
     }
     dates.push(kv("Date of issue", or_missing(&c.issue_date)));
-    s.push(Sect {
+    Sect {
         title: "Dates and environmental conditions (§7.8.2.1 i, j; §7.8.4.1 b)".into(),
         parts: vec![Part::KeyValues(dates)],
-    });
+    }
+}
+
+/// The results with their expanded uncertainty (§7.8.2.1 m; §7.8.4.1 a).
+fn results_section(c: &Certificate) -> Sect {
     let mut results = vec![Part::Table {
         headers: vec!["parameter", "value", "U (k = 2)", "unit"],
         numeric: vec![false, true, true, false],
@@ -1102,62 +1203,71 @@ fn sections(c: &Certificate) -> Vec<Sect> {
             .map(|r| {
                 vec![
                     r.parameter.clone(),
-                    sig(Some(r.value)),
-                    format!("± {}", sig_plain(Some(r.expanded_uncertainty))),
+                    signed(r.value),
+                    format!("± {}", unsigned(r.expanded_uncertainty)),
                     r.unit.clone(),
                 ]
             })
             .collect(),
     }];
     results.push(Part::Para(c.uncertainty_statement.clone()));
-    s.push(Sect {
+    Sect {
         title: "Results with expanded uncertainty (§7.8.2.1 m; §7.8.4.1 a)".into(),
         parts: results,
-    });
-    if !c.before_after.is_empty() {
-        s.push(Sect {
-            title: "Results before and after adjustment (§7.8.4.1 d)".into(),
-            parts: vec![Part::Table {
-                headers: vec![
-                    "quantity",
-                    "before",
-                    "U (k = 2) before",
-                    "after",
-                    "U (k = 2) after",
-                    "unit",
-                ],
-                numeric: vec![false, true, true, true, true, false],
-                rows: c
-                    .before_after
-                    .iter()
-                    .map(|b| {
-                        vec![
-                            b.quantity.clone(),
-                            n_or_dash(Some(b.before)),
-                            b.before_u.map_or_else(
-                                || "—".into(),
-                                |u| format!("± {}", sig_plain(Some(u))),
-                            ),
-                            n_or_dash(b.after),
-                            b.after_u.map_or_else(
-                                || "—".into(),
-                                |u| format!("± {}", sig_plain(Some(u))),
-                            ),
-                            b.unit.clone(),
-                        ]
-                    })
-                    .collect(),
-            }],
-        });
     }
-    s.push(Sect {
+}
+
+/// The results before and after adjustment, with a heading sweep (§7.8.4.1 d).
+fn before_after_section(c: &Certificate) -> Option<Sect> {
+    if c.before_after.is_empty() {
+        return None;
+    }
+    Some(Sect {
+        title: "Results before and after adjustment (§7.8.4.1 d)".into(),
+        parts: vec![Part::Table {
+            headers: vec![
+                "quantity",
+                "before",
+                "U (k = 2) before",
+                "after",
+                "U (k = 2) after",
+                "unit",
+            ],
+            numeric: vec![false, true, true, true, true, false],
+            rows: c
+                .before_after
+                .iter()
+                .map(|b| {
+                    vec![
+                        b.quantity.clone(),
+                        unsigned(b.before),
+                        b.before_u
+                            .map_or_else(|| "—".into(), |u| format!("± {}", unsigned(u))),
+                        unsigned_opt(b.after),
+                        b.after_u
+                            .map_or_else(|| "—".into(), |u| format!("± {}", unsigned(u))),
+                        b.unit.clone(),
+                    ]
+                })
+                .collect(),
+        }],
+    })
+}
+
+/// Deviations, additions and exclusions (§7.8.2.1 n).
+fn exclusions_section(c: &Certificate) -> Sect {
+    Sect {
         title: "Deviations, additions and exclusions (§7.8.2.1 n)".into(),
         parts: vec![Part::Para(if c.exclusions.is_empty() {
             "None.".into()
         } else {
             c.exclusions.join(" · ")
         })],
-    });
+    }
+}
+
+/// Metrological traceability: the reference equipment (§7.8.4.1 c).
+fn traceability_section(c: &Certificate) -> Sect {
     let mut trace = Vec::new();
     if c.traceability.references.is_empty() {
         trace.push(Part::Para(
@@ -1202,10 +1312,14 @@ fn sections(c: &Certificate) -> Vec<Sect> {
     for w in &c.traceability.overdue {
         trace.push(Part::Para(format!("WARNING: {w}.")));
     }
-    s.push(Sect {
+    Sect {
         title: "Metrological traceability (§7.8.4.1 c)".into(),
         parts: trace,
-    });
+    }
+}
+
+/// The statement of conformity with the decision rule (§7.8.4.1 e; §7.8.6).
+fn conformity_section(c: &Certificate) -> Sect {
     let conf = match &c.conformity {
         None => vec![Part::Para(
             "No specification was given: no statement of conformity is made.".into(),
@@ -1242,15 +1356,15 @@ fn sections(c: &Certificate) -> Vec<Sect> {
                             vec![
                                 l.quantity.clone(),
                                 l.parameter.clone(),
-                                format!("{} {}", n_or_dash(l.abs_value), l.unit),
+                                format!("{} {}", unsigned_opt(l.abs_value), l.unit),
                                 l.expanded_uncertainty.map_or_else(
                                     || "—".into(),
-                                    |u| format!("± {} {}", sig_plain(Some(u)), l.unit),
+                                    |u| format!("± {} {}", unsigned(u), l.unit),
                                 ),
-                                format!("{} {}", sig_plain(Some(l.limit)), l.unit),
+                                format!("{} {}", unsigned(l.limit), l.unit),
                                 l.acceptance_limit.map_or_else(
                                     || "—".into(),
-                                    |a| format!("{} {}", sig_plain(Some(a)), l.unit),
+                                    |a| format!("{} {}", unsigned(a), l.unit),
                                 ),
                                 l.decision.clone(),
                             ]
@@ -1262,19 +1376,27 @@ fn sections(c: &Certificate) -> Vec<Sect> {
             p
         }
     };
-    s.push(Sect {
+    Sect {
         title: "Statement of conformity (§7.8.4.1 e; §7.8.6)".into(),
         parts: conf,
-    });
-    s.push(Sect {
+    }
+}
+
+/// Opinions and interpretations (§7.8.4.1 f).
+fn opinions_section(c: &Certificate) -> Sect {
+    Sect {
         title: "Opinions and interpretations (§7.8.4.1 f)".into(),
         parts: vec![Part::Para(if c.opinions.is_empty() {
             "None.".into()
         } else {
             c.opinions.join(" ")
         })],
-    });
-    s.push(Sect {
+    }
+}
+
+/// The statements and the authorisation (§7.8.2.1 l, o).
+fn authorisation_section(c: &Certificate) -> Sect {
+    Sect {
         title: "Statements and authorisation (§7.8.2.1 l, o)".into(),
         parts: vec![
             Part::Para(c.statements.join(" ")),
@@ -1285,8 +1407,7 @@ fn sections(c: &Certificate) -> Vec<Sect> {
                 kv("Signature", String::new()),
             ]),
         ],
-    });
-    s
+    }
 }
 
 fn end_mark(c: &Certificate) -> String {

@@ -2,12 +2,14 @@
 //! key–value lists, tables, figures), built once from a [`Report`] so that
 //! the HTML and the Markdown show the same text and the same numbers.
 
-use super::{num, sig, sig_plain, Report};
+use super::qualification_table::{self, BeyondModel};
+use super::Report;
 use crate::calibrate::sweep::{AfterKind, AfterSigma, Harmonic, ImpliedBasis};
 use crate::error::Result;
 use crate::geo::units::{
     DisplayUnits, RAD_PER_ARCSEC, RAD_PER_DEG, RAD_S_PER_DEG_H, STANDARD_GRAVITY_M_S2,
 };
+use crate::io::number_format::{fixed, fixed_opt, signed_opt, unsigned, unsigned_opt};
 
 /// A table.
 #[derive(Debug, Clone)]
@@ -81,32 +83,32 @@ fn harmonic_text(h: &Harmonic) -> String {
     let parts = h.sigma_parts.as_ref().map_or(String::new(), |p| {
         // With the biases' drift in the after σ, its part is the third.
         let drift = |v: Option<f64>, unit: &str, d: usize| {
-            v.map_or(String::new(), |v| format!(" / {}{unit}", num(Some(v), d)))
+            v.map_or(String::new(), |v| format!(" / {}{unit}", fixed(v, d)))
         };
         format!(
             "; σ parts (noise / calibration{}): mean {}′ / {}′{}, amplitude {}′ / {}′{}, phase {}° / {}°{}",
             if p.mean_drift_arcmin.is_some() { " / drift" } else { "" },
-            num(Some(p.mean_noise_arcmin), 3),
-            num(Some(p.mean_calibration_arcmin), 3),
+            fixed(p.mean_noise_arcmin, 3),
+            fixed(p.mean_calibration_arcmin, 3),
             drift(p.mean_drift_arcmin, "′", 3),
-            num(Some(p.amplitude_noise_arcmin), 3),
-            num(Some(p.amplitude_calibration_arcmin), 3),
+            fixed(p.amplitude_noise_arcmin, 3),
+            fixed(p.amplitude_calibration_arcmin, 3),
             drift(p.amplitude_drift_arcmin, "′", 3),
-            num(Some(p.phase_noise_deg), 1),
-            num(Some(p.phase_calibration_deg), 1),
+            fixed(p.phase_noise_deg, 1),
+            fixed(p.phase_calibration_deg, 1),
             drift(p.phase_drift_deg, "°", 1)
         )
     });
     format!(
         "{} — mean {}′ ± {}′, amplitude {}′ ± {}′ at heading {}° ± {}°, residual RMS {}′ ({} positions){parts}",
         crate::plot::sweep::formula(h),
-        num(Some(h.mean_arcmin), 3),
-        num(Some(h.mean_sigma_arcmin), 3),
-        num(Some(h.amplitude_arcmin), 3),
-        num(Some(h.amplitude_sigma_arcmin), 3),
-        num(Some(h.phase_deg), 1),
-        num(Some(h.phase_sigma_deg), 1),
-        num(Some(h.residual_rms_arcmin), 3),
+        fixed(h.mean_arcmin, 3),
+        fixed(h.mean_sigma_arcmin, 3),
+        fixed(h.amplitude_arcmin, 3),
+        fixed(h.amplitude_sigma_arcmin, 3),
+        fixed(h.phase_deg, 1),
+        fixed(h.phase_sigma_deg, 1),
+        fixed(h.residual_rms_arcmin, 3),
         h.n
     )
 }
@@ -119,20 +121,20 @@ fn implied_kv(h: &Harmonic) -> (String, String) {
             "Implied by the harmonic (first-order model with the calibration's scale and cross-axis terms)",
             format!(
                 "|b_a,horizontal| ≈ {} ± {} mg (bias-only approximation Aγ: {} mg; the calibration predicts amplitude {}′); vertical gyro bias {} deg/h",
-                num(Some(i.horizontal_accel_bias_mg), 4),
-                num(Some(i.horizontal_accel_bias_sigma_mg), 4),
-                num(Some(i.bias_only_horizontal_accel_bias_mg), 4),
-                num(i.calibration_predicted_amplitude_arcmin, 3),
-                num(Some(i.vertical_gyro_bias_equivalent_deg_h), 5)
+                fixed(i.horizontal_accel_bias_mg, 4),
+                fixed(i.horizontal_accel_bias_sigma_mg, 4),
+                fixed(i.bias_only_horizontal_accel_bias_mg, 4),
+                fixed_opt(i.calibration_predicted_amplitude_arcmin, 3),
+                fixed(i.vertical_gyro_bias_equivalent_deg_h, 5)
             ),
         ),
         ImpliedBasis::BiasOnlyApproximation => kv(
             "Implied by the amplitude (bias-only approximation)",
             format!(
                 "|b_a,horizontal| ≈ {} ± {} mg; vertical-gyro-bias equivalent of the mean {} deg/h",
-                num(Some(i.horizontal_accel_bias_mg), 4),
-                num(Some(i.horizontal_accel_bias_sigma_mg), 4),
-                num(Some(i.vertical_gyro_bias_equivalent_deg_h), 5)
+                fixed(i.horizontal_accel_bias_mg, 4),
+                fixed(i.horizontal_accel_bias_sigma_mg, 4),
+                fixed(i.vertical_gyro_bias_equivalent_deg_h, 5)
             ),
         ),
     }
@@ -181,12 +183,12 @@ fn error_bar_parts(a: AfterSigma) -> &'static str {
 fn drift_text(d: &crate::sensor::drift::BiasDrift) -> String {
     format!(
         "gyro {} °/h, accel {} mg per axis, 1σ, from the IMU's noise model; {}",
-        num(
-            Some(d.gyro_bias_sigma_rad_s / crate::geo::units::RAD_S_PER_DEG_H),
+        fixed(
+            d.gyro_bias_sigma_rad_s / crate::geo::units::RAD_S_PER_DEG_H,
             4
         ),
-        num(
-            Some(d.accel_bias_sigma_m_s2 / (1e-3 * crate::geo::units::STANDARD_GRAVITY_M_S2)),
+        fixed(
+            d.accel_bias_sigma_m_s2 / (1e-3 * crate::geo::units::STANDARD_GRAVITY_M_S2),
             4
         ),
         d.basis.describe()
@@ -268,7 +270,7 @@ fn fig3(r: &Report, sr: &crate::calibrate::sweep::SweepReport) -> Result<Block> 
             "Latitude error versus table heading, before and after calibration ({}), estimator {}, site latitude {}°. Error bars ±1σ: {}{}",
             r.summary.after_description,
             sr.estimator,
-            num(Some(sr.site_latitude_deg), 6),
+            fixed(sr.site_latitude_deg, 6),
             error_bar_parts(sr.after_sigma),
             sr.bias_drift.as_ref().map_or(String::new(), |d| format!(
                 " The after σ also include the biases' drift since the calibration session ({}).",
@@ -278,35 +280,49 @@ fn fig3(r: &Report, sr: &crate::calibrate::sweep::SweepReport) -> Result<Block> 
     })
 }
 
-/// Build the sections.
+/// Build the sections: the eight numbered sections in order, those
+/// without content (no calibration, no noise logs, no qualification, no
+/// specification) left out.
 ///
 /// # Errors
-/// The sweep figure cannot be drawn.
+/// A figure cannot be drawn.
 pub fn sections(r: &Report) -> Result<Vec<Section>> {
-    let mut out = Vec::new();
-    let s = &r.summary;
-    let p = &r.provenance;
+    let mut out = vec![
+        summary_section(r)?,
+        provenance_section(r),
+        data_quality_section(r),
+    ];
+    out.extend(calibration_section(r));
+    out.push(fig3_section(r)?);
+    out.extend(noise_section(r)?);
+    out.extend(qualification_section(r)?);
+    out.extend(specification_section(r));
+    Ok(out)
+}
 
-    // 1. Summary.
+/// 1. Summary: the Attention block, the headline numbers, Fig. 3 and what
+/// the report leaves out.
+fn summary_section(r: &Report) -> Result<Section> {
+    let s = &r.summary;
     let mut b = vec![attention_block(r)];
     let mut k = Vec::new();
     if s.has_sweep {
         k.push(kv(
             "RMS latitude error before calibration",
-            format!("{}′", num(s.rms_before_arcmin, 3)),
+            format!("{}′", fixed_opt(s.rms_before_arcmin, 3)),
         ));
         k.push(kv(
             "RMS latitude error after calibration",
-            format!("{}′", num(s.rms_after_arcmin, 3)),
+            format!("{}′", fixed_opt(s.rms_after_arcmin, 3)),
         ));
         k.push(kv("\"After\" is", s.after_description.clone()));
         k.push(kv(
             "Noise-limited σ of a position (RMS)",
-            format!("{}′", num(s.noise_sigma_rms_arcmin, 3)),
+            format!("{}′", fixed_opt(s.noise_sigma_rms_arcmin, 3)),
         ));
         k.push(kv(
             "First-harmonic amplitude before calibration",
-            format!("{}′", num(s.harmonic_amplitude_before_arcmin, 3)),
+            format!("{}′", fixed_opt(s.harmonic_amplitude_before_arcmin, 3)),
         ));
         k.push(kv(
             match s.implied_basis {
@@ -315,12 +331,12 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
                 }
                 _ => "Horizontal accelerometer bias it implies (bias-only approximation)",
             },
-            format!("{} mg", num(s.implied_horizontal_accel_bias_mg, 4)),
+            format!("{} mg", fixed_opt(s.implied_horizontal_accel_bias_mg, 4)),
         ));
         if s.after != AfterKind::None {
             k.push(kv(
                 "First-harmonic amplitude after calibration",
-                format!("{}′", num(s.harmonic_amplitude_after_arcmin, 3)),
+                format!("{}′", fixed_opt(s.harmonic_amplitude_after_arcmin, 3)),
             ));
         }
     } else {
@@ -343,8 +359,8 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
             "Calibration fit",
             format!(
                 "χ² = {} for {dof} dof, σ scale {}",
-                num(Some(chi2), 2),
-                num(Some(scale), 3)
+                fixed(chi2, 2),
+                fixed(scale, 3)
             ),
         ));
     } else {
@@ -354,7 +370,7 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
         k.push(kv(
             &format!(
                 "Qualification against {}′ (1σ)",
-                num(s.qualification_target_arcmin, 3)
+                fixed_opt(s.qualification_target_arcmin, 3)
             ),
             format!(
                 "{v}: {}",
@@ -376,13 +392,17 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
         b.push(Block::Para("Not included in this report:".into()));
         b.push(Block::List(r.not_included.clone()));
     }
-    out.push(Section {
+    Ok(Section {
         id: "summary",
         title: "1. Summary".into(),
         blocks: b,
-    });
+    })
+}
 
-    // 2. Provenance.
+/// 2. Provenance: the program, the command line, the site, the unit and
+/// every input file with its fingerprint.
+fn provenance_section(r: &Report) -> Section {
+    let p = &r.provenance;
     let mut k = vec![
         kv(
             "strapcal",
@@ -399,9 +419,9 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
                 } else {
                     format!("{}: ", p.site_name)
                 },
-                num(Some(p.site_latitude_deg), 6),
-                num(Some(p.site_height_m), 1),
-                num(Some(p.site_gravity_m_s2), 5)
+                fixed(p.site_latitude_deg, 6),
+                fixed(p.site_height_m, 1),
+                fixed(p.site_gravity_m_s2, 5)
             ),
         ),
         kv("IMU", p.imu.clone()),
@@ -477,13 +497,16 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
             })
             .collect(),
     ));
-    out.push(Section {
+    Section {
         id: "provenance",
         title: "2. Provenance".into(),
         blocks: b,
-    });
+    }
+}
 
-    // 3. Data quality.
+/// 3. Data quality: per dataset, the static check and the magnitude checks
+/// of every step.
+fn data_quality_section(r: &Report) -> Section {
     let mut b = vec![Block::Para(format!(
         "Per step: samples averaged, duration, the static check's largest drift ratio over the six channels (≈ 1 at rest; above {0} the step drifts, and with a large peak-to-peak it counts as moving), the magnitude checks |f| against gravity and |ω|, and the mark: ok (drift ratio at most {0}, checks passed), drift (drift ratio above {0} with a peak-to-peak below the motion floor: slow drift, not motion), warning (the step has warnings or moved) or error (a magnitude check failed).",
         crate::dataset::DRIFT_RATIO_MAX
@@ -517,11 +540,11 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
                         s.label.clone(),
                         s.kind.clone(),
                         s.samples.to_string(),
-                        num(Some(s.duration_s), 1),
-                        num(s.drift_ratio_max, 2),
-                        num(Some(s.norm_f_m_s2), 5),
-                        num(Some(s.gravity_m_s2), 5),
-                        num(s.norm_omega_deg_h, 3),
+                        fixed(s.duration_s, 1),
+                        fixed_opt(s.drift_ratio_max, 2),
+                        fixed(s.norm_f_m_s2, 5),
+                        fixed(s.gravity_m_s2, 5),
+                        fixed_opt(s.norm_omega_deg_h, 3),
                         s.mark.to_string(),
                         if s.warnings.is_empty() {
                             "—".into()
@@ -537,160 +560,185 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
             b.push(Block::List(q.warnings.clone()));
         }
     }
-    out.push(Section {
+    Section {
         id: "data-quality",
         title: "3. Data quality".into(),
         blocks: b,
-    });
-
-    // 4. Calibration.
-    if let Some(c) = &r.calibration {
-        let mut b = Vec::new();
-        let file = c
-            .calibrate
-            .as_ref()
-            .map(|d| &d.calibration)
-            .or(c.file.as_ref());
-        if let Some(f) = file {
-            b.push(Block::KeyValues(vec![
-                kv(
-                    "Source",
-                    match c.source {
-                        "fitted" => "fitted by this report on the calibration dataset(s) above".to_string(),
-                        _ => format!(
-                            "calibration file {}",
-                            p.calibration_file.as_ref().map_or(String::new(), |f| f.path.display().to_string())
-                        ),
-                    },
-                ),
-                kv(
-                    "Model",
-                    format!(
-                        "{}{}, latitude {}",
-                        f.model,
-                        if f.g_sensitivity { " + g-sensitivity" } else { "" },
-                        match f.latitude_mode {
-                            Some(crate::calibrate::model::LatitudeMode::Known) => "known",
-                            Some(crate::calibrate::model::LatitudeMode::Free) => "free",
-                            None => "not used",
-                        }
-                    ),
-                ),
-                kv("Procedure / IMU", format!("{} / {}", f.procedure, f.imu)),
-                kv(
-                    "Fit",
-                    format!(
-                        "{} after {} iterations; χ² = {} for {} dof ({} observations, {} fitted parameters); σ scaled by √(χ²/dof) = {}",
-                        f.fit.status,
-                        f.fit.iterations,
-                        num(Some(f.fit.chi2), 2),
-                        f.fit.dof,
-                        f.fit.n_observations,
-                        f.fit.n_fitted,
-                        num(Some(f.fit.sigma_scale), 3)
-                    ),
-                ),
-                kv(
-                    "Noise floors added to the step SEMs",
-                    format!(
-                        "gyro {} {}, accel {} mg, angle {} arcsec",
-                        sig_plain(Some(f.fit.noise_floor.gyro_rad_s * r.parameter_units.rate().1)),
-                        r.parameter_units.rate().0,
-                        sig_plain(Some(f.fit.noise_floor.accel_m_s2 / (STANDARD_GRAVITY_M_S2 * 1e-3))),
-                        sig_plain(Some(f.fit.noise_floor.angle_rad / RAD_PER_ARCSEC))
-                    ),
-                ),
-                kv(
-                    "Observability",
-                    format!(
-                        "rank {} of {} parameters; condition number {}",
-                        f.observability.rank,
-                        f.observability.n_params,
-                        num(Some(f.observability.condition), 1)
-                    ),
-                ),
-            ]));
-            if let Some(d) = &c.calibrate {
-                b.push(Block::Para(format!(
-                    "Largest |standardized residual|: {} at step '{}'.",
-                    num(Some(d.max_abs_residual), 2),
-                    d.max_residual_step
-                )));
-            }
-            b.push(Block::Heading("Parameters".into()));
-            let rows: Vec<Vec<String>> = f
-                .parameters
-                .iter()
-                .map(|q| {
-                    let (u, k) = display_of(&q.name, &q.unit, r.parameter_units);
-                    let determined = super::attention::determined(q);
-                    vec![
-                        q.name.clone(),
-                        sig(determined.then_some(q.value * k)),
-                        sig_plain(q.sigma.map(|s| s * k)),
-                        u.into(),
-                        status(determined, q.held_at_prior).into(),
-                    ]
-                })
-                .collect();
-            b.push(table(
-                &["parameter", "value", "1σ", "unit", "status"],
-                &[false, true, true, false, false],
-                rows,
-            ));
-            if f.observability.combinations.is_empty() {
-                b.push(Block::Para(
-                    "The procedure determined every parameter of the model individually.".into(),
-                ));
-            } else {
-                b.push(Block::Heading(format!(
-                    "What procedure '{}' could not separate",
-                    f.procedure
-                )));
-                b.push(Block::List(
-                    f.observability
-                        .combinations
-                        .iter()
-                        .map(|c| c.description.clone())
-                        .collect(),
-                ));
-            }
-        }
-        if let Some(d) = &c.calibrate {
-            if !d.correlation_names.is_empty() {
-                b.push(Block::Figure {
-                    file: "correlation.svg".into(),
-                    svg: crate::plot::calibration::correlation_svg(&d.correlation_names, &d.correlation),
-                    caption: "Correlation matrix of the fitted parameters (blue −1, white 0, red +1; each cell's value is in report.json).".into(),
-                });
-            }
-        }
-        match &c.residuals {
-            Some(res) if !res.is_empty() => {
-                let rows: Vec<(String, f64, f64)> = res.iter().map(|x| (x.step.clone(), x.rms, x.max_abs)).collect();
-                b.push(Block::Figure {
-                    file: "residuals.svg".into(),
-                    svg: crate::plot::calibration::residuals_svg(&rows),
-                    caption: "Standardized residuals (predicted − measured)/σ per step, σ including the estimated noise floors: RMS over the step's observations (bar) and the largest |residual| (tick); dashed lines at 1 and 3.".into(),
-                });
-                b.push(table(
-                    &["step", "observations", "RMS", "max |r|"],
-                    &[false, true, true, true],
-                    res.iter().map(|x| vec![x.step.clone(), x.n.to_string(), num(Some(x.rms), 2), num(Some(x.max_abs), 2)]).collect(),
-                ));
-            }
-            _ => b.push(Block::Para(
-                "The correlation matrix and the residuals per step are shown when the report fits the calibration itself (the calibration file records neither).".into(),
-            )),
-        }
-        out.push(Section {
-            id: "calibration",
-            title: "4. Calibration".into(),
-            blocks: b,
-        });
     }
+}
 
-    // 5. Fig. 3.
+/// 4. Calibration: the fit, the parameter table, what the procedure could
+/// not separate, the correlation and residual figures.
+fn calibration_section(r: &Report) -> Option<Section> {
+    let c = r.calibration.as_ref()?;
+    let mut b = Vec::new();
+    let file = c
+        .calibrate
+        .as_ref()
+        .map(|d| &d.calibration)
+        .or(c.file.as_ref());
+    if let Some(f) = file {
+        b.push(fit_summary(r, c, f));
+        if let Some(d) = &c.calibrate {
+            b.push(Block::Para(format!(
+                "Largest |standardized residual|: {} at step '{}'.",
+                fixed(d.max_abs_residual, 2),
+                d.max_residual_step
+            )));
+        }
+        b.extend(parameter_blocks(r, f));
+    }
+    if let Some(d) = &c.calibrate {
+        if !d.correlation_names.is_empty() {
+            b.push(Block::Figure {
+                file: "correlation.svg".into(),
+                svg: crate::plot::calibration::correlation_svg(&d.correlation_names, &d.correlation),
+                caption: "Correlation matrix of the fitted parameters (blue −1, white 0, red +1; each cell's value is in report.json).".into(),
+            });
+        }
+    }
+    match &c.residuals {
+        Some(res) if !res.is_empty() => {
+            let rows: Vec<(String, f64, f64)> = res.iter().map(|x| (x.step.clone(), x.rms, x.max_abs)).collect();
+            b.push(Block::Figure {
+                file: "residuals.svg".into(),
+                svg: crate::plot::calibration::residuals_svg(&rows),
+                caption: "Standardized residuals (predicted − measured)/σ per step, σ including the estimated noise floors: RMS over the step's observations (bar) and the largest |residual| (tick); dashed lines at 1 and 3.".into(),
+            });
+            b.push(table(
+                &["step", "observations", "RMS", "max |r|"],
+                &[false, true, true, true],
+                res.iter().map(|x| vec![x.step.clone(), x.n.to_string(), fixed(x.rms, 2), fixed(x.max_abs, 2)]).collect(),
+            ));
+        }
+        _ => b.push(Block::Para(
+            "The correlation matrix and the residuals per step are shown when the report fits the calibration itself (the calibration file records neither).".into(),
+        )),
+    }
+    Some(Section {
+        id: "calibration",
+        title: "4. Calibration".into(),
+        blocks: b,
+    })
+}
+
+/// The fit of section 4: where the calibration comes from, its model, the
+/// fit's statistics, the noise floors and the observability.
+fn fit_summary(
+    r: &Report,
+    c: &super::CalibrationSection,
+    f: &crate::calibrate::file::CalibrationFile,
+) -> Block {
+    let p = &r.provenance;
+    Block::KeyValues(vec![
+        kv(
+            "Source",
+            match c.source {
+                "fitted" => "fitted by this report on the calibration dataset(s) above".to_string(),
+                _ => format!(
+                    "calibration file {}",
+                    p.calibration_file.as_ref().map_or(String::new(), |f| f.path.display().to_string())
+                ),
+            },
+        ),
+        kv(
+            "Model",
+            format!(
+                "{}{}, latitude {}",
+                f.model,
+                if f.g_sensitivity { " + g-sensitivity" } else { "" },
+                match f.latitude_mode {
+                    Some(crate::calibrate::model::LatitudeMode::Known) => "known",
+                    Some(crate::calibrate::model::LatitudeMode::Free) => "free",
+                    None => "not used",
+                }
+            ),
+        ),
+        kv("Procedure / IMU", format!("{} / {}", f.procedure, f.imu)),
+        kv(
+            "Fit",
+            format!(
+                "{} after {} iterations; χ² = {} for {} dof ({} observations, {} fitted parameters); σ scaled by √(χ²/dof) = {}",
+                f.fit.status,
+                f.fit.iterations,
+                fixed(f.fit.chi2, 2),
+                f.fit.dof,
+                f.fit.n_observations,
+                f.fit.n_fitted,
+                fixed(f.fit.sigma_scale, 3)
+            ),
+        ),
+        kv(
+            "Noise floors added to the step SEMs",
+            format!(
+                "gyro {} {}, accel {} mg, angle {} arcsec",
+                unsigned(f.fit.noise_floor.gyro_rad_s * r.parameter_units.rate().1),
+                r.parameter_units.rate().0,
+                unsigned(f.fit.noise_floor.accel_m_s2 / (STANDARD_GRAVITY_M_S2 * 1e-3)),
+                unsigned(f.fit.noise_floor.angle_rad / RAD_PER_ARCSEC)
+            ),
+        ),
+        kv(
+            "Observability",
+            format!(
+                "rank {} of {} parameters; condition number {}",
+                f.observability.rank,
+                f.observability.n_params,
+                fixed(f.observability.condition, 1)
+            ),
+        ),
+    ])
+}
+
+/// The parameter table of section 4 (value and 1σ in the report's display
+/// units, each parameter's status) and what the procedure could not
+/// separate.
+fn parameter_blocks(r: &Report, f: &crate::calibrate::file::CalibrationFile) -> Vec<Block> {
+    let mut b = Vec::new();
+    b.push(Block::Heading("Parameters".into()));
+    let rows: Vec<Vec<String>> = f
+        .parameters
+        .iter()
+        .map(|q| {
+            let (u, k) = display_of(&q.name, &q.unit, r.parameter_units);
+            let determined = super::attention::determined(q);
+            vec![
+                q.name.clone(),
+                signed_opt(determined.then_some(q.value * k)),
+                unsigned_opt(q.sigma.map(|s| s * k)),
+                u.into(),
+                status(determined, q.held_at_prior).into(),
+            ]
+        })
+        .collect();
+    b.push(table(
+        &["parameter", "value", "1σ", "unit", "status"],
+        &[false, true, true, false, false],
+        rows,
+    ));
+    if f.observability.combinations.is_empty() {
+        b.push(Block::Para(
+            "The procedure determined every parameter of the model individually.".into(),
+        ));
+    } else {
+        b.push(Block::Heading(format!(
+            "What procedure '{}' could not separate",
+            f.procedure
+        )));
+        b.push(Block::List(
+            f.observability
+                .combinations
+                .iter()
+                .map(|c| c.description.clone())
+                .collect(),
+        ));
+    }
+    b
+}
+
+/// 5. Latitude error versus heading (Fig. 3): the figure, its harmonics
+/// and the per-position table.
+fn fig3_section(r: &Report) -> Result<Section> {
     let mut b = Vec::new();
     match &r.sweep {
         Some(sd) => {
@@ -709,7 +757,7 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
                 match sr.after_sigma {
                     AfterSigma::NoiseAndCalibration => format!(
                         "noise and the calibration's covariance (first order, correlated between positions); RMS of the points' calibration part {}′",
-                        num(sr.calibration_sigma_rms_arcmin, 3)
+                        fixed_opt(sr.calibration_sigma_rms_arcmin, 3)
                     ),
                     AfterSigma::NoiseOnlyNoCovariance => "noise only: the calibration file carries no covariance".into(),
                     AfterSigma::NoiseOnlyHoldout => "noise only: the leave-one-out calibrations are not propagated".into(),
@@ -723,7 +771,7 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
                     format!(
                         "{}; RMS of the points' drift part {}′",
                         drift_text(d),
-                        num(sr.drift_sigma_rms_arcmin, 3)
+                        fixed_opt(sr.drift_sigma_rms_arcmin, 3)
                     ),
                 ));
             }
@@ -731,9 +779,9 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
                 "RMS error",
                 format!(
                     "before {}′, after {}′; noise-limited σ (RMS of the points) {}′",
-                    num(Some(sr.rms_before_arcmin), 3),
-                    num(sr.rms_after_arcmin, 3),
-                    num(sr.noise_sigma_rms_arcmin, 3)
+                    fixed(sr.rms_before_arcmin, 3),
+                    fixed_opt(sr.rms_after_arcmin, 3),
+                    fixed_opt(sr.noise_sigma_rms_arcmin, 3)
                 ),
             ));
             b.push(Block::KeyValues(k));
@@ -747,19 +795,19 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
                     .map(|q| {
                         vec![
                             q.label.clone(),
-                            num(Some(q.heading_deg), 1),
-                            num(Some(q.latitude_deg), 6),
-                            num(Some(q.error_arcmin), 3),
-                            num(q.sigma_arcmin, 3),
-                            num(q.latitude_after_deg, 6),
-                            num(q.error_after_arcmin, 3),
-                            num(q.sigma_after_arcmin, 3),
+                            fixed(q.heading_deg, 1),
+                            fixed(q.latitude_deg, 6),
+                            fixed(q.error_arcmin, 3),
+                            fixed_opt(q.sigma_arcmin, 3),
+                            fixed_opt(q.latitude_after_deg, 6),
+                            fixed_opt(q.error_after_arcmin, 3),
+                            fixed_opt(q.sigma_after_arcmin, 3),
                             match (q.sigma_after_noise_arcmin, q.sigma_after_calibration_arcmin) {
-                                (Some(n), Some(c)) => format!("{} / {}", num(Some(n), 3), num(Some(c), 3)),
-                                (Some(n), None) => format!("{} / —", num(Some(n), 3)),
+                                (Some(n), Some(c)) => format!("{} / {}", fixed(n, 3), fixed(c, 3)),
+                                (Some(n), None) => format!("{} / —", fixed(n, 3)),
                                 _ => "—".into(),
                             } + &if with_drift {
-                                format!(" / {}", q.sigma_after_drift_arcmin.map_or("—".into(), |v| num(Some(v), 3)))
+                                format!(" / {}", q.sigma_after_drift_arcmin.map_or("—".into(), |v| fixed(v, 3)))
                             } else {
                                 String::new()
                             },
@@ -772,270 +820,242 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
             "There is no heading sweep in this session, so there is no latitude-error curve: the paper's Fig. 3 needs a sweep of table headings at one site.".into(),
         )),
     }
-    out.push(Section {
+    Ok(Section {
         id: "fig3",
         title: "5. Latitude error versus heading (Fig. 3)".into(),
         blocks: b,
-    });
+    })
+}
 
-    // 6. Noise.
-    if !r.noise.is_empty() {
-        let mut b = vec![Block::Para(
-            "Overlapping Allan deviation per axis with its χ² confidence intervals (IEEE Std 952, NIST SP 1065), and the noise terms identified where the curve shows their slope over at least two octaves. The bias-instability line is drawn at the flat Allan minimum, 0.664 B.".into(),
-        )];
-        for (i, n) in r.noise.iter().enumerate() {
-            let d = &n.allan;
-            b.push(Block::Heading(format!(
-                "{} ({}, fingerprint {})",
-                n.path.display(),
-                if n.kind == "log" {
-                    "analysed by this report"
-                } else {
-                    "JSON of strapcal allan"
-                },
-                n.fingerprint
-            )));
-            b.push(Block::KeyValues(vec![
-                kv("Samples per channel", d.samples.to_string()),
-                kv("Sample rate", format!("{} Hz", sig_plain(Some(d.rate_hz)))),
-                kv(
-                    "Duration",
-                    format!("{} h", num(Some(d.duration_s / 3600.0), 3)),
-                ),
-                kv("Confidence of the intervals", num(Some(d.confidence), 3)),
-            ]));
-            b.push(Block::Figure {
-                file: format!("allan-{}.svg", i + 1),
-                svg: crate::plot::allan::svg(d)?,
-                caption: format!(
-                    "Allan deviation of {} (gyro °/h, accelerometer µg), error bars at {} confidence; dashed: the identified terms.",
-                    n.path.display(),
-                    num(Some(d.confidence), 3)
-                ),
-            });
-            let mut rows = Vec::new();
-            for ax in &d.axes {
-                for k in crate::allan::identify::TermKind::ALL {
-                    let Some(t) = ax.terms.get(k.key()) else {
-                        continue;
-                    };
-                    let (value, interval, unit, range) = match (&t.values, t.identified) {
-                        (Some(v), true) if !v.is_empty() => {
-                            let u = &v[0];
-                            (
-                                sig_plain(Some(u.value)),
-                                format!(
-                                    "{} … {}",
-                                    sig_plain(Some(u.ci_low)),
-                                    sig_plain(Some(u.ci_high))
-                                ),
-                                u.unit.clone(),
-                                format!(
-                                    "{} … {} s",
-                                    sig_plain(t.tau_min_s),
-                                    sig_plain(t.tau_max_s)
-                                ),
-                            )
-                        }
-                        _ => (
-                            "not identified".into(),
-                            t.reason.clone().unwrap_or_default(),
-                            String::new(),
-                            String::new(),
-                        ),
-                    };
-                    rows.push(vec![
-                        ax.name.clone(),
-                        t.name.clone(),
-                        value,
-                        interval,
-                        unit,
-                        range,
-                    ]);
-                }
-                if let Some(m) = &ax.allan_minimum {
-                    rows.push(vec![
-                        ax.name.clone(),
-                        "Allan minimum (not B)".into(),
-                        sig_plain(Some(m.adev_display)),
-                        format!(
-                            "{} … {}",
-                            sig_plain(Some(m.ci_low_display)),
-                            sig_plain(Some(m.ci_high_display))
-                        ),
-                        m.display_unit.clone(),
-                        format!(
-                            "τ = {} s{}",
-                            sig_plain(Some(m.tau_s)),
-                            if m.at_longest_tau {
-                                " (last point: still falling)"
-                            } else {
-                                ""
-                            }
-                        ),
-                    ]);
-                }
-            }
-            b.push(table(
-                &[
-                    "axis",
-                    "term",
-                    "value",
-                    "interval / reason",
-                    "unit",
-                    "τ range",
-                ],
-                &[false, false, true, false, false, false],
-                rows,
-            ));
-            if !d.warnings.is_empty() {
-                b.push(Block::Para("Warnings of the analysis:".into()));
-                b.push(Block::List(d.warnings.clone()));
-            }
-        }
-        out.push(Section {
-            id: "noise",
-            title: "6. Noise".into(),
-            blocks: b,
-        });
+/// 6. Noise: per static log, its Allan deviation figure and the noise
+/// terms identified.
+fn noise_section(r: &Report) -> Result<Option<Section>> {
+    if r.noise.is_empty() {
+        return Ok(None);
     }
-
-    // 7. Qualification.
-    if let Some(qs) = &r.qualification {
-        let q = &qs.qualify.qualification;
-        let limit = crate::qualify::LINEAR_LIMIT_RAD / crate::geo::units::RAD_PER_ARCMIN;
-        let cell = |v: f64| {
-            if v <= limit {
-                num(Some(v), 3)
+    let mut b = vec![Block::Para(
+        "Overlapping Allan deviation per axis with its χ² confidence intervals (IEEE Std 952, NIST SP 1065), and the noise terms identified where the curve shows their slope over at least two octaves. The bias-instability line is drawn at the flat Allan minimum, 0.664 B.".into(),
+    )];
+    for (i, n) in r.noise.iter().enumerate() {
+        let d = &n.allan;
+        b.push(Block::Heading(format!(
+            "{} ({}, fingerprint {})",
+            n.path.display(),
+            if n.kind == "log" {
+                "analysed by this report"
             } else {
-                format!("> {limit:.0} (beyond the first-order model)")
-            }
-        };
-        let mut b = vec![Block::KeyValues(vec![
-            kv("Noise model", qs.noise_source.clone()),
-            kv("Procedure", qs.qualify.procedure.clone()),
-            kv(
-                "Site latitude",
-                format!("{}°", num(Some(q.latitude_deg), 4)),
-            ),
-            kv(
-                "Target latitude 1σ",
-                format!("{}′", num(Some(q.target_arcmin), 3)),
-            ),
-            kv(
-                "Dwell per position",
-                format!(
-                    "{} s (+{} s between positions)",
-                    num(Some(q.dwell_s), 0),
-                    num(Some(q.transition_s), 0)
-                ),
-            ),
-        ])];
-        if !qs.notes.is_empty() {
-            b.push(Block::List(qs.notes.clone()));
-        }
+                "JSON of strapcal allan"
+            },
+            n.fingerprint
+        )));
+        b.push(Block::KeyValues(vec![
+            kv("Samples per channel", d.samples.to_string()),
+            kv("Sample rate", format!("{} Hz", unsigned(d.rate_hz))),
+            kv("Duration", format!("{} h", fixed(d.duration_s / 3600.0, 3))),
+            kv("Confidence of the intervals", fixed(d.confidence, 3)),
+        ]));
         b.push(Block::Figure {
-            file: "qualification.svg".into(),
-            svg: crate::plot::render_svg(&crate::plot::qualify::QualifyFigure::new(
-                q,
-                &qs.noise_source,
-                &qs.qualify.procedure,
-            ))?,
-            caption: "Predicted latitude 1σ of the procedure (mean over its positions) versus dwell per position, per estimator, as given and with the up axis turned over (flips); the target and the planned dwell.".into(),
+            file: format!("allan-{}.svg", i + 1),
+            svg: crate::plot::allan::svg(d)?,
+            caption: format!(
+                "Allan deviation of {} (gyro °/h, accelerometer µg), error bars at {} confidence; dashed: the identified terms.",
+                n.path.display(),
+                fixed(d.confidence, 3)
+            ),
         });
+        let mut rows = Vec::new();
+        for ax in &d.axes {
+            for k in crate::allan::identify::TermKind::ALL {
+                let Some(t) = ax.terms.get(k.key()) else {
+                    continue;
+                };
+                let (value, interval, unit, range) = match (&t.values, t.identified) {
+                    (Some(v), true) if !v.is_empty() => {
+                        let u = &v[0];
+                        (
+                            unsigned(u.value),
+                            format!("{} … {}", unsigned(u.ci_low), unsigned(u.ci_high)),
+                            u.unit.clone(),
+                            format!(
+                                "{} … {} s",
+                                unsigned_opt(t.tau_min_s),
+                                unsigned_opt(t.tau_max_s)
+                            ),
+                        )
+                    }
+                    _ => (
+                        "not identified".into(),
+                        t.reason.clone().unwrap_or_default(),
+                        String::new(),
+                        String::new(),
+                    ),
+                };
+                rows.push(vec![
+                    ax.name.clone(),
+                    t.name.clone(),
+                    value,
+                    interval,
+                    unit,
+                    range,
+                ]);
+            }
+            if let Some(m) = &ax.allan_minimum {
+                rows.push(vec![
+                    ax.name.clone(),
+                    "Allan minimum (not B)".into(),
+                    unsigned(m.adev_display),
+                    format!(
+                        "{} … {}",
+                        unsigned(m.ci_low_display),
+                        unsigned(m.ci_high_display)
+                    ),
+                    m.display_unit.clone(),
+                    format!(
+                        "τ = {} s{}",
+                        unsigned(m.tau_s),
+                        if m.at_longest_tau {
+                            " (last point: still falling)"
+                        } else {
+                            ""
+                        }
+                    ),
+                ]);
+            }
+        }
         b.push(table(
             &[
-                "estimator",
-                "flips",
-                "positions",
-                "σ ′",
-                "gyro white ′",
-                "gyro bias inst. ′",
-                "gyro random walk ′",
-                "accel ′",
-                "best σ ′",
-                "dwell needed",
-                "verdict",
+                "axis",
+                "term",
+                "value",
+                "interval / reason",
+                "unit",
+                "τ range",
             ],
-            &[
-                false, false, true, true, true, true, true, true, true, true, false,
-            ],
-            q.variants
+            &[false, false, true, false, false, false],
+            rows,
+        ));
+        if !d.warnings.is_empty() {
+            b.push(Block::Para("Warnings of the analysis:".into()));
+            b.push(Block::List(d.warnings.clone()));
+        }
+    }
+    Ok(Some(Section {
+        id: "noise",
+        title: "6. Noise".into(),
+        blocks: b,
+    }))
+}
+
+/// 7. Qualification: the latitude σ the noise model allows versus dwell.
+fn qualification_section(r: &Report) -> Result<Option<Section>> {
+    let Some(qs) = &r.qualification else {
+        return Ok(None);
+    };
+    let q = &qs.qualify.qualification;
+    let mut b = vec![Block::KeyValues(vec![
+        kv("Noise model", qs.noise_source.clone()),
+        kv("Procedure", qs.qualify.procedure.clone()),
+        kv("Site latitude", format!("{}°", fixed(q.latitude_deg, 4))),
+        kv(
+            "Target latitude 1σ",
+            format!("{}′", fixed(q.target_arcmin, 3)),
+        ),
+        kv(
+            "Dwell per position",
+            format!(
+                "{} s (+{} s between positions)",
+                fixed(q.dwell_s, 0),
+                fixed(q.transition_s, 0)
+            ),
+        ),
+    ])];
+    if !qs.notes.is_empty() {
+        b.push(Block::List(qs.notes.clone()));
+    }
+    b.push(Block::Figure {
+        file: "qualification.svg".into(),
+        svg: crate::plot::render_svg(&crate::plot::qualify::QualifyFigure::new(
+            q,
+            &qs.noise_source,
+            &qs.qualify.procedure,
+        ))?,
+        caption: "Predicted latitude 1σ of the procedure (mean over its positions) versus dwell per position, per estimator, as given and with the up axis turned over (flips); the target and the planned dwell.".into(),
+    });
+    b.push(table(
+        &[
+            "estimator",
+            "flips",
+            "positions",
+            "σ ′",
+            "gyro white ′",
+            "gyro bias inst. ′",
+            "gyro random walk ′",
+            "accel ′",
+            "best σ ′",
+            "dwell needed",
+            "verdict",
+        ],
+        &[
+            false, false, true, true, true, true, true, true, true, true, false,
+        ],
+        qualification_table::rows(q, BeyondModel::Explained)
+            .into_iter()
+            .map(Vec::from)
+            .collect(),
+    ));
+    b.push(Block::Para("σ is the root-sum-square of the gyro white-noise, bias-instability and random-walk columns and the accelerometer column (itself the root-sum-square of its three parts).".into()));
+    b.push(Block::List(
+        q.variants
+            .iter()
+            .map(|v| {
+                format!(
+                    "{}{}: {}",
+                    v.estimator,
+                    if v.flipped {
+                        ", with flips"
+                    } else {
+                        ", as given"
+                    },
+                    v.reason
+                )
+            })
+            .collect(),
+    ));
+    Ok(Some(Section {
+        id: "qualification",
+        title: "7. Qualification".into(),
+        blocks: b,
+    }))
+}
+
+/// 8. Specification: PASS/FAIL per line with its margin.
+fn specification_section(r: &Report) -> Option<Section> {
+    let sp = r.specification.as_ref()?;
+    let b = vec![
+        Block::Para(format!("Overall verdict: {}", sp.verdict)),
+        table(
+            &["quantity", "parameter", "|value|", "limit", "margin", "unit", "verdict"],
+            &[false, false, true, true, true, false, false],
+            sp.lines
                 .iter()
-                .map(|v| {
-                    let p = v.parts_at_dwell_arcmin;
-                    let accel = p.accel();
+                .map(|l| {
                     vec![
-                        v.estimator.to_string(),
-                        if v.flipped { "yes".into() } else { "no".into() },
-                        v.positions.to_string(),
-                        cell(v.sigma_at_dwell_arcmin),
-                        cell(p.gyro_white),
-                        cell(p.gyro_bias_instability),
-                        cell(p.gyro_random_walk),
-                        cell(accel),
-                        cell(v.best_sigma_arcmin),
-                        v.dwell_needed_s
-                            .map_or("none".into(), |t| format!("{t:.0} s")),
-                        v.verdict.clone(),
+                        l.quantity.clone(),
+                        l.parameter.clone(),
+                        unsigned_opt(l.abs_value),
+                        unsigned(l.limit),
+                        signed_opt(l.margin),
+                        l.unit.clone(),
+                        l.verdict.clone(),
                     ]
                 })
                 .collect(),
-        ));
-        b.push(Block::Para("σ is the root-sum-square of the gyro white-noise, bias-instability and random-walk columns and the accelerometer column (itself the root-sum-square of its three parts).".into()));
-        b.push(Block::List(
-            q.variants
-                .iter()
-                .map(|v| {
-                    format!(
-                        "{}{}: {}",
-                        v.estimator,
-                        if v.flipped {
-                            ", with flips"
-                        } else {
-                            ", as given"
-                        },
-                        v.reason
-                    )
-                })
-                .collect(),
-        ));
-        out.push(Section {
-            id: "qualification",
-            title: "7. Qualification".into(),
-            blocks: b,
-        });
-    }
-
-    // 8. Specification.
-    if let Some(sp) = &r.specification {
-        let b = vec![
-            Block::Para(format!("Overall verdict: {}", sp.verdict)),
-            table(
-                &["quantity", "parameter", "|value|", "limit", "margin", "unit", "verdict"],
-                &[false, false, true, true, true, false, false],
-                sp.lines
-                    .iter()
-                    .map(|l| {
-                        vec![
-                            l.quantity.clone(),
-                            l.parameter.clone(),
-                            sig_plain(l.abs_value),
-                            sig_plain(Some(l.limit)),
-                            sig(l.margin),
-                            l.unit.clone(),
-                            l.verdict.clone(),
-                        ]
-                    })
-                    .collect(),
-            ),
-            Block::Para("Margin = limit − |value|; a parameter the procedure could not determine is NOT DETERMINED, never PASS.".into()),
-        ];
-        out.push(Section {
-            id: "specification",
-            title: "8. Specification".into(),
-            blocks: b,
-        });
-    }
-    Ok(out)
+        ),
+        Block::Para("Margin = limit − |value|; a parameter the procedure could not determine is NOT DETERMINED, never PASS.".into()),
+    ];
+    Some(Section {
+        id: "specification",
+        title: "8. Specification".into(),
+        blocks: b,
+    })
 }

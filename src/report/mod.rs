@@ -24,6 +24,7 @@ pub mod markdown;
 pub mod paper;
 pub mod pdf;
 pub mod publish;
+pub mod qualification_table;
 pub mod spec;
 
 use crate::allan::report::AllanDoc;
@@ -600,7 +601,9 @@ fn after_description(kind: AfterKind, has_cal: bool) -> String {
     }
 }
 
-/// Build the report.
+/// Build the report, step by step: the sweep's document, the datasets and
+/// their quality, the calibration, the site and provenance, the noise, the
+/// qualification, the specification, and the summary of them all.
 ///
 /// # Errors
 /// A sweep dataset without a site latitude (and no override), a sweep
@@ -608,50 +611,126 @@ fn after_description(kind: AfterKind, has_cal: bool) -> String {
 /// applied.
 pub fn build(inp: Inputs<'_>) -> Result<Report> {
     let cal_file = inp.calibration.as_ref().map(|c| c.file());
-    let sweep_doc = match &inp.sweep {
-        Some(s) => {
-            let ds = s.dataset;
-            let site = site_for(ds, inp.latitude_deg, true)?;
-            let errors = cal_file.map(|c| c.sensor_errors());
-            let covariance = match cal_file {
-                Some(c) => crate::calibrate::uncertainty::SensorCovariance::from_file(c)?,
-                None => None,
-            };
-            let after = match (cal_file, &errors) {
-                (Some(c), Some(e)) => After::Errors(
-                    e,
-                    covariance.as_ref(),
-                    if c.dataset_fingerprint == ds.fingerprint {
-                        AfterKind::InSample
-                    } else {
-                        AfterKind::OutOfSample
-                    },
-                ),
-                _ => After::None,
-            };
-            let averages = ds.averages();
-            let drift = match (&inp.drift_noise, &after) {
-                (Some(n), After::Errors(_, _, AfterKind::OutOfSample)) => {
-                    Some(drift_since_calibration(n, &ds.procedure, &averages)?)
-                }
-                _ => None,
-            };
-            let r = sweep_with_drift(
-                &ds.procedure,
-                &site,
-                &averages,
-                inp.estimator,
-                after,
-                drift.as_ref(),
-            )?;
-            let cref = inp.calibration.as_ref().map(|c| (c.file(), c.path()));
-            let mut doc = SweepDoc::new(ds, cref, r);
-            // As `strapcal sweep --json`: the identity check's warnings.
-            doc.warnings.extend(inp.warnings.iter().cloned());
-            Some(doc)
-        }
+    let sweep_doc = sweep_document(&inp, cal_file)?;
+    let (datasets, data_quality) = datasets_and_quality(&inp);
+    let calibration = calibration_section(&inp);
+    let primary = primary_dataset(&inp);
+    let site = ReportSite::of(sweep_doc.as_ref(), primary, cal_file);
+    let imu = primary
+        .map(|d| d.manifest.imu.clone())
+        .or(cal_file.map(|c| c.imu.clone()))
+        .unwrap_or_default();
+    let mut provenance = provenance(&inp, primary, &site, &imu, datasets);
+    let noise = noise_sections(&inp);
+    let qualification = qualification_section(&inp, primary, site.latitude_deg)?;
+    let specification = inp.spec.as_ref().map(|(_, spec)| {
+        spec::evaluate(
+            spec,
+            cal_file,
+            sweep_doc.as_ref().and_then(|s| s.report.rms_after_arcmin),
+            &noise,
+        )
+    });
+    if let Some((p, _)) = &inp.spec {
+        provenance.specification_file = Some(FileRef {
+            path: p.to_path_buf(),
+            fingerprint: format!("{:016x}", crate::io::open::file_fingerprint(p)?),
+            written_by_report: false,
+        });
+    }
+    let attention = attention_of(
+        &inp,
+        &data_quality,
+        calibration.as_ref(),
+        sweep_doc.as_ref(),
+        &noise,
+    );
+    let summary = summary_of(
+        attention,
+        sweep_doc.as_ref().map(|s| &s.report),
+        cal_file.is_some(),
+        headline_variant(&qualification, inp.estimator),
+        &qualification,
+        specification.as_ref(),
+    );
+    let not_included = not_included(&noise, &qualification, &specification);
+    let title = if site.name.is_empty() {
+        format!("Calibration report — IMU {imu}")
+    } else {
+        format!("Calibration report — {}, IMU {imu}", site.name)
+    };
+    Ok(Report {
+        format: "strapcal-report",
+        format_version: FORMAT_VERSION,
+        title,
+        summary,
+        provenance,
+        data_quality,
+        calibration,
+        sweep: sweep_doc,
+        noise,
+        qualification,
+        specification,
+        not_included,
+        parameter_units: inp.units,
+        paper: inp.paper,
+    })
+}
+
+/// The sweep's part: `strapcal sweep --json`'s document of the heading
+/// sweep, with the calibration's "after" curve (in or out of sample) and,
+/// out of sample with `--imu`, the biases' drift since the calibration.
+fn sweep_document(
+    inp: &Inputs<'_>,
+    cal_file: Option<&CalibrationFile>,
+) -> Result<Option<SweepDoc>> {
+    let Some(s) = &inp.sweep else {
+        return Ok(None);
+    };
+    let ds = s.dataset;
+    let site = site_for(ds, inp.latitude_deg, true)?;
+    let errors = cal_file.map(|c| c.sensor_errors());
+    let covariance = match cal_file {
+        Some(c) => crate::calibrate::uncertainty::SensorCovariance::from_file(c)?,
         None => None,
     };
+    let after = match (cal_file, &errors) {
+        (Some(c), Some(e)) => After::Errors(
+            e,
+            covariance.as_ref(),
+            if c.dataset_fingerprint == ds.fingerprint {
+                AfterKind::InSample
+            } else {
+                AfterKind::OutOfSample
+            },
+        ),
+        _ => After::None,
+    };
+    let averages = ds.averages();
+    let drift = match (&inp.drift_noise, &after) {
+        (Some(n), After::Errors(_, _, AfterKind::OutOfSample)) => {
+            Some(drift_since_calibration(n, &ds.procedure, &averages)?)
+        }
+        _ => None,
+    };
+    let r = sweep_with_drift(
+        &ds.procedure,
+        &site,
+        &averages,
+        inp.estimator,
+        after,
+        drift.as_ref(),
+    )?;
+    let cref = inp.calibration.as_ref().map(|c| (c.file(), c.path()));
+    let mut doc = SweepDoc::new(ds, cref, r);
+    // As `strapcal sweep --json`: the identity check's warnings.
+    doc.warnings.extend(inp.warnings.iter().cloned());
+    Ok(Some(doc))
+}
+
+/// Every dataset read (the sweep, then the calibration sessions) with its
+/// per-step quality, in that order.
+fn datasets_and_quality(inp: &Inputs<'_>) -> (Vec<DatasetRef>, Vec<DatasetQuality>) {
     let mut datasets = Vec::new();
     let mut data_quality = Vec::new();
     if let Some(s) = &inp.sweep {
@@ -664,7 +743,14 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
             data_quality.push(quality("calibration", s));
         }
     }
-    let calibration = inp.calibration.as_ref().map(|c| match c {
+    (datasets, data_quality)
+}
+
+/// The calibration's part: `strapcal calibrate --json`'s document with the
+/// misfit check and the residuals per step when fitted here, the file when
+/// read.
+fn calibration_section(inp: &Inputs<'_>) -> Option<CalibrationSection> {
+    inp.calibration.as_ref().map(|c| match c {
         CalibrationInput::Fitted {
             result,
             file,
@@ -696,53 +782,89 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
             file: Some(file.clone()),
             residuals: None,
         },
-    });
-    // Site and IMU: from the sweep if any, else from the calibration.
-    let primary: Option<&Dataset> =
-        inp.sweep
-            .as_ref()
-            .map(|s| s.dataset)
-            .or(match &inp.calibration {
-                Some(CalibrationInput::Fitted { combined, .. }) => Some(*combined),
-                _ => None,
-            });
-    let (site_name, lat, h, g) = match (&sweep_doc, primary, cal_file) {
-        (Some(sd), Some(ds), _) => (
-            ds.manifest.site.name.clone(),
-            sd.report.site_latitude_deg,
-            ds.site.height_m,
-            sd.report.gravity_m_s2,
-        ),
-        (_, _, Some(c)) => (
-            primary
-                .map(|d| d.manifest.site.name.clone())
-                .unwrap_or_default(),
-            c.site.latitude_deg.unwrap_or(f64::NAN),
-            c.site.height_m,
-            c.site.gravity_m_s2,
-        ),
-        (_, Some(ds), None) => (
-            ds.manifest.site.name.clone(),
-            ds.site.latitude_rad.to_degrees(),
-            ds.site.height_m,
-            ds.site.gravity_m_s2,
-        ),
-        _ => (String::new(), f64::NAN, f64::NAN, f64::NAN),
-    };
-    let imu = primary
-        .map(|d| d.manifest.imu.clone())
-        .or(cal_file.map(|c| c.imu.clone()))
-        .unwrap_or_default();
-    let provenance = Provenance {
+    })
+}
+
+/// The dataset that gives the site and the IMU: the sweep if any, else the
+/// calibration sessions combined.
+fn primary_dataset<'a>(inp: &Inputs<'a>) -> Option<&'a Dataset> {
+    inp.sweep
+        .as_ref()
+        .map(|s| s.dataset)
+        .or(match &inp.calibration {
+            Some(CalibrationInput::Fitted { combined, .. }) => Some(*combined),
+            _ => None,
+        })
+}
+
+/// The site the report states (its provenance and title).
+struct ReportSite {
+    name: String,
+    latitude_deg: f64,
+    height_m: f64,
+    gravity_m_s2: f64,
+}
+
+impl ReportSite {
+    /// From the sweep's result if any, else from the calibration file,
+    /// else from the primary dataset's manifest.
+    fn of(
+        sweep_doc: Option<&SweepDoc>,
+        primary: Option<&Dataset>,
+        cal_file: Option<&CalibrationFile>,
+    ) -> Self {
+        let (name, latitude_deg, height_m, gravity_m_s2) = match (sweep_doc, primary, cal_file) {
+            (Some(sd), Some(ds), _) => (
+                ds.manifest.site.name.clone(),
+                sd.report.site_latitude_deg,
+                ds.site.height_m,
+                sd.report.gravity_m_s2,
+            ),
+            (_, _, Some(c)) => (
+                primary
+                    .map(|d| d.manifest.site.name.clone())
+                    .unwrap_or_default(),
+                c.site.latitude_deg.unwrap_or(f64::NAN),
+                c.site.height_m,
+                c.site.gravity_m_s2,
+            ),
+            (_, Some(ds), None) => (
+                ds.manifest.site.name.clone(),
+                ds.site.latitude_rad.to_degrees(),
+                ds.site.height_m,
+                ds.site.gravity_m_s2,
+            ),
+            _ => (String::new(), f64::NAN, f64::NAN, f64::NAN),
+        };
+        ReportSite {
+            name,
+            latitude_deg,
+            height_m,
+            gravity_m_s2,
+        }
+    }
+}
+
+/// Where every number comes from (the specification file is added once
+/// it has been evaluated).
+fn provenance(
+    inp: &Inputs<'_>,
+    primary: Option<&Dataset>,
+    site: &ReportSite,
+    imu: &str,
+    datasets: Vec<DatasetRef>,
+) -> Provenance {
+    let cal_file = inp.calibration.as_ref().map(|c| c.file());
+    Provenance {
         strapcal_version: env!("CARGO_PKG_VERSION"),
         git_commit: GIT_COMMIT,
         command_line: inp.command_line.clone(),
         created_utc: iso8601_utc(inp.created_unix_s),
-        site_name: site_name.clone(),
-        site_latitude_deg: lat,
-        site_height_m: h,
-        site_gravity_m_s2: g,
-        imu: imu.clone(),
+        site_name: site.name.clone(),
+        site_latitude_deg: site.latitude_deg,
+        site_height_m: site.height_m,
+        site_gravity_m_s2: site.gravity_m_s2,
+        imu: imu.to_string(),
         model: cal_file.map(|c| c.model.to_string()),
         grade: inp.grade.map(|g| g.grade),
         grade_source: inp.grade.map(|g| {
@@ -760,9 +882,12 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
             written_by_report: matches!(c, CalibrationInput::Fitted { .. }),
         }),
         specification_file: None,
-    };
-    let noise: Vec<NoiseSection> = inp
-        .noise
+    }
+}
+
+/// The noise part: each `--allan` analysis as given.
+fn noise_sections(inp: &Inputs<'_>) -> Vec<NoiseSection> {
+    inp.noise
         .iter()
         .map(|n| NoiseSection {
             path: n.path.clone(),
@@ -770,12 +895,22 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
             kind: n.kind,
             allan: n.doc.clone(),
         })
-        .collect();
-    let qualification = match (&inp.qualification, primary) {
+        .collect()
+}
+
+/// The qualification part (`--target-arcmin`): `strapcal qualify`'s
+/// document for the primary dataset's procedure at the site's latitude
+/// (`latitude_deg`, else the dataset's), with the recorded dwell.
+fn qualification_section(
+    inp: &Inputs<'_>,
+    primary: Option<&Dataset>,
+    latitude_deg: f64,
+) -> Result<Option<QualificationSection>> {
+    match (&inp.qualification, primary) {
         (Some(q), Some(ds)) => {
             let dwell = q.dwell_s.unwrap_or_else(|| procedure_dwell_s(ds));
-            let lat_rad = if lat.is_finite() {
-                lat * crate::geo::units::RAD_PER_DEG
+            let lat_rad = if latitude_deg.is_finite() {
+                latitude_deg * crate::geo::units::RAD_PER_DEG
             } else {
                 ds.site.latitude_rad
             };
@@ -787,7 +922,7 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
                 dwell,
                 q.transition_s,
             )?;
-            Some(QualificationSection {
+            Ok(Some(QualificationSection {
                 noise_source: q.noise_source.clone(),
                 notes: q.notes.clone(),
                 qualify: QualifyDoc {
@@ -795,41 +930,28 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
                     procedure: ds.procedure.name.clone(),
                     qualification: result,
                 },
-            })
+            }))
         }
-        (Some(_), None) => {
-            return Err(crate::error::Error::input(
-                crate::error::Location::field("target_arcmin"),
-                "the qualification needs a procedure: give a sweep or calibration dataset",
-            ))
-        }
-        _ => None,
-    };
-    let specification = inp.spec.as_ref().map(|(_, spec)| {
-        spec::evaluate(
-            spec,
-            cal_file,
-            sweep_doc.as_ref().and_then(|s| s.report.rms_after_arcmin),
-            &noise,
-        )
-    });
-    let mut provenance = provenance;
-    if let Some((p, _)) = &inp.spec {
-        provenance.specification_file = Some(FileRef {
-            path: p.to_path_buf(),
-            fingerprint: format!("{:016x}", crate::io::open::file_fingerprint(p)?),
-            written_by_report: false,
-        });
+        (Some(_), None) => Err(crate::error::Error::input(
+            crate::error::Location::field("target_arcmin"),
+            "the qualification needs a procedure: give a sweep or calibration dataset",
+        )),
+        _ => Ok(None),
     }
-    let sr = sweep_doc.as_ref().map(|s| &s.report);
-    let attention = attention_of(
-        &inp,
-        &data_quality,
-        calibration.as_ref(),
-        sweep_doc.as_ref(),
-        &noise,
-    );
-    let summary = Summary {
+}
+
+/// The first page's numbers, from the parts already built: the sweep's
+/// RMS and first harmonics, the qualification's headline variant, the
+/// specification's verdict.
+fn summary_of(
+    attention: Attention,
+    sr: Option<&crate::calibrate::sweep::SweepReport>,
+    has_calibration: bool,
+    headline: Option<&crate::qualify::Variant>,
+    qualification: &Option<QualificationSection>,
+    specification: Option<&SpecReport>,
+) -> Summary {
+    Summary {
         attention,
         has_sweep: sr.is_some(),
         rms_before_arcmin: sr.map(|r| r.rms_before_arcmin),
@@ -837,7 +959,7 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
         after: sr.map_or(AfterKind::None, |r| r.after),
         after_description: after_description(
             sr.map_or(AfterKind::None, |r| r.after),
-            cal_file.is_some(),
+            has_calibration,
         ),
         noise_sigma_rms_arcmin: sr.and_then(|r| r.noise_sigma_rms_arcmin),
         harmonic_amplitude_before_arcmin: sr
@@ -852,15 +974,21 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
         harmonic_amplitude_after_arcmin: sr
             .and_then(|r| r.harmonic_after.as_ref())
             .map(|h| h.amplitude_arcmin),
-        qualification_verdict: headline_variant(&qualification, inp.estimator)
-            .map(|v| v.verdict.clone()),
-        qualification_reason: headline_variant(&qualification, inp.estimator)
-            .map(|v| v.reason.clone()),
+        qualification_verdict: headline.map(|v| v.verdict.clone()),
+        qualification_reason: headline.map(|v| v.reason.clone()),
         qualification_target_arcmin: qualification
             .as_ref()
             .map(|q| q.qualify.qualification.target_arcmin),
-        specification_verdict: specification.as_ref().map(|s| s.verdict.clone()),
-    };
+        specification_verdict: specification.map(|s| s.verdict.clone()),
+    }
+}
+
+/// The optional sections left out, each with the reason.
+fn not_included(
+    noise: &[NoiseSection],
+    qualification: &Option<QualificationSection>,
+    specification: &Option<SpecReport>,
+) -> Vec<String> {
     let mut not_included = Vec::new();
     if noise.is_empty() {
         not_included.push(
@@ -874,27 +1002,7 @@ pub fn build(inp: Inputs<'_>) -> Result<Report> {
     if specification.is_none() {
         not_included.push("8. Specification: no specification was given".to_string());
     }
-    let title = if site_name.is_empty() {
-        format!("Calibration report — IMU {imu}")
-    } else {
-        format!("Calibration report — {site_name}, IMU {imu}")
-    };
-    Ok(Report {
-        format: "strapcal-report",
-        format_version: FORMAT_VERSION,
-        title,
-        summary,
-        provenance,
-        data_quality,
-        calibration,
-        sweep: sweep_doc,
-        noise,
-        qualification,
-        specification,
-        not_included,
-        parameter_units: inp.units,
-        paper: inp.paper,
-    })
+    not_included
 }
 
 /// The first page's block, from the documents the report embeds: each
@@ -995,37 +1103,6 @@ fn dataset_ref(role: &'static str, s: &Session<'_>) -> DatasetRef {
     }
 }
 
-/// Format an optional number with `decimals` decimals; `—` when absent or
-/// not finite (the report never prints NaN or inf).
-pub fn num(v: Option<f64>, decimals: usize) -> String {
-    match v {
-        Some(x) if x.is_finite() => format!("{x:.decimals$}"),
-        _ => "—".into(),
-    }
-}
-
-/// A value in engineering style for the parameter tables: 4 significant
-/// decimals, exponent outside [1e-3, 1e6).
-pub fn sig(v: Option<f64>) -> String {
-    match v {
-        Some(x) if x.is_finite() => {
-            let a = x.abs();
-            if a != 0.0 && !(1e-3..1e6).contains(&a) {
-                format!("{x:+.4e}")
-            } else {
-                format!("{x:+.4}")
-            }
-        }
-        _ => "—".into(),
-    }
-}
-
-/// As [`sig`] without the forced `+` (for magnitudes and limits).
-pub fn sig_plain(v: Option<f64>) -> String {
-    let s = sig(v);
-    s.strip_prefix('+').map_or(s.clone(), str::to_string)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1036,13 +1113,5 @@ mod tests {
         assert_eq!(iso8601_utc(0), "1970-01-01T00:00:00Z");
         assert_eq!(iso8601_utc(1_781_568_000), "2026-06-16T00:00:00Z");
         assert_eq!(iso8601_utc(951_782_400), "2000-02-29T00:00:00Z");
-    }
-
-    #[test]
-    fn numbers_never_nan() {
-        assert_eq!(num(Some(f64::NAN), 3), "—");
-        assert_eq!(num(None, 3), "—");
-        assert_eq!(sig(Some(f64::INFINITY)), "—");
-        assert_eq!(num(Some(1.23456), 3), "1.235");
     }
 }

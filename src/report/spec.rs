@@ -270,21 +270,52 @@ fn line(quantity: &str, parameter: &str, unit: &str, value: Option<f64>, limit: 
     }
 }
 
-/// Evaluate `spec` against a calibration file (SI values) and the RMS
-/// latitude error after calibration.
+/// Evaluate `spec` against a calibration file (SI values), the noise
+/// analyses and the RMS latitude error after calibration: the calibration's
+/// lines, the noise terms' lines, the latitude line, and the overall verdict
+/// (FAIL if any line fails, INCOMPLETE if any is not determined).
 pub fn evaluate(
     spec: &Spec,
     cal: Option<&CalibrationFile>,
     rms_after_arcmin: Option<f64>,
     noise: &[crate::report::NoiseSection],
 ) -> SpecReport {
+    let mut lines = calibration_lines(spec, cal);
+    lines.extend(noise_lines(spec, noise));
+    if let Some(l) = spec.latitude.rms_error_after_arcmin {
+        lines.push(line(
+            "RMS latitude error after calibration",
+            "latitude.rms_error_after",
+            "arcmin",
+            rms_after_arcmin,
+            l,
+        ));
+    }
+    let verdict = if lines.iter().any(|l| l.verdict == "FAIL") {
+        "FAIL"
+    } else if lines.iter().any(|l| l.verdict != "PASS") {
+        "INCOMPLETE"
+    } else {
+        "PASS"
+    };
+    SpecReport {
+        spec: *spec,
+        lines,
+        verdict: verdict.into(),
+    }
+}
+
+/// The calibration's lines: per triad, the bias, scale-error and
+/// misalignment limits against each axis's determined parameter (NOT
+/// DETERMINED when the procedure did not determine it).
+fn calibration_lines(spec: &Spec, cal: Option<&CalibrationFile>) -> Vec<SpecLine> {
+    let mut lines = Vec::new();
     const AX: [&str; 3] = ["x", "y", "z"];
     let value = |name: &str, k: f64| -> Option<f64> {
         cal.and_then(|c| c.parameters.iter().find(|p| p.name == name))
             .filter(|p| p.observable && p.determined)
             .map(|p| p.value * k)
     };
-    let mut lines = Vec::new();
     for (triad, limits, bias, bias_unit, bias_k) in [
         (
             "gyro",
@@ -343,8 +374,14 @@ pub fn evaluate(
             }
         }
     }
-    // Noise terms: one line per analysed axis of each --allan input
-    // (NOT DETERMINED when the term was not identified or nothing was analysed).
+    lines
+}
+
+/// The noise terms' lines: one per analysed axis of each `--allan` input
+/// (NOT DETERMINED when the term was not identified or nothing was
+/// analysed).
+fn noise_lines(spec: &Spec, noise: &[crate::report::NoiseSection]) -> Vec<SpecLine> {
+    let mut lines = Vec::new();
     let deg_h = 1.0 / RAD_S_PER_DEG_H;
     let noise_limits = [
         (
@@ -420,27 +457,7 @@ pub fn evaluate(
             ));
         }
     }
-    if let Some(l) = spec.latitude.rms_error_after_arcmin {
-        lines.push(line(
-            "RMS latitude error after calibration",
-            "latitude.rms_error_after",
-            "arcmin",
-            rms_after_arcmin,
-            l,
-        ));
-    }
-    let verdict = if lines.iter().any(|l| l.verdict == "FAIL") {
-        "FAIL"
-    } else if lines.iter().any(|l| l.verdict != "PASS") {
-        "INCOMPLETE"
-    } else {
-        "PASS"
-    };
-    SpecReport {
-        spec: *spec,
-        lines,
-        verdict: verdict.into(),
-    }
+    lines
 }
 
 #[cfg(test)]

@@ -1,55 +1,59 @@
-//! The one number formatter (`strapcal::io::number_format`) against the
-//! report's own three (`report::{num, sig, sig_plain}`), which must print
-//! the same bytes until the report is routed through the module: the
-//! report's renderings are part of `docs/report-example*`, and a change in
-//! either formatter that the other does not follow would change shipped
-//! bytes. Expected values here are the other formatter's output (two
-//! implementations, one rule); the module's own examples are checked
-//! against Python's `format` in its unit tests.
+//! The one number formatter (`strapcal::io::number_format`), every style,
+//! against strings computed independently from the documented rules by
+//! `tests/reference/number_format.py` (Python's `format`, correctly rounded
+//! from the exact binary value like Rust's; exponents rewritten to Rust's
+//! `e-5` form) and committed as `tests/reference/number_format.tsv`. The
+//! values sit at and around every threshold of the rules (1e-3, 1e4, 1e5,
+//! 1e6), both signs, zero, and the non-finite ones. Exact string equality:
+//! a formatter's output is part of shipped bytes (the report examples, the
+//! calibration files' messages), so there is no tolerance.
 
-use strapcal::io::number_format::{fixed_opt, signed_opt, unsigned_opt};
-use strapcal::report::{num, sig, sig_plain};
+use crate::support::root;
+use strapcal::io::number_format::{
+    compact, fixed, fixed_opt, scientific, short, sigma, signed, signed_opt, unsigned, unsigned_opt,
+};
 
-/// Values at and around every threshold of the rules (1e-3, 1e5, 1e6),
-/// both signs, zero, and the non-finite ones.
-fn values() -> Vec<Option<f64>> {
-    let mut v = vec![
-        None,
-        Some(f64::NAN),
-        Some(f64::INFINITY),
-        Some(f64::NEG_INFINITY),
-    ];
-    for x in [
-        0.0,
-        -0.0,
-        1e-3,
-        9.999e-4,
-        0.1234567,
-        1.0,
-        12.3456789,
-        99999.5,
-        1e5,
-        999_999.9,
-        1e6,
-        3.2e7,
-        1e-12,
-        2.5e-5,
-        0.5,
-        123_456.789,
-    ] {
-        v.push(Some(x));
-        v.push(Some(-x));
-    }
-    v
+fn value(s: &str) -> Option<f64> {
+    (s != "none").then(|| s.parse().expect("a number written by repr"))
 }
 
 #[test]
-fn report_formatters_print_what_the_module_prints() {
-    for v in values() {
-        for d in [0, 2, 3, 6] {
-            assert_eq!(num(v, d), fixed_opt(v, d), "num({v:?}, {d})");
+fn every_style_prints_what_the_reference_script_prints() {
+    let path = root().join("tests/reference/number_format.tsv");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut checked = 0;
+    for (i, line) in text.lines().enumerate() {
+        if line.starts_with('#') {
+            continue;
         }
-        assert_eq!(sig(v), signed_opt(v), "sig({v:?})");
-        assert_eq!(sig_plain(v), unsigned_opt(v), "sig_plain({v:?})");
+        let f: Vec<&str> = line.split('\t').collect();
+        let [style, decimals, v, expected] = f[..] else {
+            panic!("{}:{}: four tab-separated fields", path.display(), i + 1);
+        };
+        let d: usize = decimals.parse().unwrap();
+        let x = value(v);
+        let got = match (style, x) {
+            ("fixed", Some(x)) => fixed(x, d),
+            ("signed", Some(x)) => signed(x),
+            ("unsigned", Some(x)) => unsigned(x),
+            ("sigma", Some(x)) => sigma(x),
+            ("compact", Some(x)) => compact(x),
+            ("short", Some(x)) => short(x),
+            ("scientific", Some(x)) => scientific(x),
+            ("fixed_opt", x) => fixed_opt(x, d),
+            ("signed_opt", x) => signed_opt(x),
+            ("unsigned_opt", x) => unsigned_opt(x),
+            _ => panic!("{}:{}: unknown style {style}", path.display(), i + 1),
+        };
+        assert_eq!(got, expected, "{style}({v}, {d}) at line {}", i + 1);
+        // The optional forms of a present value print what the plain ones do.
+        match style {
+            "fixed" => assert_eq!(fixed_opt(x, d), got),
+            "signed" => assert_eq!(signed_opt(x), got),
+            "unsigned" => assert_eq!(unsigned_opt(x), got),
+            _ => {}
+        }
+        checked += 1;
     }
+    assert!(checked > 400, "only {checked} reference lines");
 }
