@@ -82,3 +82,24 @@ pub fn any_beyond_model(q: &Qualification) -> bool {
         .iter()
         .any(|v| v.sigma_at_dwell_arcmin > limit || v.best_sigma_arcmin > limit)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The first-order model's range is 10° = 600′ (LINEAR_LIMIT_RAD's
+    /// definition); a σ at the bound is still a number, above it the bound.
+    #[test]
+    fn sigma_beyond_the_model_gives_the_bound() {
+        assert_eq!(limit_arcmin().round(), 600.0);
+        assert_eq!(sigma_cell(0.12345, BeyondModel::Bound), "0.123");
+        assert_eq!(sigma_cell(599.9994, BeyondModel::Explained), "599.999");
+        assert_eq!(sigma_cell(600.5, BeyondModel::Bound), ">600");
+        assert_eq!(
+            sigma_cell(f64::INFINITY, BeyondModel::Explained),
+            "> 600 (beyond the first-order model)"
+        );
+        // NaN compares false: never printed as a number.
+        assert_eq!(sigma_cell(f64::NAN, BeyondModel::Bound), ">600");
+    }
+}
