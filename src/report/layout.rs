@@ -300,7 +300,7 @@ pub fn sections(r: &Report) -> Result<Vec<Section>> {
     Ok(out)
 }
 
-/// 1. Summary: the Attention block, the headline numbers, Fig. 3 and what
+/// Section 1, Summary: the Attention block, the headline numbers, Fig. 3 and what
 /// the report leaves out.
 fn summary_section(r: &Report) -> Result<Section> {
     let s = &r.summary;
@@ -399,7 +399,7 @@ fn summary_section(r: &Report) -> Result<Section> {
     })
 }
 
-/// 2. Provenance: the program, the command line, the site, the unit and
+/// Section 2, Provenance: the program, the command line, the site, the unit and
 /// every input file with its fingerprint.
 fn provenance_section(r: &Report) -> Section {
     let p = &r.provenance;
@@ -504,7 +504,7 @@ fn provenance_section(r: &Report) -> Section {
     }
 }
 
-/// 3. Data quality: per dataset, the static check and the magnitude checks
+/// Section 3, Data quality: per dataset, the static check and the magnitude checks
 /// of every step.
 fn data_quality_section(r: &Report) -> Section {
     let mut b = vec![Block::Para(format!(
@@ -567,7 +567,7 @@ fn data_quality_section(r: &Report) -> Section {
     }
 }
 
-/// 4. Calibration: the fit, the parameter table, what the procedure could
+/// Section 4, Calibration: the fit, the parameter table, what the procedure could
 /// not separate, the correlation and residual figures.
 fn calibration_section(r: &Report) -> Option<Section> {
     let c = r.calibration.as_ref()?;
@@ -736,7 +736,7 @@ fn parameter_blocks(r: &Report, f: &crate::calibrate::file::CalibrationFile) -> 
     b
 }
 
-/// 5. Latitude error versus heading (Fig. 3): the figure, its harmonics
+/// Section 5, Latitude error versus heading (Fig. 3): the figure, its harmonics
 /// and the per-position table.
 fn fig3_section(r: &Report) -> Result<Section> {
     let mut b = Vec::new();
@@ -827,7 +827,7 @@ fn fig3_section(r: &Report) -> Result<Section> {
     })
 }
 
-/// 6. Noise: per static log, its Allan deviation figure and the noise
+/// Section 6, Noise: per static log, its Allan deviation figure and the noise
 /// terms identified.
 fn noise_section(r: &Report) -> Result<Option<Section>> {
     if r.noise.is_empty() {
@@ -946,7 +946,7 @@ fn noise_section(r: &Report) -> Result<Option<Section>> {
     }))
 }
 
-/// 7. Qualification: the latitude σ the noise model allows versus dwell.
+/// Section 7, Qualification: the latitude σ the noise model allows versus dwell.
 fn qualification_section(r: &Report) -> Result<Option<Section>> {
     let Some(qs) = &r.qualification else {
         return Ok(None);
@@ -1028,7 +1028,7 @@ fn qualification_section(r: &Report) -> Result<Option<Section>> {
     }))
 }
 
-/// 8. Specification: PASS/FAIL per line with its margin.
+/// Section 8, Specification: PASS/FAIL per line with its margin.
 fn specification_section(r: &Report) -> Option<Section> {
     let sp = r.specification.as_ref()?;
     let b = vec![
