@@ -5,6 +5,7 @@
 
 use crate::calibrate::file::CalibrationFile;
 use crate::calibrate::free::fixture::FreeCalibration;
+use crate::calibrate::free::Split;
 use crate::calibrate::sweep::SweepReport;
 use crate::calibrate::CalibrationResult;
 use crate::dataset::Dataset;
@@ -250,15 +251,15 @@ pub fn rms(v: &[f64]) -> Option<f64> {
 /// Position `i` was held out of the fit (`--holdout` fits the even
 /// positions).
 fn held_out(cal: &FreeCalibration, i: usize) -> bool {
-    cal.holdout.is_some() && i % 2 == 1
+    cal.holdout.is_some() && Split::HeldOut.contains(i)
 }
 
 /// `|f_cal| − g` at position `i` under the fitted accelerometer (held-out
 /// positions included), m/s².
 fn norm_residual(cal: &FreeCalibration, i: usize) -> f64 {
     match cal.holdout.as_ref() {
-        Some(h) if i % 2 == 1 => h.test_norm_residuals_m_s2[i / 2],
-        Some(_) => cal.accel.residuals_m_s2[i / 2],
+        Some(h) if Split::HeldOut.contains(i) => h.test_norm_residuals_m_s2[Split::HeldOut.rank(i)],
+        Some(_) => cal.accel.residuals_m_s2[Split::Training.rank(i)],
         None => cal.accel.residuals_m_s2.get(i).copied().unwrap_or(0.0),
     }
 }
