@@ -156,22 +156,15 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             to_json(&doc)?,
         );
         let r = strapcal::records::record(target, &rec)?;
-        eprintln!("{}", crate::cli::args::recorded_line(r));
+        crate::cli::output::warn_line(&crate::cli::args::recorded_line(r));
     }
-    if a.json {
-        print!("{}", to_json(&doc)?);
-    } else {
-        print!("{}", strapcal::allan::render::analysis_text(&analysis));
-        if !analysis.warnings.is_empty() {
-            for w in &analysis.warnings {
-                eprintln!("strapcal: warning: {w}");
-            }
-        }
-    }
-    if a.json {
-        for w in &analysis.warnings {
-            eprintln!("strapcal: warning: {w}");
-        }
+    // The text is the analysis's own table (`allan::render`, shared with
+    // the report); the JSON its document.
+    crate::cli::output::emit(&doc, a.json, crate::cli::output::KeyOrder::Declared, |_| {
+        strapcal::allan::render::analysis_text(&analysis)
+    })?;
+    for w in &analysis.warnings {
+        crate::cli::output::warn_line(&format!("strapcal: warning: {w}"));
     }
     Ok(())
 }

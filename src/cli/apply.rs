@@ -151,46 +151,52 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         }
     };
     staged.publish()?;
-    if a.json {
-        let doc = ApplyDoc {
-            format: "strapcal-apply",
-            format_version: 1,
-            out: out_dir,
-            layout: summary.layout,
-            steps_written: summary.steps,
-            turn_steps_left_out: &summary.skipped,
-            sample_files: summary
-                .files
-                .iter()
-                .map(|(f, n)| SampleFile { file: f, rows: *n })
-                .collect(),
-            calibration_model: cal.model.to_string(),
-            warnings: &warnings,
-        };
-        print!("{}", strapcal::io::json::to_json_sorted(&doc)?);
-    } else if summary.layout == "averages" {
-        println!(
-            "wrote {} ({} steps corrected, averages only{})",
+    let doc = ApplyDoc {
+        format: "strapcal-apply",
+        format_version: 1,
+        out: out_dir,
+        layout: summary.layout,
+        steps_written: summary.steps,
+        turn_steps_left_out: &summary.skipped,
+        sample_files: summary
+            .files
+            .iter()
+            .map(|(f, n)| SampleFile { file: f, rows: *n })
+            .collect(),
+        calibration_model: cal.model.to_string(),
+        warnings: &warnings,
+    };
+    crate::cli::output::emit(&doc, a.json, crate::cli::output::KeyOrder::Sorted, text)
+}
+
+/// The text of `strapcal apply`: what was written where.
+fn text(doc: &ApplyDoc) -> String {
+    let manifest_out = doc.out.join("dataset.toml");
+    if doc.layout == "averages" {
+        format!(
+            "wrote {} ({} steps corrected, averages only{})\n",
             manifest_out.display(),
-            summary.steps,
-            if summary.skipped.is_empty() {
+            doc.steps_written,
+            if doc.turn_steps_left_out.is_empty() {
                 String::new()
             } else {
-                format!("; turn steps left out: {}", summary.skipped.join(", "))
+                format!(
+                    "; turn steps left out: {}",
+                    doc.turn_steps_left_out.join(", ")
+                )
             }
-        );
+        )
     } else {
-        let rows: u64 = summary.files.iter().map(|(_, n)| n).sum();
-        println!(
-            "wrote {} ({} layout, {} steps, {} corrected samples in {} file(s))",
+        let rows: u64 = doc.sample_files.iter().map(|f| f.rows).sum();
+        format!(
+            "wrote {} ({} layout, {} steps, {} corrected samples in {} file(s))\n",
             manifest_out.display(),
-            summary.layout,
-            summary.steps,
+            doc.layout,
+            doc.steps_written,
             rows,
-            summary.files.len()
-        );
+            doc.sample_files.len()
+        )
     }
-    Ok(())
 }
 
 /// What `apply` wrote.

@@ -198,8 +198,8 @@ impl LogArgs {
         if self.columns.iter().flatten().any(|c| is_index(c))
             || self.time_column.as_deref().is_some_and(is_index)
         {
-            eprintln!(
-                "warning: --columns and --time-column indices are 0-based, as in a manifest's columns (strapcal 0.1 read them 1-based): name the columns to be sure"
+            crate::cli::output::warn_line(
+                "warning: --columns and --time-column indices are 0-based, as in a manifest's columns (strapcal 0.1 read them 1-based): name the columns to be sure",
             );
         }
         let time = match self.time_column.as_deref() {

@@ -7,12 +7,12 @@
 //! calibration-only report in `DIR/<serial>/` (as `strapcal report
 //! --calibrate-on`).
 
-use crate::cli::output::progress_bar;
+use crate::cli::output::{emit, progress_bar, warn_line, KeyOrder};
+use std::fmt::Write as _;
 use std::path::PathBuf;
 use strapcal::calibrate::model::{LatitudeMode, ModelKind, ModelOptions};
 use strapcal::error::{Error, Result};
-use strapcal::io::json::to_json;
-use strapcal::records::batch::{datasets, run_with, Shard, UnitOptions, UnitReports};
+use strapcal::records::batch::{datasets, run_with, BatchReport, Shard, UnitOptions, UnitReports};
 use strapcal::report::spec::Spec;
 
 /// Arguments of `strapcal batch`.
@@ -107,38 +107,14 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         },
     )?;
     bar.finish_and_clear();
-    if a.json {
-        print!("{}", to_json(&r)?);
-    } else {
-        for u in &r.units {
-            println!(
-                "{:<10} {:<16} {}{}{}{}",
-                u.status,
-                u.serial,
-                u.dataset.display(),
-                u.record_id
-                    .map_or(String::new(), |i| format!("  record {i}")),
-                u.spec_verdict
-                    .as_ref()
-                    .map_or(String::new(), |v| format!("  spec {v}")),
-                u.report
-                    .as_ref()
-                    .map_or(String::new(), |p| format!("  report {}", p.display()))
-            );
-        }
-        println!(
-            "{} unit(s): {} recorded, {} already recorded, {} failed",
-            r.units.len(),
-            r.recorded,
-            r.skipped,
-            r.failed
-        );
+    emit(&r, a.json, KeyOrder::Declared, text)?;
+    if !a.json {
         for u in r.units.iter().filter(|u| u.status == "failed") {
-            eprintln!(
+            warn_line(&format!(
                 "failed: {}: {}",
                 u.dataset.display(),
                 u.error.as_deref().unwrap_or("unknown error")
-            );
+            ));
         }
     }
     if r.failed > 0 {
@@ -148,4 +124,35 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         ));
     }
     Ok(())
+}
+
+/// The text of `strapcal batch`: one line per unit and the counts.
+fn text(r: &BatchReport) -> String {
+    let mut s = String::new();
+    for u in &r.units {
+        let _ = writeln!(
+            s,
+            "{:<10} {:<16} {}{}{}{}",
+            u.status,
+            u.serial,
+            u.dataset.display(),
+            u.record_id
+                .map_or(String::new(), |i| format!("  record {i}")),
+            u.spec_verdict
+                .as_ref()
+                .map_or(String::new(), |v| format!("  spec {v}")),
+            u.report
+                .as_ref()
+                .map_or(String::new(), |p| format!("  report {}", p.display()))
+        );
+    }
+    let _ = writeln!(
+        s,
+        "{} unit(s): {} recorded, {} already recorded, {} failed",
+        r.units.len(),
+        r.recorded,
+        r.skipped,
+        r.failed
+    );
+    s
 }

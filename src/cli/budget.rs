@@ -1,8 +1,9 @@
 //! `strapcal budget`: the paper's requirements table (§4, eqs. 4.5 and 4.8).
 
+use crate::cli::output::{emit, KeyOrder};
+use std::fmt::Write as _;
 use strapcal::error::{Error, Location, Result};
 use strapcal::geo::units::parse_angle_deg;
-use strapcal::io::json::to_json_sorted;
 use strapcal::io::number_format::fixed;
 use strapcal::latitude::budget::requirements;
 use strapcal::latitude::budget::BudgetRow;
@@ -45,26 +46,34 @@ pub fn run(a: &Args) -> Result<()> {
         );
     }
     let rows = requirements(lat.to_radians(), &targets)?;
-    if a.json {
-        let doc = BudgetDoc {
-            latitude_deg: lat,
-            earth_rate_deg_h: strapcal::geo::earth::EARTH_RATE_RAD_S
-                / strapcal::geo::units::RAD_S_PER_DEG_H,
-            formulas: "drift = dphi * Omega * cos(phi) (4.5); accel = dphi * cos(phi) [g] (4.8)",
-            rows,
-        };
-        print!("{}", to_json_sorted(&doc)?);
-        return Ok(());
-    }
-    println!("Requirements for latitude error at φ = {lat}° (WGS-84 Ω = 15.041067 deg/h, exact π)");
-    println!(
+    let doc = BudgetDoc {
+        latitude_deg: lat,
+        earth_rate_deg_h: strapcal::geo::earth::EARTH_RATE_RAD_S
+            / strapcal::geo::units::RAD_S_PER_DEG_H,
+        formulas: "drift = dphi * Omega * cos(phi) (4.5); accel = dphi * cos(phi) [g] (4.8)",
+        rows,
+    };
+    emit(&doc, a.json, KeyOrder::Sorted, text)
+}
+
+/// The text of `strapcal budget`: one row per target beside the paper's.
+fn text(doc: &BudgetDoc) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "Requirements for latitude error at φ = {}° (WGS-84 Ω = 15.041067 deg/h, exact π)",
+        doc.latitude_deg
+    );
+    let _ = writeln!(
+        s,
         "{:>12} {:>10} | {:>14} {:>14} {:>9} | {:>12} {:>12} {:>9}",
         "Δφ deg", "Δφ arcmin", "ΔΩz deg/h", "paper", "diff", "Δg g", "paper", "diff"
     );
-    for r in &rows {
+    for r in &doc.rows {
         let p = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{x:.6e}"));
         let d = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{:+.3}%", 100.0 * x));
-        println!(
+        let _ = writeln!(
+            s,
             "{:>12} {:>10} | {:>14.6e} {:>14} {:>9} | {:>12.6e} {:>12} {:>9}",
             fixed(r.target_deg, 9),
             fixed(r.target_arcmin, 6),
@@ -76,11 +85,15 @@ pub fn run(a: &Args) -> Result<()> {
             d(r.accel_relative_difference),
         );
     }
-    if rows
+    if doc
+        .rows
         .iter()
         .any(|r| r.paper_vertical_gyro_drift_deg_h.is_some())
     {
-        println!("The paper's values follow from Ω = 15 deg/h and π = 3.14; the differences are that rounding.");
+        let _ = writeln!(
+            s,
+            "The paper's values follow from Ω = 15 deg/h and π = 3.14; the differences are that rounding."
+        );
     }
-    Ok(())
+    s
 }

@@ -6,7 +6,9 @@
 //! `docs/calibration.md`).
 
 use crate::cli::args;
-use crate::cli::output::LazyBar;
+use crate::cli::args::FixtureArg;
+use crate::cli::output::{emit, warn_line, KeyOrder, LazyBar};
+use std::fmt::Write as _;
 use std::path::PathBuf;
 use strapcal::calibrate::file::CalibrationFile;
 use strapcal::calibrate::misfit::{assess, Misfit, Supported};
@@ -19,9 +21,8 @@ use strapcal::dataset::{load, Dataset, LoadOptions};
 use strapcal::error::Result;
 use strapcal::geo::units::DisplayUnits;
 use strapcal::io::atomic::{ensure_not_input, write_atomic};
-use strapcal::io::json::to_json;
 use strapcal::io::number_format::{self, fixed};
-use strapcal::report::documents::CalibrateDoc;
+use strapcal::report::documents::{CalibrateDoc, FixtureChoice};
 
 mod free;
 
@@ -84,27 +85,18 @@ pub struct Args {
     pub db: args::DbArgs,
 }
 
-/// Run `strapcal calibrate`.
+/// Run `strapcal calibrate`: read the sessions ([`load_sessions`]),
+/// check the fixture flags ([`check_fixture`]), combine them
+/// ([`one_dataset`]), fit the fixture [`choose_fixture`] picks (the table
+/// here, [`free::run`] for the free fixture), then record, write and
+/// print ([`publish_table`]).
 pub fn run(a: &Args, quiet: bool) -> Result<()> {
     let mopts = ModelOptions {
         kind: a.model,
         g_sensitivity: a.g_sensitivity,
         latitude: a.latitude,
     };
-    let mut sessions: Vec<Dataset> = Vec::with_capacity(a.dataset.len());
-    for path in &a.dataset {
-        let bar = LazyBar::new("reading samples", quiet);
-        let ds = load(
-            path,
-            &LoadOptions {
-                strict: a.checks.strict,
-                grade: a.checks.grade,
-                progress: Some(&|done, total| bar.report(done, total)),
-            },
-        );
-        bar.finish();
-        sessions.push(ds?);
-    }
+    let sessions = load_sessions(a, quiet)?;
     let mut warnings: Vec<String> = sessions
         .iter()
         .flat_map(crate::cli::output::dataset_warnings)
@@ -114,43 +106,8 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             sessions.iter().map(|d| d.manifest_path.as_path()).collect();
         ensure_not_input(out, &inputs, "out")?;
     }
-    use args::FixtureArg;
-    if a.fixture == FixtureArg::Table && a.holdout {
-        return Err(strapcal::error::Error::input(
-            strapcal::error::Location::argument("holdout"),
-            "--holdout checks a free-fixture calibration: use it with --fixture free or auto",
-        ));
-    }
-    if a.fixture == FixtureArg::Table {
-        if let Some(ds) = sessions.iter().find(|d| !d.procedure.declares_faces()) {
-            return Err(strapcal::error::Error::input(
-                strapcal::error::Location::file(&ds.manifest_path).with_field("procedure"),
-                format!(
-                    "procedure '{}' has free positions without declared faces: the table fixture needs a face per step; calibrate such a session with --fixture free (or --fixture auto)",
-                    ds.procedure.name
-                ),
-            ));
-        }
-    }
-    if a.fixture != FixtureArg::Table && sessions.len() > 1 {
-        return Err(strapcal::error::Error::input(
-            strapcal::error::Location::argument("fixture"),
-            "the free fixture takes one session (its attitudes and motions are per recording); \
-             --fixture table fits several together",
-        ));
-    }
-    let ds = if a.fixture == FixtureArg::Table || sessions.len() != 1 {
-        combine_sessions(sessions)?
-    } else {
-        // One session; the table's face checks of `combine_sessions` are
-        // not for the free fixture (auto runs them before the table fit).
-        let ds = sessions.remove(0);
-        if a.fixture == FixtureArg::Auto && ds.procedure.declares_faces() {
-            combine_sessions(vec![ds])?
-        } else {
-            ds
-        }
-    };
+    check_fixture(a, &sessions)?;
+    let ds = one_dataset(a, sessions)?;
     let supported = supported_for(a, &ds)?;
     if let FirstFit::Free(choice) = choose_fixture(a.fixture.into(), &ds.procedure) {
         return free::run(a, &ds, warnings, choice, &supported, quiet);
@@ -188,58 +145,153 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
                 format!("{w} (an error in strict mode)"),
             ));
         }
-        eprintln!("warning: {}", strapcal::error::one_line(&w));
+        warn_line(&format!("warning: {}", strapcal::error::one_line(&w)));
         warnings.push(w);
     }
+    publish_table(a, &ds, &cal, misfit, choice, warnings, grade)
+}
+
+/// Read every session named on the command line (a progress bar each).
+fn load_sessions(a: &Args, quiet: bool) -> Result<Vec<Dataset>> {
+    let mut sessions: Vec<Dataset> = Vec::with_capacity(a.dataset.len());
+    for path in &a.dataset {
+        let bar = LazyBar::new("reading samples", quiet);
+        let ds = load(
+            path,
+            &LoadOptions {
+                strict: a.checks.strict,
+                grade: a.checks.grade,
+                progress: Some(&|done, total| bar.report(done, total)),
+            },
+        );
+        bar.finish();
+        sessions.push(ds?);
+    }
+    Ok(sessions)
+}
+
+/// Refuse what the fixture flag cannot do: `--holdout` with the table, a
+/// procedure without faces on the table, several sessions on the free
+/// fixture.
+fn check_fixture(a: &Args, sessions: &[Dataset]) -> Result<()> {
+    if a.fixture == FixtureArg::Table && a.holdout {
+        return Err(strapcal::error::Error::input(
+            strapcal::error::Location::argument("holdout"),
+            "--holdout checks a free-fixture calibration: use it with --fixture free or auto",
+        ));
+    }
+    if a.fixture == FixtureArg::Table {
+        if let Some(ds) = sessions.iter().find(|d| !d.procedure.declares_faces()) {
+            return Err(strapcal::error::Error::input(
+                strapcal::error::Location::file(&ds.manifest_path).with_field("procedure"),
+                format!(
+                    "procedure '{}' has free positions without declared faces: the table fixture needs a face per step; calibrate such a session with --fixture free (or --fixture auto)",
+                    ds.procedure.name
+                ),
+            ));
+        }
+    }
+    if a.fixture != FixtureArg::Table && sessions.len() > 1 {
+        return Err(strapcal::error::Error::input(
+            strapcal::error::Location::argument("fixture"),
+            "the free fixture takes one session (its attitudes and motions are per recording); \
+             --fixture table fits several together",
+        ));
+    }
+    Ok(())
+}
+
+/// The one dataset fitted: the sessions combined for the table, the one
+/// session as read for the free fixture.
+fn one_dataset(a: &Args, mut sessions: Vec<Dataset>) -> Result<Dataset> {
+    if a.fixture == FixtureArg::Table || sessions.len() != 1 {
+        return combine_sessions(sessions);
+    }
+    // One session; the table's face checks of `combine_sessions` are
+    // not for the free fixture (auto runs them before the table fit).
+    let ds = sessions.remove(0);
+    if a.fixture == FixtureArg::Auto && ds.procedure.declares_faces() {
+        combine_sessions(vec![ds])
+    } else {
+        Ok(ds)
+    }
+}
+
+/// Record (`--record`), write (`--out`) and print a table calibration.
+fn publish_table(
+    a: &Args,
+    ds: &Dataset,
+    cal: &CalibrationResult,
+    misfit: Misfit,
+    choice: Option<FixtureChoice>,
+    warnings: Vec<String>,
+    grade: Option<strapcal::latitude::estimate::Grade>,
+) -> Result<()> {
     let mut file =
-        CalibrationFile::from_result(&cal, &ds.manifest.imu, &ds.procedure.name, &ds.fingerprint);
+        CalibrationFile::from_result(cal, &ds.manifest.imu, &ds.procedure.name, &ds.fingerprint);
     file.recording = ds
         .recording
         .as_ref()
         .map(strapcal::calibrate::file::FileRecording::of);
     let json = file.to_json()?;
-    let unit_doc = || {
-        CalibrateDoc::new(file.clone(), &cal, warnings.clone())
-            .with_misfit(misfit.clone())
-            .with_unit(&ds.manifest)
-    };
+    let mut doc = CalibrateDoc::new(file, cal, warnings)
+        .with_misfit(misfit)
+        .with_unit(&ds.manifest);
     if a.record {
         let key = strapcal::records::batch::unit_key(&strapcal::records::batch::UnitOptions {
-            model: mopts,
+            model: ModelOptions {
+                kind: a.model,
+                g_sensitivity: a.g_sensitivity,
+                latitude: a.latitude,
+            },
             latitude_deg: a.latitude_deg,
             max_iters: a.max_iters,
             strict: a.checks.strict,
         });
         let r = strapcal::records::record_calibration(
             &a.db.target()?,
-            &unit_doc(),
+            &doc,
             &ds.manifest,
             key,
             crate::cli::output::command_line(),
         )?;
-        eprintln!("{}", args::recorded_line(r));
+        warn_line(&args::recorded_line(r));
     }
     if let Some(out) = &a.out {
         write_atomic(out, json.as_bytes(), "out")?;
     }
-    if a.json {
-        let mut doc = unit_doc();
-        doc.fixture_choice = choice;
-        print!("{}", to_json(&doc)?);
-    } else {
-        if let Some(c) = &choice {
-            println!("fixture       {} (auto: {})", c.chosen, c.reason);
-        }
-        print!(
-            "{}",
-            table(&cal, &ds, None, display_units(&cal, grade, a.units))
-        );
-        print!("{}", misfit_table(&misfit));
-        if let Some(out) = &a.out {
-            println!("\nwrote {}", out.display());
-        }
+    doc.fixture_choice = choice;
+    let units = display_units(cal, grade, a.units);
+    emit(&doc, a.json, KeyOrder::Declared, |d| {
+        text(
+            d.fixture_choice.as_ref(),
+            &table(cal, ds, None, units),
+            d.misfit.as_ref(),
+            a.out.as_ref(),
+        )
+    })
+}
+
+/// The text of `strapcal calibrate` (both fixtures): the fixture auto
+/// chose, the fixture's `report`, the misfit check, the file written.
+fn text(
+    choice: Option<&FixtureChoice>,
+    report: &str,
+    misfit: Option<&Misfit>,
+    out: Option<&PathBuf>,
+) -> String {
+    let mut s = String::new();
+    if let Some(c) = choice {
+        let _ = writeln!(s, "fixture       {} (auto: {})", c.chosen, c.reason);
     }
-    Ok(())
+    s.push_str(report);
+    if let Some(m) = misfit {
+        s.push_str(&misfit_table(m));
+    }
+    if let Some(out) = out {
+        let _ = writeln!(s, "\nwrote {}", out.display());
+    }
+    s
 }
 
 /// What the data support for the misfit check: `--noise` (an Allan
@@ -280,7 +332,6 @@ fn table(
     out: Option<&PathBuf>,
     units: DisplayUnits,
 ) -> String {
-    use std::fmt::Write;
     let mut s = String::new();
     let o = cal.model.options;
     let st = &cal.statistics;
@@ -402,7 +453,6 @@ fn table(
 /// The misfit check in words: per residual group the σ the fit needed,
 /// what the data support, their ratio; the worst steps; outliers.
 fn misfit_table(m: &Misfit) -> String {
-    use std::fmt::Write;
     let mut s = String::new();
     let _ = writeln!(s);
     let _ = writeln!(

@@ -8,7 +8,6 @@
 
 use std::path::PathBuf;
 use strapcal::error::{Error, Location, Result};
-use strapcal::io::json::to_json;
 use strapcal::records::history::{figure, history_with, History};
 use strapcal::records::Filter;
 use strapcal::report::spec::Spec;
@@ -75,14 +74,11 @@ pub fn run(a: &Args) -> Result<()> {
         let bytes = strapcal::plot::render(&fig, f)?;
         strapcal::io::atomic::write_atomic(p, &bytes, "plot")?;
     }
-    if a.json {
-        print!("{}", to_json(&h)?);
-    } else {
-        print!("{}", text(&h));
-    }
-    Ok(())
+    crate::cli::output::emit(&h, a.json, crate::cli::output::KeyOrder::Declared, text)
 }
 
+/// The text of `strapcal history`: the calibrations, then each determined
+/// parameter's values with U, the changes and their z, and the drift.
 fn text(h: &History) -> String {
     use std::fmt::Write;
     let mut s = String::new();

@@ -4,11 +4,11 @@
 //! default (rates in °/h, specific force in m/s²), `--json` for the full
 //! report in SI units (field names in `docs/dataset.md`).
 
-use crate::cli::output::LazyBar;
+use crate::cli::output::{emit, KeyOrder, LazyBar};
+use std::fmt::Write as _;
 use std::path::PathBuf;
 use strapcal::dataset::{load, Dataset, LoadOptions};
 use strapcal::error::Result;
-use strapcal::io::json::to_json_sorted;
 use strapcal::io::number_format::fixed;
 
 /// Arguments of `strapcal inspect`.
@@ -57,20 +57,23 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     );
     bar.finish();
     let ds = ds?;
-    if a.json {
-        let doc = InspectDoc {
-            format: "strapcal-inspect",
-            format_version: 1,
-            imu: &ds.manifest.imu,
-            procedure: &ds.procedure.name,
-            layout: ds.manifest.samples.layout,
-            dataset: &ds,
-        };
-        print!("{}", to_json_sorted(&doc)?);
-        return Ok(());
-    }
-    // `auto`: °/s when a static mean rate or a sample standard deviation
-    // reaches MEMS magnitudes.
+    let doc = InspectDoc {
+        format: "strapcal-inspect",
+        format_version: 1,
+        imu: &ds.manifest.imu,
+        procedure: &ds.procedure.name,
+        layout: ds.manifest.samples.layout,
+        dataset: &ds,
+    };
+    emit(&doc, a.json, KeyOrder::Sorted, |d| {
+        text(d.dataset, display_units(d.dataset, a))
+    })
+}
+
+/// The display units of the text: `--units`, `auto` giving °/s when a
+/// static mean rate or a sample standard deviation reaches MEMS
+/// magnitudes.
+fn display_units(ds: &Dataset, a: &Args) -> strapcal::geo::units::DisplayUnits {
     let max_rate = ds
         .steps
         .iter()
@@ -80,16 +83,31 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             st.average.omega_rad_s.norm().max(sd)
         })
         .fold(0.0f64, f64::max);
-    let grade = crate::cli::output::declared_grade(&ds, a.checks.grade);
-    print!("{}", table(&ds, a.units.resolve(grade, max_rate, 0.0)));
-    Ok(())
+    let grade = crate::cli::output::declared_grade(ds, a.checks.grade);
+    a.units.resolve(grade, max_rate, 0.0)
 }
 
-fn table(ds: &Dataset, units: strapcal::geo::units::DisplayUnits) -> String {
-    let (rate_unit, rate_k) = units.rate();
-    let rate_unit = rate_unit.replace("deg", "°");
-    use std::fmt::Write;
+/// The text of `strapcal inspect`: the dataset's identity, its recording
+/// and detection, one row per step, the warnings.
+fn text(ds: &Dataset, units: strapcal::geo::units::DisplayUnits) -> String {
     let mut s = String::new();
+    identity_lines(&mut s, ds);
+    recording_lines(&mut s, ds);
+    detection_lines(&mut s, ds);
+    let _ = writeln!(s);
+    step_rows(&mut s, ds, units);
+    let warnings = ds.all_warnings();
+    if !warnings.is_empty() {
+        let _ = writeln!(s);
+        for w in warnings {
+            let _ = writeln!(s, "warning: {w}");
+        }
+    }
+    s
+}
+
+/// The dataset, IMU, procedure, site and fingerprint lines.
+fn identity_lines(s: &mut String, ds: &Dataset) {
     let m = &ds.manifest;
     let _ = writeln!(s, "dataset     {}", ds.manifest_path.display());
     let _ = writeln!(s, "imu         {}", m.imu);
@@ -117,6 +135,10 @@ fn table(ds: &Dataset, units: strapcal::geo::units::DisplayUnits) -> String {
         fixed(ds.site.gravity_m_s2, 6)
     );
     let _ = writeln!(s, "fingerprint {}", ds.fingerprint);
+}
+
+/// A recording's format, topic, messages and frames, and an inferred rate.
+fn recording_lines(s: &mut String, ds: &Dataset) {
     if let Some(r) = &ds.recording {
         let _ = writeln!(
             s,
@@ -148,6 +170,11 @@ fn table(ds: &Dataset, units: strapcal::geo::units::DisplayUnits) -> String {
             fixed(hz, 6)
         );
     }
+}
+
+/// A continuous log's detector: the holds and motions found, its
+/// thresholds and the candidate holds it rejected.
+fn detection_lines(s: &mut String, ds: &Dataset) {
     if let Some(d) = &ds.detection {
         let _ = writeln!(
             s,
@@ -181,7 +208,13 @@ fn table(ds: &Dataset, units: strapcal::geo::units::DisplayUnits) -> String {
             }
         }
     }
-    let _ = writeln!(s);
+}
+
+/// One row per step (means, spreads, check), its SEM, integrated angle
+/// and static check below it.
+fn step_rows(s: &mut String, ds: &Dataset, units: strapcal::geo::units::DisplayUnits) {
+    let (rate_unit, rate_k) = units.rate();
+    let rate_unit = rate_unit.replace("deg", "°");
     let _ = writeln!(
         s,
         "{:<14} {:<6} {:>9} {:>9} {:>13} {:>13} {:>13} {:>11} {:>11} {:>11} {:>10} {:>10} {:>6}",
@@ -276,12 +309,4 @@ fn table(ds: &Dataset, units: strapcal::geo::units::DisplayUnits) -> String {
             );
         }
     }
-    let warnings = ds.all_warnings();
-    if !warnings.is_empty() {
-        let _ = writeln!(s);
-        for w in warnings {
-            let _ = writeln!(s, "warning: {w}");
-        }
-    }
-    s
 }

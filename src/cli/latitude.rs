@@ -3,14 +3,15 @@
 //! static step of a dataset (the computation is [`strapcal::latitude::assess`];
 //! attitudes in the body-frame convention of `--body-frame`).
 
+use crate::cli::output::{emit, KeyOrder};
 use nalgebra::Vector3;
 use serde::Serialize;
+use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use strapcal::dataset::averages_csv::read_averages_path;
 use strapcal::error::{Error, Location, Result};
 use strapcal::geo::frames::Face;
 use strapcal::geo::units::{format_dms, parse_triple, AccelUnit, RateUnit};
-use strapcal::io::json::{to_json, to_json_sorted};
 use strapcal::latitude::alignment::BodyFrame;
 use strapcal::latitude::assess::{assess_in, LatitudeReport, ARCSEC_PER_RAD};
 use strapcal::latitude::estimate::{
@@ -109,10 +110,12 @@ fn parse_options(a: &Args) -> Result<LatitudeOptions> {
     })
 }
 
-/// Print one report as a table.
-pub fn print_report(r: &LatitudeReport) {
-    println!("{}", r.label);
-    println!(
+/// The text of one assessment: latitude, attitude, magnitudes, the
+/// reference's error, the first-order sensitivities and model, warnings.
+fn report_text(s: &mut String, r: &LatitudeReport) {
+    let _ = writeln!(s, "{}", r.label);
+    let _ = writeln!(
+        s,
         "  latitude      {:>12.6}°   {}   ({} estimator, g = {:.6} m/s2)",
         r.latitude_deg, r.latitude_dms, r.estimator, r.gravity_m_s2
     );
@@ -127,14 +130,19 @@ pub fn print_report(r: &LatitudeReport) {
             (Some(up), _) => format!("face {up} up"),
             (None, _) => String::new(),
         };
-        println!("  roll          {ro:>12.4}°   pitch {pi:.4}°   heading {he:.4}°   ({frame})");
+        let _ = writeln!(
+            s,
+            "  roll          {ro:>12.4}°   pitch {pi:.4}°   heading {he:.4}°   ({frame})"
+        );
     }
-    println!(
+    let _ = writeln!(
+        s,
         "  |omega|       {:>12.4} deg/h   |f| {:.5} m/s2",
         r.omega_norm_deg_h, r.f_norm_m_s2
     );
     if let (Some(refd), Some(am), Some(as_)) = (r.reference_deg, r.error_arcmin, r.error_arcsec) {
-        println!(
+        let _ = writeln!(
+            s,
             "  reference     {:>12.6}°   {}   error {am:+.3}' = {as_:+.1}\"",
             refd,
             format_dms(refd, 1)
@@ -144,26 +152,28 @@ pub fn print_report(r: &LatitudeReport) {
         r.sensitivity_arcsec_per_deg_h,
         r.sensitivity_arcsec_per_m_s2,
     ) {
-        println!(
+        let _ = writeln!(
+            s,
             "  dφ/dω         {:>+10.3} {:>+10.3} {:>+10.3} arcsec per deg/h (x, y, z)",
             sw[0], sw[1], sw[2]
         );
-        println!(
+        let _ = writeln!(
+            s,
             "  dφ/df         {:>+10.3} {:>+10.3} {:>+10.3} arcsec per m/s2 (x, y, z)",
             sf[0], sf[1], sf[2]
         );
     }
     if let Some(e) = r.model_error_arcsec {
-        println!("  model error   {:>+12.2}\"  (first order, eq. 4.3)", e);
+        let _ = writeln!(s, "  model error   {:>+12.2}\"  (first order, eq. 4.3)", e);
     }
     if let Some(e) = r.model_sigma_arcsec {
-        println!("  model 1σ      {:>12.2}\"  (first order, eq. 4.3)", e);
+        let _ = writeln!(s, "  model 1σ      {:>12.2}\"  (first order, eq. 4.3)", e);
     }
     if let Some(h) = r.table_heading_deg {
-        println!("  table heading {h:>12.3}°");
+        let _ = writeln!(s, "  table heading {h:>12.3}°");
     }
     for w in &r.warnings {
-        println!("  warning: {w}");
+        let _ = writeln!(s, "  warning: {w}");
     }
 }
 
@@ -232,12 +242,11 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             rep.model_sigma_arcsec = Some(e * ARCSEC_PER_RAD);
         }
     }
-    if a.json {
-        print!("{}", to_json(&rep)?);
-    } else {
-        print_report(&rep);
-    }
-    Ok(())
+    emit(&rep, a.json, KeyOrder::Declared, |r| {
+        let mut s = String::new();
+        report_text(&mut s, r);
+        s
+    })
 }
 
 #[derive(Serialize)]
@@ -329,22 +338,26 @@ fn run_averages(
             line: row.line,
         });
     }
-    if a.json {
-        let doc = AveragesDoc {
-            file: path.display().to_string(),
-            rows: &out,
-        };
-        print!("{}", to_json_sorted(&doc)?);
-    } else {
-        for r in &out {
-            print_report(&r.report);
-            if let Some(s) = r.latitude_sigma_arcsec {
-                println!("  1σ (noise)    {s:>12.2}\"");
-            }
-            println!();
+    let doc = AveragesDoc {
+        file: path.display().to_string(),
+        rows: &out,
+    };
+    emit(&doc, a.json, KeyOrder::Sorted, |d| {
+        let mut s = String::new();
+        for r in d.rows {
+            row_text(&mut s, &r.report, r.latitude_sigma_arcsec);
         }
+        s
+    })
+}
+
+/// One row's assessment, its noise 1σ and a blank line.
+fn row_text(s: &mut String, r: &LatitudeReport, sigma_arcsec: Option<f64>) {
+    report_text(s, r);
+    if let Some(v) = sigma_arcsec {
+        let _ = writeln!(s, "  1σ (noise)    {v:>12.2}\"");
     }
-    Ok(())
+    let _ = writeln!(s);
 }
 
 /// The dataset mode: one latitude per static step of a dataset, from the
@@ -434,38 +447,38 @@ fn run_dataset(path: &Path, a: &Args, opts: &LatitudeOptions, quiet: bool) -> Re
             ),
         ));
     }
-    if a.json {
-        let doc = DatasetDoc {
-            dataset: ds.manifest_path.display().to_string(),
-            imu: ds.manifest.imu.clone(),
-            body_frame: a.body_frame,
-            rows: out
-                .iter()
-                .map(|r| StepRow {
-                    report: &r.report,
-                    latitude_sigma_arcsec: r.latitude_sigma_arcsec,
-                })
-                .collect(),
-            warnings: &warnings,
-        };
-        print!("{}", to_json_sorted(&doc)?);
-    } else {
-        println!(
-            "dataset {} (IMU {}, procedure {}): {} static step(s)\n",
-            ds.manifest_path.display(),
-            ds.manifest.imu,
-            ds.procedure.name,
-            out.len()
-        );
-        for r in &out {
-            print_report(&r.report);
-            if let Some(s) = r.latitude_sigma_arcsec {
-                println!("  1σ (noise)    {s:>12.2}\"");
-            }
-            println!();
-        }
+    let doc = DatasetDoc {
+        dataset: ds.manifest_path.display().to_string(),
+        imu: ds.manifest.imu.clone(),
+        body_frame: a.body_frame,
+        rows: out
+            .iter()
+            .map(|r| StepRow {
+                report: &r.report,
+                latitude_sigma_arcsec: r.latitude_sigma_arcsec,
+            })
+            .collect(),
+        warnings: &warnings,
+    };
+    emit(&doc, a.json, KeyOrder::Sorted, |d| {
+        dataset_text(d, &ds.procedure.name)
+    })
+}
+
+/// The text of the dataset mode: the dataset, then one assessment per
+/// static step.
+fn dataset_text(doc: &DatasetDoc, procedure: &str) -> String {
+    let mut s = format!(
+        "dataset {} (IMU {}, procedure {}): {} static step(s)\n\n",
+        doc.dataset,
+        doc.imu,
+        procedure,
+        doc.rows.len()
+    );
+    for r in &doc.rows {
+        row_text(&mut s, r.report, r.latitude_sigma_arcsec);
     }
-    Ok(())
+    s
 }
 
 /// A vector given on the command line (SI) within the physical bound of

@@ -9,7 +9,6 @@
 
 use std::path::PathBuf;
 use strapcal::error::{Error, Location, Result};
-use strapcal::io::json::to_json;
 use strapcal::records::lot::{lot_report, markdown, DecisionRule};
 use strapcal::records::Filter;
 use strapcal::report::spec::Spec;
@@ -74,19 +73,12 @@ pub fn run(a: &Args) -> Result<()> {
         ));
     }
     let r = lot_report(&a.lot, &records, spec.as_ref(), a.decision);
-    let json = to_json(&r)?;
-    let md = markdown(&r);
     if let Some(out) = &a.out {
         let inputs: Vec<&std::path::Path> = a.spec.iter().map(|p| p.as_path()).collect();
         let names = strapcal::records::lot_document::write_lot_report(
             &r, out, &inputs, a.force, a.pdf, a.paper,
         )?;
-        eprintln!("wrote {}: {}", out.display(), names.join(", "));
+        crate::cli::output::warn_line(&format!("wrote {}: {}", out.display(), names.join(", ")));
     }
-    if a.json {
-        print!("{json}");
-    } else {
-        print!("{md}");
-    }
-    Ok(())
+    crate::cli::output::emit(&r, a.json, crate::cli::output::KeyOrder::Declared, markdown)
 }

@@ -1,9 +1,73 @@
-//! Output helpers shared by the commands: progress bars on stderr (hidden
-//! when stderr is not a terminal or with `--quiet`) and number formatting
-//! that never prints NaN.
+//! Output helpers shared by the commands: the one way a command's result
+//! reaches stdout ([`emit`]: its typed document as JSON, or the text
+//! rendered from it), progress bars on stderr (hidden when stderr is not a
+//! terminal or with `--quiet`), the warnings printed on stderr, and number
+//! formatting that never prints NaN.
+//!
+//! `print!`/`println!` appear in this module only: every command builds
+//! its `Serialize` document, renders its text into a `String` with its own
+//! `text` function, and hands both to [`emit`].
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
+
+/// The key order of a command's JSON document.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum KeyOrder {
+    /// The fields in the order the document type declares them.
+    Declared,
+    /// Every object's keys in alphabetical order, at every level: the
+    /// commands whose JSON has always been printed sorted (`apply`,
+    /// `budget`, `inspect`, `latitude`, `procedure`) keep their bytes.
+    Sorted,
+}
+
+/// Write a command's result on stdout: with `json`, the document `doc`
+/// (pretty-printed, one trailing newline, keys in `order`); otherwise the
+/// text `text` renders from it. The only place a command's result is
+/// printed; the whole output is written at once, after the computation.
+///
+/// # Errors
+/// A document that cannot be serialized, or a failed write to stdout
+/// (a closed pipe ends the process quietly: SIGPIPE has its default
+/// action).
+pub fn emit<D: serde::Serialize>(
+    doc: &D,
+    json: bool,
+    order: KeyOrder,
+    text: impl FnOnce(&D) -> String,
+) -> strapcal::error::Result<()> {
+    let out = if !json {
+        text(doc)
+    } else if order == KeyOrder::Sorted {
+        strapcal::io::json::to_json_sorted(doc)?
+    } else {
+        strapcal::io::json::to_json(doc)?
+    };
+    stdout_bytes(out.as_bytes())
+}
+
+/// Write bytes to stdout and flush (the generated completion script and
+/// manual page, and [`emit`]'s output).
+///
+/// # Errors
+/// A failed write, naming `<stdout>`.
+pub fn stdout_bytes(b: &[u8]) -> strapcal::error::Result<()> {
+    use std::io::Write;
+    let mut so = std::io::stdout().lock();
+    so.write_all(b)
+        .and_then(|()| so.flush())
+        .map_err(|source| strapcal::error::Error::Io {
+            path: "<stdout>".into(),
+            source,
+        })
+}
+
+/// A line on stderr: the warnings and notes of a command (its result goes
+/// through [`emit`]).
+pub fn warn_line(line: &str) {
+    eprintln!("{line}");
+}
 
 /// A progress bar on stderr, hidden when stderr is not a terminal or when
 /// `quiet` is set.

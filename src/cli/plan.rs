@@ -15,7 +15,9 @@
 //! frame), `--dwell-s`, `--motion-s`, `--rate-hz`; the method is
 //! [`strapcal::calibrate::free::plan`]'s.
 
+use crate::cli::output::{emit, KeyOrder};
 use serde::Serialize;
+use std::fmt::Write as _;
 use strapcal::calibrate::free::plan::{
     golden_spiral, plan_free, read_directions_path, FreePlan, FreePlanOptions, DEFAULT_PLAN_RATE_HZ,
 };
@@ -24,9 +26,8 @@ use strapcal::calibrate::{expected_averages, plan, CalibrationOptions};
 use strapcal::dataset::procedure::resolve;
 use strapcal::error::{Error, Location, Result};
 use strapcal::geo::earth::Site;
-use strapcal::io::json::to_json;
 use strapcal::io::number_format::{fixed, scientific};
-use strapcal::sensor::imu::resolve_imu;
+use strapcal::sensor::imu::{resolve_imu, ImuInstance};
 
 /// Arguments of `strapcal plan`.
 #[derive(Debug, clap::Args)]
@@ -172,69 +173,99 @@ pub fn run(a: &Args) -> Result<()> {
         })
         .collect();
     let lat_arcmin = p.latitude_sigma_rad.map(|s| s.to_degrees() * 60.0);
-    if a.json {
-        let doc = PlanDoc {
-            format: "strapcal-plan",
-            format_version: 1,
-            procedure: &procedure.name,
-            imu: &imu.name,
-            latitude_deg: lat,
-            model: opts.model.kind.to_string(),
-            parameters: params,
-            observability: &p.observability,
-            latitude_sigma_arcmin: lat_arcmin,
-        };
-        print!("{}", to_json(&doc)?);
-        return Ok(());
-    }
-    println!(
-        "plan          procedure {} ({} steps), IMU {} (preset {}), latitude {}°, model {}",
-        procedure.name,
-        procedure.steps.len(),
-        imu.name,
-        imu.preset,
-        fixed(lat, 4),
-        opts.model.kind
-    );
-    println!(
+    let doc = PlanDoc {
+        format: "strapcal-plan",
+        format_version: 1,
+        procedure: &procedure.name,
+        imu: &imu.name,
+        latitude_deg: lat,
+        model: opts.model.kind.to_string(),
+        parameters: params,
+        observability: &p.observability,
+        latitude_sigma_arcmin: lat_arcmin,
+    };
+    emit(&doc, a.json, KeyOrder::Declared, |d| {
+        table_text(d, procedure.steps.len(), &imu)
+    })
+}
+
+/// The noise line of both plans: the preset's white noise and bias
+/// instability.
+fn noise_line(s: &mut String, imu: &ImuInstance) {
+    let noise = &imu.noise;
+    let _ = writeln!(
+        s,
         "noise         gyro white {} rad/√s, bias instability {} rad/s; accel white {} m/s/√s, bias instability {} m/s²",
         scientific(noise.gyro.white),
         scientific(noise.gyro.bias_instability),
         scientific(noise.accel.white),
         scientific(noise.accel.bias_instability)
     );
-    println!(
-        "observability rank {} of {}; condition number {}",
-        p.observability.rank,
-        p.observability.n_params,
-        fixed(p.observability.condition, 1)
+}
+
+/// The parameter table of both plans: the expected 1σ of each parameter
+/// in its display unit.
+fn parameter_rows(s: &mut String, params: &[PlanParam]) {
+    let _ = writeln!(s, "{:<26} {:>14}  unit", "parameter", "expected 1σ");
+    for q in params {
+        let _ = match (q.observable, q.expected_sigma_display) {
+            (true, Some(v)) => writeln!(
+                s,
+                "{:<26} {:>14}  {}",
+                q.name,
+                scientific(v),
+                q.display_unit
+            ),
+            _ => writeln!(s, "{:<26} {:>14}", q.name, "not observable"),
+        };
+    }
+}
+
+/// The text of a table plan: the procedure, noise, rank, the parameters,
+/// the undetermined combinations and the latitude's σ.
+fn table_text(doc: &PlanDoc, steps: usize, imu: &ImuInstance) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "plan          procedure {} ({} steps), IMU {} (preset {}), latitude {}°, model {}",
+        doc.procedure,
+        steps,
+        doc.imu,
+        imu.preset,
+        fixed(doc.latitude_deg, 4),
+        doc.model
     );
-    println!();
-    println!("{:<26} {:>14}  unit", "parameter", "expected 1σ");
-    for q in &params {
-        match (q.observable, q.expected_sigma_display) {
-            (true, Some(s)) => println!("{:<26} {:>14}  {}", q.name, scientific(s), q.display_unit),
-            _ => println!("{:<26} {:>14}", q.name, "not observable"),
+    noise_line(&mut s, imu);
+    let o = doc.observability;
+    let _ = writeln!(
+        s,
+        "observability rank {} of {}; condition number {}",
+        o.rank,
+        o.n_params,
+        fixed(o.condition, 1)
+    );
+    let _ = writeln!(s);
+    parameter_rows(&mut s, &doc.parameters);
+    if !o.combinations.is_empty() {
+        let _ = writeln!(s);
+        let _ = writeln!(s, "not determined by this procedure:");
+        for c in &o.combinations {
+            let _ = writeln!(s, "  - {}", c.description);
         }
     }
-    if !p.observability.combinations.is_empty() {
-        println!();
-        println!("not determined by this procedure:");
-        for c in &p.observability.combinations {
-            println!("  - {}", c.description);
-        }
-    }
-    println!();
-    match lat_arcmin {
-        Some(s) => println!(
+    let _ = writeln!(s);
+    let _ = match doc.latitude_sigma_arcmin {
+        Some(v) => writeln!(
+            s,
             "latitude fitted with the sensor errors: expected 1σ {}′",
-            fixed(s, 3)
+            fixed(v, 3)
         ),
-        None => println!(
+        None => writeln!(
+            s,
             "latitude fitted with the sensor errors: not observable with this procedure and model"
         ),
-    }
-    Ok(())
+    };
+    s
 }
 
 #[derive(Serialize)]
@@ -300,98 +331,92 @@ fn run_free(a: &Args) -> Result<()> {
     };
     let p = plan_free(&directions, &imu.noise, &opts)?;
     let params = free_params(&p);
-    if a.json {
-        let doc = FreePlanDoc {
-            format: "strapcal-plan",
-            format_version: 1,
-            fixture: "free",
-            imu: &imu.name,
-            latitude_deg: lat,
-            positions: p.directions.len(),
-            positions_source: source,
-            up_directions_body: p.directions.iter().map(|u| [u.x, u.y, u.z]).collect(),
-            dwell_s: opts.dwell_s,
-            motion_s: opts.motion_s,
-            rate_hz: opts.rate_hz,
-            motions: p.motions,
-            accel_sem_m_s2: p.accel_sem_m_s2,
-            gyro_sem_rad_s: p.gyro_sem_rad_s,
-            parameters: params,
-            accel_rank: p.accel.rank,
-            accel_n_params: p.accel.n_params,
-            accel_condition: p.accel.condition,
-            gyro_rank: p.gyro.map(|g| g.rank),
-            gyro_n_params: strapcal::calibrate::free::gyro::N_PARAMS,
-            gyro_condition: p.gyro.and_then(|g| g.condition),
-            design_eigenvalues: p.design.as_ref().map(|d| d.eigenvalues),
-            design_weakest_direction: p.design.as_ref().map(|d| {
-                [
-                    d.weakest_direction.x,
-                    d.weakest_direction.y,
-                    d.weakest_direction.z,
-                ]
-            }),
-            warnings: &p.warnings,
-        };
-        print!("{}", to_json(&doc)?);
-        return Ok(());
-    }
-    let noise = &imu.noise;
-    println!(
+    let doc = FreePlanDoc {
+        format: "strapcal-plan",
+        format_version: 1,
+        fixture: "free",
+        imu: &imu.name,
+        latitude_deg: lat,
+        positions: p.directions.len(),
+        positions_source: source,
+        up_directions_body: p.directions.iter().map(|u| [u.x, u.y, u.z]).collect(),
+        dwell_s: opts.dwell_s,
+        motion_s: opts.motion_s,
+        rate_hz: opts.rate_hz,
+        motions: p.motions,
+        accel_sem_m_s2: p.accel_sem_m_s2,
+        gyro_sem_rad_s: p.gyro_sem_rad_s,
+        parameters: params,
+        accel_rank: p.accel.rank,
+        accel_n_params: p.accel.n_params,
+        accel_condition: p.accel.condition,
+        gyro_rank: p.gyro.map(|g| g.rank),
+        gyro_n_params: strapcal::calibrate::free::gyro::N_PARAMS,
+        gyro_condition: p.gyro.and_then(|g| g.condition),
+        design_eigenvalues: p.design.as_ref().map(|d| d.eigenvalues),
+        design_weakest_direction: p.design.as_ref().map(|d| {
+            [
+                d.weakest_direction.x,
+                d.weakest_direction.y,
+                d.weakest_direction.z,
+            ]
+        }),
+        warnings: &p.warnings,
+    };
+    emit(&doc, a.json, KeyOrder::Declared, |d| free_text(d, &imu))
+}
+
+/// The text of a free-fixture plan: the session, noise, expected SEM,
+/// ranks, the parameters and the warnings.
+fn free_text(doc: &FreePlanDoc, imu: &ImuInstance) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
         "plan          free fixture, {} positions ({}), dwell {} s, motions {} s at {} Hz; IMU {} (preset {}), latitude {}°",
-        p.directions.len(),
-        source,
-        opts.dwell_s,
-        opts.motion_s,
-        opts.rate_hz,
-        imu.name,
+        doc.positions,
+        doc.positions_source,
+        doc.dwell_s,
+        doc.motion_s,
+        doc.rate_hz,
+        doc.imu,
         imu.preset,
-        fixed(lat, 4)
+        fixed(doc.latitude_deg, 4)
     );
-    println!(
-        "noise         gyro white {} rad/√s, bias instability {} rad/s; accel white {} m/s/√s, bias instability {} m/s²",
-        scientific(noise.gyro.white),
-        scientific(noise.gyro.bias_instability),
-        scientific(noise.accel.white),
-        scientific(noise.accel.bias_instability)
-    );
-    println!(
+    noise_line(&mut s, imu);
+    let _ = writeln!(
+        s,
         "static mean   expected SEM per axis: accel {} m/s², gyro {} rad/s",
-        scientific(p.accel_sem_m_s2),
-        scientific(p.gyro_sem_rad_s)
+        scientific(doc.accel_sem_m_s2),
+        scientific(doc.gyro_sem_rad_s)
     );
-    println!(
+    let _ = writeln!(
+        s,
         "accelerometer rank {} of {}; condition number {}",
-        p.accel.rank,
-        p.accel.n_params,
-        p.accel.condition.map_or("—".into(), |c| fixed(c, 1))
+        doc.accel_rank,
+        doc.accel_n_params,
+        doc.accel_condition.map_or("—".into(), |c| fixed(c, 1))
     );
-    match p.gyro {
-        Some(g) => println!(
+    let _ = match doc.gyro_rank {
+        Some(rank) => writeln!(
+            s,
             "gyro          {} motions; rank {} of {}; condition number {}",
-            p.motions,
-            g.rank,
-            g.n_params,
-            g.condition.map_or("—".into(), |c| fixed(c, 1))
+            doc.motions,
+            rank,
+            doc.gyro_n_params,
+            doc.gyro_condition.map_or("—".into(), |c| fixed(c, 1))
         ),
-        None => println!("gyro          no motion"),
-    }
-    println!();
-    println!("{:<26} {:>14}  unit", "parameter", "expected 1σ");
-    for q in &params {
-        match (q.observable, q.expected_sigma_display) {
-            (true, Some(s)) => println!("{:<26} {:>14}  {}", q.name, scientific(s), q.display_unit),
-            _ => println!("{:<26} {:>14}", q.name, "not observable"),
+        None => writeln!(s, "gyro          no motion"),
+    };
+    let _ = writeln!(s);
+    parameter_rows(&mut s, &doc.parameters);
+    if !doc.warnings.is_empty() {
+        let _ = writeln!(s);
+        let _ = writeln!(s, "warnings:");
+        for w in doc.warnings {
+            let _ = writeln!(s, "  - {w}");
         }
     }
-    if !p.warnings.is_empty() {
-        println!();
-        println!("warnings:");
-        for w in &p.warnings {
-            println!("  - {w}");
-        }
-    }
-    Ok(())
+    s
 }
 
 fn free_params(p: &FreePlan) -> Vec<PlanParam> {

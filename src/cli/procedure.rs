@@ -2,14 +2,15 @@
 //! rotation-table procedures, and what an error-free IMU on a level table
 //! would read at each step (true ω in deg/h, f in m/s²) at a latitude.
 
+use crate::cli::output::{emit, KeyOrder};
 use serde::Serialize;
+use std::fmt::Write as _;
 use std::path::Path;
 use strapcal::dataset::procedure::{resolve, Step, BUILTIN};
 use strapcal::error::{Error, Location, Result};
 use strapcal::geo::earth::normal_gravity_m_s2;
 use strapcal::geo::frames::Face;
 use strapcal::geo::units::RAD_S_PER_DEG_H;
-use strapcal::io::json::to_json_sorted;
 use strapcal::io::number_format::fixed;
 
 /// Arguments of `strapcal procedure`.
@@ -140,15 +141,21 @@ fn list(json: bool) -> Result<()> {
             turn_steps: count(|s| matches!(s, Step::Turn { .. })),
         });
     }
-    if json {
-        print!("{}", to_json_sorted(&ListDoc { procedures: rows })?);
-        return Ok(());
+    emit(
+        &ListDoc { procedures: rows },
+        json,
+        KeyOrder::Sorted,
+        list_text,
+    )
+}
+
+/// The text of `procedure list`: one line per procedure.
+fn list_text(doc: &ListDoc) -> String {
+    let mut s = format!("{:<22} {:>5}  description\n", "name", "steps");
+    for r in &doc.procedures {
+        let _ = writeln!(s, "{:<22} {:>5}  {}", r.name, r.steps, r.description);
     }
-    println!("{:<22} {:>5}  description", "name", "steps");
-    for r in &rows {
-        println!("{:<22} {:>5}  {}", r.name, r.steps, r.description);
-    }
-    Ok(())
+    s
 }
 
 fn show(name: &str, lat_deg: f64, height_m: f64, up: Option<&str>, json: bool) -> Result<()> {
@@ -204,32 +211,41 @@ fn show(name: &str, lat_deg: f64, height_m: f64, up: Option<&str>, json: bool) -
             true_angle_deg: t.true_angle_rad.map(|a| a.map(f64::to_degrees)),
         });
     }
-    if json {
-        let doc = ShowDoc {
-            name: p.name.clone(),
-            description: p.description.clone(),
-            latitude_deg: lat_deg,
-            height_m,
-            gravity_m_s2: g,
-            note: "error-free IMU on a level table with no mounting error; rate and turn means are over the step's duration",
-            steps: &steps,
-        };
-        print!("{}", to_json_sorted(&doc)?);
-        return Ok(());
-    }
-    println!("{} — {}", p.name, p.description);
-    println!("latitude {lat_deg}°, γ = {g:.6} m/s²; error-free IMU, level table; ω in deg/h, f in m/s² (means over the step)");
-    println!(
+    let doc = ShowDoc {
+        name: p.name.clone(),
+        description: p.description.clone(),
+        latitude_deg: lat_deg,
+        height_m,
+        gravity_m_s2: g,
+        note: "error-free IMU on a level table with no mounting error; rate and turn means are over the step's duration",
+        steps: &steps,
+    };
+    emit(&doc, json, KeyOrder::Sorted, show_text)
+}
+
+/// The text of `procedure show`: one row per step, a second row with the
+/// integrated true angle of a turn.
+fn show_text(doc: &ShowDoc) -> String {
+    let mut out = String::new();
+    let _ = writeln!(out, "{} — {}", doc.name, doc.description);
+    let _ = writeln!(
+        out,
+        "latitude {}°, γ = {:.6} m/s²; error-free IMU, level table; ω in deg/h, f in m/s² (means over the step)",
+        doc.latitude_deg, doc.gravity_m_s2
+    );
+    let _ = writeln!(
+        out,
         "{:<10} {:<6} {:>4} {:>8} {:>14} {:>8} | {:>10} {:>10} {:>10} | {:>9} {:>9} {:>9}",
         "label", "kind", "face", "table°", "motion", "dur s", "ωx", "ωy", "ωz", "fx", "fy", "fz"
     );
-    for s in &steps {
+    for s in doc.steps {
         let motion = match (s.rate_deg_s, &s.axis, s.angle_deg) {
             (Some(r), _, _) => format!("{r:+} deg/s"),
             (_, Some(ax), Some(an)) => format!("{an:+}° about {ax}"),
             _ => "—".into(),
         };
-        println!(
+        let _ = writeln!(
+            out,
             "{:<10} {:<6} {:>4} {:>8} {:>14} {:>8} | {:>10} {:>10} {:>10} | {:>9} {:>9} {:>9}",
             s.label,
             s.kind,
@@ -245,7 +261,8 @@ fn show(name: &str, lat_deg: f64, height_m: f64, up: Option<&str>, json: bool) -
             fixed(s.f_m_s2[2], 5),
         );
         if let Some(a) = s.true_angle_deg {
-            println!(
+            let _ = writeln!(
+                out,
                 "{:<10} integrated true angle, deg: {} {} {}",
                 "",
                 fixed(a[0], 6),
@@ -254,5 +271,5 @@ fn show(name: &str, lat_deg: f64, height_m: f64, up: Option<&str>, json: bool) -
             );
         }
     }
-    Ok(())
+    out
 }

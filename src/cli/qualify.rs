@@ -131,7 +131,7 @@ fn noise_from_allan_json(path: &Path) -> Result<(String, NoiseModel)> {
     let text = strapcal::io::open::read_text(path)?;
     let (noise, notes) = AllanDoc::from_json_str(&text, path)?.noise_model(path)?;
     for n in notes {
-        eprintln!("strapcal: note: {n}");
+        crate::cli::output::warn_line(&format!("strapcal: note: {n}"));
     }
     Ok((format!("allan:{}", path.display()), noise))
 }
@@ -237,14 +237,18 @@ pub fn run(a: &Args) -> Result<()> {
             to_json(&doc)?,
         );
         let r = strapcal::records::record(&target, &rec)?;
-        eprintln!("{}", crate::cli::args::recorded_line(r));
+        crate::cli::output::warn_line(&crate::cli::args::recorded_line(r));
     }
     if a.json {
-        print!("{}", to_json(&doc)?);
+        crate::cli::output::emit(&doc, true, crate::cli::output::KeyOrder::Declared, |_| {
+            String::new()
+        })
     } else {
+        // The text table: `print_table` until it becomes the table shared
+        // with the report (issue 24, item 4: another change replaces it).
         print_table(&doc.qualification, &doc.imu, &doc.procedure);
+        Ok(())
     }
-    Ok(())
 }
 
 fn print_table(q: &Qualification, imu: &str, procedure: &str) {

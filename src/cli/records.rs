@@ -3,10 +3,11 @@
 //! `--json` the stable document, SI values with their units).
 
 use crate::cli::args::DbArgs;
+use crate::cli::output::{emit, KeyOrder};
 use serde::Serialize;
+use std::fmt::Write as _;
 use strapcal::dataset::conditions::Timestamp;
 use strapcal::error::{Error, Location, Result};
-use strapcal::io::json::to_json;
 use strapcal::io::number_format::fixed;
 use strapcal::records::{Filter, Migrated, Record, Target};
 
@@ -71,26 +72,7 @@ pub fn run(a: &Args) -> Result<()> {
                 }
             };
             let m: Migrated = s.migrate()?;
-            if *json {
-                print!("{}", to_json(&m)?);
-            } else if m.applied.is_empty() {
-                println!(
-                    "{} {}: schema at version {}, nothing to apply",
-                    m.backend,
-                    t.display(),
-                    m.to_version
-                );
-            } else {
-                println!(
-                    "{} {}: schema {} → {} ({})",
-                    m.backend,
-                    t.display(),
-                    m.from_version,
-                    m.to_version,
-                    m.applied.join("; ")
-                );
-            }
-            Ok(())
+            emit(&m, *json, KeyOrder::Declared, |m| migrate_text(m, &t))
         }
         Action::List {
             db,
@@ -115,41 +97,66 @@ pub fn run(a: &Args) -> Result<()> {
                 since_unix_s,
                 command: None,
             })?;
-            if *json {
-                print!(
-                    "{}",
-                    to_json(&ListDoc {
-                        format: "strapcal-records",
-                        format_version: 1,
-                        backend: s.backend(),
-                        records,
-                    })?
-                );
-            } else {
-                println!(
-                    "{:>6}  {:<22} {:<14} {:<12} {:<10} {:<18} {:<9} {:>6}",
-                    "id", "date", "serial", "lot", "command", "procedure", "verdict", "params"
-                );
-                for r in &records {
-                    println!(
-                        "{:>6}  {:<22} {:<14} {:<12} {:<10} {:<18} {:<9} {:>6}",
-                        r.id,
-                        r.run.taken_at.as_deref().unwrap_or(&r.recorded_at),
-                        r.run.serial.as_deref().unwrap_or("—"),
-                        r.run.lot.as_deref().unwrap_or("—"),
-                        r.run.command,
-                        r.run.procedure,
-                        r.run.verdict.as_deref().unwrap_or("—"),
-                        r.run.parameters.len()
-                    );
-                }
-                println!(
-                    "{} record{}",
-                    fixed(records.len() as f64, 0),
-                    if records.len() == 1 { "" } else { "s" }
-                );
-            }
-            Ok(())
+            let doc = ListDoc {
+                format: "strapcal-records",
+                format_version: 1,
+                backend: s.backend(),
+                records,
+            };
+            emit(&doc, *json, KeyOrder::Declared, list_text)
         }
     }
+}
+
+/// The text of `records migrate`: the schema versions and what was applied.
+fn migrate_text(m: &Migrated, t: &Target) -> String {
+    if m.applied.is_empty() {
+        format!(
+            "{} {}: schema at version {}, nothing to apply\n",
+            m.backend,
+            t.display(),
+            m.to_version
+        )
+    } else {
+        format!(
+            "{} {}: schema {} → {} ({})\n",
+            m.backend,
+            t.display(),
+            m.from_version,
+            m.to_version,
+            m.applied.join("; ")
+        )
+    }
+}
+
+/// The text of `records list`: one row per record and the count.
+fn list_text(doc: &ListDoc) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:>6}  {:<22} {:<14} {:<12} {:<10} {:<18} {:<9} {:>6}",
+        "id", "date", "serial", "lot", "command", "procedure", "verdict", "params"
+    );
+    for r in &doc.records {
+        let _ = writeln!(
+            s,
+            "{:>6}  {:<22} {:<14} {:<12} {:<10} {:<18} {:<9} {:>6}",
+            r.id,
+            r.run.taken_at.as_deref().unwrap_or(&r.recorded_at),
+            r.run.serial.as_deref().unwrap_or("—"),
+            r.run.lot.as_deref().unwrap_or("—"),
+            r.run.command,
+            r.run.procedure,
+            r.run.verdict.as_deref().unwrap_or("—"),
+            r.run.parameters.len()
+        );
+    }
+    let n = doc.records.len();
+    let _ = writeln!(
+        s,
+        "{} record{}",
+        fixed(n as f64, 0),
+        if n == 1 { "" } else { "s" }
+    );
+    s
 }

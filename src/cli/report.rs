@@ -5,21 +5,21 @@
 //! Sections and JSON fields in `docs/report.md`.
 
 use crate::cli::args::{self, LogArgs};
-use crate::cli::output::LazyBar;
+use crate::cli::output::{emit, warn_line, KeyOrder, LazyBar};
 use std::path::{Path, PathBuf};
 use strapcal::allan::analysis::analyse_log;
 use strapcal::allan::report::AllanDoc;
 use strapcal::calibrate::file::CalibrationFile;
 use strapcal::calibrate::model::{LatitudeMode, ModelKind, ModelOptions};
 use strapcal::calibrate::session::{combine_sessions, site_for};
-use strapcal::calibrate::{calibrate, CalibrationOptions};
-use strapcal::dataset::{load, LoadOptions};
+use strapcal::calibrate::{calibrate, CalibrationOptions, CalibrationResult};
+use strapcal::dataset::{load, Dataset, LoadOptions};
 use strapcal::error::{Error, Location, Result};
 use strapcal::latitude::estimate::Estimator;
 use strapcal::report::spec::Spec;
 use strapcal::report::{
     build, declared_grade, parameter_magnitudes, CalibrationInput, Inputs, NoiseInput,
-    QualificationInput, Session,
+    QualificationInput, Report, Session,
 };
 
 /// Arguments of `strapcal report`.
@@ -193,23 +193,12 @@ fn qualification_input(a: &Args, noise: &[NoiseInput]) -> Result<Option<Qualific
     }))
 }
 
-/// Run `strapcal report`.
+/// Run `strapcal report`: check the request ([`check_request`]), read
+/// the datasets ([`load_sessions`]), fit the calibration when asked
+/// ([`fit_calibration`]), build the report, record it ([`record_report`]),
+/// build the certificate, publish the folder and say what was written.
 pub fn run(a: &Args, quiet: bool) -> Result<()> {
-    if a.sweep.is_none() && a.calibration.is_none() && a.calibrate_on.is_empty() {
-        return Err(Error::input(
-            Location::argument("sweep"),
-            "nothing to report: give --sweep and/or --calibrate-on (or --calibration)",
-        ));
-    }
-    if a.pdf && strapcal::report::pdf::find_chromium().is_none() {
-        return Err(Error::io(
-            "chromium",
-            std::io::Error::new(
-                std::io::ErrorKind::Unsupported,
-                "not found: install chromium (apt-get install -y chromium) or omit --pdf",
-            ),
-        ));
-    }
+    check_request(a)?;
     let lab = match &a.lab {
         Some(p) => Some((
             p.as_path(),
@@ -226,34 +215,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     };
     let db = if a.record { Some(a.db.target()?) } else { None };
     let created = crate::cli::output::created_unix_s()?;
-    let bar = LazyBar::new("reading samples", quiet);
-    let report_bytes = |done, total| bar.report(done, total);
-    let opts = LoadOptions {
-        strict: a.checks.strict,
-        grade: a.checks.grade,
-        progress: Some(&report_bytes),
-    };
-    let spec = match &a.spec {
-        Some(p) => Some((p.as_path(), Spec::from_path(p)?)),
-        None => None,
-    };
-    let sweep_ds = match &a.sweep {
-        Some(p) => {
-            let ds = load(p, &opts)?;
-            crate::cli::output::dataset_warnings(&ds);
-            crate::cli::output::earth_rate_sight(&ds, a.checks.strict)?;
-            args::require_site_latitude(&ds, a.latitude_deg.is_some(), true)?;
-            Some(ds)
-        }
-        None => None,
-    };
-    let mut cal_sets = Vec::new();
-    for p in &a.calibrate_on {
-        let ds = load(p, &opts)?;
-        crate::cli::output::dataset_warnings(&ds);
-        cal_sets.push(ds);
-    }
-    bar.finish();
+    let (spec, sweep_ds, cal_sets) = load_sessions(a, quiet)?;
     let combined = if cal_sets.is_empty() {
         None
     } else {
@@ -262,28 +224,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         Some(c)
     };
     let fitted = match &combined {
-        Some(ds) => {
-            let site = site_for(ds, a.latitude_deg, ds.gyro_present)?;
-            let copts = CalibrationOptions {
-                model: ModelOptions {
-                    kind: a.model,
-                    g_sensitivity: false,
-                    latitude: LatitudeMode::Known,
-                },
-                gyro_absent: !ds.gyro_present,
-                ..CalibrationOptions::default()
-            };
-            let result = calibrate(&ds.procedure, site, &ds.averages(), &copts)
-                .map_err(|e| e.in_file(&ds.manifest_path))?;
-            let file = CalibrationFile::from_result(
-                &result,
-                &ds.manifest.imu,
-                &ds.procedure.name,
-                &ds.fingerprint,
-            );
-            let json = file.to_json()?;
-            Some((result, file, json))
-        }
+        Some(ds) => Some(fit_calibration(a, ds)?),
         None => None,
     };
     let cal_bytes = match &a.calibration {
@@ -324,8 +265,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     };
     let noise = noise_inputs(a)?;
     let qualification = qualification_input(a, &noise)?;
-    let datasets: Vec<&strapcal::dataset::Dataset> =
-        sweep_ds.iter().chain(cal_sets.iter()).collect();
+    let datasets: Vec<&Dataset> = sweep_ds.iter().chain(cal_sets.iter()).collect();
     let grade = declared_grade(a.checks.grade, &datasets);
     let (rate, ratio) = match &calibration {
         Some(CalibrationInput::Fitted { file, .. } | CalibrationInput::File { file, .. }) => {
@@ -360,18 +300,9 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         created_unix_s: created,
         drift_noise,
     })?;
-    // The record first: its number is the certificate's. A run whose
-    // publication fails is recorded all the same; run again, it finds its
-    // record (same inputs, same key) and keeps the number.
+    // The record first: its number is the certificate's.
     let record_id = match &db {
-        Some(target) => {
-            let json = strapcal::io::json::to_json(&report)?;
-            let rec =
-                strapcal::records::report_record(&report, crate::cli::output::command_line(), json);
-            let r = strapcal::records::open(target)?.insert(&rec)?;
-            eprintln!("{}", args::recorded_line(r));
-            Some(r.id())
-        }
+        Some(target) => Some(record_report(target, &report)?),
         None => None,
     };
     let certificate = a.certificate.then(|| {
@@ -385,29 +316,9 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         )
     });
     if let Some(c) = &certificate {
-        for w in &c.warnings {
-            eprintln!("warning: {}", strapcal::error::one_line(w));
-        }
-        if !c.missing.is_empty() {
-            eprintln!(
-                "strapcal: note: the certificate {} lacks {} item(s) of ISO/IEC 17025 §7.8, listed on its first page",
-                c.number,
-                c.missing.len()
-            );
-        }
+        certificate_notes(c);
     }
-    let mut inputs: Vec<&Path> = Vec::new();
-    for p in a.sweep.iter().chain(a.calibrate_on.iter()) {
-        inputs.push(p);
-    }
-    for d in sweep_ds.iter().chain(cal_sets.iter()) {
-        inputs.push(&d.manifest_path);
-        inputs.push(&d.dir);
-    }
-    inputs.extend(a.calibration.as_deref());
-    inputs.extend(a.spec.as_deref());
-    inputs.extend(a.lab.as_deref());
-    inputs.extend(a.allan.iter().map(PathBuf::as_path));
+    let inputs = input_paths(a, sweep_ds.as_ref(), &cal_sets);
     let extra: Vec<(&str, &[u8])> = fitted
         .as_ref()
         .map(|(_, _, json)| vec![("calibration.json", json.as_bytes())])
@@ -421,32 +332,170 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         a.pdf,
         certificate.as_ref(),
     )?;
-    // The misfit warning, as `strapcal calibrate` prints it.
+    report_notes(&report);
+    emit(&report, false, KeyOrder::Declared, |_| {
+        wrote_line(a, fitted.is_some(), certificate.is_some())
+    })
+}
+
+/// Refuse a request with nothing to report, or `--pdf` without Chromium.
+fn check_request(a: &Args) -> Result<()> {
+    if a.sweep.is_none() && a.calibration.is_none() && a.calibrate_on.is_empty() {
+        return Err(Error::input(
+            Location::argument("sweep"),
+            "nothing to report: give --sweep and/or --calibrate-on (or --calibration)",
+        ));
+    }
+    if a.pdf && strapcal::report::pdf::find_chromium().is_none() {
+        return Err(Error::io(
+            "chromium",
+            std::io::Error::new(
+                std::io::ErrorKind::Unsupported,
+                "not found: install chromium (apt-get install -y chromium) or omit --pdf",
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The specification, the sweep session (its warnings and latitude
+/// checked) and the calibration sessions, read under one progress bar.
+#[allow(clippy::type_complexity)]
+fn load_sessions<'a>(
+    a: &'a Args,
+    quiet: bool,
+) -> Result<(Option<(&'a Path, Spec)>, Option<Dataset>, Vec<Dataset>)> {
+    let bar = LazyBar::new("reading samples", quiet);
+    let report_bytes = |done, total| bar.report(done, total);
+    let opts = LoadOptions {
+        strict: a.checks.strict,
+        grade: a.checks.grade,
+        progress: Some(&report_bytes),
+    };
+    let spec = match &a.spec {
+        Some(p) => Some((p.as_path(), Spec::from_path(p)?)),
+        None => None,
+    };
+    let sweep_ds = match &a.sweep {
+        Some(p) => {
+            let ds = load(p, &opts)?;
+            crate::cli::output::dataset_warnings(&ds);
+            crate::cli::output::earth_rate_sight(&ds, a.checks.strict)?;
+            args::require_site_latitude(&ds, a.latitude_deg.is_some(), true)?;
+            Some(ds)
+        }
+        None => None,
+    };
+    let mut cal_sets = Vec::new();
+    for p in &a.calibrate_on {
+        let ds = load(p, &opts)?;
+        crate::cli::output::dataset_warnings(&ds);
+        cal_sets.push(ds);
+    }
+    bar.finish();
+    Ok((spec, sweep_ds, cal_sets))
+}
+
+/// The calibration fitted on the combined `--calibrate-on` sessions
+/// (`--model`, latitude known), its file and the file's JSON.
+fn fit_calibration(a: &Args, ds: &Dataset) -> Result<(CalibrationResult, CalibrationFile, String)> {
+    let site = site_for(ds, a.latitude_deg, ds.gyro_present)?;
+    let copts = CalibrationOptions {
+        model: ModelOptions {
+            kind: a.model,
+            g_sensitivity: false,
+            latitude: LatitudeMode::Known,
+        },
+        gyro_absent: !ds.gyro_present,
+        ..CalibrationOptions::default()
+    };
+    let result = calibrate(&ds.procedure, site, &ds.averages(), &copts)
+        .map_err(|e| e.in_file(&ds.manifest_path))?;
+    let file = CalibrationFile::from_result(
+        &result,
+        &ds.manifest.imu,
+        &ds.procedure.name,
+        &ds.fingerprint,
+    );
+    let json = file.to_json()?;
+    Ok((result, file, json))
+}
+
+/// Record the report and return its record number. A run whose
+/// publication fails is recorded all the same; run again, it finds its
+/// record (same inputs, same key) and keeps the number.
+fn record_report(target: &strapcal::records::Target, report: &Report) -> Result<i64> {
+    let json = strapcal::io::json::to_json(report)?;
+    let rec = strapcal::records::report_record(report, crate::cli::output::command_line(), json);
+    let r = strapcal::records::open(target)?.insert(&rec)?;
+    warn_line(&args::recorded_line(r));
+    Ok(r.id())
+}
+
+/// The certificate's warnings and what it lacks, on stderr.
+fn certificate_notes(c: &strapcal::report::certificate::Certificate) {
+    for w in &c.warnings {
+        warn_line(&format!("warning: {}", strapcal::error::one_line(w)));
+    }
+    if !c.missing.is_empty() {
+        warn_line(&format!(
+            "strapcal: note: the certificate {} lacks {} item(s) of ISO/IEC 17025 §7.8, listed on its first page",
+            c.number,
+            c.missing.len()
+        ));
+    }
+}
+
+/// Every input the report must not replace: the named paths, each
+/// dataset's manifest and folder, the calibration, spec, lab and Allan
+/// files.
+fn input_paths<'a>(
+    a: &'a Args,
+    sweep_ds: Option<&'a Dataset>,
+    cal_sets: &'a [Dataset],
+) -> Vec<&'a Path> {
+    let mut inputs: Vec<&Path> = Vec::new();
+    for p in a.sweep.iter().chain(a.calibrate_on.iter()) {
+        inputs.push(p);
+    }
+    for d in sweep_ds.into_iter().chain(cal_sets.iter()) {
+        inputs.push(&d.manifest_path);
+        inputs.push(&d.dir);
+    }
+    inputs.extend(a.calibration.as_deref());
+    inputs.extend(a.spec.as_deref());
+    inputs.extend(a.lab.as_deref());
+    inputs.extend(a.allan.iter().map(PathBuf::as_path));
+    inputs
+}
+
+/// The misfit warning (as `strapcal calibrate` prints it) and the
+/// qualification's notes, on stderr.
+fn report_notes(report: &Report) {
     let attention = &report.summary.attention;
     if let (Some(true), Some(w)) = (attention.misfit_flagged, &attention.misfit_summary) {
-        eprintln!("warning: {}", strapcal::error::one_line(w));
+        warn_line(&format!("warning: {}", strapcal::error::one_line(w)));
     }
     if let Some(q) = &report.qualification {
         for n in &q.notes {
-            eprintln!("strapcal: note: {n}");
+            warn_line(&format!("strapcal: note: {n}"));
         }
     }
-    println!(
-        "wrote {}: report.html, report.md, report.json{}{}{}",
+}
+
+/// The text of `strapcal report`: the folder and the files written.
+fn wrote_line(a: &Args, fitted: bool, certificate: bool) -> String {
+    format!(
+        "wrote {}: report.html, report.md, report.json{}{}{}\n",
         a.out.display(),
-        if fitted.is_some() {
-            ", calibration.json"
-        } else {
-            ""
-        },
+        if fitted { ", calibration.json" } else { "" },
         if a.pdf { ", report.pdf" } else { "" },
-        match (&certificate, a.pdf) {
-            (Some(_), false) => ", certificate.html, certificate.md, certificate.json",
-            (Some(_), true) => {
+        match (certificate, a.pdf) {
+            (true, false) => ", certificate.html, certificate.md, certificate.json",
+            (true, true) => {
                 ", certificate.html, certificate.md, certificate.json, certificate.pdf"
             }
-            (None, _) => "",
+            (false, _) => "",
         }
-    );
-    Ok(())
+    )
 }

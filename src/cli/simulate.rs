@@ -6,8 +6,9 @@
 //! continuous log).
 
 use crate::cli::args::Seconds;
-use crate::cli::output::progress_bar;
+use crate::cli::output::{emit, progress_bar, KeyOrder};
 use serde::Serialize;
+use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use strapcal::dataset::manifest::{OutputKind, ProcedureRef};
 use strapcal::dataset::procedure::{resolve, BUILTIN};
@@ -15,7 +16,6 @@ use strapcal::error::{Error, Location, Result};
 use strapcal::geo::frames::Face;
 use strapcal::geo::units::{parse_triple, RAD_PER_ARCSEC};
 use strapcal::io::atomic::write_atomic;
-use strapcal::io::json::to_json;
 use strapcal::sensor::imu::{resolve_imu, ImuSource};
 use strapcal::simulate::handheld::{Handheld, DEFAULT_MOTION_S};
 use strapcal::simulate::{total_samples, write_dataset, SimConfig, TableErrors};
@@ -245,30 +245,25 @@ fn run_lot(
         });
     }
     pb.finish_and_clear();
-    if a.json {
-        print!(
-            "{}",
-            to_json(&LotDoc {
-                out_dir: out.to_path_buf(),
-                lot: spec.name.clone(),
-                preset: preset.name.clone(),
-                procedure: cfg.procedure.name.clone(),
-                seed: a.seed,
-                datasets: docs,
-            })?
-        );
-    } else {
-        println!(
-            "wrote lot {} ({} units × {} session(s) of {}, preset {}) to {}",
-            spec.name,
+    let doc = LotDoc {
+        out_dir: out.to_path_buf(),
+        lot: spec.name.clone(),
+        preset: preset.name.clone(),
+        procedure: cfg.procedure.name.clone(),
+        seed: a.seed,
+        datasets: docs,
+    };
+    emit(&doc, a.json, KeyOrder::Declared, |d| {
+        format!(
+            "wrote lot {} ({} units × {} session(s) of {}, preset {}) to {}\n",
+            d.lot,
             n,
             a.sessions,
-            cfg.procedure.name,
-            preset.name,
-            out.display()
-        );
-    }
-    Ok(())
+            d.procedure,
+            d.preset,
+            d.out_dir.display()
+        )
+    })
 }
 
 /// `strapcal simulate --json` output.
@@ -419,68 +414,95 @@ fn base() -> PathBuf {
     PathBuf::from(".")
 }
 
-/// Run `strapcal simulate`.
+/// Run `strapcal simulate`: draw an instance, or configure a session
+/// ([`session_config`]) and write it as one dataset ([`write_session`])
+/// or a lot ([`run_lot`]).
 pub fn run(a: &Args, quiet: bool) -> Result<()> {
     let source = resolve_imu(&a.imu, &base())?;
-    let imu = source.instance(a.instance_seed);
     let imu_path = Path::new(&a.imu);
     let imu_input: Option<&Path> = imu_path.is_file().then_some(imu_path);
     if let Some(path) = &a.draw_instance {
-        if !matches!(source, ImuSource::Preset(_)) {
-            return Err(Error::input(
-                Location::argument("imu"),
-                "--draw-instance needs a preset (a shipped name or a preset file), not an instance",
-            ));
-        }
-        if let Some(i) = imu_input {
-            strapcal::io::atomic::ensure_not_input(path, &[i], "draw_instance")?;
-        }
-        write_atomic(path, imu.to_toml_string()?.as_bytes(), "draw_instance")?;
-        let r = Report {
-            out_dir: None,
-            instance_file: Some(path.clone()),
-            imu: imu.name.clone(),
-            preset: imu.preset.clone(),
-            instance_seed: imu.instance_seed,
-            procedure: None,
-            seed: None,
-            rate_hz: None,
-            samples: None,
-            files: vec![path.display().to_string()],
-            steps: vec![],
-            mode: None,
-            positions: None,
-            dwell_s: None,
-            motion_s: None,
-            dwell_range_s: None,
-            motion_range_s: None,
-            motions: None,
-        };
-        if a.json {
-            print!("{}", to_json(&r)?);
-        } else {
-            println!(
-                "wrote IMU instance '{}' (preset {}, instance seed {}) to {}",
-                imu.name,
-                imu.preset,
-                a.instance_seed,
-                path.display()
-            );
-        }
-        return Ok(());
+        return draw_instance(a, &source, imu_input, path);
     }
     // clap guarantees these when --draw-instance is absent.
-    let (Some(pname), Some(lat_s), Some(out)) = (&a.procedure, &a.latitude_deg, &a.out) else {
+    let (Some(pname), Some(out)) = (&a.procedure, &a.out) else {
         return Err(Error::input(
             Location::argument("procedure"),
             "--procedure, --latitude-deg and --out are required",
         ));
     };
-    let lat = *lat_s;
+    let cfg = session_config(a, &source, pname)?;
+    if let Some(n) = a.lot {
+        return run_lot(a, n, &cfg, &source, out, quiet);
+    }
+    let r = write_session(a, &cfg, imu_input, pname, out, quiet)?;
+    emit(&r, a.json, KeyOrder::Declared, |r| session_text(r, a))
+}
+
+/// `--draw-instance FILE`: draw an instance from the preset and write it.
+fn draw_instance(
+    a: &Args,
+    source: &ImuSource,
+    imu_input: Option<&Path>,
+    path: &Path,
+) -> Result<()> {
+    if !matches!(source, ImuSource::Preset(_)) {
+        return Err(Error::input(
+            Location::argument("imu"),
+            "--draw-instance needs a preset (a shipped name or a preset file), not an instance",
+        ));
+    }
+    let imu = source.instance(a.instance_seed);
+    if let Some(i) = imu_input {
+        strapcal::io::atomic::ensure_not_input(path, &[i], "draw_instance")?;
+    }
+    write_atomic(path, imu.to_toml_string()?.as_bytes(), "draw_instance")?;
+    let r = Report {
+        out_dir: None,
+        instance_file: Some(path.to_path_buf()),
+        imu: imu.name.clone(),
+        preset: imu.preset.clone(),
+        instance_seed: imu.instance_seed,
+        procedure: None,
+        seed: None,
+        rate_hz: None,
+        samples: None,
+        files: vec![path.display().to_string()],
+        steps: vec![],
+        mode: None,
+        positions: None,
+        dwell_s: None,
+        motion_s: None,
+        dwell_range_s: None,
+        motion_range_s: None,
+        motions: None,
+    };
+    emit(&r, a.json, KeyOrder::Declared, |r| {
+        format!(
+            "wrote IMU instance '{}' (preset {}, instance seed {}) to {}\n",
+            r.imu,
+            r.preset,
+            a.instance_seed,
+            path.display()
+        )
+    })
+}
+
+/// The session the flags describe: procedure (re-oriented by `--up`),
+/// site, rate, output kind, hand-held mode and table errors, each flag
+/// checked.
+fn session_config(a: &Args, source: &ImuSource, pname: &str) -> Result<SimConfig> {
+    let imu = source.instance(a.instance_seed);
+    let Some(lat) = a.latitude_deg else {
+        return Err(Error::input(
+            Location::argument("procedure"),
+            "--procedure, --latitude-deg and --out are required",
+        ));
+    };
     let mut procedure = resolve(pname, &base())?;
-    let mut procedure_ref = if BUILTIN.iter().any(|(n, _)| n == pname) {
+    let mut procedure_ref = if BUILTIN.iter().any(|(n, _)| *n == pname) {
         ProcedureRef {
-            name: Some(pname.clone()),
+            name: Some(pname.to_string()),
             path: None,
             up: None,
         }
@@ -509,6 +531,31 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             ))
         }
     };
+    let table = table_errors(a)?;
+    let mut cfg = SimConfig::new(procedure, imu, lat.to_radians(), a.seed);
+    cfg.procedure_ref = procedure_ref;
+    cfg.height_m = a.height_m;
+    cfg.gravity_m_s2 = a.gravity_m_s2;
+    cfg.site_name = a.site.clone();
+    cfg.rate_hz = a.rate_hz;
+    if a.dwell_s.is_some_and(|d| d.range().is_some()) && handheld.is_none() {
+        return Err(Error::input(
+            Location::argument("dwell_s"),
+            "a dwell range MIN:MAX is for a hand-held session (--positions N): a table procedure's steps take one dwell",
+        ));
+    }
+    cfg.dwell_s = a.dwell_s.and_then(Seconds::fixed);
+    cfg.output = output;
+    cfg.gzip = a.gzip;
+    cfg.handheld = handheld;
+    cfg.table = table;
+    Ok(cfg)
+}
+
+/// The table's errors from `--table-tilt-arcsec`, `--heading-offset-deg`,
+/// `--mount-arcsec`, `--heading-error-arcsec` and `--placement-error-deg`
+/// (SI inside).
+fn table_errors(a: &Args) -> Result<TableErrors> {
     let tilt_arcsec = a.table_tilt_arcsec.as_deref().unwrap_or("0,0");
     let tilt = parse_triple(
         &format!("{tilt_arcsec},0"),
@@ -551,33 +598,27 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             "expected a standard deviation >= 0",
         ));
     }
-    let mut cfg = SimConfig::new(procedure, imu, lat.to_radians(), a.seed);
-    cfg.procedure_ref = procedure_ref;
-    cfg.height_m = a.height_m;
-    cfg.gravity_m_s2 = a.gravity_m_s2;
-    cfg.site_name = a.site.clone();
-    cfg.rate_hz = a.rate_hz;
-    if a.dwell_s.is_some_and(|d| d.range().is_some()) && handheld.is_none() {
-        return Err(Error::input(
-            Location::argument("dwell_s"),
-            "a dwell range MIN:MAX is for a hand-held session (--positions N): a table procedure's steps take one dwell",
-        ));
-    }
-    cfg.dwell_s = a.dwell_s.and_then(Seconds::fixed);
-    cfg.output = output;
-    cfg.gzip = a.gzip;
-    cfg.handheld = handheld;
-    cfg.table = TableErrors {
+    Ok(TableErrors {
         tilt_rad: [tilt[0] * RAD_PER_ARCSEC, tilt[1] * RAD_PER_ARCSEC],
         heading_offset_rad: heading_offset_deg.to_radians(),
         mount_rad: mount.map(|v| v * RAD_PER_ARCSEC),
         heading_error_sigma_rad: heading_error_arcsec * RAD_PER_ARCSEC,
         placement_error_sigma_rad: placement_error_deg.to_radians(),
-    };
-    if let Some(n) = a.lot {
-        return run_lot(a, n, &cfg, &source, out, quiet);
-    }
-    let total = total_samples(&cfg)?;
+    })
+}
+
+/// Write one session's dataset into `out` (size and free space checked
+/// first, inputs never replaced) and describe it.
+fn write_session(
+    a: &Args,
+    cfg: &SimConfig,
+    imu_input: Option<&Path>,
+    pname: &str,
+    out: &Path,
+    quiet: bool,
+) -> Result<Report> {
+    let handheld = cfg.handheld;
+    let total = total_samples(cfg)?;
     check_size(total, cfg.gzip, out, a.allow_large)?;
     let mut inputs: Vec<&Path> = Vec::new();
     if let Some(i) = imu_input {
@@ -590,14 +631,14 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     if custom_proc {
         inputs.push(proc_path);
     }
-    let mut extra = vec![("README.md".to_string(), readme(&cfg).into_bytes())];
+    let mut extra = vec![("README.md".to_string(), readme(cfg).into_bytes())];
     if custom_proc && handheld.is_none() {
         // The manifest names procedure.toml: copy the user's file in.
         let text = strapcal::io::open::read_all(proc_path)?;
         extra.push(("procedure.toml".into(), text));
     }
     let pb = progress_bar(total, "simulating", quiet);
-    let (session, written) = write_dataset(&cfg, out, a.force, &inputs, &extra, &mut |n| {
+    let (session, written) = write_dataset(cfg, out, a.force, &inputs, &extra, &mut |n| {
         pb.set_position(n)
     })?;
     pb.finish_and_clear();
@@ -612,8 +653,9 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             f_mean_m_s2: s.f_m_s2.into(),
         })
         .collect();
-    let r = Report {
-        out_dir: Some(out.clone()),
+    let truth = session.truth.handheld.as_ref();
+    Ok(Report {
+        out_dir: Some(out.to_path_buf()),
         instance_file: None,
         imu: cfg.imu.name.clone(),
         preset: cfg.imu.preset.clone(),
@@ -626,11 +668,11 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         steps,
         mode: handheld.map(|_| "handheld"),
         positions: handheld.map(|h| h.positions),
-        dwell_s: session.truth.handheld.as_ref().map(|h| h.dwell_s),
+        dwell_s: truth.map(|h| h.dwell_s),
         motion_s: handheld.map(|h| h.motion_s),
         dwell_range_s: handheld.and_then(|h| h.dwell_range_s),
         motion_range_s: handheld.and_then(|h| h.motion_range_s),
-        motions: session.truth.handheld.as_ref().map(|h| {
+        motions: truth.map(|h| {
             h.motion
                 .iter()
                 .map(|m| MotionReport {
@@ -643,50 +685,59 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
                 })
                 .collect()
         }),
+    })
+}
+
+/// The text of a simulated session: what was written where, then one row
+/// per step with its mean outputs.
+fn session_text(r: &Report, a: &Args) -> String {
+    let mut s = String::new();
+    let out = r.out_dir.as_deref().unwrap_or(Path::new(""));
+    let procedure = r.procedure.as_deref().unwrap_or("");
+    let total = r.samples.unwrap_or(0);
+    let range = |v: Option<[f64; 2]>, one: f64| {
+        v.map_or_else(|| one.to_string(), |[lo, hi]| format!("{lo}–{hi}"))
     };
-    if a.json {
-        print!("{}", to_json(&r)?);
-        return Ok(());
-    }
-    if let Some(h) = &session.truth.handheld {
-        println!(
+    let _ = match (&r.motions, r.positions) {
+        (Some(motions), Some(positions)) => writeln!(
+            s,
             "wrote a hand-held {} session ({} positions of {} s, {} motions of {} s, {} samples at {} Hz, IMU '{}') to {}",
-            cfg.procedure.name,
-            h.positions,
-            h.dwell_range_s
-                .map_or_else(|| h.dwell_s.to_string(), |[lo, hi]| format!("{lo}–{hi}")),
-            h.motion.len(),
-            h.motion_range_s
-                .map_or_else(|| h.motion_s.to_string(), |[lo, hi]| format!("{lo}–{hi}")),
+            procedure,
+            positions,
+            range(r.dwell_range_s, r.dwell_s.unwrap_or(0.0)),
+            motions.len(),
+            range(r.motion_range_s, r.motion_s.unwrap_or(0.0)),
             total,
             a.rate_hz,
-            cfg.imu.name,
+            r.imu,
             out.display()
-        );
-    } else {
-        println!(
+        ),
+        _ => writeln!(
+            s,
             "wrote {} ({} steps, {} samples at {} Hz, IMU '{}') to {}",
-            cfg.procedure.name,
+            procedure,
             r.steps.len(),
             total,
             a.rate_hz,
-            cfg.imu.name,
+            r.imu,
             out.display()
-        );
-    }
-    println!(
+        ),
+    };
+    let _ = writeln!(
+        s,
         "{:<10} {:>9} {:>12} {:>12} {:>12} {:>10} {:>10} {:>10}",
         "step", "samples", "ωx deg/h", "ωy deg/h", "ωz deg/h", "fx m/s²", "fy m/s²", "fz m/s²"
     );
-    for s in &r.steps {
-        let w = s.omega_mean_deg_h;
-        let f = s.f_mean_m_s2;
-        println!(
+    for st in &r.steps {
+        let w = st.omega_mean_deg_h;
+        let f = st.f_mean_m_s2;
+        let _ = writeln!(
+            s,
             "{:<10} {:>9} {:>12.4} {:>12.4} {:>12.4} {:>10.5} {:>10.5} {:>10.5}",
-            s.label, s.samples, w[0], w[1], w[2], f[0], f[1], f[2]
+            st.label, st.samples, w[0], w[1], w[2], f[0], f[1], f[2]
         );
     }
-    Ok(())
+    s
 }
 
 /// Refuse a session whose estimated size exceeds the limit (unless

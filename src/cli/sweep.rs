@@ -12,14 +12,13 @@ use strapcal::calibrate::model::{LatitudeMode, ModelKind, ModelOptions};
 use strapcal::calibrate::session::site_for;
 use strapcal::calibrate::sweep::{
     drift_since_calibration, heading_sweep_steps, holdout_errors, sweep_with_drift, After,
-    AfterKind, AfterSigma, Harmonic, ImpliedBasis, SweepReport,
+    AfterKind, AfterSigma, Harmonic, ImpliedBasis,
 };
 use strapcal::calibrate::uncertainty::SensorCovariance;
 use strapcal::calibrate::CalibrationOptions;
 use strapcal::dataset::{load, LoadOptions};
 use strapcal::error::Result;
 use strapcal::io::atomic::ensure_not_input;
-use strapcal::io::json::to_json;
 use strapcal::io::number_format::fixed;
 use strapcal::latitude::estimate::Estimator;
 use strapcal::report::documents::SweepDoc;
@@ -140,7 +139,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         (Some(name), After::Errors(..)) => {
             let (_, noise, notes) = strapcal::allan::report::noise_model_named(name)?;
             for n in notes {
-                eprintln!("strapcal: note: {n}");
+                crate::cli::output::warn_line(&format!("strapcal: note: {n}"));
             }
             Some(
                 drift_since_calibration(&noise, &procedure, &averages)
@@ -170,17 +169,11 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         );
         strapcal::plot::sweep::plot(&report, p, &title)?;
     }
-    if a.json {
-        let mut doc = SweepDoc::new(&ds, cal.as_ref().zip(a.calibration.as_deref()), report);
-        doc.warnings.extend(identity);
-        print!("{}", to_json(&doc)?);
-    } else {
-        print!(
-            "{}",
-            table(&report, &ds.manifest.imu, cal.as_ref(), a.plot.as_ref())
-        );
-    }
-    Ok(())
+    let mut doc = SweepDoc::new(&ds, cal.as_ref().zip(a.calibration.as_deref()), report);
+    doc.warnings.extend(identity);
+    crate::cli::output::emit(&doc, a.json, crate::cli::output::KeyOrder::Declared, |d| {
+        text(d, a.plot.as_ref())
+    })
 }
 
 fn harmonic_line(name: &str, h: &Option<Harmonic>) -> String {
@@ -255,13 +248,12 @@ fn harmonic_line(name: &str, h: &Option<Harmonic>) -> String {
     )
 }
 
-fn table(
-    r: &SweepReport,
-    imu: &str,
-    cal: Option<&CalibrationFile>,
-    plot: Option<&PathBuf>,
-) -> String {
+/// The text of `strapcal sweep`: what the after curve is, one row per
+/// position, the first harmonics and the RMS errors.
+fn text(doc: &SweepDoc, plot: Option<&PathBuf>) -> String {
     use std::fmt::Write;
+    let r = &doc.report;
+    let imu = &doc.imu;
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -271,7 +263,7 @@ fn table(
         fixed(r.site_latitude_deg, 6),
         fixed(r.gravity_m_s2, 5)
     );
-    match (r.after, cal) {
+    match (r.after, &doc.calibration) {
         (AfterKind::OutOfSample, Some(c)) => {
             let _ = writeln!(s, "after       calibration from another session (procedure {}, dataset {}): out-of-sample", c.procedure, c.dataset_fingerprint);
         }

@@ -6,8 +6,9 @@
 //! and the misfit check; `--json` prints [`FreeCalibrateDoc`] (units in the field names:
 //! SI, angles between directions in degrees; see `docs/calibration.md`).
 
-use super::{misfit_table, Args};
-use crate::cli::output::LazyBar;
+use super::Args;
+use crate::cli::output::{emit, warn_line, KeyOrder, LazyBar};
+use std::fmt::Write as _;
 use strapcal::calibrate::file::CalibrationFile;
 use strapcal::calibrate::free::earth_vertical_rad_s;
 use strapcal::calibrate::free::fixture::{
@@ -70,7 +71,7 @@ pub(super) fn run(
                 format!("{w} (an error in strict mode)"),
             ));
         }
-        eprintln!("warning: {}", strapcal::error::one_line(w));
+        warn_line(&format!("warning: {}", strapcal::error::one_line(w)));
     }
     warnings.extend(fit_warnings);
     let mut site = ds.site;
@@ -125,25 +126,21 @@ pub(super) fn run(
             to_json(&doc)?,
         );
         let r = strapcal::records::record(&target, &rec)?;
-        eprintln!("{}", crate::cli::args::recorded_line(r));
+        warn_line(&crate::cli::args::recorded_line(r));
     }
     if let Some(out) = &a.out {
         write_atomic(out, json.as_bytes(), "out")?;
     }
-    if a.json {
-        let doc = FreeCalibrateDoc::new(file, &cal, mf, choice, warnings);
-        print!("{}", to_json(&doc)?);
-    } else {
-        if let Some(c) = &choice {
-            println!("fixture       {} (auto: {})", c.chosen, c.reason);
-        }
-        print!("{}", text(&cal, ds, &file, units(&cal, grade, a.units)));
-        print!("{}", misfit_table(&mf));
-        if let Some(out) = &a.out {
-            println!("\nwrote {}", out.display());
-        }
-    }
-    Ok(())
+    let units = units(&cal, grade, a.units);
+    let doc = FreeCalibrateDoc::new(file, &cal, mf, choice, warnings);
+    emit(&doc, a.json, KeyOrder::Declared, |d| {
+        super::text(
+            d.fixture_choice.as_ref(),
+            &text(&cal, ds, &d.calibration, units),
+            Some(&d.misfit),
+            a.out.as_ref(),
+        )
+    })
 }
 
 /// The text units: `--units`, `auto` deciding from the grade or the
@@ -163,15 +160,31 @@ fn units(
     units.resolve(grade, rate, ratio)
 }
 
-/// The text report.
+/// The text report: the session and the accelerometer fit
+/// ([`accel_lines`]), the gyro fit ([`gyro_lines`]), the holdout
+/// ([`holdout_line`]), the parameters ([`parameter_rows`]) and the frame.
 fn text(
     cal: &FreeCalibration,
     ds: &Dataset,
     file: &CalibrationFile,
     units: DisplayUnits,
 ) -> String {
-    use std::fmt::Write;
     let mut s = String::new();
+    accel_lines(&mut s, cal, ds);
+    gyro_lines(&mut s, cal);
+    holdout_line(&mut s, cal);
+    let _ = writeln!(s);
+    parameter_rows(&mut s, file, units);
+    let _ = writeln!(
+        s,
+        "\nframe         body = the calibrated accelerometer frame (z along the z accelerometer's sensitive axis, y in the plane of the y and z sensitive axes): the accelerometer's lower cross-axis terms are zero by definition"
+    );
+    s
+}
+
+/// The session (positions, motions, turns) and the accelerometer fit with
+/// its |f_calibrated| − g.
+fn accel_lines(s: &mut String, cal: &FreeCalibration, ds: &Dataset) {
     let acc = &cal.accel;
     let n_motions = cal.gyro_data.as_ref().map_or(0, |d| d.motions.len());
     let n_turns = cal.gyro_data.as_ref().map_or(0, |d| d.turns.len());
@@ -218,6 +231,11 @@ fn text(
             4
         )
     );
+}
+
+/// The gyro fit: its statistics, the gravity direction after each motion
+/// and the calibrated turn angles (or why there is no gyro fit).
+fn gyro_lines(s: &mut String, cal: &FreeCalibration) {
     match (&cal.gyro, &cal.gyro_bias) {
         (Some(gf), _) => {
             let _ = writeln!(
@@ -264,6 +282,11 @@ fn text(
             );
         }
     }
+}
+
+/// The holdout: the held-out positions' and motions' checks beside the
+/// in-sample ones.
+fn holdout_line(s: &mut String, cal: &FreeCalibration) {
     if let Some(h) = &cal.holdout {
         let _ = writeln!(
             s,
@@ -285,7 +308,10 @@ fn text(
             }
         );
     }
-    let _ = writeln!(s);
+}
+
+/// One row per parameter in `units`, then the undetermined terms and why.
+fn parameter_rows(s: &mut String, file: &CalibrationFile, units: DisplayUnits) {
     let _ = writeln!(s, "{:<26} {:>16} {:>14}  unit", "parameter", "value", "1σ");
     for (k, p) in file
         .parameters
@@ -325,9 +351,4 @@ fn text(
             }
         }
     }
-    let _ = writeln!(
-        s,
-        "\nframe         body = the calibrated accelerometer frame (z along the z accelerometer's sensitive axis, y in the plane of the y and z sensitive axes): the accelerometer's lower cross-axis terms are zero by definition"
-    );
-    s
 }
