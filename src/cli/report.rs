@@ -199,20 +199,7 @@ fn qualification_input(a: &Args, noise: &[NoiseInput]) -> Result<Option<Qualific
 /// build the certificate, publish the folder and say what was written.
 pub fn run(a: &Args, quiet: bool) -> Result<()> {
     check_request(a)?;
-    let lab = match &a.lab {
-        Some(p) => Some((
-            p.as_path(),
-            strapcal::report::certificate::Lab::from_path(p)?,
-        )),
-        None => None,
-    };
-    let issue_date = match &a.issue_date {
-        Some(t) => Some(
-            strapcal::dataset::conditions::Timestamp::parse(t)
-                .map_err(|e| Error::input(Location::argument("issue_date"), e))?,
-        ),
-        None => None,
-    };
+    let (lab, issue_date) = certificate_flags(a)?;
     let db = if a.record { Some(a.db.target()?) } else { None };
     let created = crate::cli::output::created_unix_s()?;
     let (spec, sweep_ds, cal_sets) = load_sessions(a, quiet)?;
@@ -358,13 +345,38 @@ fn check_request(a: &Args) -> Result<()> {
     Ok(())
 }
 
+/// The certificate's `--lab` file (read) and `--issue-date` (parsed).
+#[allow(clippy::type_complexity)]
+fn certificate_flags(
+    a: &Args,
+) -> Result<(
+    Option<(&Path, strapcal::report::certificate::Lab)>,
+    Option<strapcal::dataset::conditions::Timestamp>,
+)> {
+    let lab = match &a.lab {
+        Some(p) => Some((
+            p.as_path(),
+            strapcal::report::certificate::Lab::from_path(p)?,
+        )),
+        None => None,
+    };
+    let issue_date = match &a.issue_date {
+        Some(t) => Some(
+            strapcal::dataset::conditions::Timestamp::parse(t)
+                .map_err(|e| Error::input(Location::argument("issue_date"), e))?,
+        ),
+        None => None,
+    };
+    Ok((lab, issue_date))
+}
+
 /// The specification, the sweep session (its warnings and latitude
 /// checked) and the calibration sessions, read under one progress bar.
 #[allow(clippy::type_complexity)]
-fn load_sessions<'a>(
-    a: &'a Args,
+fn load_sessions(
+    a: &Args,
     quiet: bool,
-) -> Result<(Option<(&'a Path, Spec)>, Option<Dataset>, Vec<Dataset>)> {
+) -> Result<(Option<(&Path, Spec)>, Option<Dataset>, Vec<Dataset>)> {
     let bar = LazyBar::new("reading samples", quiet);
     let report_bytes = |done, total| bar.report(done, total);
     let opts = LoadOptions {

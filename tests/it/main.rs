@@ -37,6 +37,7 @@ mod calibration_roundtrip;
 mod certificate;
 mod cli_foundation;
 mod cli_language;
+mod cli_render;
 mod dataset;
 mod dataset_checks;
 mod dataset_corpus;
