@@ -1,7 +1,10 @@
 //! The command-line interface: argument definitions (clap) and one `run`
-//! function per command. Each command prints a human-readable table by
-//! default and a stable JSON document with `--json` (field names carry
-//! their units; documented in the README).
+//! function per command. Each command builds one typed `Serialize`
+//! document and hands it to [`output::emit`] with its own `text` function:
+//! a human-readable table by default, the stable JSON document with
+//! `--json` (field names carry their units; documented in the README).
+//! Warnings and notes go to stderr through [`output::warn_line`] and the
+//! dataset helpers of [`output`]; nothing else prints.
 
 use clap::{Parser, Subcommand};
 use strapcal::error::Result;

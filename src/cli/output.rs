@@ -4,9 +4,13 @@
 //! terminal or with `--quiet`), the warnings printed on stderr, and number
 //! formatting that never prints NaN.
 //!
-//! `print!`/`println!` appear in this module only: every command builds
-//! its `Serialize` document, renders its text into a `String` with its own
-//! `text` function, and hands both to [`emit`].
+//! Only this module writes to stdout and stderr (the final error line
+//! aside, printed by `main`): every command builds its `Serialize`
+//! document, renders its text into a `String` with its own `text`
+//! function and hands both to [`emit`]; its warnings go through
+//! [`warn_line`] (`tests/it/cli_render.rs` keeps the rule; qualify's text
+//! table still prints itself until it becomes the table shared with the
+//! report).
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
@@ -149,7 +153,7 @@ pub const WARNINGS_SHOWN: usize = 5;
 pub fn dataset_warnings(ds: &strapcal::dataset::Dataset) -> Vec<String> {
     let all = ds.all_warnings();
     if !all.is_empty() {
-        eprintln!(
+        warn_line(&format!(
             "warning: {} warning(s) on dataset {}{}",
             all.len(),
             strapcal::error::one_line(&ds.manifest_path.display().to_string()),
@@ -158,9 +162,9 @@ pub fn dataset_warnings(ds: &strapcal::dataset::Dataset) -> Vec<String> {
             } else {
                 String::new()
             }
-        );
+        ));
         for w in all.iter().take(WARNINGS_SHOWN) {
-            eprintln!("warning: {}", strapcal::error::one_line(w));
+            warn_line(&format!("warning: {}", strapcal::error::one_line(w)));
         }
     }
     all
@@ -189,10 +193,10 @@ pub fn other_imu(
                 format!("{w} (an error in strict mode; --allow-other-imu accepts it)"),
             ));
         }
-        eprintln!(
+        warn_line(&format!(
             "warning: {} (--allow-other-imu accepts it)",
             strapcal::error::one_line(&w)
-        );
+        ));
         out.push(w);
     }
     if let Some(w) = cal.absent_triad_warning(ds.gyro_present) {
@@ -202,13 +206,13 @@ pub fn other_imu(
                 format!("{w} (an error in strict mode)"),
             ));
         }
-        eprintln!("warning: {}", strapcal::error::one_line(&w));
+        warn_line(&format!("warning: {}", strapcal::error::one_line(&w)));
         out.push(w);
     }
     // Undetermined terms are the calibration's stated limit, not a
     // suspicious result: said once, never an error.
     if let Some(w) = cal.undetermined_warning() {
-        eprintln!("note: {}", strapcal::error::one_line(&w));
+        warn_line(&format!("note: {}", strapcal::error::one_line(&w)));
         out.push(w);
     }
     Ok(out)
@@ -233,7 +237,7 @@ pub fn earth_rate_sight(
             format!("{w} (an error in strict mode)"),
         ));
     }
-    eprintln!("warning: {}", strapcal::error::one_line(&w));
+    warn_line(&format!("warning: {}", strapcal::error::one_line(&w)));
     Ok(vec![w])
 }
 
