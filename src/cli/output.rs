@@ -1,9 +1,77 @@
-//! Output helpers shared by the commands: progress bars on stderr (hidden
-//! when stderr is not a terminal or with `--quiet`) and number formatting
-//! that never prints NaN.
+//! Output helpers shared by the commands: the one way a command's result
+//! reaches stdout ([`emit`]: its typed document as JSON, or the text
+//! rendered from it), progress bars on stderr (hidden when stderr is not a
+//! terminal or with `--quiet`), the warnings printed on stderr, and number
+//! formatting that never prints NaN.
+//!
+//! Only this module writes to stdout and stderr (the final error line
+//! aside, printed by `main`): every command builds its `Serialize`
+//! document, renders its text into a `String` with its own `text`
+//! function and hands both to [`emit`]; its warnings go through
+//! [`warn_line`] (`tests/it/cli_render.rs` keeps the rule; qualify's text
+//! table still prints itself until it becomes the table shared with the
+//! report).
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
+
+/// The key order of a command's JSON document.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum KeyOrder {
+    /// The fields in the order the document type declares them.
+    Declared,
+    /// Every object's keys in alphabetical order, at every level: the
+    /// commands whose JSON has always been printed sorted (`apply`,
+    /// `budget`, `inspect`, `latitude`, `procedure`) keep their bytes.
+    Sorted,
+}
+
+/// Write a command's result on stdout: with `json`, the document `doc`
+/// (pretty-printed, one trailing newline, keys in `order`); otherwise the
+/// text `text` renders from it. The only place a command's result is
+/// printed; the whole output is written at once, after the computation.
+///
+/// # Errors
+/// A document that cannot be serialized, or a failed write to stdout
+/// (a closed pipe ends the process quietly: SIGPIPE has its default
+/// action).
+pub fn emit<D: serde::Serialize>(
+    doc: &D,
+    json: bool,
+    order: KeyOrder,
+    text: impl FnOnce(&D) -> String,
+) -> strapcal::error::Result<()> {
+    let out = if !json {
+        text(doc)
+    } else if order == KeyOrder::Sorted {
+        strapcal::io::json::to_json_sorted(doc)?
+    } else {
+        strapcal::io::json::to_json(doc)?
+    };
+    stdout_bytes(out.as_bytes())
+}
+
+/// Write bytes to stdout and flush (the generated completion script and
+/// manual page, and [`emit`]'s output).
+///
+/// # Errors
+/// A failed write, naming `<stdout>`.
+pub fn stdout_bytes(b: &[u8]) -> strapcal::error::Result<()> {
+    use std::io::Write;
+    let mut so = std::io::stdout().lock();
+    so.write_all(b)
+        .and_then(|()| so.flush())
+        .map_err(|source| strapcal::error::Error::Io {
+            path: "<stdout>".into(),
+            source,
+        })
+}
+
+/// A line on stderr: the warnings and notes of a command (its result goes
+/// through [`emit`]).
+pub fn warn_line(line: &str) {
+    eprintln!("{line}");
+}
 
 /// A progress bar on stderr, hidden when stderr is not a terminal or when
 /// `quiet` is set.
@@ -85,7 +153,7 @@ pub const WARNINGS_SHOWN: usize = 5;
 pub fn dataset_warnings(ds: &strapcal::dataset::Dataset) -> Vec<String> {
     let all = ds.all_warnings();
     if !all.is_empty() {
-        eprintln!(
+        warn_line(&format!(
             "warning: {} warning(s) on dataset {}{}",
             all.len(),
             strapcal::error::one_line(&ds.manifest_path.display().to_string()),
@@ -94,9 +162,9 @@ pub fn dataset_warnings(ds: &strapcal::dataset::Dataset) -> Vec<String> {
             } else {
                 String::new()
             }
-        );
+        ));
         for w in all.iter().take(WARNINGS_SHOWN) {
-            eprintln!("warning: {}", strapcal::error::one_line(w));
+            warn_line(&format!("warning: {}", strapcal::error::one_line(w)));
         }
     }
     all
@@ -125,10 +193,10 @@ pub fn other_imu(
                 format!("{w} (an error in strict mode; --allow-other-imu accepts it)"),
             ));
         }
-        eprintln!(
+        warn_line(&format!(
             "warning: {} (--allow-other-imu accepts it)",
             strapcal::error::one_line(&w)
-        );
+        ));
         out.push(w);
     }
     if let Some(w) = cal.absent_triad_warning(ds.gyro_present) {
@@ -138,13 +206,13 @@ pub fn other_imu(
                 format!("{w} (an error in strict mode)"),
             ));
         }
-        eprintln!("warning: {}", strapcal::error::one_line(&w));
+        warn_line(&format!("warning: {}", strapcal::error::one_line(&w)));
         out.push(w);
     }
     // Undetermined terms are the calibration's stated limit, not a
     // suspicious result: said once, never an error.
     if let Some(w) = cal.undetermined_warning() {
-        eprintln!("note: {}", strapcal::error::one_line(&w));
+        warn_line(&format!("note: {}", strapcal::error::one_line(&w)));
         out.push(w);
     }
     Ok(out)
@@ -169,7 +237,7 @@ pub fn earth_rate_sight(
             format!("{w} (an error in strict mode)"),
         ));
     }
-    eprintln!("warning: {}", strapcal::error::one_line(&w));
+    warn_line(&format!("warning: {}", strapcal::error::one_line(&w)));
     Ok(vec![w])
 }
 
