@@ -7,7 +7,7 @@ use strapcal::dataset::procedure::resolve;
 use strapcal::error::{Error, Location, Result};
 use strapcal::geo::units::{RAD_PER_ARCMIN, RAD_PER_DEG};
 use strapcal::io::json::to_json;
-use strapcal::qualify::{qualify, Qualification, LINEAR_LIMIT_RAD};
+use strapcal::qualify::{qualify, LINEAR_LIMIT_RAD};
 use strapcal::report::documents::QualifyDoc;
 use strapcal::report::qualification_table::{self, BeyondModel};
 use strapcal::sensor::imu::{
@@ -240,31 +240,31 @@ pub fn run(a: &Args) -> Result<()> {
         let r = strapcal::records::record(&target, &rec)?;
         crate::cli::output::warn_line(&crate::cli::args::recorded_line(r));
     }
-    if a.json {
-        crate::cli::output::emit(&doc, true, crate::cli::output::KeyOrder::Declared, |_| {
-            String::new()
-        })
-    } else {
-        // The text table: `print_table` until it becomes the table shared
-        // with the report (issue 24, item 4: another change replaces it).
-        print_table(&doc.qualification, &doc.imu, &doc.procedure);
-        Ok(())
-    }
+    crate::cli::output::emit(&doc, a.json, crate::cli::output::KeyOrder::Declared, text)
 }
 
-fn print_table(q: &Qualification, imu: &str, procedure: &str) {
+/// The text table: the report's qualification rows
+/// ([`qualification_table::rows`]) with the limits above and the
+/// variants' reasons below.
+fn text(doc: &QualifyDoc) -> String {
+    use std::fmt::Write as _;
+    let (q, imu, procedure) = (&doc.qualification, &doc.imu, &doc.procedure);
+    let mut out = String::new();
     // σ beyond the first-order model's range mean nothing: print the bound.
     let limit = qualification_table::limit_arcmin();
     let cell = |v: f64| qualification_table::sigma_cell(v, BeyondModel::Bound);
-    println!(
+    writeln!(
+            out,
         "Qualification of {imu} with {procedure} at φ = {:.4}°: target 1σ = {:.3}′, dwell {:.0} s per position (+{:.0} s between positions)",
         q.latitude_deg, q.target_arcmin, q.dwell_s, q.transition_s
-    );
-    println!(
+    ).ok();
+    writeln!(
+            out,
         "Classical one-position limits: white gyro {}′ (nominal) / {}′ (normalized); Allan-minimum floor 0.664B/(Ω cos φ) = {}′",
         cell(q.classical.white_nominal_arcmin), cell(q.classical.white_normalized_arcmin), cell(q.classical.floor_nominal_arcmin)
-    );
-    println!(
+    ).ok();
+    writeln!(
+        out,
         "{:<11} {:<6} {:>4} | {:>9} = RSS of {:>9} {:>9} {:>9} {:>9} | {:>9} {:>12} | verdict",
         "estimator",
         "flips",
@@ -276,27 +276,37 @@ fn print_table(q: &Qualification, imu: &str, procedure: &str) {
         "accel",
         "best σ′",
         "dwell needed"
-    );
+    )
+    .ok();
     for [estimator, flips, pos, sigma, white, bi, rw, accel, best, dwell, verdict] in
         qualification_table::rows(q, BeyondModel::Bound)
     {
-        println!(
+        writeln!(
+            out,
             "{estimator:<11} {flips:<6} {pos:>4} | {sigma:>9}         {white:>9} {bi:>9} {rw:>9} {accel:>9} | {best:>9} {dwell:>12} | {verdict}"
-        );
+        ).ok();
     }
-    println!("  (accel = RSS of its white, bias-instability and random-walk parts)");
+    writeln!(
+        out,
+        "  (accel = RSS of its white, bias-instability and random-walk parts)"
+    )
+    .ok();
     if qualification_table::any_beyond_model(q) {
-        println!(
+        writeln!(
+            out,
             "  >{limit:.0}: beyond the first-order model ({:.0}°), where the predicted σ has no meaning",
             LINEAR_LIMIT_RAD.to_degrees()
-        );
+        ).ok();
     }
     for v in &q.variants {
-        println!(
+        writeln!(
+            out,
             "  {} {}: {}",
             v.estimator,
             if v.flipped { "with flips" } else { "as given" },
             v.reason
-        );
+        )
+        .ok();
     }
+    out
 }

@@ -14,11 +14,6 @@ use std::path::{Path, PathBuf};
 /// from the `fn` line to its closing brace (issue 24, item 6: "~150").
 const MAX_FN_LINES: usize = 150;
 
-/// The one `src/cli` file still printing line by line, with its count:
-/// qualify's text table, which another change replaces with the table
-/// shared with the report (issue 24, item 4). The count may only fall.
-const PENDING: [(&str, usize); 1] = [("src/cli/qualify.rs", 7)];
-
 fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
     let mut entries: Vec<_> = std::fs::read_dir(dir)
         .unwrap()
@@ -106,7 +101,6 @@ fn commands_print_only_through_the_output_module() {
         if name == "src/cli/output.rs" {
             continue;
         }
-        let mut count = 0;
         for (i, line) in text.lines().enumerate() {
             let code = code_of(line);
             for mac in ["print!(", "println!(", "eprint!(", "eprintln!("] {
@@ -116,17 +110,9 @@ fn commands_print_only_through_the_output_module() {
                 });
                 // main.rs prints the final error line itself.
                 if hit && !(name == "src/main.rs" && mac == "eprintln!(") {
-                    count += 1;
                     offending.push(format!("{name}:{}: {}", i + 1, line.trim()));
                 }
             }
-        }
-        let allowed = PENDING
-            .iter()
-            .find(|(f, _)| *f == name)
-            .map_or(0, |(_, n)| *n);
-        if count <= allowed {
-            offending.retain(|l| !l.starts_with(&format!("{name}:")));
         }
     }
     assert!(
