@@ -9,7 +9,7 @@ use strapcal::allan::analysis::{analyse_dataset, analyse_log};
 use strapcal::allan::kalibr;
 use strapcal::allan::report::AllanDoc;
 use strapcal::error::Result;
-use strapcal::io::atomic::{ensure_not_input, Publication};
+use strapcal::io::atomic::{ensure_not_input, ensure_replaceable, Publication};
 use strapcal::io::json::to_json;
 use strapcal::plot::allan as plot;
 
@@ -28,6 +28,10 @@ pub struct Args {
     /// How to read and analyse the log.
     #[command(flatten)]
     pub log_options: LogArgs,
+    /// Replace output files that already exist (without it an existing
+    /// output is refused).
+    #[arg(long)]
+    pub force: bool,
     /// Print JSON instead of tables.
     #[arg(long)]
     pub json: bool,
@@ -67,6 +71,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     for (out, flag) in [(&a.csv, "csv"), (&a.plot, "plot"), (&a.kalibr, "kalibr")] {
         if let Some(p) = out {
             ensure_not_input(p, &[input.as_path()], flag)?;
+            ensure_replaceable(p, a.force, flag)?;
         }
     }
     if let Some(p) = &a.plot {
@@ -119,7 +124,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         .as_ref()
         .map(|_| strapcal::allan::render::analysis_csv(&analysis));
     // The CSV, plot and Kalibr file are published together or not at all.
-    let mut outputs = Publication::default();
+    let mut outputs = Publication::new(a.force);
     if let (Some(p), Some(t)) = (&a.csv, csv_text) {
         outputs.add(p, t.into_bytes(), "csv");
     }

@@ -52,6 +52,10 @@ pub struct Args {
     /// unit's folder replaced whole).
     #[arg(long)]
     pub report_dir: Option<PathBuf>,
+    /// Replace the unit folders of an existing, non-empty --report-dir
+    /// (without it such a folder is refused).
+    #[arg(long)]
+    pub force: bool,
     /// Dataset warnings are errors.
     #[arg(long)]
     pub strict: bool,
@@ -71,6 +75,16 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     let list = datasets(&a.list)?;
     let spec = a.spec.as_deref().map(Spec::from_path).transpose()?;
     if let Some(d) = &a.report_dir {
+        let occupied = std::fs::read_dir(d).is_ok_and(|mut e| e.next().is_some());
+        if occupied && !a.force {
+            return Err(Error::input(
+                strapcal::error::Location::argument("report_dir"),
+                format!(
+                    "'{}' exists and is not empty; choose another folder or pass --force to replace its unit folders",
+                    d.display()
+                ),
+            ));
+        }
         std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
     }
     let created = crate::cli::output::created_unix_s()?;

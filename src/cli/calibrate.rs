@@ -20,7 +20,7 @@ use strapcal::calibrate::{choose_after_table_fit, choose_fixture, FirstFit};
 use strapcal::dataset::{load, Dataset, LoadOptions};
 use strapcal::error::Result;
 use strapcal::geo::units::DisplayUnits;
-use strapcal::io::atomic::{ensure_not_input, write_atomic};
+use strapcal::io::atomic::{ensure_not_input, ensure_replaceable, write_atomic};
 use strapcal::io::number_format::{self, fixed};
 use strapcal::report::documents::{CalibrateDoc, FixtureChoice};
 
@@ -50,6 +50,10 @@ pub struct Args {
     /// Write the calibration file here (JSON).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Replace output files that already exist (without it an existing
+    /// output is refused).
+    #[arg(long)]
+    pub force: bool,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -105,6 +109,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         let inputs: Vec<&std::path::Path> =
             sessions.iter().map(|d| d.manifest_path.as_path()).collect();
         ensure_not_input(out, &inputs, "out")?;
+        ensure_replaceable(out, a.force, "out")?;
     }
     check_fixture(a, &sessions)?;
     let ds = one_dataset(a, sessions)?;
@@ -258,7 +263,7 @@ fn publish_table(
         warn_line(&args::recorded_line(r));
     }
     if let Some(out) = &a.out {
-        write_atomic(out, json.as_bytes(), "out")?;
+        write_atomic(out, json.as_bytes(), "out", a.force)?;
     }
     doc.fixture_choice = choice;
     let units = display_units(cal, grade, a.units);

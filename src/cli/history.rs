@@ -28,6 +28,10 @@ pub struct Args {
     /// group, flagged changes ringed (.svg or .png).
     #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// Replace output files that already exist (without it an existing
+    /// output is refused).
+    #[arg(long)]
+    pub force: bool,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -72,7 +76,7 @@ pub fn run(a: &Args) -> Result<()> {
             strapcal::io::atomic::ensure_not_input(p, &[db.as_path()], "plot")?;
         }
         let bytes = strapcal::plot::render(&fig, f)?;
-        strapcal::io::atomic::write_atomic(p, &bytes, "plot")?;
+        strapcal::io::atomic::write_atomic(p, &bytes, "plot", a.force)?;
     }
     crate::cli::output::emit(&h, a.json, crate::cli::output::KeyOrder::Declared, text)
 }

@@ -54,6 +54,10 @@ pub struct Args {
     /// Datasheet: accelerometer bias instability, mg.
     #[arg(long, default_value_t = 0.0)]
     pub accel_bias_instability_mg: f64,
+    /// Replace output files that already exist (without it an existing
+    /// output is refused).
+    #[arg(long)]
+    pub force: bool,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -215,7 +219,7 @@ pub fn run(a: &Args) -> Result<()> {
     )?;
     if let Some(p) = &a.plot {
         let bytes = strapcal::plot::qualify::render(&q, &imu_name, &procedure.name, p)?;
-        strapcal::io::atomic::write_atomic(p, &bytes, "plot")?;
+        strapcal::io::atomic::write_atomic(p, &bytes, "plot", a.force)?;
     }
     let doc = QualifyDoc {
         imu: imu_name,

@@ -83,7 +83,8 @@ pub struct Args {
     /// Write gzip-compressed step files (.csv.gz).
     #[arg(long)]
     pub gzip: bool,
-    /// Replace a non-empty output directory.
+    /// Replace a non-empty output directory (or, with --draw-instance, an
+    /// existing instance file).
     #[arg(long)]
     pub force: bool,
     /// Write a session larger than the size limit (8 GiB estimated; the
@@ -456,7 +457,12 @@ fn draw_instance(
     if let Some(i) = imu_input {
         strapcal::io::atomic::ensure_not_input(path, &[i], "draw_instance")?;
     }
-    write_atomic(path, imu.to_toml_string()?.as_bytes(), "draw_instance")?;
+    write_atomic(
+        path,
+        imu.to_toml_string()?.as_bytes(),
+        "draw_instance",
+        a.force,
+    )?;
     let r = Report {
         out_dir: None,
         instance_file: Some(path.to_path_buf()),

@@ -18,7 +18,7 @@ use strapcal::calibrate::uncertainty::SensorCovariance;
 use strapcal::calibrate::CalibrationOptions;
 use strapcal::dataset::{load, LoadOptions};
 use strapcal::error::Result;
-use strapcal::io::atomic::ensure_not_input;
+use strapcal::io::atomic::{ensure_not_input, ensure_replaceable};
 use strapcal::io::number_format::fixed;
 use strapcal::latitude::estimate::Estimator;
 use strapcal::report::documents::SweepDoc;
@@ -46,6 +46,10 @@ pub struct Args {
     /// Draw the figure (latitude error vs heading) to FILE.svg or FILE.png.
     #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// Replace output files that already exist (without it an existing
+    /// output is refused).
+    #[arg(long)]
+    pub force: bool,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -101,6 +105,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             inputs.push(c.as_path());
         }
         ensure_not_input(p, &inputs, "plot")?;
+        ensure_replaceable(p, a.force, "plot")?;
     }
     args::require_site_latitude(&ds, a.latitude_deg.is_some(), true)?;
     let site = site_for(&ds, a.latitude_deg, true)?;
@@ -167,7 +172,7 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
             "Latitude error vs heading — {name}, IMU {} ({estimator})",
             ds.manifest.imu
         );
-        strapcal::plot::sweep::plot(&report, p, &title)?;
+        strapcal::plot::sweep::plot(&report, p, &title, a.force)?;
     }
     let mut doc = SweepDoc::new(&ds, cal.as_ref().zip(a.calibration.as_deref()), report);
     doc.warnings.extend(identity);

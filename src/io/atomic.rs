@@ -13,9 +13,10 @@ use std::path::{Path, PathBuf};
 /// Write `bytes` to `path` atomically ([`Publication`] of one file; the
 /// same checks): a temporary file in the same directory, flushed and
 /// renamed over the target. On any error the temporary file is removed and
-/// the target is untouched. `option` names the flag that chose the path.
-pub fn write_atomic(path: &Path, bytes: &[u8], option: &str) -> Result<()> {
-    let mut p = Publication::default();
+/// the target is untouched. `option` names the flag that chose the path;
+/// an existing file is replaced only with `force` ([`ensure_replaceable`]).
+pub fn write_atomic(path: &Path, bytes: &[u8], option: &str, force: bool) -> Result<()> {
+    let mut p = Publication::new(force);
     p.add(path, bytes.to_vec(), option);
     p.publish()
 }
@@ -59,6 +60,27 @@ pub fn ensure_not_input(output: &Path, inputs: &[&Path], option: &str) -> Result
     Ok(())
 }
 
+/// Refuse to write `output` (chosen by the flag `option`) when something
+/// is already there, unless `force`: replacing an output is always asked
+/// for by `--force`, and the refusal names it. Commands call this before
+/// their work, so a refusal costs nothing; [`Publication::check`] calls it
+/// again.
+///
+/// # Errors
+/// `output` exists and `force` is not set (bad input).
+pub fn ensure_replaceable(output: &Path, force: bool, option: &str) -> Result<()> {
+    if force || std::fs::symlink_metadata(output).is_err() {
+        return Ok(());
+    }
+    Err(Error::input(
+        Location::argument(option),
+        format!(
+            "'{}' exists; choose another path or pass --force to replace it",
+            output.display()
+        ),
+    ))
+}
+
 /// Files published together: every target is checked
 /// ([`ensure_not_input`], no two the same), every temporary written and
 /// flushed, and only then are the targets replaced, an existing one being
@@ -70,9 +92,19 @@ pub fn ensure_not_input(output: &Path, inputs: &[&Path], option: &str) -> Result
 #[derive(Debug, Default)]
 pub struct Publication {
     files: Vec<(PathBuf, Vec<u8>, String)>,
+    force: bool,
 }
 
 impl Publication {
+    /// An empty publication; existing targets are replaced only with
+    /// `force` ([`ensure_replaceable`]).
+    pub fn new(force: bool) -> Publication {
+        Publication {
+            files: Vec::new(),
+            force,
+        }
+    }
+
     /// Add an output file chosen by the flag `option`.
     pub fn add(&mut self, path: &Path, bytes: Vec<u8>, option: &str) {
         self.files
@@ -82,10 +114,12 @@ impl Publication {
     /// Check every target without writing anything.
     ///
     /// # Errors
-    /// As [`ensure_not_input`]; two outputs naming the same file.
+    /// As [`ensure_not_input`] and [`ensure_replaceable`]; two outputs
+    /// naming the same file.
     pub fn check(&self) -> Result<()> {
         for (k, (p, _, opt)) in self.files.iter().enumerate() {
             ensure_not_input(p, &[], opt)?;
+            ensure_replaceable(p, self.force, opt)?;
             for (q, _, other) in &self.files[..k] {
                 let same = match (std::fs::canonicalize(p), std::fs::canonicalize(q)) {
                     (Ok(a), Ok(b)) => a == b,
@@ -275,7 +309,7 @@ impl StagedDir {
             return Err(Error::input(
                 Location::argument("out/force"),
                 format!(
-                    "'{}' exists and is not empty; choose another folder (replacing it must be forced)",
+                    "'{}' exists and is not empty; choose another folder or pass --force to replace it",
                     target.display()
                 ),
             ));

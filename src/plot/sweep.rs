@@ -361,11 +361,12 @@ pub fn svg(r: &SweepReport, title: &str) -> Result<String> {
 }
 
 /// Draw the sweep figure to `path` (`.svg` or `.png`); `title` names the
-/// site and IMU.
+/// site and IMU; an existing file is replaced only with `force`.
 ///
 /// # Errors
-/// An extension other than .svg/.png; a drawing or write failure.
-pub fn plot(r: &SweepReport, path: &Path, title: &str) -> Result<()> {
+/// An extension other than .svg/.png; an existing file without `force`; a
+/// drawing or write failure.
+pub fn plot(r: &SweepReport, path: &Path, title: &str, force: bool) -> Result<()> {
     let bytes = crate::plot::render(&SweepFigure { report: r, title }, format_of(path, "plot")?)?;
-    write_atomic(path, &bytes, "plot")
+    write_atomic(path, &bytes, "plot", force)
 }

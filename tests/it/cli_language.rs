@@ -142,3 +142,135 @@ fn the_free_fixture_document_names_its_units_and_its_missing_latitude() {
     );
     assert!(d["calibration"]["site"]["latitude_deg"].is_null());
 }
+
+/// `--force` on every command that replaces an output (issue 24, item 9):
+/// an existing output file or a non-empty report folder is refused with
+/// exit 2, one line naming the flag of the output and `--force`, and left
+/// as it was; with `--force` it is replaced. The convention is
+/// docs/architecture.md's ("Outputs"), not a number of the code under test.
+#[test]
+fn every_replaced_output_needs_force_and_the_refusal_names_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let old = b"an earlier output\n";
+    let cal = d.join("cal.json");
+    let csv = d.join("adev.csv");
+    let plot = d.join("fig3.svg");
+    let qplot = d.join("qualify.svg");
+    let unit = d.join("unit.toml");
+    let reports = d.join("reports");
+    std::fs::create_dir_all(reports.join("earlier")).unwrap();
+    let list = d.join("lot.txt");
+    std::fs::write(&list, "data/sim/kyiv-rlg/tumble-24\n").unwrap();
+    for p in [&cal, &csv, &plot, &qplot, &unit] {
+        std::fs::write(p, old).unwrap();
+    }
+    let tumble = "data/sim/kyiv-rlg/tumble-24";
+    let step = "data/sim/kyiv-rlg/heading-sweep-30/steps/step-01.csv.gz";
+    let cases: Vec<(Vec<std::ffi::OsString>, &Path, &str)> = vec![
+        (
+            args(&["calibrate", tumble, "--out"], &cal),
+            cal.as_path(),
+            "--out",
+        ),
+        (
+            args(&["allan", step, "--csv"], &csv),
+            csv.as_path(),
+            "--csv",
+        ),
+        (
+            args(
+                &[
+                    "sweep",
+                    "data/sim/kyiv-rlg/heading-sweep-30",
+                    "--calibration",
+                    "data/calibrations/kyiv-rlg-tumble-24-full.json",
+                    "--plot",
+                ],
+                &plot,
+            ),
+            plot.as_path(),
+            "--plot",
+        ),
+        (
+            args(
+                &[
+                    "qualify",
+                    "--imu",
+                    "paper-rlg",
+                    "--procedure",
+                    "tumble-24",
+                    "--target-arcmin",
+                    "1",
+                    "--plot",
+                ],
+                &qplot,
+            ),
+            qplot.as_path(),
+            "--plot",
+        ),
+        (
+            args(
+                &[
+                    "simulate",
+                    "--imu",
+                    "paper-rlg",
+                    "--instance-seed",
+                    "3",
+                    "--draw-instance",
+                ],
+                &unit,
+            ),
+            unit.as_path(),
+            "--draw-instance",
+        ),
+    ];
+    for (a, target, flag) in &cases {
+        let out = strapcal_quiet().args(a).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{a:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{a:?}: {err}");
+        assert!(
+            err.contains(flag) && err.contains("--force"),
+            "{a:?}: {err}"
+        );
+        assert_eq!(std::fs::read(target).unwrap(), old, "{a:?} changed it");
+        let mut forced = a.clone();
+        forced.push("--force".into());
+        let out = strapcal_quiet().args(&forced).output().unwrap();
+        assert!(
+            out.status.success(),
+            "{forced:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert_ne!(std::fs::read(target).unwrap(), old, "{forced:?}");
+    }
+    let batch = |force: bool| {
+        let mut c = strapcal_quiet();
+        c.arg("batch").arg(&list).arg("--report-dir").arg(&reports);
+        if force {
+            c.arg("--force");
+        }
+        c.output().unwrap()
+    };
+    let out = batch(false);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--report-dir") && err.contains("--force"),
+        "{err}"
+    );
+    let out = batch(true);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// `prefix` followed by `path`, as command arguments.
+fn args(prefix: &[&str], path: &Path) -> Vec<std::ffi::OsString> {
+    let mut v: Vec<std::ffi::OsString> = prefix.iter().map(Into::into).collect();
+    v.push(path.into());
+    v
+}

@@ -28,6 +28,6 @@ fn shipped_calibration_is_reproduced_byte_for_byte() {
     let fresh = std::fs::read(&out).unwrap();
     assert!(
         shipped == fresh,
-        "regenerate with: strapcal calibrate data/sim/kyiv-rlg/tumble-24 --model full --out data/calibrations/kyiv-rlg-tumble-24-full.json"
+        "regenerate with: strapcal calibrate data/sim/kyiv-rlg/tumble-24 --model full --out data/calibrations/kyiv-rlg-tumble-24-full.json --force"
     );
 }

@@ -129,7 +129,7 @@ pub(super) fn run(
         warn_line(&crate::cli::args::recorded_line(r));
     }
     if let Some(out) = &a.out {
-        write_atomic(out, json.as_bytes(), "out")?;
+        write_atomic(out, json.as_bytes(), "out", a.force)?;
     }
     let units = units(&cal, grade, a.units);
     let doc = FreeCalibrateDoc::new(file, &cal, mf, choice, warnings);
