@@ -320,6 +320,10 @@ pub struct Analysis {
 ///
 /// `progress(stage, done, total)` reports reading (`stage` 0, bytes) and
 /// computing (`stage` 1, jobs of [`super::oadev_many`]).
+///
+/// Steps: the options checked ([`check_log_options`]), the rows read into
+/// a [`RowSink`] from a text log ([`text::read_log`]) or a ROS recording
+/// ([`read_ros`]), then [`analyse_read`].
 pub fn analyse_log(
     path: &Path,
     opts: &Options,
@@ -330,6 +334,51 @@ pub fn analyse_log(
         time: opts.time.clone(),
         max_values: 6,
     };
+    check_log_options(opts)?;
+    let file_len = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    let mut sink = RowSink::new(path, opts);
+    let ros = match crate::io::ros::detect(path)? {
+        Some(found) => Some(found),
+        None if opts.topic.is_some() => {
+            return Err(Error::input(
+                Location::argument("topic"),
+                format!(
+                    "{} is not a ROS 1 bag, ROS 2 .db3 or MCAP file: expected --topic only with a ROS recording",
+                    path.display()
+                ),
+            ))
+        }
+        None => None,
+    };
+    let (layout, rows) = match ros {
+        None => text::read_log(
+            path,
+            &spec,
+            |lay, line, t, vals| sink.push(lay, line, t, vals),
+            |bytes| progress(0, bytes, file_len),
+        )?,
+        Some((format, file)) => read_ros(opts, format, &file, file_len, progress, &mut sink)?,
+    };
+    let names: Vec<String> = layout.values.iter().map(|v| v.1.clone()).collect();
+    let time_name = layout.time.as_ref().map(|t| t.1.clone());
+    analyse_read(
+        path,
+        opts,
+        Read {
+            sums: sink.sums,
+            selected: sink.selected,
+            names,
+            time_name,
+            tc: sink.tc,
+            rows,
+        },
+        progress,
+    )
+}
+
+/// The `--columns` count (1 to 6) and `--rate-hz` (positive) of a log's
+/// analysis.
+fn check_log_options(opts: &Options) -> Result<()> {
     if let Some(c) = &opts.columns {
         if c.is_empty() || c.len() > 6 {
             return Err(Error::input(
@@ -349,179 +398,200 @@ pub fn analyse_log(
             ));
         }
     }
-    let file_len = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
-    let mut sums: Vec<PhaseStore> = Vec::new();
-    let mut tc = TimeCheck::default();
-    let mut selected: Vec<usize> = Vec::new();
-    let mut started = false;
-    let axes_wanted = opts.axes.clone();
-    // Physical bound of a stored value per column order gx..az
-    // (crate::sensor::limits), in input units; increments over at most
-    // 1.5 sample intervals (10 s when the rate comes from the time column).
-    let span_s = match opts.kind {
-        InputKind::Rate => None,
-        InputKind::Increment => Some(opts.rate_hz.map_or(10.0, |r| 1.5 / r)),
-    };
-    let to_si: Vec<f64> = Axis::ALL
-        .iter()
-        .map(|a| match a.sensor() {
-            Sensor::Gyro => opts.gyro_unit.0,
-            Sensor::Accel => opts.accel_unit.0,
-        })
-        .collect();
-    let limits: Vec<f64> = Axis::ALL
-        .iter()
-        .zip(&to_si)
-        .map(|(a, k)| crate::sensor::limits::sample_bound(a.sensor() == Sensor::Gyro, span_s) / k)
-        .collect();
-    let mut on_row = |lay: &text::Layout, line: u64, t: Option<f64>, vals: &[f64]| -> Result<()> {
-        if !started {
-            started = true;
-            // Columns map to gx..az in order; select the wanted axes.
-            let n = vals.len();
-            selected = if axes_wanted.is_empty() {
-                (0..n).collect()
-            } else {
-                let mut v = Vec::new();
-                for a in &axes_wanted {
-                    if a.index() >= n {
-                        return Err(Error::input(
-                                Location::argument("axes"),
-                                format!(
-                                    "axis {} needs column {} in the order gx,gy,gz,ax,ay,az, but only {n} value column(s) are read",
-                                    a.as_str(),
-                                    a.index() + 1
-                                ),
-                            ));
-                    }
-                    v.push(a.index());
-                }
-                v
-            };
-            let per_channel = opts.memory_budget_bytes / selected.len().max(1);
-            sums = selected
-                .iter()
-                .map(|_| PhaseStore::new(per_channel))
-                .collect();
+    Ok(())
+}
+
+/// The reading phase of [`analyse_log`], row by row: the analysed axes
+/// (chosen at the first row), one running sum per axis, the time check and
+/// every stored value's physical bound.
+struct RowSink<'a> {
+    path: &'a Path,
+    opts: &'a Options,
+    sums: Vec<PhaseStore>,
+    tc: TimeCheck,
+    /// The analysed value columns (indices in the order gx..az).
+    selected: Vec<usize>,
+    started: bool,
+    /// Span of one increment, s (`None` for rates).
+    span_s: Option<f64>,
+    /// Input unit to SI, per column order gx..az.
+    to_si: Vec<f64>,
+    /// Physical bound of a stored value, input units, per column order.
+    limits: Vec<f64>,
+}
+
+impl<'a> RowSink<'a> {
+    fn new(path: &'a Path, opts: &'a Options) -> Self {
+        // Physical bound of a stored value per column order gx..az
+        // (crate::sensor::limits), in input units; increments over at most
+        // 1.5 sample intervals (10 s when the rate comes from the time column).
+        let span_s = match opts.kind {
+            InputKind::Rate => None,
+            InputKind::Increment => Some(opts.rate_hz.map_or(10.0, |r| 1.5 / r)),
+        };
+        let to_si: Vec<f64> = Axis::ALL
+            .iter()
+            .map(|a| match a.sensor() {
+                Sensor::Gyro => opts.gyro_unit.0,
+                Sensor::Accel => opts.accel_unit.0,
+            })
+            .collect();
+        let limits: Vec<f64> = Axis::ALL
+            .iter()
+            .zip(&to_si)
+            .map(|(a, k)| {
+                crate::sensor::limits::sample_bound(a.sensor() == Sensor::Gyro, span_s) / k
+            })
+            .collect();
+        RowSink {
+            path,
+            opts,
+            sums: Vec::new(),
+            tc: TimeCheck::default(),
+            selected: Vec::new(),
+            started: false,
+            span_s,
+            to_si,
+            limits,
         }
-        for (s, &i) in sums.iter_mut().zip(&selected) {
+    }
+
+    /// At the first row: columns map to gx..az in order; select the wanted
+    /// axes and size their sums.
+    fn start(&mut self, n: usize) -> Result<()> {
+        self.selected = if self.opts.axes.is_empty() {
+            (0..n).collect()
+        } else {
+            let mut v = Vec::new();
+            for a in &self.opts.axes {
+                if a.index() >= n {
+                    return Err(Error::input(
+                            Location::argument("axes"),
+                            format!(
+                                "axis {} needs column {} in the order gx,gy,gz,ax,ay,az, but only {n} value column(s) are read",
+                                a.as_str(),
+                                a.index() + 1
+                            ),
+                        ));
+                }
+                v.push(a.index());
+            }
+            v
+        };
+        let per_channel = self.opts.memory_budget_bytes / self.selected.len().max(1);
+        self.sums = self
+            .selected
+            .iter()
+            .map(|_| PhaseStore::new(per_channel))
+            .collect();
+        Ok(())
+    }
+
+    /// One row (`line` 1-based): bounds checked, values summed, time
+    /// stamp checked.
+    fn push(&mut self, lay: &text::Layout, line: u64, t: Option<f64>, vals: &[f64]) -> Result<()> {
+        if !self.started {
+            self.started = true;
+            self.start(vals.len())?;
+        }
+        for (s, &i) in self.sums.iter_mut().zip(&self.selected) {
             let v = vals[i];
-            if v.abs() > limits[i] {
+            if v.abs() > self.limits[i] {
                 let (col, name) = &lay.values[i];
                 return Err(Error::input(
-                    Location::file(path)
+                    Location::file(self.path)
                         .at(line, *col as u64 + 1)
                         .with_field(name.as_str()),
-                    crate::sensor::limits::sample_error(i < 3, v * to_si[i], span_s),
+                    crate::sensor::limits::sample_error(i < 3, v * self.to_si[i], self.span_s),
                 ));
             }
             s.push(v)?;
         }
         if let Some(t) = t {
-            tc.push(
-                path,
+            self.tc.push(
+                self.path,
                 line,
                 t,
                 lay.time.as_ref().map_or("time", |c| c.1.as_str()),
             )?;
         }
         Ok(())
-    };
-    let ros = match crate::io::ros::detect(path)? {
-        Some(found) => Some(found),
-        None if opts.topic.is_some() => {
-            return Err(Error::input(
-                Location::argument("topic"),
-                format!(
-                    "{} is not a ROS 1 bag, ROS 2 .db3 or MCAP file: expected --topic only with a ROS recording",
-                    path.display()
-                ),
-            ))
-        }
-        None => None,
-    };
-    let (layout, rows) = match ros {
-        None => text::read_log(path, &spec, on_row, |bytes| progress(0, bytes, file_len))?,
-        Some((format, file)) => {
-            if opts.columns.is_some() || !matches!(opts.time, TimeColumn::Auto) {
-                return Err(Error::input(
-                    Location::argument("columns"),
-                    "a ROS recording's sensor_msgs/Imu has fixed fields: expected no --columns or --time-column (use --topic)",
-                ));
+    }
+}
+
+/// The rows of a ROS recording's `sensor_msgs/Imu` topic (rates in rad/s
+/// and m/s², time from the header stamp or the receive time) into `sink`;
+/// returns the fixed layout of those messages and the number of rows.
+fn read_ros(
+    opts: &Options,
+    format: crate::io::ros::RosFormat,
+    file: &Path,
+    file_len: u64,
+    progress: &(dyn Fn(u8, u64, u64) + Sync),
+    sink: &mut RowSink<'_>,
+) -> Result<(text::Layout, u64)> {
+    if opts.columns.is_some() || !matches!(opts.time, TimeColumn::Auto) {
+        return Err(Error::input(
+            Location::argument("columns"),
+            "a ROS recording's sensor_msgs/Imu has fixed fields: expected no --columns or --time-column (use --topic)",
+        ));
+    }
+    if opts.kind != InputKind::Rate || opts.gyro_unit.0 != 1.0 || opts.accel_unit.0 != 1.0 {
+        return Err(Error::input(
+            Location::argument("gyro_unit"),
+            "sensor_msgs/Imu holds rates in rad/s and m/s2: expected no --input, --gyro-unit or --accel-unit",
+        ));
+    }
+    let topics = crate::io::ros::topics(file, format)?;
+    let topic = crate::io::ros::check_topic(
+        &topics,
+        opts.topic.as_deref(),
+        file,
+        Location::argument("topic"),
+    )?
+    .name
+    .clone();
+    let lay = text::Layout {
+        path: file.to_path_buf(),
+        header: None,
+        delimiter: text::Delimiter::Comma,
+        n_fields: crate::io::ros::STRIDE,
+        values: crate::io::ros::VALUE_NAMES
+            .iter()
+            .enumerate()
+            .map(|(i, n)| (i + 1, n.to_string()))
+            .collect(),
+        time: Some((
+            0,
+            match opts.ros_time {
+                crate::io::ros::TimeSource::Header => "header.stamp",
+                crate::io::ros::TimeSource::Receive => "receive time",
             }
-            if opts.kind != InputKind::Rate || opts.gyro_unit.0 != 1.0 || opts.accel_unit.0 != 1.0 {
-                return Err(Error::input(
-                    Location::argument("gyro_unit"),
-                    "sensor_msgs/Imu holds rates in rad/s and m/s2: expected no --input, --gyro-unit or --accel-unit",
-                ));
-            }
-            let topics = crate::io::ros::topics(&file, format)?;
-            let topic = crate::io::ros::check_topic(
-                &topics,
-                opts.topic.as_deref(),
-                &file,
-                Location::argument("topic"),
-            )?
-            .name
-            .clone();
-            let lay = text::Layout {
-                path: file.clone(),
-                header: None,
-                delimiter: text::Delimiter::Comma,
-                n_fields: crate::io::ros::STRIDE,
-                values: crate::io::ros::VALUE_NAMES
-                    .iter()
-                    .enumerate()
-                    .map(|(i, n)| (i + 1, n.to_string()))
-                    .collect(),
-                time: Some((
-                    0,
-                    match opts.ros_time {
-                        crate::io::ros::TimeSource::Header => "header.stamp",
-                        crate::io::ros::TimeSource::Receive => "receive time",
-                    }
-                    .to_string(),
-                )),
-                time_auto: false,
-            };
-            let mut rows = 0u64;
-            let mut raw = 0u64;
-            crate::io::ros::for_each_block(
-                &file,
-                format,
-                &topic,
-                opts.ros_time,
-                |b| {
-                    raw += b.len() as u64;
-                    progress(0, raw, file_len);
-                },
-                |block| {
-                    for r in 0..block.rows() {
-                        let v = block.row(r);
-                        on_row(&lay, block.first_line + r as u64, Some(v[0]), &v[1..])?;
-                    }
-                    rows += block.rows() as u64;
-                    Ok(())
-                },
-            )?;
-            (lay, rows)
-        }
+            .to_string(),
+        )),
+        time_auto: false,
     };
-    let names: Vec<String> = layout.values.iter().map(|v| v.1.clone()).collect();
-    let time_name = layout.time.as_ref().map(|t| t.1.clone());
-    analyse_read(
-        path,
-        opts,
-        Read {
-            sums,
-            selected,
-            names,
-            time_name,
-            tc,
-            rows,
+    let mut rows = 0u64;
+    let mut raw = 0u64;
+    crate::io::ros::for_each_block(
+        file,
+        format,
+        &topic,
+        opts.ros_time,
+        |b| {
+            raw += b.len() as u64;
+            progress(0, raw, file_len);
         },
-        progress,
-    )
+        |block| {
+            for r in 0..block.rows() {
+                let v = block.row(r);
+                sink.push(&lay, block.first_line + r as u64, Some(v[0]), &v[1..])?;
+            }
+            rows += block.rows() as u64;
+            Ok(())
+        },
+    )?;
+    Ok((lay, rows))
 }
 
 /// What the reading phase of an analysis gathered.
@@ -620,6 +690,11 @@ pub fn analyse_dataset(
 
 /// The analysis once the samples are read (shared by [`analyse_log`] and
 /// [`analyse_dataset`]).
+///
+/// Steps: the sums finished, τ₀ ([`sample_interval`]), the time-stamp
+/// warnings ([`time_warnings`]), the deviations of the non-constant
+/// channels ([`LiveDeviations::compute`]), one [`AxisResult`] per analysed
+/// axis ([`LiveDeviations::axis`]).
 fn analyse_read(
     path: &Path,
     opts: &Options,
@@ -651,7 +726,53 @@ fn analyse_read(
         Some(name) => tc.finish(name.clone()),
         None => None,
     };
-    let tau0_s = match (opts.rate_hz, &time) {
+    let tau0_s = sample_interval(path, opts, time.as_ref(), &mut warnings)?;
+    if let Some(ts) = &time {
+        time_warnings(ts, samples, tau0_s, &mut warnings);
+    }
+    let devs = LiveDeviations::compute(opts, &sums, samples, progress)?;
+    let mut axes = Vec::new();
+    for (c, &col) in selected.iter().enumerate() {
+        axes.push(devs.axis(
+            AxisContext {
+                path,
+                opts,
+                tau0_s,
+                samples,
+            },
+            c,
+            col,
+            &sums[c],
+            names[col].clone(),
+            &mut warnings,
+        )?);
+    }
+    Ok(Analysis {
+        path: path.to_path_buf(),
+        samples,
+        tau0_s,
+        duration_s: samples as f64 * tau0_s,
+        input: opts.kind,
+        time,
+        axes,
+        warnings,
+    })
+}
+
+/// The sample interval τ₀, s: `1/--rate-hz` when given (with a warning
+/// when the time column's mean interval differs by more than 1 %), else
+/// the time column's mean interval.
+///
+/// # Errors
+/// Neither a rate nor a time column; an interval that is not finite and
+/// positive.
+fn sample_interval(
+    path: &Path,
+    opts: &Options,
+    time: Option<&TimeStats>,
+    warnings: &mut Vec<String>,
+) -> Result<f64> {
+    let tau0_s = match (opts.rate_hz, time) {
         (Some(r), Some(ts)) => {
             let t0 = 1.0 / r;
             if (ts.mean_interval_s - t0).abs() > 0.01 * t0 {
@@ -685,65 +806,117 @@ fn analyse_read(
             ),
         ));
     }
+    Ok(tau0_s)
+}
+
+/// Warnings for the gaps and the short intervals of the time column, each
+/// naming the τ range it affects.
+fn time_warnings(ts: &TimeStats, samples: usize, tau0_s: f64, warnings: &mut Vec<String>) {
     let phase_points = samples + 1;
     let m_max = max_averaging_factor(samples);
-    if let Some(ts) = &time {
-        if ts.n_gaps > 0 {
-            let g = ts
-                .gaps
-                .iter()
-                .max_by(|a, b| a.interval_s.total_cmp(&b.interval_s))
-                .copied();
-            // Fraction of terms straddling a gap ≈ n_gaps · 2m / (L − 2m).
-            let m10 = (0.1 * phase_points as f64 / (2.0 * ts.n_gaps as f64 + 0.2))
-                .ceil()
-                .max(1.0);
-            let affected = if (m10 as usize) <= m_max {
+    if ts.n_gaps > 0 {
+        let g = ts
+            .gaps
+            .iter()
+            .max_by(|a, b| a.interval_s.total_cmp(&b.interval_s))
+            .copied();
+        // Fraction of terms straddling a gap ≈ n_gaps · 2m / (L − 2m).
+        let m10 = (0.1 * phase_points as f64 / (2.0 * ts.n_gaps as f64 + 0.2))
+            .ceil()
+            .max(1.0);
+        let affected = if (m10 as usize) <= m_max {
+            format!(
+                "at least 10 % of the terms straddle a gap for τ ≥ {} s",
+                compact(m10 * tau0_s)
+            )
+        } else {
+            "fewer than 10 % of the terms straddle a gap at every τ of the curve".to_string()
+        };
+        let largest = g
+            .map(|g| {
                 format!(
-                    "at least 10 % of the terms straddle a gap for τ ≥ {} s",
-                    compact(m10 * tau0_s)
+                    " (largest {} s after t = {} at line {})",
+                    compact(g.interval_s),
+                    g.t_before_s,
+                    g.line
                 )
-            } else {
-                "fewer than 10 % of the terms straddle a gap at every τ of the curve".to_string()
-            };
-            let largest = g
-                .map(|g| {
-                    format!(
-                        " (largest {} s after t = {} at line {})",
-                        compact(g.interval_s),
-                        g.t_before_s,
-                        g.line
-                    )
-                })
-                .unwrap_or_default();
-            warnings.push(format!(
-                "{} gap(s) in the time column '{}'{largest}: samples are used as if contiguous (not resampled); terms straddling a gap are biased at every τ; {affected}",
-                ts.n_gaps, ts.column
-            ));
-        }
-        if ts.n_short > 0 {
-            warnings.push(format!(
-                "{} interval(s) in '{}' shorter than half the nominal {} s (first at line {}): non-uniform sampling, not resampled; it affects mostly the short τ (τ ≲ 10 τ₀ = {} s)",
-                ts.n_short,
-                ts.column,
-                compact(ts.nominal_interval_s),
-                ts.first_short_line.unwrap_or(0),
-                compact(10.0 * tau0_s)
-            ));
-        }
+            })
+            .unwrap_or_default();
+        warnings.push(format!(
+            "{} gap(s) in the time column '{}'{largest}: samples are used as if contiguous (not resampled); terms straddling a gap are biased at every τ; {affected}",
+            ts.n_gaps, ts.column
+        ));
     }
-    // Deviations.
-    let factors = averaging_factors(opts.grid, samples);
-    let live: Vec<usize> = (0..sums.len())
-        .filter(|&c| !sums[c].is_constant())
-        .collect();
-    let thetas: Vec<super::phase::Theta> = live.iter().map(|&c| sums[c].theta()).collect();
-    let total = super::job_count_stored(&thetas) as u64;
-    let raw = oadev_stored(&thetas, &factors, opts.threads, &|done| {
-        progress(1, done as u64, total)
-    })?;
-    let mut axes = Vec::new();
-    for (c, &col) in selected.iter().enumerate() {
+    if ts.n_short > 0 {
+        warnings.push(format!(
+            "{} interval(s) in '{}' shorter than half the nominal {} s (first at line {}): non-uniform sampling, not resampled; it affects mostly the short τ (τ ≲ 10 τ₀ = {} s)",
+            ts.n_short,
+            ts.column,
+            compact(ts.nominal_interval_s),
+            ts.first_short_line.unwrap_or(0),
+            compact(10.0 * tau0_s)
+        ));
+    }
+}
+
+/// What every axis of an analysis shares.
+#[derive(Clone, Copy)]
+struct AxisContext<'a> {
+    path: &'a Path,
+    opts: &'a Options,
+    tau0_s: f64,
+    samples: usize,
+}
+
+/// The raw (input-unit) overlapping deviations of the non-constant
+/// channels on the τ grid.
+struct LiveDeviations {
+    /// The averaging factors m of the grid.
+    factors: Vec<usize>,
+    /// Indices (into the sums) of the non-constant channels.
+    live: Vec<usize>,
+    /// Per live channel and factor: (deviation, number of terms).
+    raw: super::Deviations,
+}
+
+impl LiveDeviations {
+    /// The deviations, in parallel over channels and τ.
+    fn compute(
+        opts: &Options,
+        sums: &[PhaseStore],
+        samples: usize,
+        progress: &(dyn Fn(u8, u64, u64) + Sync),
+    ) -> Result<LiveDeviations> {
+        let factors = averaging_factors(opts.grid, samples);
+        let live: Vec<usize> = (0..sums.len())
+            .filter(|&c| !sums[c].is_constant())
+            .collect();
+        let thetas: Vec<super::phase::Theta> = live.iter().map(|&c| sums[c].theta()).collect();
+        let total = super::job_count_stored(&thetas) as u64;
+        let raw = oadev_stored(&thetas, &factors, opts.threads, &|done| {
+            progress(1, done as u64, total)
+        })?;
+        Ok(LiveDeviations { factors, live, raw })
+    }
+
+    /// The result of the `c`-th analysed channel (column order `col` of
+    /// gx..az, named `column`): its SI curve with χ² intervals and its
+    /// noise terms, or a warning when it is constant.
+    fn axis(
+        &self,
+        cx: AxisContext<'_>,
+        c: usize,
+        col: usize,
+        sum: &PhaseStore,
+        column: String,
+        warnings: &mut Vec<String>,
+    ) -> Result<AxisResult> {
+        let AxisContext {
+            path,
+            opts,
+            tau0_s,
+            samples,
+        } = cx;
         let axis = Axis::ALL[col];
         let sensor = axis.sensor();
         let (to_si, unit) = match sensor {
@@ -755,16 +928,16 @@ fn analyse_read(
             kind: opts.kind,
         }
         .deviation_factor(tau0_s);
-        let column = names[col].clone();
-        let constant = sums[c].is_constant();
-        let devs: Vec<(usize, f64, usize)> = match live.iter().position(|&l| l == c) {
-            Some(li) => factors
+        let constant = sum.is_constant();
+        let devs: Vec<(usize, f64, usize)> = match self.live.iter().position(|&l| l == c) {
+            Some(li) => self
+                .factors
                 .iter()
-                .zip(&raw[li])
+                .zip(&self.raw[li])
                 .filter_map(|(&m, r)| r.map(|(d, n)| (m, d * scale, n)))
                 .collect(),
             None => {
-                let (v, _) = sums[c].range();
+                let (v, _) = sum.range();
                 warnings.push(format!(
                     "channel {} ('{column}') is constant (every sample = {v} {unit}): its Allan deviation is zero at every τ; no noise term can be identified",
                     axis.as_str()
@@ -783,7 +956,7 @@ fn analyse_read(
         }
         let curve = AllanCurve::from_deviations(tau0_s, samples, &devs, opts.confidence)?;
         let terms = identify::identify(&curve);
-        axes.push(AxisResult {
+        Ok(AxisResult {
             axis,
             sensor,
             column,
@@ -791,16 +964,6 @@ fn analyse_read(
             constant,
             curve,
             terms,
-        });
+        })
     }
-    Ok(Analysis {
-        path: path.to_path_buf(),
-        samples,
-        tau0_s,
-        duration_s: samples as f64 * tau0_s,
-        input: opts.kind,
-        time,
-        axes,
-        warnings,
-    })
 }

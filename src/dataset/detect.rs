@@ -443,47 +443,96 @@ fn grow_runs(
     runs
 }
 
+/// The noise floor of the quiet test and the gates derived from it.
+struct Gates {
+    /// Floor of the accelerometer's (and gyro's) triad noise, SI.
+    floor_a: f64,
+    floor_g: f64,
+    /// How the floor was found (`initial_rest` or `quantile`).
+    method: &'static str,
+    /// Blocks the floor was taken from.
+    floor_blocks: usize,
+    /// Whole blocks of the initial rest, when it gave the floor.
+    rest_blocks: Option<usize>,
+    /// Quiet thresholds of a block's triad noise, SI.
+    thr_a: f64,
+    thr_g: f64,
+    /// Stable-mean tolerances, SI.
+    tol_a: f64,
+    tol_g: f64,
+}
+
+impl Gates {
+    /// The floor from the initial rest (whole blocks inside
+    /// `[0, init_rest_s)`) when given, else a quantile of the full blocks;
+    /// thresholds `std_factor` × floor + absolute, tolerances
+    /// `mean_tol_sigmas` × floor / √L (at least the absolute ones).
+    fn new(stats: &BlockStats, params: &DetectParams, block_s: f64) -> Gates {
+        let blocks = &stats.blocks;
+        let full: Vec<&Moments> = blocks.iter().filter(|b| b.n == stats.block_len).collect();
+        // The initial rest: whole blocks inside [0, init_rest_s).
+        let rest_blocks = params
+            .init_rest_s
+            .map(|t| ((t / block_s).floor() as usize).min(blocks.len()))
+            .filter(|&n| n > 0 && blocks[..n].iter().any(|b| b.n == stats.block_len));
+        let (floor_a, floor_g, method, floor_blocks) = match rest_blocks {
+            Some(n) => {
+                let rest: Vec<&Moments> = blocks[..n]
+                    .iter()
+                    .filter(|b| b.n == stats.block_len)
+                    .collect();
+                (
+                    quantile(rest.iter().map(|b| triad_noise(b, 3)).collect(), 0.5),
+                    quantile(rest.iter().map(|b| triad_noise(b, 0)).collect(), 0.5),
+                    "initial_rest",
+                    rest.len(),
+                )
+            }
+            None => (
+                quantile(
+                    full.iter().map(|b| triad_noise(b, 3)).collect(),
+                    params.floor_quantile,
+                ),
+                quantile(
+                    full.iter().map(|b| triad_noise(b, 0)).collect(),
+                    params.floor_quantile,
+                ),
+                "quantile",
+                full.len(),
+            ),
+        };
+        let thr_a = params.std_factor * floor_a + params.accel_std_abs_m_s2;
+        let thr_g = params.std_factor * floor_g + params.gyro_std_abs_rad_s;
+        let sqrt_l = (stats.block_len as f64).sqrt();
+        let tol_a = (params.mean_tol_sigmas * floor_a / sqrt_l).max(params.accel_mean_tol_m_s2);
+        let tol_g = (params.mean_tol_sigmas * floor_g / sqrt_l).max(params.gyro_mean_tol_rad_s);
+        Gates {
+            floor_a,
+            floor_g,
+            method,
+            floor_blocks,
+            rest_blocks,
+            thr_a,
+            thr_g,
+            tol_a,
+            tol_g,
+        }
+    }
+}
+
 /// Detect static intervals from per-block statistics.
+///
+/// Steps: the noise floor and gates ([`Gates::new`]), runs of quiet blocks
+/// with a stable mean ([`grow_runs`]), short glitches merged
+/// ([`merge_glitches`]), the runs long enough kept as statics
+/// ([`static_of_run`]), the rejected holds ([`rejected_holds`]), the
+/// initial-rest check ([`initial_rest_warning`]) and the motions between
+/// the statics ([`motions_between`]).
 pub fn static_intervals(stats: &BlockStats, params: &DetectParams) -> Detection {
     let blocks = &stats.blocks;
     let block_s = stats.block_len as f64 * stats.dt_s;
-    let full: Vec<&Moments> = blocks.iter().filter(|b| b.n == stats.block_len).collect();
-    // The initial rest: whole blocks inside [0, init_rest_s).
-    let rest_blocks = params
-        .init_rest_s
-        .map(|t| ((t / block_s).floor() as usize).min(blocks.len()))
-        .filter(|&n| n > 0 && blocks[..n].iter().any(|b| b.n == stats.block_len));
-    let (floor_a, floor_g, method, floor_blocks) = match rest_blocks {
-        Some(n) => {
-            let rest: Vec<&Moments> = blocks[..n]
-                .iter()
-                .filter(|b| b.n == stats.block_len)
-                .collect();
-            (
-                quantile(rest.iter().map(|b| triad_noise(b, 3)).collect(), 0.5),
-                quantile(rest.iter().map(|b| triad_noise(b, 0)).collect(), 0.5),
-                "initial_rest",
-                rest.len(),
-            )
-        }
-        None => (
-            quantile(
-                full.iter().map(|b| triad_noise(b, 3)).collect(),
-                params.floor_quantile,
-            ),
-            quantile(
-                full.iter().map(|b| triad_noise(b, 0)).collect(),
-                params.floor_quantile,
-            ),
-            "quantile",
-            full.len(),
-        ),
-    };
-    let thr_a = params.std_factor * floor_a + params.accel_std_abs_m_s2;
-    let thr_g = params.std_factor * floor_g + params.gyro_std_abs_rad_s;
-    let sqrt_l = (stats.block_len as f64).sqrt();
-    let tol_a = (params.mean_tol_sigmas * floor_a / sqrt_l).max(params.accel_mean_tol_m_s2);
-    let tol_g = (params.mean_tol_sigmas * floor_g / sqrt_l).max(params.gyro_mean_tol_rad_s);
+    let gates = Gates::new(stats, params, block_s);
+    let (thr_a, thr_g, tol_a, tol_g) = (gates.thr_a, gates.thr_g, gates.tol_a, gates.tol_g);
     let quiet_a = |b: &Moments| b.n >= 2 && triad_noise(b, 3) <= thr_a;
     let quiet = |b: &Moments| quiet_a(b) && (!stats.gyro || triad_noise(b, 0) <= thr_g);
     let stable_a = |b: &Moments, m: &Moments| dist(&b.mean, &m.mean, 3) <= tol_a;
@@ -493,6 +542,60 @@ pub fn static_intervals(stats: &BlockStats, params: &DetectParams) -> Detection 
     // Grow intervals of quiet blocks with a stable mean.
     let runs = grow_runs(blocks, quiet, stable);
     // Merge runs separated by short glitches when nothing changed.
+    let runs = merge_glitches(runs, stats, params, &gates, block_s);
+    // Sample offsets of blocks.
+    let mut offset = Vec::with_capacity(blocks.len() + 1);
+    let mut acc = 0u64;
+    offset.push(0);
+    for b in blocks {
+        acc += b.n;
+        offset.push(acc);
+    }
+    let min_samples = ((params.min_static_s / stats.dt_s).ceil() as u64).max(1);
+    let long_enough = |b0: usize, b1: usize| offset[b1] - offset[b0] >= min_samples;
+    let statics: Vec<StaticInterval> = runs
+        .iter()
+        .filter(|r| long_enough(r.b0, r.b1))
+        .map(|r| static_of_run(stats, r, &offset))
+        .collect();
+    let rejected = rejected_holds(stats, &runs, &statics, &offset, min_samples, |bs| {
+        grow_runs(bs, quiet_a, stable_a)
+    });
+    let warnings: Vec<String> = initial_rest_warning(&gates, params, &statics, block_s)
+        .into_iter()
+        .collect();
+    let motions = motions_between(stats, &statics, &offset);
+    Detection {
+        statics,
+        motions,
+        accel_floor_m_s2: gates.floor_a,
+        gyro_floor_rad_s: stats.gyro.then_some(gates.floor_g),
+        floor: NoiseFloorSource {
+            method: gates.method,
+            init_rest_s: gates.rest_blocks.and(params.init_rest_s),
+            blocks: gates.floor_blocks,
+            accel_threshold_m_s2: thr_a,
+            gyro_threshold_rad_s: stats.gyro.then_some(thr_g),
+        },
+        rejected,
+        warnings,
+        block_len: stats.block_len,
+        dt_s: stats.dt_s,
+        params: *params,
+    }
+}
+
+/// Merge runs separated by at most `merge_gap_s` of glitch when nothing
+/// changed: the same means on both sides, and (with a gyro) an angle
+/// turned during the gap of at most `merge_max_angle_rad`.
+fn merge_glitches(
+    runs: Vec<Run>,
+    stats: &BlockStats,
+    params: &DetectParams,
+    gates: &Gates,
+    block_s: f64,
+) -> Vec<Run> {
+    let (tol_a, tol_g) = (gates.tol_a, gates.tol_g);
     let max_gap_blocks = (params.merge_gap_s / block_s).floor() as usize;
     let mut merged_runs: Vec<Run> = Vec::new();
     for run in runs {
@@ -519,69 +622,68 @@ pub fn static_intervals(stats: &BlockStats, params: &DetectParams) -> Detection 
         }
         merged_runs.push(run);
     }
-    let runs = merged_runs;
-    // Sample offsets of blocks.
-    let mut offset = Vec::with_capacity(blocks.len() + 1);
-    let mut acc = 0u64;
-    offset.push(0);
-    for b in blocks {
-        acc += b.n;
-        offset.push(acc);
+    merged_runs
+}
+
+/// The static interval of a kept run: its means, the face closest to its
+/// specific force and the angle between the two, degrees.
+fn static_of_run(stats: &BlockStats, r: &Run, offset: &[u64]) -> StaticInterval {
+    let (b0, b1) = (r.b0, r.b1);
+    let (start, end) = (offset[b0], offset[b1]);
+    let m = stats.merged(b0, b1);
+    let f = Vector3::new(m.mean[3], m.mean[4], m.mean[5]);
+    let face = Face::closest_to(&f);
+    let axis = face.axis.unit() * if face.up { 1.0 } else { -1.0 };
+    let off = if f.norm() > 0.0 {
+        (f.dot(&axis) / f.norm())
+            .clamp(-1.0, 1.0)
+            .acos()
+            .to_degrees()
+    } else {
+        90.0
+    };
+    StaticInterval {
+        start,
+        end,
+        face,
+        off_face_deg: off,
+        mean_f_m_s2: [m.mean[3], m.mean[4], m.mean[5]],
+        mean_omega_rad_s: stats.gyro.then_some([m.mean[0], m.mean[1], m.mean[2]]),
+        block_range: (b0, b1),
     }
-    let min_samples = ((params.min_static_s / stats.dt_s).ceil() as u64).max(1);
-    let long_enough = |b0: usize, b1: usize| offset[b1] - offset[b0] >= min_samples;
-    let mut statics = Vec::new();
-    for r in &runs {
-        let (b0, b1) = (r.b0, r.b1);
-        let (start, end) = (offset[b0], offset[b1]);
-        if !long_enough(b0, b1) {
-            continue;
-        }
-        let m = stats.merged(b0, b1);
-        let f = Vector3::new(m.mean[3], m.mean[4], m.mean[5]);
-        let face = Face::closest_to(&f);
-        let axis = face.axis.unit() * if face.up { 1.0 } else { -1.0 };
-        let off = if f.norm() > 0.0 {
-            (f.dot(&axis) / f.norm())
-                .clamp(-1.0, 1.0)
-                .acos()
-                .to_degrees()
-        } else {
-            90.0
-        };
-        statics.push(StaticInterval {
-            start,
-            end,
-            face,
-            off_face_deg: off,
-            mean_f_m_s2: [m.mean[3], m.mean[4], m.mean[5]],
-            mean_omega_rad_s: stats.gyro.then_some([m.mean[0], m.mean[1], m.mean[2]]),
-            block_range: (b0, b1),
-        });
-    }
-    let rejected = rejected_holds(stats, &runs, &statics, &offset, min_samples, |bs| {
-        grow_runs(bs, quiet_a, stable_a)
-    });
-    let mut warnings = Vec::new();
-    if let (Some(n), Some(t)) = (rest_blocks, params.init_rest_s) {
-        // The rest must be one hold from the start: else the threshold
-        // came from a moving interval.
-        let covered = statics
-            .iter()
-            .find(|s| s.block_range.0 <= 1)
-            .map_or(0, |s| s.block_range.1.min(n) - s.block_range.0);
-        if (covered as f64) < 0.9 * n as f64 {
-            warnings.push(format!(
-                "init_rest_s = {t} s: the first hold found covers {:.1} s of it (expected the whole initial rest at rest): the quiet threshold was taken from an interval with motion; shorten init_rest_s to the rest the recording starts with",
-                covered as f64 * block_s
-            ));
-        }
-    }
-    // Motions: gaps.
+}
+
+/// With an initial rest, it must be one hold from the start: else the
+/// quiet threshold came from a moving interval, and the warning says so.
+fn initial_rest_warning(
+    gates: &Gates,
+    params: &DetectParams,
+    statics: &[StaticInterval],
+    block_s: f64,
+) -> Option<String> {
+    let (Some(n), Some(t)) = (gates.rest_blocks, params.init_rest_s) else {
+        return None;
+    };
+    let covered = statics
+        .iter()
+        .find(|s| s.block_range.0 <= 1)
+        .map_or(0, |s| s.block_range.1.min(n) - s.block_range.0);
+    ((covered as f64) < 0.9 * n as f64).then(|| {
+        format!(
+            "init_rest_s = {t} s: the first hold found covers {:.1} s of it (expected the whole initial rest at rest): the quiet threshold was taken from an interval with motion; shorten init_rest_s to the rest the recording starts with",
+            covered as f64 * block_s
+        )
+    })
+}
+
+/// The motions: the gaps before, between and after the statics, each with
+/// its integrated angle (rad, with a gyro).
+fn motions_between(stats: &BlockStats, statics: &[StaticInterval], offset: &[u64]) -> Vec<Motion> {
+    let blocks = &stats.blocks;
     let mut motions = Vec::new();
     let mut prev = 0usize;
     let mut gaps: Vec<(usize, usize)> = Vec::new();
-    for s in &statics {
+    for s in statics {
         gaps.push((prev, s.block_range.0));
         prev = s.block_range.1;
     }
@@ -606,24 +708,7 @@ pub fn static_intervals(stats: &BlockStats, params: &DetectParams) -> Detection 
             block_range: (b0, b1),
         });
     }
-    Detection {
-        statics,
-        motions,
-        accel_floor_m_s2: floor_a,
-        gyro_floor_rad_s: stats.gyro.then_some(floor_g),
-        floor: NoiseFloorSource {
-            method,
-            init_rest_s: rest_blocks.and(params.init_rest_s),
-            blocks: floor_blocks,
-            accel_threshold_m_s2: thr_a,
-            gyro_threshold_rad_s: stats.gyro.then_some(thr_g),
-        },
-        rejected,
-        warnings,
-        block_len: stats.block_len,
-        dt_s: stats.dt_s,
-        params: *params,
-    }
+    motions
 }
 
 /// The candidate holds not kept (see [`RejectReason`]): stretches of
@@ -788,6 +873,19 @@ pub fn match_procedure(
     procedure: &Procedure,
     origin: &Location,
 ) -> Result<Vec<Located>> {
+    let items = items_in_order(det);
+    let steps = &procedure.steps;
+    check_locatable(det, steps, origin)?;
+    let dp = alignment(det, steps, &items);
+    let (k_n, n) = (steps.len(), items.len());
+    if dp[k_n][n] == f64::NEG_INFINITY {
+        return Err(unmatched(det, steps, &dp, origin));
+    }
+    Ok(backtrack(det, &dp, &items))
+}
+
+/// The detected statics and motions merged in time order.
+fn items_in_order(det: &Detection) -> Vec<Item> {
     let mut items = Vec::new();
     let (mut si, mut mi) = (0usize, 0usize);
     while si < det.statics.len() || mi < det.motions.len() {
@@ -804,7 +902,12 @@ pub fn match_procedure(
             si += 1;
         }
     }
-    let steps = &procedure.steps;
+    items
+}
+
+/// Automatic segmentation locates static positions, and turns when there
+/// is a gyro; a rate segment (or a turn without gyro) is refused.
+fn check_locatable(det: &Detection, steps: &[Step], origin: &Location) -> Result<()> {
     for s in steps {
         match s {
             Step::Rate { label, .. } => {
@@ -822,31 +925,44 @@ pub fn match_procedure(
             _ => {}
         }
     }
-    let score = |k: usize, item: Item| -> Option<f64> {
-        match (&steps[k], item) {
-            (Step::Static { face, .. }, Item::Static(i)) => {
-                let s = &det.statics[i];
-                (s.face == *face && s.off_face_deg <= MAX_OFF_FACE_DEG)
-                    .then(|| (s.end - s.start) as f64)
-            }
-            (
-                Step::Turn {
-                    axis, angle_deg, ..
-                },
-                Item::Motion(i),
-            ) => {
-                let a = det.motions[i].integrated_angle_rad?;
-                let ai = axis.index();
-                let dominant = (0..3).all(|c| a[c].abs() <= a[ai].abs());
-                let want = angle_deg.to_radians();
-                let ok = dominant
-                    && a[ai].signum() == want.signum()
-                    && (a[ai] - want).abs() <= TURN_ANGLE_TOLERANCE * want.abs();
-                ok.then_some(1.0)
-            }
-            _ => None,
+    Ok(())
+}
+
+/// The score of placing `step` on `item`: a static interval with the
+/// step's face up (within [`MAX_OFF_FACE_DEG`]) scores its length in
+/// samples, a motion turning about the step's axis by its angle (within
+/// [`TURN_ANGLE_TOLERANCE`]) scores 1; `None` when the item cannot take
+/// the step.
+fn step_score(det: &Detection, step: &Step, item: Item) -> Option<f64> {
+    match (step, item) {
+        (Step::Static { face, .. }, Item::Static(i)) => {
+            let s = &det.statics[i];
+            (s.face == *face && s.off_face_deg <= MAX_OFF_FACE_DEG)
+                .then(|| (s.end - s.start) as f64)
         }
-    };
+        (
+            Step::Turn {
+                axis, angle_deg, ..
+            },
+            Item::Motion(i),
+        ) => {
+            let a = det.motions[i].integrated_angle_rad?;
+            let ai = axis.index();
+            let dominant = (0..3).all(|c| a[c].abs() <= a[ai].abs());
+            let want = angle_deg.to_radians();
+            let ok = dominant
+                && a[ai].signum() == want.signum()
+                && (a[ai] - want).abs() <= TURN_ANGLE_TOLERANCE * want.abs();
+            ok.then_some(1.0)
+        }
+        _ => None,
+    }
+}
+
+/// The dynamic-programming table of the in-order alignment:
+/// `dp[k][j]` is the best score placing steps `[0, k)` into items
+/// `[0, j)` (−∞ when impossible).
+fn alignment(det: &Detection, steps: &[Step], items: &[Item]) -> Vec<Vec<f64>> {
     let k_n = steps.len();
     let n = items.len();
     let neg = f64::NEG_INFINITY;
@@ -859,49 +975,62 @@ pub fn match_procedure(
         for j in 0..n {
             let skip = dp[k + 1][j];
             let take = if dp[k][j] > neg {
-                score(k, items[j]).map_or(neg, |s| dp[k][j] + s)
+                step_score(det, &steps[k], items[j]).map_or(neg, |s| dp[k][j] + s)
             } else {
                 neg
             };
             dp[k + 1][j + 1] = skip.max(take);
         }
     }
-    if dp[k_n][n] == neg {
-        let matched = (0..=k_n).rev().find(|&k| dp[k][n] > neg).unwrap_or(0);
-        let found: Vec<String> = det
-            .statics
-            .iter()
-            .map(|s| {
-                format!(
-                    "{} {:.1}-{:.1} s",
-                    s.face,
-                    s.start as f64 * det.dt_s,
-                    s.end as f64 * det.dt_s
-                )
-            })
-            .collect();
-        let step = &steps[matched];
-        let what = match step {
-            Step::Static { face, .. } => format!("a static interval with {face} up"),
-            Step::Turn {
-                axis, angle_deg, ..
-            } => {
-                format!("a motion turning {angle_deg}° about {}", axis.name())
-            }
-            Step::Rate { .. } => "a rate segment".into(),
-        };
-        return Err(Error::input(
-            origin.clone().with_field("segmentation"),
+    dp
+}
+
+/// The error when not every step can be placed: the first step that
+/// cannot, what it needs and what was detected.
+fn unmatched(det: &Detection, steps: &[Step], dp: &[Vec<f64>], origin: &Location) -> Error {
+    let k_n = steps.len();
+    let n = dp[0].len() - 1;
+    let neg = f64::NEG_INFINITY;
+    let matched = (0..=k_n).rev().find(|&k| dp[k][n] > neg).unwrap_or(0);
+    let found: Vec<String> = det
+        .statics
+        .iter()
+        .map(|s| {
             format!(
-                "cannot locate step '{}' ({} of {}): expected {what} after the steps before it; detected static intervals: [{}] (is the log shorter than the procedure?)",
-                step.label(),
-                matched + 1,
-                k_n,
-                found.join(", ")
-            ),
-        ));
-    }
-    // Backtrack.
+                "{} {:.1}-{:.1} s",
+                s.face,
+                s.start as f64 * det.dt_s,
+                s.end as f64 * det.dt_s
+            )
+        })
+        .collect();
+    let step = &steps[matched];
+    let what = match step {
+        Step::Static { face, .. } => format!("a static interval with {face} up"),
+        Step::Turn {
+            axis, angle_deg, ..
+        } => {
+            format!("a motion turning {angle_deg}° about {}", axis.name())
+        }
+        Step::Rate { .. } => "a rate segment".into(),
+    };
+    Error::input(
+        origin.clone().with_field("segmentation"),
+        format!(
+            "cannot locate step '{}' ({} of {}): expected {what} after the steps before it; detected static intervals: [{}] (is the log shorter than the procedure?)",
+            step.label(),
+            matched + 1,
+            k_n,
+            found.join(", ")
+        ),
+    )
+}
+
+/// The best alignment read back from the table, one [`Located`] per step
+/// in procedure order.
+fn backtrack(det: &Detection, dp: &[Vec<f64>], items: &[Item]) -> Vec<Located> {
+    let k_n = dp.len() - 1;
+    let n = items.len();
     let mut out = Vec::with_capacity(k_n);
     let (mut k, mut j) = (k_n, n);
     while k > 0 {
@@ -932,5 +1061,5 @@ pub fn match_procedure(
         j -= 1;
     }
     out.reverse();
-    Ok(out)
+    out
 }

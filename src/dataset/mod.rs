@@ -33,6 +33,7 @@ pub mod write_log;
 use crate::dataset::procedure::{Procedure, Step};
 use crate::error::{Error, Location, Result};
 use crate::geo::earth::{Site, EARTH_RATE_RAD_S};
+use crate::geo::frames::{Axis, Face};
 use crate::geo::units::{AccelUnit, RateUnit, RAD_PER_DEG};
 use crate::io::fingerprint::Fingerprint;
 use crate::io::text::Block;
@@ -1059,6 +1060,235 @@ fn vec3(a: &[f64], first: usize, scale: f64) -> Vector3<f64> {
     Vector3::new(a[first] * scale, a[first + 1] * scale, a[first + 2] * scale)
 }
 
+/// A step's means and spreads in SI (increments divided by the sample
+/// interval), the inputs of the per-kind checks of [`report_step`].
+struct StepMeans {
+    label: String,
+    /// Samples.
+    n: u64,
+    /// Sample interval, s, when known.
+    dt: Option<f64>,
+    /// Gyro and accelerometer factors from stored values to rates.
+    g_scale: f64,
+    a_scale: f64,
+    /// Sample standard deviation per stored channel (stored units).
+    std: [f64; CHANNELS],
+    /// Mean angular rate, rad/s (zero without a gyro).
+    omega: Vector3<f64>,
+    /// Mean specific force, m/s².
+    f: Vector3<f64>,
+    /// |ω|, rad/s, with a gyro.
+    norm_omega: Option<f64>,
+}
+
+/// A step's magnitude check and warnings, filled by the per-kind checks.
+struct StepChecks {
+    magnitude: MagnitudeCheck,
+    warnings: Vec<String>,
+}
+
+impl StepMeans {
+    /// Step 1 of [`report_step`]: the means, with the sample interval a
+    /// step needs (increments and turns) and the physical bound of the
+    /// means checked.
+    fn of(step: &Step, c: &Collected, ctx: &Context) -> Result<StepMeans> {
+        let label = step.label().to_string();
+        let m: &Moments = &c.stats.moments;
+        let n = m.n;
+        let dt = c.dt;
+        let need_dt = ctx.gyro.increment || ctx.accel.increment || step_kind(step) != "static";
+        if dt.is_none() && need_dt {
+            return Err(Error::input(
+                Location::file(&ctx.mt.path).with_field("samples.rate_hz"),
+                format!("step '{label}': the sample interval is unknown (increment outputs and turns need it): expected samples.rate_hz or a time column"),
+            ));
+        }
+        let g_scale = if ctx.gyro.increment {
+            1.0 / dt.unwrap_or(1.0)
+        } else {
+            1.0
+        };
+        let a_scale = if ctx.accel.increment {
+            1.0 / dt.unwrap_or(1.0)
+        } else {
+            1.0
+        };
+        let std = m.std();
+        let omega = if ctx.gyro_present {
+            vec3(&m.mean, 0, g_scale)
+        } else {
+            Vector3::zeros()
+        };
+        let f = vec3(&m.mean, 3, a_scale);
+        // Per-sample values were bounded as they were read; an increment's
+        // sample interval taken from the time column can still scale a mean
+        // past the bound.
+        for (gyro, v) in [(true, omega), (false, f)] {
+            for x in v.iter() {
+                crate::sensor::limits::check(gyro, *x).map_err(|m| {
+                    Error::input(
+                        Location::file(&ctx.mt.path).with_field("samples"),
+                        format!("step '{label}': mean {m}"),
+                    )
+                })?;
+            }
+        }
+        Ok(StepMeans {
+            label,
+            n,
+            dt,
+            g_scale,
+            a_scale,
+            std,
+            omega,
+            f,
+            norm_omega: ctx.gyro_present.then(|| omega.norm()),
+        })
+    }
+
+    /// A static position: gravity within 10 %, |ω| plausible at rest (the
+    /// Earth rate within the grade), no motion during the dwell.
+    fn check_static(
+        &self,
+        c: &Collected,
+        ctx: &Context,
+        site: &Site,
+        checks: &mut StepChecks,
+    ) -> Option<StaticCheck> {
+        let label = &self.label;
+        let norm_f = self.f.norm();
+        let magnitude = &mut checks.magnitude;
+        let warnings = &mut checks.warnings;
+        // Gravity within 10 % whatever the grade (an uncalibrated
+        // accelerometer's bias exceeds its grade's calibrated tolerance;
+        // unit slips are factors of 9.81 or 1000); a ratio near a unit
+        // factor is named as the probable slip.
+        let f_tol = GRAVITY_TOLERANCE * site.gravity_m_s2;
+        if let Some(m) = accel_magnitude_warning(norm_f, site.gravity_m_s2, f_tol, None) {
+            magnitude.ok = false;
+            warnings.push(format!("position '{label}': {m}"));
+        }
+        if let Some(w) = self.norm_omega {
+            // A datasheet zero-rate tolerance declared above 10 °/s
+            // raises the bound (the deg/h ↔ deg/s slip then stays to
+            // the ratio test).
+            let declared = ctx
+                .manifest
+                .tolerances
+                .as_ref()
+                .and_then(|t| t.gyro_bias_deg_s)
+                .map(|d| d * RAD_PER_DEG);
+            // So does the declared grade's turn-on tolerance (consumer
+            // MEMS: 25 °/s zero-rate output).
+            let graded = ctx.grade.map(|g| g.raw_gyro_tolerance_rad_s());
+            let rate_max = declared
+                .into_iter()
+                .chain(graded)
+                .fold(STATIC_RATE_MAX_RAD_S, f64::max);
+            if w > rate_max {
+                magnitude.ok = false;
+                warnings.push(format!(
+                    "position '{label}': |ω| = {:.4} °/s at rest exceeds {:.0} °/s: check the gyro unit, output kind or counts_scale",
+                    w.to_degrees(),
+                    rate_max.to_degrees()
+                ));
+            } else {
+                // The Earth rate within the grade (consumer without one).
+                // A declared datasheet zero-rate tolerance replaces
+                // the grade's.
+                let grade = ctx.grade.unwrap_or(Grade::Consumer);
+                let tol = ctx
+                    .manifest
+                    .tolerances
+                    .as_ref()
+                    .and_then(|t| t.gyro_bias_deg_s)
+                    .map_or(grade.raw_gyro_tolerance_rad_s(), |d| d * RAD_PER_DEG);
+                if let Some(m) = gyro_magnitude_warning(w, tol, ctx.grade) {
+                    magnitude.ok = false;
+                    warnings.push(format!("position '{label}': {m}"));
+                }
+            }
+        }
+        let check = static_check_of(
+            &c.stats,
+            &self.std,
+            ctx.gyro_present,
+            self.g_scale,
+            self.a_scale,
+            self.norm_omega,
+        );
+        if let Some(ch) = &check {
+            if ch.moving {
+                warnings.push(format!(
+                    "position '{label}': motion during the dwell: {}",
+                    moving_reason(ch)
+                ));
+            }
+        }
+        check
+    }
+
+    /// A rate segment: the rate about the face's axis within
+    /// [`RATE_TOLERANCE`] (+ 1 °/s) of the procedure's.
+    fn check_rate(&self, face: &Face, rate_deg_s: f64, ctx: &Context, checks: &mut StepChecks) {
+        let sign = if face.up { 1.0 } else { -1.0 };
+        let want = rate_deg_s.to_radians() * sign;
+        checks.magnitude.expected_rate_rad_s = Some(want);
+        if ctx.gyro_present {
+            let got = self.omega[face.axis.index()];
+            if (got - want).abs() > RATE_TOLERANCE * want.abs() + RAD_PER_DEG {
+                checks.magnitude.ok = false;
+                checks.warnings.push(format!(
+                    "rate segment '{}': ω{} = {:.4} °/s, expected {:.4} °/s: check the gyro unit or the procedure",
+                    self.label,
+                    face.axis.name(),
+                    got.to_degrees(),
+                    want.to_degrees()
+                ));
+            }
+        }
+    }
+
+    /// A turn: the integrated angle (with its σ from the static noise)
+    /// about the turn's axis within [`TURN_TOLERANCE`] of the procedure's.
+    fn check_turn(
+        &self,
+        (axis, angle_deg): (&Axis, f64),
+        ctx: &Context,
+        static_noise: Option<[f64; 3]>,
+        average: &mut StepAverage,
+        checks: &mut StepChecks,
+    ) {
+        let nf = self.n as f64;
+        let want = angle_deg.to_radians();
+        checks.magnitude.expected_angle_rad = Some(want);
+        if ctx.gyro_present {
+            let d = self.dt.unwrap_or(0.0);
+            let angle = self.omega * nf * d;
+            average.integrated_angle_rad = Some(angle);
+            average.integrated_angle_sem_rad =
+                static_noise.map(|s| Vector3::new(s[0], s[1], s[2]) * d * nf.sqrt());
+            average.omega_sem_rad_s =
+                static_noise.map(|s| Vector3::new(s[0], s[1], s[2]) / nf.sqrt());
+            let got = angle[axis.index()];
+            if (got - want).abs() > TURN_TOLERANCE * want.abs() {
+                checks.magnitude.ok = false;
+                checks.warnings.push(format!(
+                    "turn '{}': integrated angle about {} is {:.2}°, expected {:.2}°: check the gyro unit or the segmentation",
+                    self.label,
+                    axis.name(),
+                    got.to_degrees(),
+                    angle_deg
+                ));
+            }
+        }
+    }
+}
+
+/// One step's report: its SI average with standard errors
+/// ([`StepMeans::of`]), then the checks of its kind
+/// ([`StepMeans::check_static`], [`StepMeans::check_rate`],
+/// [`StepMeans::check_turn`]).
 fn report_step(
     step: &Step,
     c: &Collected,
@@ -1066,186 +1296,56 @@ fn report_step(
     site: &Site,
     static_noise: Option<[f64; 3]>,
 ) -> Result<StepReport> {
-    let label = step.label().to_string();
-    let m: &Moments = &c.stats.moments;
-    let n = m.n;
-    let dt = c.dt;
-    let need_dt = ctx.gyro.increment || ctx.accel.increment || step_kind(step) != "static";
-    if dt.is_none() && need_dt {
-        return Err(Error::input(
-            Location::file(&ctx.mt.path).with_field("samples.rate_hz"),
-            format!("step '{label}': the sample interval is unknown (increment outputs and turns need it): expected samples.rate_hz or a time column"),
-        ));
-    }
-    let g_scale = if ctx.gyro.increment {
-        1.0 / dt.unwrap_or(1.0)
-    } else {
-        1.0
-    };
-    let a_scale = if ctx.accel.increment {
-        1.0 / dt.unwrap_or(1.0)
-    } else {
-        1.0
-    };
-    let std = m.std();
+    let means = StepMeans::of(step, c, ctx)?;
+    let StepMeans {
+        n,
+        dt,
+        g_scale,
+        a_scale,
+        omega,
+        f,
+        ..
+    } = means;
+    let std = &means.std;
     let nf = n as f64;
-    let omega = if ctx.gyro_present {
-        vec3(&m.mean, 0, g_scale)
-    } else {
-        Vector3::zeros()
-    };
-    let f = vec3(&m.mean, 3, a_scale);
-    // Per-sample values were bounded as they were read; an increment's
-    // sample interval taken from the time column can still scale a mean
-    // past the bound.
-    for (gyro, v) in [(true, omega), (false, f)] {
-        for x in v.iter() {
-            crate::sensor::limits::check(gyro, *x).map_err(|m| {
-                Error::input(
-                    Location::file(&ctx.mt.path).with_field("samples"),
-                    format!("step '{label}': mean {m}"),
-                )
-            })?;
-        }
-    }
-    let std_omega = ctx.gyro_present.then(|| vec3(&std, 0, g_scale));
-    let std_f = vec3(&std, 3, a_scale);
+    let std_omega = ctx.gyro_present.then(|| vec3(std, 0, g_scale));
+    let std_f = vec3(std, 3, a_scale);
     let duration_s = match (c.time, dt) {
         (_, Some(d)) => nf * d,
         (Some([a, b]), None) => b - a,
         (None, None) => 0.0,
     };
-    let mut average = StepAverage::from_means(label.clone(), omega, f);
+    let mut average = StepAverage::from_means(means.label.clone(), omega, f);
     average.count = n;
     average.duration_s = duration_s;
     average.f_sem_m_s2 = (n >= 2).then(|| std_f / nf.sqrt());
     average.omega_sem_rad_s = std_omega.filter(|_| n >= 2).map(|s| s / nf.sqrt());
-    let mut warnings = Vec::new();
-    let norm_omega = ctx.gyro_present.then(|| omega.norm());
-    let norm_f = f.norm();
-    let mut magnitude = MagnitudeCheck {
-        norm_omega_rad_s: norm_omega,
-        norm_f_m_s2: norm_f,
-        gravity_m_s2: site.gravity_m_s2,
-        expected_rate_rad_s: None,
-        expected_angle_rad: None,
-        ok: true,
+    let mut checks = StepChecks {
+        magnitude: MagnitudeCheck {
+            norm_omega_rad_s: means.norm_omega,
+            norm_f_m_s2: f.norm(),
+            gravity_m_s2: site.gravity_m_s2,
+            expected_rate_rad_s: None,
+            expected_angle_rad: None,
+            ok: true,
+        },
+        warnings: Vec::new(),
     };
     let mut static_check = None;
     match step {
-        Step::Static { .. } => {
-            // Gravity within 10 % whatever the grade (an uncalibrated
-            // accelerometer's bias exceeds its grade's calibrated tolerance;
-            // unit slips are factors of 9.81 or 1000); a ratio near a unit
-            // factor is named as the probable slip.
-            let f_tol = GRAVITY_TOLERANCE * site.gravity_m_s2;
-            if let Some(m) = accel_magnitude_warning(norm_f, site.gravity_m_s2, f_tol, None) {
-                magnitude.ok = false;
-                warnings.push(format!("position '{label}': {m}"));
-            }
-            if let Some(w) = norm_omega {
-                // A datasheet zero-rate tolerance declared above 10 °/s
-                // raises the bound (the deg/h ↔ deg/s slip then stays to
-                // the ratio test).
-                let declared = ctx
-                    .manifest
-                    .tolerances
-                    .as_ref()
-                    .and_then(|t| t.gyro_bias_deg_s)
-                    .map(|d| d * RAD_PER_DEG);
-                // So does the declared grade's turn-on tolerance (consumer
-                // MEMS: 25 °/s zero-rate output).
-                let graded = ctx.grade.map(|g| g.raw_gyro_tolerance_rad_s());
-                let rate_max = declared
-                    .into_iter()
-                    .chain(graded)
-                    .fold(STATIC_RATE_MAX_RAD_S, f64::max);
-                if w > rate_max {
-                    magnitude.ok = false;
-                    warnings.push(format!(
-                        "position '{label}': |ω| = {:.4} °/s at rest exceeds {:.0} °/s: check the gyro unit, output kind or counts_scale",
-                        w.to_degrees(),
-                        rate_max.to_degrees()
-                    ));
-                } else {
-                    // The Earth rate within the grade (consumer without one).
-                    // A declared datasheet zero-rate tolerance replaces
-                    // the grade's.
-                    let grade = ctx.grade.unwrap_or(Grade::Consumer);
-                    let tol = ctx
-                        .manifest
-                        .tolerances
-                        .as_ref()
-                        .and_then(|t| t.gyro_bias_deg_s)
-                        .map_or(grade.raw_gyro_tolerance_rad_s(), |d| d * RAD_PER_DEG);
-                    if let Some(m) = gyro_magnitude_warning(w, tol, ctx.grade) {
-                        magnitude.ok = false;
-                        warnings.push(format!("position '{label}': {m}"));
-                    }
-                }
-            }
-            let check = static_check_of(
-                &c.stats,
-                &std,
-                ctx.gyro_present,
-                g_scale,
-                a_scale,
-                norm_omega,
-            );
-            if let Some(ch) = &check {
-                if ch.moving {
-                    warnings.push(format!(
-                        "position '{label}': motion during the dwell: {}",
-                        moving_reason(ch)
-                    ));
-                }
-            }
-            static_check = check;
-        }
+        Step::Static { .. } => static_check = means.check_static(c, ctx, site, &mut checks),
         Step::Rate {
             face, rate_deg_s, ..
-        } => {
-            let sign = if face.up { 1.0 } else { -1.0 };
-            let want = rate_deg_s.to_radians() * sign;
-            magnitude.expected_rate_rad_s = Some(want);
-            if ctx.gyro_present {
-                let got = omega[face.axis.index()];
-                if (got - want).abs() > RATE_TOLERANCE * want.abs() + RAD_PER_DEG {
-                    magnitude.ok = false;
-                    warnings.push(format!(
-                        "rate segment '{label}': ω{} = {:.4} °/s, expected {:.4} °/s: check the gyro unit or the procedure",
-                        face.axis.name(),
-                        got.to_degrees(),
-                        want.to_degrees()
-                    ));
-                }
-            }
-        }
+        } => means.check_rate(face, *rate_deg_s, ctx, &mut checks),
         Step::Turn {
             axis, angle_deg, ..
-        } => {
-            let want = angle_deg.to_radians();
-            magnitude.expected_angle_rad = Some(want);
-            if ctx.gyro_present {
-                let d = dt.unwrap_or(0.0);
-                let angle = omega * nf * d;
-                average.integrated_angle_rad = Some(angle);
-                average.integrated_angle_sem_rad =
-                    static_noise.map(|s| Vector3::new(s[0], s[1], s[2]) * d * nf.sqrt());
-                average.omega_sem_rad_s =
-                    static_noise.map(|s| Vector3::new(s[0], s[1], s[2]) / nf.sqrt());
-                let got = angle[axis.index()];
-                if (got - want).abs() > TURN_TOLERANCE * want.abs() {
-                    magnitude.ok = false;
-                    warnings.push(format!(
-                        "turn '{label}': integrated angle about {} is {:.2}°, expected {:.2}°: check the gyro unit or the segmentation",
-                        axis.name(),
-                        got.to_degrees(),
-                        angle_deg
-                    ));
-                }
-            }
-        }
+        } => means.check_turn(
+            (axis, *angle_deg),
+            ctx,
+            static_noise,
+            &mut average,
+            &mut checks,
+        ),
     }
     let time = c
         .time
@@ -1256,11 +1356,11 @@ fn report_step(
         std_omega_rad_s: std_omega,
         std_f_m_s2: Some(std_f),
         static_check,
-        magnitude,
+        magnitude: checks.magnitude,
         sample_range: Some(c.range),
         time_range_s: time,
         source: Some(c.source.clone()),
-        warnings,
+        warnings: checks.warnings,
     })
 }
 
