@@ -752,47 +752,8 @@ pub fn sweep_with_drift(
             ),
         ));
     }
-    let mut positions = Vec::new();
-    let (mut h, mut e_b, mut s_b, mut e_a, mut s_a) = (vec![], vec![], vec![], vec![], vec![]);
-    let mut all_sigma = true;
-    let (kind, after_sigma) = match &after {
-        After::None => (AfterKind::None, AfterSigma::None),
-        After::Errors(_, Some(_), k) => (*k, AfterSigma::NoiseAndCalibration),
-        After::Errors(_, None, k) => (*k, AfterSigma::NoiseOnlyNoCovariance),
-        After::PerPosition(v) => {
-            if v.len() != pos.len() {
-                return Err(Error::Computation(
-                    "holdout: one calibration per position expected".into(),
-                ));
-            }
-            (AfterKind::Holdout, AfterSigma::NoiseOnlyHoldout)
-        }
-    };
-    // The calibration's first-order model at these positions (fixed
-    // errors); `None` where the model is undefined at some position (a
-    // pole, a clamped asin: implausible outputs, which only warn).
-    let lin = match &after {
-        After::Errors(e, cov, _) => {
-            let params = cov.map_or_else(sensor_kinds, |c| c.params.clone());
-            let mut j = DMatrix::zeros(pos.len(), params.len());
-            let mut ok = true;
-            for (i, (_, avg)) in pos.iter().enumerate() {
-                match latitude_jacobian(avg, e, &params, &opts) {
-                    Ok(row) if row.iter().all(|v| v.is_finite()) => {
-                        j.row_mut(i).copy_from(&row.transpose())
-                    }
-                    _ => ok = false,
-                }
-            }
-            ok.then(|| CalibrationLinearization {
-                theta: parameter_values(e, &params),
-                params,
-                j,
-                cov: *cov,
-            })
-        }
-        _ => None,
-    };
+    let (kind, after_sigma) = after_provenance(&after, pos.len())?;
+    let lin = linearization(&after, &pos, &opts);
     let after_sigma = match (after_sigma, &lin) {
         (AfterSigma::NoiseAndCalibration, None) => AfterSigma::NoiseOnlyModelUndefined,
         (a, _) => a,
@@ -810,57 +771,26 @@ pub fn sweep_with_drift(
         (After::Errors(e, _, _), Some(d)) => drift_covariance(&pos, e, d, &opts),
         _ => None,
     };
+    let mut curves = Curves::new();
+    let cx = PositionContext {
+        site,
+        opts: &opts,
+        after: &after,
+        cov_cal_pos: cov_cal_pos.as_ref(),
+        cov_drift_pos: cov_drift_pos.as_ref(),
+    };
     for (k, (step, avg)) in pos.iter().enumerate() {
-        let (lat, sig) = position_latitude(avg, &opts)?;
-        let heading = step.table_rad();
-        let err = lat - site.latitude_rad;
-        let errs = match &after {
-            After::None => None,
-            After::Errors(e, _, _) => Some(**e),
-            After::PerPosition(v) => Some(v[k]),
-        };
-        let (lat_a, err_a, sig_a) = match errs {
-            Some(e) => {
-                let c = corrected(avg, &e)?;
-                let (la, sa) = position_latitude(&c, &opts)?;
-                e_a.push(la - site.latitude_rad);
-                s_a.push(sa.unwrap_or(0.0));
-                (Some(la), Some(la - site.latitude_rad), sa)
-            }
-            None => (None, None, None),
-        };
-        let sig_cal = cov_cal_pos
-            .as_ref()
-            .map(|c| c[(k, k)])
-            .filter(|v| v.is_finite())
-            .map(|v| v.max(0.0).sqrt());
-        let sig_drift = cov_drift_pos
-            .as_ref()
-            .map(|c| c[(k, k)])
-            .filter(|v| v.is_finite())
-            .map(|v| v.max(0.0).sqrt());
-        all_sigma &= sig.is_some();
-        h.push(heading);
-        e_b.push(err);
-        s_b.push(sig.unwrap_or(0.0));
-        positions.push(SweepPosition {
-            label: step.label().to_string(),
-            heading_deg: heading.to_degrees(),
-            latitude_deg: lat.to_degrees(),
-            error_arcmin: err / RAD_PER_ARCMIN,
-            sigma_arcmin: sig.map(|s| s / RAD_PER_ARCMIN),
-            latitude_after_deg: lat_a.map(f64::to_degrees),
-            error_after_arcmin: err_a.map(|e| e / RAD_PER_ARCMIN),
-            sigma_after_arcmin: sig_a.map(|n| {
-                n.hypot(sig_cal.unwrap_or(0.0))
-                    .hypot(sig_drift.unwrap_or(0.0))
-                    / RAD_PER_ARCMIN
-            }),
-            sigma_after_noise_arcmin: sig_a.map(|n| n / RAD_PER_ARCMIN),
-            sigma_after_calibration_arcmin: sig_a.and(sig_cal).map(|c| c / RAD_PER_ARCMIN),
-            sigma_after_drift_arcmin: sig_a.and(sig_drift).map(|c| c / RAD_PER_ARCMIN),
-        });
+        curves.push(&cx, k, step, avg)?;
     }
+    let Curves {
+        positions,
+        h,
+        e_b,
+        s_b,
+        e_a,
+        s_a,
+        all_sigma,
+    } = curves;
     let rms =
         |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt() / RAD_PER_ARCMIN;
     let sig_b = all_sigma.then_some(s_b.as_slice());
@@ -905,6 +835,155 @@ pub fn sweep_with_drift(
         bias_drift: drift.copied(),
         drift_sigma_rms_arcmin: drift_sigma_rms_arcmin.filter(|v| v.is_finite()),
     })
+}
+
+/// Where the after curve's corrections come from and which σ it carries.
+///
+/// # Errors
+/// Per-position corrections whose count is not one per position.
+fn after_provenance(after: &After<'_>, positions: usize) -> Result<(AfterKind, AfterSigma)> {
+    Ok(match after {
+        After::None => (AfterKind::None, AfterSigma::None),
+        After::Errors(_, Some(_), k) => (*k, AfterSigma::NoiseAndCalibration),
+        After::Errors(_, None, k) => (*k, AfterSigma::NoiseOnlyNoCovariance),
+        After::PerPosition(v) => {
+            if v.len() != positions {
+                return Err(Error::Computation(
+                    "holdout: one calibration per position expected".into(),
+                ));
+            }
+            (AfterKind::Holdout, AfterSigma::NoiseOnlyHoldout)
+        }
+    })
+}
+
+/// The calibration's first-order model at these positions (fixed
+/// errors); `None` where the model is undefined at some position (a
+/// pole, a clamped asin: implausible outputs, which only warn), or
+/// without a calibration file.
+fn linearization<'a>(
+    after: &After<'a>,
+    pos: &[(&Step, &StepAverage)],
+    opts: &LatitudeOptions,
+) -> Option<CalibrationLinearization<'a>> {
+    let After::Errors(e, cov, _) = after else {
+        return None;
+    };
+    let params = cov.map_or_else(sensor_kinds, |c| c.params.clone());
+    let mut j = DMatrix::zeros(pos.len(), params.len());
+    let mut ok = true;
+    for (i, (_, avg)) in pos.iter().enumerate() {
+        match latitude_jacobian(avg, e, &params, opts) {
+            Ok(row) if row.iter().all(|v| v.is_finite()) => {
+                j.row_mut(i).copy_from(&row.transpose())
+            }
+            _ => ok = false,
+        }
+    }
+    ok.then(|| CalibrationLinearization {
+        theta: parameter_values(e, &params),
+        params,
+        j,
+        cov: *cov,
+    })
+}
+
+/// What every position of a sweep shares.
+struct PositionContext<'a> {
+    site: &'a Site,
+    opts: &'a LatitudeOptions,
+    after: &'a After<'a>,
+    /// Positions' latitude covariance from the calibration, rad².
+    cov_cal_pos: Option<&'a DMatrix<f64>>,
+    /// Positions' latitude covariance from the biases' drift, rad².
+    cov_drift_pos: Option<&'a DMatrix<f64>>,
+}
+
+/// The before and after curves, position by position.
+#[derive(Default)]
+struct Curves {
+    positions: Vec<SweepPosition>,
+    /// Headings, rad.
+    h: Vec<f64>,
+    /// Latitude errors and their σ (noise), rad, before the correction.
+    e_b: Vec<f64>,
+    s_b: Vec<f64>,
+    /// The same after it.
+    e_a: Vec<f64>,
+    s_a: Vec<f64>,
+    /// Whether every position has a noise σ.
+    all_sigma: bool,
+}
+
+impl Curves {
+    fn new() -> Curves {
+        Curves {
+            all_sigma: true,
+            ..Curves::default()
+        }
+    }
+
+    /// Position `k`: its latitude and error before and (with a correction)
+    /// after, with the after σ's noise, calibration and drift parts.
+    fn push(
+        &mut self,
+        cx: &PositionContext<'_>,
+        k: usize,
+        step: &Step,
+        avg: &StepAverage,
+    ) -> Result<()> {
+        let (site, opts) = (cx.site, cx.opts);
+        let (lat, sig) = position_latitude(avg, opts)?;
+        let heading = step.table_rad();
+        let err = lat - site.latitude_rad;
+        let errs = match cx.after {
+            After::None => None,
+            After::Errors(e, _, _) => Some(**e),
+            After::PerPosition(v) => Some(v[k]),
+        };
+        let (lat_a, err_a, sig_a) = match errs {
+            Some(e) => {
+                let c = corrected(avg, &e)?;
+                let (la, sa) = position_latitude(&c, opts)?;
+                self.e_a.push(la - site.latitude_rad);
+                self.s_a.push(sa.unwrap_or(0.0));
+                (Some(la), Some(la - site.latitude_rad), sa)
+            }
+            None => (None, None, None),
+        };
+        let sig_cal = cx
+            .cov_cal_pos
+            .map(|c| c[(k, k)])
+            .filter(|v| v.is_finite())
+            .map(|v| v.max(0.0).sqrt());
+        let sig_drift = cx
+            .cov_drift_pos
+            .map(|c| c[(k, k)])
+            .filter(|v| v.is_finite())
+            .map(|v| v.max(0.0).sqrt());
+        self.all_sigma &= sig.is_some();
+        self.h.push(heading);
+        self.e_b.push(err);
+        self.s_b.push(sig.unwrap_or(0.0));
+        self.positions.push(SweepPosition {
+            label: step.label().to_string(),
+            heading_deg: heading.to_degrees(),
+            latitude_deg: lat.to_degrees(),
+            error_arcmin: err / RAD_PER_ARCMIN,
+            sigma_arcmin: sig.map(|s| s / RAD_PER_ARCMIN),
+            latitude_after_deg: lat_a.map(f64::to_degrees),
+            error_after_arcmin: err_a.map(|e| e / RAD_PER_ARCMIN),
+            sigma_after_arcmin: sig_a.map(|n| {
+                n.hypot(sig_cal.unwrap_or(0.0))
+                    .hypot(sig_drift.unwrap_or(0.0))
+                    / RAD_PER_ARCMIN
+            }),
+            sigma_after_noise_arcmin: sig_a.map(|n| n / RAD_PER_ARCMIN),
+            sigma_after_calibration_arcmin: sig_a.and(sig_cal).map(|c| c / RAD_PER_ARCMIN),
+            sigma_after_drift_arcmin: sig_a.and(sig_drift).map(|c| c / RAD_PER_ARCMIN),
+        });
+        Ok(())
+    }
 }
 
 /// Leave-one-position-out calibrations: for each static position, the

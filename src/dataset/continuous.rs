@@ -204,6 +204,22 @@ struct GyroCursor {
 }
 
 impl GyroCursor {
+    /// A cursor over the chunks of `rx`, its first sample pulled.
+    fn new(rx: Receiver<Vec<GyroSample>>) -> GyroCursor {
+        let mut cursor = GyroCursor {
+            rx,
+            chunk: Vec::new(),
+            at: 0,
+            prev: None,
+            next: None,
+            pulled: 0,
+            first_t: None,
+            last_t: None,
+        };
+        cursor.next = cursor.pull();
+        cursor
+    }
+
     fn pull(&mut self) -> Option<GyroSample> {
         while self.at >= self.chunk.len() {
             self.chunk = self.rx.recv().ok()?;
@@ -267,133 +283,27 @@ fn stream(
         join: None,
     };
     match plans {
-        Plans::One(plan) => {
-            let mut dec = RowDecoder::new(plan, ctx);
-            let mut x = [0.0; CHANNELS];
-            read_samples(plan, fp, progress, |block| {
-                for (r, line) in block.lines().enumerate() {
-                    let t = dec.decode(block, r, &mut x)?;
-                    each(&Sample {
-                        row: block.first_row + r as u64,
-                        line,
-                        t,
-                        x,
-                        label: block.label(r),
-                    })?;
-                    if t.is_some() {
-                        info.last_time = t;
-                    }
-                }
-                info.rows += block.rows() as u64;
-                Ok(())
-            })?;
-            info.delivered = info.rows;
-            info.dt_nominal = dec.dt_nominal;
-        }
+        Plans::One(plan) => stream_one(ctx, plan, fp, progress, &mut each, &mut info)?,
         Plans::Split { accel, gyro } => {
-            let (tx, rx) = sync_channel::<Vec<GyroSample>>(2);
             let gyro_fp = std::thread::scope(|scope| -> Result<u64> {
-                let reader = scope.spawn(move || -> Result<u64> {
-                    let mut gfp = Fingerprint::new();
-                    // The gyro file's nominal interval is its own first
-                    // step (samples.rate_hz is the accelerometer's).
-                    let mut dec = RowDecoder::new(gyro, ctx);
-                    dec.dt_nominal = None;
-                    let mut x = [0.0; CHANNELS];
-                    gyro.for_each_block(
-                        |b| {
-                            gfp.update(b);
-                            progress.advance(b.len() as u64);
-                        },
-                        |block| {
-                            let mut chunk = Vec::with_capacity(block.rows());
-                            for r in 0..block.rows() {
-                                let t = dec.decode(block, r, &mut x)?.unwrap_or(0.0);
-                                chunk.push(GyroSample {
-                                    t,
-                                    w: [x[0], x[1], x[2]],
-                                });
-                            }
-                            // A closed queue: the consumer stopped on an
-                            // error of its own, which it reports.
-                            tx.send(chunk)
-                                .map_err(|_| Error::Computation("stopped".into()))
-                        },
-                    )?;
-                    gfp.frame_end();
-                    Ok(gfp.value())
-                });
-                let mut cursor = GyroCursor {
-                    rx,
-                    chunk: Vec::new(),
-                    at: 0,
-                    prev: None,
-                    next: None,
-                    pulled: 0,
-                    first_t: None,
-                    last_t: None,
-                };
-                cursor.next = cursor.pull();
-                let mut dec = RowDecoder::new(accel, ctx);
-                let mut x = [0.0; CHANNELS];
-                // Gyro samples below the first accelerometer stamp and up
-                // to the last one: their difference is the gyro rows the
-                // join used.
-                let (mut a_first, mut a_last) = (None::<f64>, 0.0_f64);
-                let (mut g_below, mut g_upto) = (0_u64, 0_u64);
-                let consumed = read_samples(accel, fp, progress, |block| {
-                    for (r, line) in block.lines().enumerate() {
-                        let t = dec.decode(block, r, &mut x)?.unwrap_or(0.0);
-                        let joined = cursor.at(t);
-                        if a_first.is_none() {
-                            a_first = Some(t);
-                            g_below = cursor.count_before(t, true);
-                        }
-                        a_last = t;
-                        g_upto = cursor.count_before(t, false);
-                        match joined {
-                            Ok(w) => {
-                                x[..3].copy_from_slice(&w);
-                                each(&Sample {
-                                    row: block.first_row + r as u64,
-                                    line,
-                                    t: Some(t),
-                                    x,
-                                    label: None,
-                                })?;
-                                info.delivered += 1;
-                                info.last_time = Some(t);
-                            }
-                            Err(true) => info.dropped_before += 1,
-                            Err(false) => info.dropped_after += 1,
-                        }
-                    }
-                    info.rows += block.rows() as u64;
-                    Ok(())
-                });
-                info.dt_nominal = dec.dt_nominal;
+                let (tx, rx) = sync_channel::<Vec<GyroSample>>(2);
+                let reader = scope.spawn(move || read_gyro_file(gyro, ctx, progress, tx));
+                let consumed = stream_joined(
+                    ctx,
+                    accel,
+                    GyroCursor::new(rx),
+                    fp,
+                    progress,
+                    &mut each,
+                    &mut info,
+                );
                 match consumed {
-                    Ok(()) => {
-                        // Read (check, hash) the rest of the gyro file.
-                        while cursor.pull().is_some() {}
-                        info.join = Some(JoinCoverage {
-                            accel_span: (a_first.unwrap_or(0.0), a_last),
-                            gyro_span: (
-                                cursor.first_t.unwrap_or(0.0),
-                                cursor.last_t.unwrap_or(0.0),
-                            ),
-                            gyro_rows: cursor.pulled,
-                            gyro_used: g_upto.saturating_sub(g_below),
-                        });
-                        drop(cursor);
-                        reader.join().unwrap_or_else(|_| {
-                            Err(Error::Computation(
-                                "the gyro reading thread panicked".into(),
-                            ))
-                        })
-                    }
+                    Ok(()) => reader.join().unwrap_or_else(|_| {
+                        Err(Error::Computation(
+                            "the gyro reading thread panicked".into(),
+                        ))
+                    }),
                     Err(e) => {
-                        drop(cursor);
                         let _ = reader.join();
                         Err(e)
                     }
@@ -404,6 +314,140 @@ fn stream(
         }
     }
     Ok(info)
+}
+
+/// [`stream`] of one file with both triads.
+fn stream_one(
+    ctx: &Context,
+    plan: &FilePlan,
+    fp: &mut Fingerprint,
+    progress: &Progress<'_>,
+    each: &mut impl FnMut(&Sample<'_>) -> Result<()>,
+    info: &mut StreamInfo,
+) -> Result<()> {
+    let mut dec = RowDecoder::new(plan, ctx);
+    let mut x = [0.0; CHANNELS];
+    read_samples(plan, fp, progress, |block| {
+        for (r, line) in block.lines().enumerate() {
+            let t = dec.decode(block, r, &mut x)?;
+            each(&Sample {
+                row: block.first_row + r as u64,
+                line,
+                t,
+                x,
+                label: block.label(r),
+            })?;
+            if t.is_some() {
+                info.last_time = t;
+            }
+        }
+        info.rows += block.rows() as u64;
+        Ok(())
+    })?;
+    info.delivered = info.rows;
+    info.dt_nominal = dec.dt_nominal;
+    Ok(())
+}
+
+/// The gyro file of a split layout, read on its own thread: its samples
+/// sent in chunks to the join; returns the file's fingerprint.
+fn read_gyro_file(
+    gyro: &FilePlan,
+    ctx: &Context,
+    progress: &Progress<'_>,
+    tx: std::sync::mpsc::SyncSender<Vec<GyroSample>>,
+) -> Result<u64> {
+    let mut gfp = Fingerprint::new();
+    // The gyro file's nominal interval is its own first
+    // step (samples.rate_hz is the accelerometer's).
+    let mut dec = RowDecoder::new(gyro, ctx);
+    dec.dt_nominal = None;
+    let mut x = [0.0; CHANNELS];
+    gyro.for_each_block(
+        |b| {
+            gfp.update(b);
+            progress.advance(b.len() as u64);
+        },
+        |block| {
+            let mut chunk = Vec::with_capacity(block.rows());
+            for r in 0..block.rows() {
+                let t = dec.decode(block, r, &mut x)?.unwrap_or(0.0);
+                chunk.push(GyroSample {
+                    t,
+                    w: [x[0], x[1], x[2]],
+                });
+            }
+            // A closed queue: the consumer stopped on an
+            // error of its own, which it reports.
+            tx.send(chunk)
+                .map_err(|_| Error::Computation("stopped".into()))
+        },
+    )?;
+    gfp.frame_end();
+    Ok(gfp.value())
+}
+
+/// [`stream`] of a split layout: the accelerometer's rows, each joined
+/// with the gyro interpolated at its stamp (rows outside the gyro's span
+/// dropped and counted), then the rest of the gyro file read (checked,
+/// hashed) and the join's coverage recorded.
+fn stream_joined(
+    ctx: &Context,
+    accel: &FilePlan,
+    mut cursor: GyroCursor,
+    fp: &mut Fingerprint,
+    progress: &Progress<'_>,
+    each: &mut impl FnMut(&Sample<'_>) -> Result<()>,
+    info: &mut StreamInfo,
+) -> Result<()> {
+    let mut dec = RowDecoder::new(accel, ctx);
+    let mut x = [0.0; CHANNELS];
+    // Gyro samples below the first accelerometer stamp and up
+    // to the last one: their difference is the gyro rows the
+    // join used.
+    let (mut a_first, mut a_last) = (None::<f64>, 0.0_f64);
+    let (mut g_below, mut g_upto) = (0_u64, 0_u64);
+    let consumed = read_samples(accel, fp, progress, |block| {
+        for (r, line) in block.lines().enumerate() {
+            let t = dec.decode(block, r, &mut x)?.unwrap_or(0.0);
+            let joined = cursor.at(t);
+            if a_first.is_none() {
+                a_first = Some(t);
+                g_below = cursor.count_before(t, true);
+            }
+            a_last = t;
+            g_upto = cursor.count_before(t, false);
+            match joined {
+                Ok(w) => {
+                    x[..3].copy_from_slice(&w);
+                    each(&Sample {
+                        row: block.first_row + r as u64,
+                        line,
+                        t: Some(t),
+                        x,
+                        label: None,
+                    })?;
+                    info.delivered += 1;
+                    info.last_time = Some(t);
+                }
+                Err(true) => info.dropped_before += 1,
+                Err(false) => info.dropped_after += 1,
+            }
+        }
+        info.rows += block.rows() as u64;
+        Ok(())
+    });
+    info.dt_nominal = dec.dt_nominal;
+    consumed?;
+    // Read (check, hash) the rest of the gyro file.
+    while cursor.pull().is_some() {}
+    info.join = Some(JoinCoverage {
+        accel_span: (a_first.unwrap_or(0.0), a_last),
+        gyro_span: (cursor.first_t.unwrap_or(0.0), cursor.last_t.unwrap_or(0.0)),
+        gyro_rows: cursor.pulled,
+        gyro_used: g_upto.saturating_sub(g_below),
+    });
+    Ok(())
 }
 
 /// The share `part / whole` (1 for an empty whole).
