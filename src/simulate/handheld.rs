@@ -466,41 +466,44 @@ pub fn simulate_handheld(cfg: &SimConfig) -> Result<HandheldSession> {
     })
 }
 
-/// Run a hand-held session through `sink` (one step: the whole log);
-/// `progress` is called with the samples done after each segment.
-pub(super) fn run<S: SampleSink>(
-    cfg: &SimConfig,
-    sink: &mut S,
-    progress: &mut dyn FnMut(u64),
-) -> Result<Session> {
-    cfg.validate()?;
-    let h = cfg.handheld.ok_or_else(|| {
-        Error::input(
-            Location::argument("positions"),
-            "not a hand-held session: no number of positions",
-        )
-    })?;
-    let counts = segment_samples(cfg, &h)?;
-    let procedure = effective_procedure(cfg, &h);
-    let dt = 1.0 / cfg.rate_hz;
-    let g = cfg.gravity();
-    let w_n = earth_rate_enu(cfg.latitude_rad);
-    let f_n = Vector3::new(0.0, 0.0, g);
-    let e = &cfg.imu.errors;
-    let i_mg = Matrix3::identity() + e.gyro.m;
-    let i_ma = Matrix3::identity() + e.accel.m;
-    let mut noise = Noise::new(&cfg.imu, dt, cfg.seed);
-    let attitudes = draw_attitudes(cfg.seed, h.positions);
-    let mut averages = Vec::with_capacity(h.positions);
-    let mut steps = Vec::with_capacity(h.positions);
-    let mut positions = Vec::with_capacity(h.positions);
-    let mut motions = Vec::with_capacity(h.positions.saturating_sub(1));
-    let mut t_session = 0u64;
-    sink.begin_step(0, "log")?;
-    for (k, q) in attitudes.iter().enumerate() {
+/// The sensor model of a hand-held session and the navigation-frame
+/// quantities every segment uses (ENU; rad/s, m/s²).
+struct HandheldEmitter<'a> {
+    /// Sample interval, s.
+    dt: f64,
+    /// Earth rate and specific force at rest, ENU.
+    w_n: Vector3<f64>,
+    f_n: Vector3<f64>,
+    errors: &'a crate::sensor::errors::SensorErrors,
+    /// I + M of the gyro and the accelerometer.
+    i_mg: Matrix3<f64>,
+    i_ma: Matrix3<f64>,
+    noise: Noise,
+}
+
+impl HandheldEmitter<'_> {
+    fn model(&mut self) -> SensorModel<'_> {
+        SensorModel {
+            errors: self.errors,
+            i_mg: self.i_mg,
+            i_ma: self.i_ma,
+            noise: &mut self.noise,
+        }
+    }
+
+    /// Hold `k` at attitude `q` for `n` samples from sample `t_session`:
+    /// its average (with SEMs) and its truth.
+    fn hold<S: SampleSink>(
+        &mut self,
+        (k, q): (usize, &UnitQuaternion<f64>),
+        n: u64,
+        t_session: u64,
+        sink: &mut S,
+    ) -> Result<(StepAverage, StepTruth, PositionTruth)> {
+        let (dt, w_n, f_n) = (self.dt, self.w_n, self.f_n);
+        let (e, i_mg, i_ma) = (self.errors, self.i_mg, self.i_ma);
         let label = free_position_label(k);
         let r = q.to_rotation_matrix().into_inner();
-        let n = counts[2 * k];
         let motion = Motion {
             kind: MotionKind::Static {
                 w: r.transpose() * w_n,
@@ -513,13 +516,7 @@ pub(super) fn run<S: SampleSink>(
             w_n,
             f_n,
         };
-        let model = SensorModel {
-            errors: e,
-            i_mg,
-            i_ma,
-            noise: &mut noise,
-        };
-        let st = emit(&motion, n, dt, t_session, model, sink)?;
+        let st = emit(&motion, n, dt, t_session, self.model(), sink)?;
         let nf = n as f64;
         let duration = nf * dt;
         let sem = |c: usize| st.var(c).sqrt() / nf.sqrt();
@@ -530,14 +527,13 @@ pub(super) fn run<S: SampleSink>(
         avg.f_sem_m_s2 = Some(Vector3::new(sem(3), sem(4), sem(5)));
         avg.count = n;
         avg.duration_s = duration;
-        averages.push(avg);
         let true_mean: [f64; 6] = std::array::from_fn(|c| st.true_sum[c] / nf);
         let true_w = Vector3::new(true_mean[0], true_mean[1], true_mean[2]);
         let true_f = Vector3::new(true_mean[3], true_mean[4], true_mean[5]);
         let exp_w = e.gyro.bias + i_mg * true_w + e.gyro_g_sensitivity * true_f;
         let exp_f = e.accel.bias + i_ma * true_f;
         let up_b: Vector3<f64> = r.row(2).transpose();
-        steps.push(StepTruth {
+        let step = StepTruth {
             label: label.clone(),
             kind: "static".into(),
             face: Face::closest_to(&up_b).to_string(),
@@ -554,19 +550,28 @@ pub(super) fn run<S: SampleSink>(
             gyro_drift_mean_rad_s: std::array::from_fn(|c| st.drift_sum[c] / nf),
             accel_drift_mean_m_s2: std::array::from_fn(|c| st.drift_sum[3 + c] / nf),
             true_angle_rad: None,
-        });
-        positions.push(PositionTruth {
-            label: label.clone(),
+        };
+        let position = PositionTruth {
+            label,
             q_nb: [q.w, q.i, q.j, q.k],
             up_body: up_b.into(),
             sample_range: [t_session, t_session + n],
-        });
-        t_session += n;
-        progress(t_session);
-        let Some(next) = attitudes.get(k + 1) else {
-            break;
         };
-        let n = counts[2 * k + 1];
+        Ok((avg, step, position))
+    }
+
+    /// The motion from hold `k` (attitude `q`) to the next (`next`), `n`
+    /// samples from sample `t_session`: a smooth rotation about one body
+    /// axis, and its truth.
+    fn motion<S: SampleSink>(
+        &mut self,
+        (k, q, next): (usize, &UnitQuaternion<f64>, &UnitQuaternion<f64>),
+        n: u64,
+        t_session: u64,
+        sink: &mut S,
+    ) -> Result<MotionTruth> {
+        let (dt, w_n, f_n) = (self.dt, self.w_n, self.f_n);
+        let r = q.to_rotation_matrix().into_inner();
         let duration = n as f64 * dt;
         let (axis, angle) = relative_rotation(q, next);
         let motion = Motion {
@@ -581,15 +586,9 @@ pub(super) fn run<S: SampleSink>(
             w_n,
             f_n,
         };
-        let model = SensorModel {
-            errors: e,
-            i_mg,
-            i_ma,
-            noise: &mut noise,
-        };
-        let st = emit(&motion, n, dt, t_session, model, sink)?;
-        motions.push(MotionTruth {
-            from: label,
+        let st = emit(&motion, n, dt, t_session, self.model(), sink)?;
+        Ok(MotionTruth {
+            from: free_position_label(k),
             to: free_position_label(k + 1),
             sample_range: [t_session, t_session + n],
             t_start_s: t_session as f64 * dt,
@@ -597,7 +596,63 @@ pub(super) fn run<S: SampleSink>(
             angle_rad: angle,
             axis_body: axis.into(),
             true_integrated_rad: std::array::from_fn(|c| st.true_sum[c] * dt),
-        });
+        })
+    }
+}
+
+/// Run a hand-held session through `sink` (one step: the whole log);
+/// `progress` is called with the samples done after each segment.
+///
+/// Steps: the segments' lengths ([`segment_samples`]), the attitudes
+/// ([`draw_attitudes`]), then alternately a hold
+/// ([`HandheldEmitter::hold`]) and a motion to the next
+/// ([`HandheldEmitter::motion`]), then the truth.
+pub(super) fn run<S: SampleSink>(
+    cfg: &SimConfig,
+    sink: &mut S,
+    progress: &mut dyn FnMut(u64),
+) -> Result<Session> {
+    cfg.validate()?;
+    let h = cfg.handheld.ok_or_else(|| {
+        Error::input(
+            Location::argument("positions"),
+            "not a hand-held session: no number of positions",
+        )
+    })?;
+    let counts = segment_samples(cfg, &h)?;
+    let procedure = effective_procedure(cfg, &h);
+    let dt = 1.0 / cfg.rate_hz;
+    let g = cfg.gravity();
+    let e = &cfg.imu.errors;
+    let mut emitter = HandheldEmitter {
+        dt,
+        w_n: earth_rate_enu(cfg.latitude_rad),
+        f_n: Vector3::new(0.0, 0.0, g),
+        errors: e,
+        i_mg: Matrix3::identity() + e.gyro.m,
+        i_ma: Matrix3::identity() + e.accel.m,
+        noise: Noise::new(&cfg.imu, dt, cfg.seed),
+    };
+    let attitudes = draw_attitudes(cfg.seed, h.positions);
+    let mut averages = Vec::with_capacity(h.positions);
+    let mut steps = Vec::with_capacity(h.positions);
+    let mut positions = Vec::with_capacity(h.positions);
+    let mut motions = Vec::with_capacity(h.positions.saturating_sub(1));
+    let mut t_session = 0u64;
+    sink.begin_step(0, "log")?;
+    for (k, q) in attitudes.iter().enumerate() {
+        let n = counts[2 * k];
+        let (avg, step, position) = emitter.hold((k, q), n, t_session, sink)?;
+        averages.push(avg);
+        steps.push(step);
+        positions.push(position);
+        t_session += n;
+        progress(t_session);
+        let Some(next) = attitudes.get(k + 1) else {
+            break;
+        };
+        let n = counts[2 * k + 1];
+        motions.push(emitter.motion((k, q, next), n, t_session, sink)?);
         t_session += n;
         progress(t_session);
     }
@@ -619,7 +674,7 @@ pub(super) fn run<S: SampleSink>(
         imu: cfg.imu.to_file(),
         errors: super::ErrorsTruth::from_errors(&cfg.imu.errors),
         noise: cfg.imu.noise.clone(),
-        gauss_markov_sigma: noise.gm_sigma,
+        gauss_markov_sigma: emitter.noise.gm_sigma,
         table: cfg.table,
         rate_hz: cfg.rate_hz,
         dwell_s: cfg.dwell_s,

@@ -32,6 +32,7 @@
 use super::gyro::{self, GyroData, KnownTurn};
 use super::{FreeAccelCalibration, FreePosition, Split, Weighting};
 use crate::calibrate::estimate::Estimate;
+use crate::calibrate::misfit::{GroupMisfit, MisfitGroup, NamedStep};
 use crate::dataset::procedure::Step;
 use crate::dataset::Dataset;
 use crate::error::{Error, Location, Result};
@@ -1483,22 +1484,16 @@ fn sensor_form(
 /// accelerometer norms the whole-step scatter of each position's mean
 /// from its static check, projected on its direction; for the motions the
 /// direction σ and angle random walk alone; for turns their SEMs.
+///
+/// Steps: the accelerometer group and the positions' residuals
+/// ([`accel_misfit`]), the motion and turn groups ([`gyro_misfit`]), the
+/// steps ranked and the outliers picked ([`ranked_steps`]).
 pub fn misfit(
     cal: &FreeCalibration,
     input: &FreeInput,
     supported: &crate::calibrate::misfit::Supported,
 ) -> crate::calibrate::misfit::Misfit {
-    use crate::calibrate::misfit::{
-        GroupMisfit, Misfit, MisfitGroup, NamedStep, MISFIT_RATIO_MAX, OUTLIER_FACTOR, WORST_STEPS,
-    };
-    let rms = |v: &[f64]| -> f64 {
-        if v.is_empty() {
-            0.0
-        } else {
-            (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
-        }
-    };
-    let floor = cal.accel.noise_floor_m_s2;
+    use crate::calibrate::misfit::{Misfit, MISFIT_RATIO_MAX, WORST_STEPS};
     let train: Vec<&PositionData> = if cal.holdout.is_some() {
         (input.positions.iter().enumerate())
             .filter(|(i, _)| Split::Training.contains(*i))
@@ -1507,6 +1502,67 @@ pub fn misfit(
     } else {
         input.positions.iter().collect()
     };
+    let (accel, mut named) = accel_misfit(cal, &train, supported);
+    let mut groups = vec![accel];
+    if let (Some(gf), Some(data)) = (&cal.gyro, &cal.gyro_data) {
+        gyro_misfit(gf, data, &cal.motion_labels, &mut groups, &mut named);
+    }
+    let (named, outliers) = ranked_steps(named);
+    let flagged = groups
+        .iter()
+        .any(|g| g.ratio.is_some_and(|r| r > MISFIT_RATIO_MAX));
+    Misfit {
+        source: supported.source.clone(),
+        ratio_max: MISFIT_RATIO_MAX,
+        groups,
+        flagged,
+        worst_steps: named.into_iter().take(WORST_STEPS).collect(),
+        outliers,
+        bias_scale_model: false,
+        free_fixture: true,
+    }
+}
+
+/// Root mean square (0 for no values).
+fn rms_of(v: &[f64]) -> f64 {
+    if v.is_empty() {
+        0.0
+    } else {
+        (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
+    }
+}
+
+/// One group's misfit: the RMS σ the fit needed against the RMS σ the
+/// data support, and their ratio.
+fn group_misfit(
+    name: MisfitGroup,
+    unit: &str,
+    floor: f64,
+    needed: &[f64],
+    sup: &[f64],
+) -> GroupMisfit {
+    let (n, s) = (rms_of(needed), rms_of(sup));
+    let ratio = (s > 0.0).then(|| n / s).filter(|r| r.is_finite());
+    GroupMisfit {
+        group: name,
+        unit: unit.into(),
+        noise_floor: floor,
+        needed: n,
+        supported: (s > 0.0).then_some(s),
+        ratio,
+        n_observations: needed.len(),
+    }
+}
+
+/// The accelerometer norms' group (needed: SEM ⊕ floor; supported: each
+/// position's whole-step scatter projected on its direction, at least its
+/// SEM) and the training positions' standardized residuals.
+fn accel_misfit(
+    cal: &FreeCalibration,
+    train: &[&PositionData],
+    supported: &crate::calibrate::misfit::Supported,
+) -> (GroupMisfit, Vec<NamedStep>) {
+    let floor = cal.accel.noise_floor_m_s2;
     let needed_a: Vec<f64> = train
         .iter()
         .map(|p| p.accel.sem_norm_m_s2.hypot(floor))
@@ -1525,29 +1581,10 @@ pub fn misfit(
             }
         })
         .collect();
-    let group = |name: MisfitGroup, unit: &str, floor: f64, needed: &[f64], sup: &[f64]| {
-        let (n, s) = (rms(needed), rms(sup));
-        let ratio = (s > 0.0).then(|| n / s).filter(|r| r.is_finite());
-        GroupMisfit {
-            group: name,
-            unit: unit.into(),
-            noise_floor: floor,
-            needed: n,
-            supported: (s > 0.0).then_some(s),
-            ratio,
-            n_observations: needed.len(),
-        }
-    };
-    let mut groups = vec![group(
-        MisfitGroup::Accel,
-        "m/s2",
-        floor,
-        &needed_a,
-        &supported_a,
-    )];
+    let group = group_misfit(MisfitGroup::Accel, "m/s2", floor, &needed_a, &supported_a);
     // Standardized residuals by step (positions; motions named by their
     // end positions; turns).
-    let mut named: Vec<NamedStep> = train
+    let named: Vec<NamedStep> = train
         .iter()
         .zip(&cal.accel.residuals_m_s2)
         .zip(&needed_a)
@@ -1556,60 +1593,75 @@ pub fn misfit(
             standardized_residual: (r / s).abs(),
         })
         .collect();
-    if let (Some(gf), Some(data)) = (&cal.gyro, &cal.gyro_data) {
-        let base: Vec<f64> = data
-            .motions
-            .iter()
-            .map(|m| gyro::motion_sigma(data, m))
-            .collect();
-        if !base.is_empty() {
-            let need: Vec<f64> = base.iter().map(|b| b.hypot(gf.motion_floor_rad)).collect();
-            groups.push(group(
-                MisfitGroup::Motion,
-                "rad",
-                gf.motion_floor_rad,
-                &need,
-                &base,
-            ));
-            for ((lab, e), s) in cal
-                .motion_labels
-                .iter()
-                .zip(&gf.motion_errors_rad)
-                .zip(&need)
-            {
-                named.push(NamedStep {
-                    step: format!("motion {} → {}", lab.0, lab.1),
-                    standardized_residual: (e / s).abs(),
-                });
-            }
-        }
-        let tb: Vec<f64> = data
-            .turns
-            .iter()
-            .flat_map(|t| t.sem_rad.iter().copied())
-            .collect();
-        if !tb.is_empty() {
-            let need: Vec<f64> = tb.iter().map(|b| b.hypot(gf.turn_floor_rad)).collect();
-            groups.push(group(
-                MisfitGroup::Turn,
-                "rad",
-                gf.turn_floor_rad,
-                &need,
-                &tb,
-            ));
-            for (t, e) in data.turns.iter().zip(&gf.turn_errors_rad) {
-                let s = rms(&t
-                    .sem_rad
-                    .iter()
-                    .map(|b| b.hypot(gf.turn_floor_rad))
-                    .collect::<Vec<_>>());
-                named.push(NamedStep {
-                    step: t.label.clone(),
-                    standardized_residual: if s > 0.0 { e / s } else { 0.0 },
-                });
-            }
+    (group, named)
+}
+
+/// The motions' group (direction σ and angle random walk ⊕ the motion
+/// floor) and the turns' (SEMs ⊕ the turn floor), when there are any,
+/// with their standardized residuals.
+fn gyro_misfit(
+    gf: &gyro::FreeGyroCalibration,
+    data: &GyroData,
+    motion_labels: &[(String, String)],
+    groups: &mut Vec<GroupMisfit>,
+    named: &mut Vec<NamedStep>,
+) {
+    let base: Vec<f64> = data
+        .motions
+        .iter()
+        .map(|m| gyro::motion_sigma(data, m))
+        .collect();
+    if !base.is_empty() {
+        let need: Vec<f64> = base.iter().map(|b| b.hypot(gf.motion_floor_rad)).collect();
+        groups.push(group_misfit(
+            MisfitGroup::Motion,
+            "rad",
+            gf.motion_floor_rad,
+            &need,
+            &base,
+        ));
+        for ((lab, e), s) in motion_labels.iter().zip(&gf.motion_errors_rad).zip(&need) {
+            named.push(NamedStep {
+                step: format!("motion {} → {}", lab.0, lab.1),
+                standardized_residual: (e / s).abs(),
+            });
         }
     }
+    let tb: Vec<f64> = data
+        .turns
+        .iter()
+        .flat_map(|t| t.sem_rad.iter().copied())
+        .collect();
+    if !tb.is_empty() {
+        let need: Vec<f64> = tb.iter().map(|b| b.hypot(gf.turn_floor_rad)).collect();
+        groups.push(group_misfit(
+            MisfitGroup::Turn,
+            "rad",
+            gf.turn_floor_rad,
+            &need,
+            &tb,
+        ));
+        for (t, e) in data.turns.iter().zip(&gf.turn_errors_rad) {
+            let s = rms_of(
+                &t.sem_rad
+                    .iter()
+                    .map(|b| b.hypot(gf.turn_floor_rad))
+                    .collect::<Vec<_>>(),
+            );
+            named.push(NamedStep {
+                step: t.label.clone(),
+                standardized_residual: if s > 0.0 { e / s } else { 0.0 },
+            });
+        }
+    }
+}
+
+/// The steps by decreasing |standardized residual| (non-finite ones
+/// dropped) and the outliers: above [`OUTLIER_FACTOR`] × the median and 3.
+///
+/// [`OUTLIER_FACTOR`]: crate::calibrate::misfit::OUTLIER_FACTOR
+fn ranked_steps(mut named: Vec<NamedStep>) -> (Vec<NamedStep>, Vec<NamedStep>) {
+    use crate::calibrate::misfit::OUTLIER_FACTOR;
     named.retain(|n| n.standardized_residual.is_finite());
     named.sort_by(|a, b| b.standardized_residual.total_cmp(&a.standardized_residual));
     let mut mags: Vec<f64> = named.iter().map(|n| n.standardized_residual).collect();
@@ -1622,17 +1674,5 @@ pub fn misfit(
         })
         .cloned()
         .collect();
-    let flagged = groups
-        .iter()
-        .any(|g| g.ratio.is_some_and(|r| r > MISFIT_RATIO_MAX));
-    Misfit {
-        source: supported.source.clone(),
-        ratio_max: MISFIT_RATIO_MAX,
-        groups,
-        flagged,
-        worst_steps: named.into_iter().take(WORST_STEPS).collect(),
-        outliers,
-        bias_scale_model: false,
-        free_fixture: true,
-    }
+    (named, outliers)
 }

@@ -174,173 +174,21 @@ pub fn rewrite_to_mcap(
         sequence: BTreeMap::new(),
         done: Rewritten::default(),
     };
-    let mut failure: Option<Error> = None;
-    let mut buf: Vec<u8> = Vec::new();
-    let mut n_imu = 0u64;
-    let imu_schema = imu::imu_ros2msg_schema();
-    // The one Imu message `data` mapped into `buf`; a bad message is the
-    // caller's error at its message number.
-    let mut imu_message = |data: &[u8],
-                           cdr: bool,
-                           buf: &mut Vec<u8>,
-                           failure: &mut Option<Error>|
-     -> std::result::Result<(), RosError> {
-        n_imu += 1;
-        let r = if cdr {
-            buf.clear();
-            buf.extend_from_slice(data);
-            Ok(())
-        } else {
-            imu::ros1_to_cdr(data).map(|v| *buf = v)
-        };
-        if let Err(e) = r.and_then(|()| map_cdr(buf, map)) {
-            *failure = Some(Error::input(
-                crate::error::Location::file(path)
-                    .line(n_imu)
-                    .with_field(topic),
-                format!("message {n_imu} of '{topic}': {e}"),
-            ));
-            return Err(RosError::at(0, "stopped"));
-        }
-        Ok(())
+    let mut imu = ImuMapper {
+        path,
+        topic,
+        map,
+        n_imu: 0,
+        buf: Vec::new(),
+        failure: None,
+        schema: imu::imu_ros2msg_schema(),
     };
     let r = match format {
-        RosFormat::Mcap => {
-            let bytes = mcap_file::read(path, |_| {}).map_err(|e| e.into_error(path))?;
-            let mut ids: BTreeMap<u16, u16> = BTreeMap::new();
-            mcap_file::all_messages(&bytes, |m| {
-                let id = match ids.get(&m.channel.id) {
-                    Some(&id) => id,
-                    None => {
-                        let s = m.channel.schema.as_deref();
-                        let id = o.channel(
-                            &m.channel.topic,
-                            s.map_or(("", "", &[][..]), |s| {
-                                (s.name.as_str(), s.encoding.as_str(), &s.data[..])
-                            }),
-                            &m.channel.message_encoding,
-                            &m.channel.metadata,
-                        )?;
-                        ids.insert(m.channel.id, id);
-                        id
-                    }
-                };
-                let is_imu = m.channel.topic == topic;
-                let data: &[u8] = if is_imu {
-                    imu_message(&m.data, true, &mut buf, &mut failure)?;
-                    &buf
-                } else {
-                    &m.data
-                };
-                o.message(
-                    id,
-                    m.log_time,
-                    m.publish_time,
-                    Some(m.sequence),
-                    data,
-                    is_imu,
-                )
-            })
-        }
-        RosFormat::Ros2 => {
-            let rows = db3::topic_rows(path).map_err(|e| e.into_error(path))?;
-            let mut ids: BTreeMap<i64, (u16, bool)> = BTreeMap::new();
-            for t in &rows {
-                let is_imu = t.name == topic;
-                let mut meta = BTreeMap::new();
-                if !t.offered_qos_profiles.is_empty() {
-                    meta.insert(
-                        "offered_qos_profiles".to_string(),
-                        t.offered_qos_profiles.clone(),
-                    );
-                }
-                let (enc, def) = match (&t.definition, is_imu) {
-                    (Some((e, d)), _) if !d.is_empty() => (e.as_str(), d.as_str()),
-                    (_, true) => ("ros2msg", imu_schema.as_str()),
-                    _ => ("ros2msg", ""),
-                };
-                let id = o
-                    .channel(
-                        &t.name,
-                        (&t.msg_type, enc, def.as_bytes()),
-                        &t.serialization_format,
-                        &meta,
-                    )
-                    .map_err(|e| e.into_error(path))?;
-                ids.insert(t.id, (id, is_imu));
-            }
-            db3::all_messages(path, |tid, ns, data| {
-                let Some(&(id, is_imu)) = ids.get(&tid) else {
-                    return Err(RosError::at(
-                        0,
-                        format!("a message of topic id {tid}, which the topics table lacks"),
-                    ));
-                };
-                let data: &[u8] = if is_imu {
-                    imu_message(data, true, &mut buf, &mut failure)?;
-                    &buf
-                } else {
-                    data
-                };
-                o.message(id, ns, ns, None, data, is_imu)
-            })
-        }
-        RosFormat::Ros1 => {
-            let ros1_channel = |o: &mut Out<_>, t: &str, ty: &str, def: &str, meta: &_| {
-                ros1_channel(o, t == topic, t, ty, def, meta, &imu_schema)
-            };
-            let mut ids: BTreeMap<u32, (u16, bool)> = BTreeMap::new();
-            type Pending = (u32, String, String, String, BTreeMap<String, String>);
-            let pending: RefCell<Vec<Pending>> = RefCell::new(Vec::new());
-            let r = bag1::all_messages(
-                path,
-                |c| {
-                    let mut meta = BTreeMap::new();
-                    for k in ["md5sum", "callerid", "latching"] {
-                        if !c.field(k).is_empty() {
-                            meta.insert(k.to_string(), c.field(k).to_string());
-                        }
-                    }
-                    pending.borrow_mut().push((
-                        c.id,
-                        c.topic.clone(),
-                        c.field("type").to_string(),
-                        c.field("message_definition").to_string(),
-                        meta,
-                    ));
-                    Ok(())
-                },
-                |cid, ns, data| {
-                    for (id, t, ty, def, meta) in pending.borrow_mut().drain(..) {
-                        let ch = ros1_channel(&mut o, &t, &ty, &def, &meta)?;
-                        ids.insert(id, (ch, t == topic));
-                    }
-                    let Some(&(id, is_imu)) = ids.get(&cid) else {
-                        return Err(RosError::at(
-                            0,
-                            format!("a message of connection {cid} before its connection record"),
-                        ));
-                    };
-                    let data: &[u8] = if is_imu {
-                        imu_message(data, false, &mut buf, &mut failure)?;
-                        &buf
-                    } else {
-                        data
-                    };
-                    o.message(id, ns, ns, None, data, is_imu)
-                },
-            );
-            // Connections without a message keep their channel.
-            let rest = pending.into_inner();
-            r.and_then(|()| {
-                for (_, t, ty, def, meta) in rest {
-                    ros1_channel(&mut o, &t, &ty, &def, &meta)?;
-                }
-                Ok(())
-            })
-        }
+        RosFormat::Mcap => copy_mcap(&mut o, &mut imu)?,
+        RosFormat::Ros2 => copy_db3(&mut o, &mut imu)?,
+        RosFormat::Ros1 => copy_bag1(&mut o, &mut imu),
     };
-    if let Some(e) = failure {
+    if let Some(e) = imu.failure {
         return Err(e);
     }
     match r {
@@ -351,4 +199,212 @@ pub fn rewrite_to_mcap(
     let mut inner = o.w.into_inner();
     inner.flush().map_err(|e| Error::io(out_path, e))?;
     Ok(o.done)
+}
+
+/// The MCAP file being written.
+type OutFile = Out<std::io::BufWriter<std::fs::File>>;
+
+/// The outcome of copying the messages: a reader or writer error stops
+/// the copy (a bad Imu message as "stopped", its error kept in
+/// [`ImuMapper::failure`]).
+type Copied = std::result::Result<(), RosError>;
+
+/// The chosen topic's messages, mapped one by one.
+struct ImuMapper<'a> {
+    path: &'a Path,
+    topic: &'a str,
+    map: &'a mut dyn FnMut(&mut [f64; 6]),
+    /// Imu messages seen (the 1-based number of the last).
+    n_imu: u64,
+    /// The last mapped message (CDR).
+    buf: Vec<u8>,
+    /// A bad message: the caller's error at its message number.
+    failure: Option<Error>,
+    /// The `ros2msg` schema of `sensor_msgs/msg/Imu`.
+    schema: String,
+}
+
+impl ImuMapper<'_> {
+    /// The one Imu message `data` (CDR, or ROS 1 when `!cdr`) mapped into
+    /// `self.buf`; a bad message is the caller's error at its message
+    /// number.
+    fn message(&mut self, data: &[u8], cdr: bool) -> Copied {
+        self.n_imu += 1;
+        let n_imu = self.n_imu;
+        let buf = &mut self.buf;
+        let r = if cdr {
+            buf.clear();
+            buf.extend_from_slice(data);
+            Ok(())
+        } else {
+            imu::ros1_to_cdr(data).map(|v| *buf = v)
+        };
+        if let Err(e) = r.and_then(|()| map_cdr(buf, self.map)) {
+            let topic = self.topic;
+            self.failure = Some(Error::input(
+                crate::error::Location::file(self.path)
+                    .line(n_imu)
+                    .with_field(topic),
+                format!("message {n_imu} of '{topic}': {e}"),
+            ));
+            return Err(RosError::at(0, "stopped"));
+        }
+        Ok(())
+    }
+}
+
+/// An MCAP input: every channel with its schema, every message as stored.
+///
+/// # Errors
+/// An unreadable file (outer); a reader or writer error while copying
+/// (inner).
+fn copy_mcap(o: &mut OutFile, imu: &mut ImuMapper<'_>) -> Result<Copied> {
+    let path = imu.path;
+    let bytes = mcap_file::read(path, |_| {}).map_err(|e| e.into_error(path))?;
+    let mut ids: BTreeMap<u16, u16> = BTreeMap::new();
+    Ok(mcap_file::all_messages(&bytes, |m| {
+        let id = match ids.get(&m.channel.id) {
+            Some(&id) => id,
+            None => {
+                let s = m.channel.schema.as_deref();
+                let id = o.channel(
+                    &m.channel.topic,
+                    s.map_or(("", "", &[][..]), |s| {
+                        (s.name.as_str(), s.encoding.as_str(), &s.data[..])
+                    }),
+                    &m.channel.message_encoding,
+                    &m.channel.metadata,
+                )?;
+                ids.insert(m.channel.id, id);
+                id
+            }
+        };
+        let is_imu = m.channel.topic == imu.topic;
+        let data: &[u8] = if is_imu {
+            imu.message(&m.data, true)?;
+            &imu.buf
+        } else {
+            &m.data
+        };
+        o.message(
+            id,
+            m.log_time,
+            m.publish_time,
+            Some(m.sequence),
+            data,
+            is_imu,
+        )
+    }))
+}
+
+/// A ROS 2 sqlite3 input: one channel per row of the topics table (its
+/// `message_definitions` schema when there is one), then the messages by
+/// `timestamp` and row id.
+///
+/// # Errors
+/// An unreadable topics table or a channel not written (outer); a reader
+/// or writer error while copying (inner).
+fn copy_db3(o: &mut OutFile, imu: &mut ImuMapper<'_>) -> Result<Copied> {
+    let path = imu.path;
+    let rows = db3::topic_rows(path).map_err(|e| e.into_error(path))?;
+    let mut ids: BTreeMap<i64, (u16, bool)> = BTreeMap::new();
+    for t in &rows {
+        let is_imu = t.name == imu.topic;
+        let mut meta = BTreeMap::new();
+        if !t.offered_qos_profiles.is_empty() {
+            meta.insert(
+                "offered_qos_profiles".to_string(),
+                t.offered_qos_profiles.clone(),
+            );
+        }
+        let (enc, def) = match (&t.definition, is_imu) {
+            (Some((e, d)), _) if !d.is_empty() => (e.as_str(), d.as_str()),
+            (_, true) => ("ros2msg", imu.schema.as_str()),
+            _ => ("ros2msg", ""),
+        };
+        let id = o
+            .channel(
+                &t.name,
+                (&t.msg_type, enc, def.as_bytes()),
+                &t.serialization_format,
+                &meta,
+            )
+            .map_err(|e| e.into_error(path))?;
+        ids.insert(t.id, (id, is_imu));
+    }
+    Ok(db3::all_messages(path, |tid, ns, data| {
+        let Some(&(id, is_imu)) = ids.get(&tid) else {
+            return Err(RosError::at(
+                0,
+                format!("a message of topic id {tid}, which the topics table lacks"),
+            ));
+        };
+        let data: &[u8] = if is_imu {
+            imu.message(data, true)?;
+            &imu.buf
+        } else {
+            data
+        };
+        o.message(id, ns, ns, None, data, is_imu)
+    }))
+}
+
+/// A ROS 1 bag: a channel per connection, written when its first message
+/// comes (connections without a message at the end), the Imu topic
+/// converted to CDR.
+fn copy_bag1(o: &mut OutFile, imu: &mut ImuMapper<'_>) -> Copied {
+    let (path, topic) = (imu.path, imu.topic);
+    let schema = imu.schema.clone();
+    let ros1_channel = |o: &mut OutFile, t: &str, ty: &str, def: &str, meta: &_| {
+        ros1_channel(o, t == topic, t, ty, def, meta, &schema)
+    };
+    let mut ids: BTreeMap<u32, (u16, bool)> = BTreeMap::new();
+    type Pending = (u32, String, String, String, BTreeMap<String, String>);
+    let pending: RefCell<Vec<Pending>> = RefCell::new(Vec::new());
+    let r = bag1::all_messages(
+        path,
+        |c| {
+            let mut meta = BTreeMap::new();
+            for k in ["md5sum", "callerid", "latching"] {
+                if !c.field(k).is_empty() {
+                    meta.insert(k.to_string(), c.field(k).to_string());
+                }
+            }
+            pending.borrow_mut().push((
+                c.id,
+                c.topic.clone(),
+                c.field("type").to_string(),
+                c.field("message_definition").to_string(),
+                meta,
+            ));
+            Ok(())
+        },
+        |cid, ns, data| {
+            for (id, t, ty, def, meta) in pending.borrow_mut().drain(..) {
+                let ch = ros1_channel(o, &t, &ty, &def, &meta)?;
+                ids.insert(id, (ch, t == topic));
+            }
+            let Some(&(id, is_imu)) = ids.get(&cid) else {
+                return Err(RosError::at(
+                    0,
+                    format!("a message of connection {cid} before its connection record"),
+                ));
+            };
+            let data: &[u8] = if is_imu {
+                imu.message(data, false)?;
+                &imu.buf
+            } else {
+                data
+            };
+            o.message(id, ns, ns, None, data, is_imu)
+        },
+    );
+    // Connections without a message keep their channel.
+    let rest = pending.into_inner();
+    r.and_then(|()| {
+        for (_, t, ty, def, meta) in rest {
+            ros1_channel(o, &t, &ty, &def, &meta)?;
+        }
+        Ok(())
+    })
 }
