@@ -321,9 +321,9 @@ pub struct Analysis {
 /// `progress(stage, done, total)` reports reading (`stage` 0, bytes) and
 /// computing (`stage` 1, jobs of [`super::oadev_many`]).
 ///
-/// Steps: the options checked ([`check_log_options`]), the rows read into
-/// a [`RowSink`] from a text log ([`text::read_log`]) or a ROS recording
-/// ([`read_ros`]), then [`analyse_read`].
+/// Steps: the options checked (`check_log_options`), the rows read into
+/// a `RowSink` from a text log ([`text::read_log`]) or a ROS recording
+/// (`read_ros`), then `analyse_read`.
 pub fn analyse_log(
     path: &Path,
     opts: &Options,

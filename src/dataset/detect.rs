@@ -522,12 +522,12 @@ impl Gates {
 
 /// Detect static intervals from per-block statistics.
 ///
-/// Steps: the noise floor and gates ([`Gates::new`]), runs of quiet blocks
-/// with a stable mean ([`grow_runs`]), short glitches merged
-/// ([`merge_glitches`]), the runs long enough kept as statics
-/// ([`static_of_run`]), the rejected holds ([`rejected_holds`]), the
-/// initial-rest check ([`initial_rest_warning`]) and the motions between
-/// the statics ([`motions_between`]).
+/// Steps: the noise floor and gates (`Gates::new`), runs of quiet blocks
+/// with a stable mean (`grow_runs`), short glitches merged
+/// (`merge_glitches`), the runs long enough kept as statics
+/// (`static_of_run`), the rejected holds (`rejected_holds`), the
+/// initial-rest check (`initial_rest_warning`) and the motions between
+/// the statics (`motions_between`).
 pub fn static_intervals(stats: &BlockStats, params: &DetectParams) -> Detection {
     let blocks = &stats.blocks;
     let block_s = stats.block_len as f64 * stats.dt_s;

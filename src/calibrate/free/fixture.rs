@@ -1486,8 +1486,8 @@ fn sensor_form(
 /// direction σ and angle random walk alone; for turns their SEMs.
 ///
 /// Steps: the accelerometer group and the positions' residuals
-/// ([`accel_misfit`]), the motion and turn groups ([`gyro_misfit`]), the
-/// steps ranked and the outliers picked ([`ranked_steps`]).
+/// (`accel_misfit`), the motion and turn groups (`gyro_misfit`), the
+/// steps ranked and the outliers picked (`ranked_steps`).
 pub fn misfit(
     cal: &FreeCalibration,
     input: &FreeInput,

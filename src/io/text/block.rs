@@ -40,7 +40,7 @@ pub struct Selection {
 }
 
 impl Selection {
-    /// The `columns` of a file with a header (from [`read_header`]).
+    /// The `columns` of a file with a header (from [`read_header`](super::read_header)).
     pub fn new(
         path: impl Into<PathBuf>,
         delimiter: Delimiter,

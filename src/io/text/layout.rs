@@ -304,9 +304,9 @@ fn cells_of(line: &[u8], line_no: u64, delimiter: Delimiter, path: &Path) -> Res
 /// 1-based) in file order. `progress` gets the raw bytes read so far (from
 /// the reading thread). Returns the layout and the number of rows.
 ///
-/// Steps: the first lines ([`FirstLines::read`]), the time column
-/// ([`FirstLines::time_column`]), the value columns
-/// ([`FirstLines::value_columns`]), then the rows through
+/// Steps: the first lines (`FirstLines::read`), the time column
+/// (`FirstLines::time_column`), the value columns
+/// (`FirstLines::value_columns`), then the rows through
 /// [`for_each_block`].
 ///
 /// # Errors
