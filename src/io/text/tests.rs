@@ -1,5 +1,7 @@
 use super::*;
+use crate::error::Result;
 use std::io::Write;
+use std::path::{Path, PathBuf};
 
 fn write(dir: &Path, name: &str, text: &[u8]) -> PathBuf {
     let p = dir.join(name);
