@@ -161,7 +161,8 @@ fn every_replaced_output_needs_force_and_the_refusal_names_it() {
     let reports = d.join("reports");
     std::fs::create_dir_all(reports.join("earlier")).unwrap();
     let list = d.join("lot.txt");
-    std::fs::write(&list, "data/sim/kyiv-rlg/tumble-24\n").unwrap();
+    let session = crate::support::root().join("data/sim/kyiv-rlg/tumble-24");
+    std::fs::write(&list, format!("{}\n", session.display())).unwrap();
     for p in [&cal, &csv, &plot, &qplot, &unit] {
         std::fs::write(p, old).unwrap();
     }

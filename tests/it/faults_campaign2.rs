@@ -259,6 +259,7 @@ fn case1_a_signal_during_publishing_leaves_the_old_or_the_new_output() {
             "a.yaml",
             "--plot",
             "a.svg",
+            "--force",
         ])
     };
     let report = |pdf: bool, calibrate: bool| {

@@ -148,8 +148,16 @@ fn sigkill_at_random_moments_leaves_old_or_new_outputs_never_a_mix() {
         },
         Case {
             name: "calibrate --out",
-            old: s(&["calibrate", &t_s, "--out", "cal.json"]),
-            new: s(&["calibrate", &t_s, "--model", "full", "--out", "cal.json"]),
+            old: s(&["calibrate", &t_s, "--force", "--out", "cal.json"]),
+            new: s(&[
+                "calibrate",
+                &t_s,
+                "--model",
+                "full",
+                "--force",
+                "--out",
+                "cal.json",
+            ]),
             outputs: vec![cwd.join("cal.json")],
         },
         Case {
@@ -163,6 +171,7 @@ fn sigkill_at_random_moments_leaves_old_or_new_outputs_never_a_mix() {
                 "a.csv",
                 "--plot",
                 "a.svg",
+                "--force",
             ]),
             new: s(&[
                 "allan",
@@ -173,6 +182,7 @@ fn sigkill_at_random_moments_leaves_old_or_new_outputs_never_a_mix() {
                 "a.csv",
                 "--plot",
                 "a.svg",
+                "--force",
             ]),
             outputs: vec![cwd.join("a.csv"), cwd.join("a.svg")],
         },

@@ -298,7 +298,7 @@ fn history_flags_by_stability_limit_and_plots_each_group() {
         }
         let png = dir.path().join("h.png");
         ok(bin()
-            .args(["history", "S-0001", "--db", &b.db, "--plot"])
+            .args(["history", "S-0001", "--db", &b.db, "--force", "--plot"])
             .arg(&png));
         assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
     }
@@ -411,7 +411,8 @@ fn batch_writes_a_report_per_unit_with_its_spec_verdict() {
         std::fs::remove_dir_all(&blocked).unwrap();
         std::fs::write(&blocked, "a file where the folder goes").unwrap();
         let o = bin()
-            .args(["batch", "--record", "--json", "--db", &b.db, "--report-dir"])
+            .args(["batch", "--record", "--json", "--force", "--db", &b.db])
+            .arg("--report-dir")
             .arg(&reports)
             .arg(&lot)
             .output()

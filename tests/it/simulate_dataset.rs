@@ -114,7 +114,7 @@ fn refuses_a_non_empty_directory_unless_forced() {
     std::fs::create_dir(&out).unwrap();
     std::fs::write(out.join("keep.txt"), "mine").unwrap();
     let e = write_dataset(&cfg(false), &out, false, &[], &[], &mut |_| {}).unwrap_err();
-    assert!(e.to_string().contains("must be forced"), "{e}");
+    assert!(e.to_string().contains("pass --force"), "{e}");
     assert_eq!(
         std::fs::read_to_string(out.join("keep.txt")).unwrap(),
         "mine"
