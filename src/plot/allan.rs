@@ -177,14 +177,7 @@ where
                 .legend(move |(lx, ly)| PathElement::new(vec![(lx, ly), (lx + 6, ly)], style));
         }
     }
-    chart
-        .configure_series_labels()
-        .label_font((FONT, 13))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(perr)?;
+    crate::plot::draw_legend(&mut chart, 13, BLACK.into())?;
     Ok(())
 }
 

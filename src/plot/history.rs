@@ -187,14 +187,7 @@ impl Figure for HistoryFigure {
                     .label("flagged change")
                     .legend(|(x, y)| Circle::new((x + 8, y), 6, BLACK.stroke_width(2)));
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FONT, 12))
-                .draw()
-                .map_err(e)?;
+            crate::plot::draw_legend(&mut chart, 12, BLACK.into())?;
         }
         root.present().map_err(e)?;
         Ok(())

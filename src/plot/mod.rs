@@ -209,6 +209,32 @@ pub fn tick_label(v: f64) -> String {
     }
 }
 
+/// The legend every figure draws: the upper right corner, a white box at
+/// 85 % opacity with a `border`, labels in the embedded font at `font_px`.
+///
+/// # Errors
+/// A drawing failure, as text.
+pub fn draw_legend<'a, DB, CT>(
+    chart: &mut plotters::chart::ChartContext<'a, DB, CT>,
+    font_px: u32,
+    border: plotters::style::ShapeStyle,
+) -> std::result::Result<(), String>
+where
+    DB: DrawingBackend + 'a,
+    DB::ErrorType: 'static,
+    CT: plotters::coord::CoordTranslate,
+{
+    use plotters::prelude::{Color, SeriesLabelPosition, WHITE};
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(border)
+        .label_font((FONT, f64::from(font_px)))
+        .draw()
+        .map_err(|e| e.to_string())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

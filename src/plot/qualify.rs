@@ -175,14 +175,7 @@ impl Figure for QualifyFigure<'_> {
             .map_err(e)?
             .label(format!("planned dwell {} s", tick_label(d.round())))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], BLACK));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 13))
-            .draw()
-            .map_err(e)?;
+        crate::plot::draw_legend(&mut chart, 13, BLACK.into())?;
         root.present().map_err(e)?;
         Ok(())
     }

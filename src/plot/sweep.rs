@@ -99,14 +99,7 @@ where
         .map_err(err)?;
     draw_before(&mut chart, r)?;
     draw_after(&mut chart, r)?;
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.5))
-        .label_font((FONT, 14))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(err)?;
+    crate::plot::draw_legend(&mut chart, 14, BLACK.mix(0.5).into())?;
     root.present().map_err(err)?;
     Ok(())
 }

@@ -470,26 +470,11 @@ fn bad_lab_and_issue_date() {
     assert!(!t.path().join("x").exists());
 }
 
-fn pdf_tools() -> bool {
-    let ok = Path::new("/usr/bin/chromium").is_file()
-        && std::process::Command::new("pdftotext")
-            .arg("-v")
-            .output()
-            .is_ok();
-    if !ok {
-        if std::env::var("STRAPCAL_REQUIRE_CHROMIUM").as_deref() == Ok("1") {
-            panic!("STRAPCAL_REQUIRE_CHROMIUM=1 but /usr/bin/chromium or pdftotext is absent");
-        }
-        eprintln!("skipping: /usr/bin/chromium or pdftotext not found (set STRAPCAL_REQUIRE_CHROMIUM=1 to fail instead)");
-    }
-    ok
-}
-
 /// The printed certificate: every item in the PDF's text, the number and
 /// "page x of y" on every page, U beside every result.
 #[test]
 fn every_item_and_page_x_of_y_in_the_pdf() {
-    if !pdf_tools() {
+    if !crate::support::pdf_tools() {
         return;
     }
     let t = tempfile::tempdir().unwrap();

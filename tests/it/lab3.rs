@@ -126,27 +126,12 @@ fn lot_report_holds_every_unit_and_a_histogram_with_limits_per_parameter() {
     }
 }
 
-fn pdf_tools() -> bool {
-    let ok = Path::new("/usr/bin/chromium").is_file()
-        && std::process::Command::new("pdftotext")
-            .arg("-v")
-            .output()
-            .is_ok();
-    if !ok {
-        if std::env::var("STRAPCAL_REQUIRE_CHROMIUM").as_deref() == Ok("1") {
-            panic!("STRAPCAL_REQUIRE_CHROMIUM=1 but /usr/bin/chromium or pdftotext is absent");
-        }
-        eprintln!("skipping: /usr/bin/chromium or pdftotext not found (set STRAPCAL_REQUIRE_CHROMIUM=1 to fail instead)");
-    }
-    ok
-}
-
 /// `lot --pdf`: a complete PDF (by the report's Chromium path) whose text
 /// holds the yield and the decision rule. SQLite only: the database part
 /// is the previous test's.
 #[test]
 fn lot_pdf_holds_the_yield_and_the_decision_rule() {
-    if !pdf_tools() {
+    if !crate::support::pdf_tools() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();

@@ -96,3 +96,21 @@ impl Lcg {
         (self.0 >> 11) as f64 / (1u64 << 53) as f64
     }
 }
+
+/// Whether the PDF tests can run: Chromium at `/usr/bin/chromium` and
+/// `pdftotext` on the PATH. Without them the test skips with a notice, or
+/// fails under `STRAPCAL_REQUIRE_CHROMIUM=1` (CI).
+pub fn pdf_tools() -> bool {
+    let ok = Path::new("/usr/bin/chromium").is_file()
+        && std::process::Command::new("pdftotext")
+            .arg("-v")
+            .output()
+            .is_ok();
+    if !ok {
+        if std::env::var("STRAPCAL_REQUIRE_CHROMIUM").as_deref() == Ok("1") {
+            panic!("STRAPCAL_REQUIRE_CHROMIUM=1 but /usr/bin/chromium or pdftotext is absent");
+        }
+        eprintln!("skipping: /usr/bin/chromium or pdftotext not found (set STRAPCAL_REQUIRE_CHROMIUM=1 to fail instead)");
+    }
+    ok
+}
