@@ -4,7 +4,7 @@ use crate::cli::output::{emit, KeyOrder};
 use std::fmt::Write as _;
 use strapcal::error::{Error, Location, Result};
 use strapcal::geo::units::parse_angle_deg;
-use strapcal::io::number_format::fixed;
+use strapcal::io::number_format::{exponent, fixed, fixed_signed};
 use strapcal::latitude::budget::requirements;
 use strapcal::latitude::budget::BudgetRow;
 
@@ -70,17 +70,21 @@ fn text(doc: &BudgetDoc) -> String {
         "Δφ deg", "Δφ arcmin", "ΔΩz deg/h", "paper", "diff", "Δg g", "paper", "diff"
     );
     for r in &doc.rows {
-        let p = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{x:.6e}"));
-        let d = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{:+.3}%", 100.0 * x));
+        let p = |v: Option<f64>| v.map_or("—".to_string(), |x| exponent(x, 6));
+        let d = |v: Option<f64>| {
+            v.map_or("—".to_string(), |x| {
+                format!("{}%", fixed_signed(100.0 * x, 3))
+            })
+        };
         let _ = writeln!(
             s,
-            "{:>12} {:>10} | {:>14.6e} {:>14} {:>9} | {:>12.6e} {:>12} {:>9}",
+            "{:>12} {:>10} | {:>14} {:>14} {:>9} | {:>12} {:>12} {:>9}",
             fixed(r.target_deg, 9),
             fixed(r.target_arcmin, 6),
-            r.vertical_gyro_drift_deg_h,
+            exponent(r.vertical_gyro_drift_deg_h, 6),
             p(r.paper_vertical_gyro_drift_deg_h),
             d(r.drift_relative_difference),
-            r.accelerometer_error_g,
+            exponent(r.accelerometer_error_g, 6),
             p(r.paper_accelerometer_error_g),
             d(r.accel_relative_difference),
         );

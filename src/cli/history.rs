@@ -8,6 +8,7 @@
 
 use std::path::PathBuf;
 use strapcal::error::{Error, Location, Result};
+use strapcal::io::number_format::{exponent, exponent_signed, fixed_signed};
 use strapcal::records::history::{figure, history_with, History};
 use strapcal::records::Filter;
 use strapcal::report::spec::Spec;
@@ -114,22 +115,32 @@ fn text(h: &History) -> String {
         for (i, x) in p.points.iter().enumerate() {
             let u = x
                 .expanded_uncertainty
-                .map_or("—".into(), |u| format!("{u:.4e}"));
+                .map_or("—".into(), |u| exponent(u, 4));
             let ch = if i == 0 {
                 String::new()
             } else {
                 let c = &p.changes[i - 1];
                 format!(
-                    "  Δ {:+.4e}  z {}{}",
-                    c.delta,
-                    c.z.map_or("—".into(), |z| format!("{z:+.2}")),
+                    "  Δ {}  z {}{}",
+                    exponent_signed(c.delta, 4),
+                    c.z.map_or("—".into(), |z| fixed_signed(z, 2)),
                     c.flag.map_or(String::new(), |f| format!("  FLAG ({f})"))
                 )
             };
-            let _ = writeln!(s, "  record {:>5}  {:+.6e} ± {u}{ch}", x.record_id, x.value);
+            let _ = writeln!(
+                s,
+                "  record {:>5}  {} ± {u}{ch}",
+                x.record_id,
+                exponent_signed(x.value, 6)
+            );
         }
         if let (Some(d), Some(e)) = (p.drift_per_year, p.drift_per_year_sigma) {
-            let _ = writeln!(s, "  drift {d:+.4e} ± {e:.2e} per year");
+            let _ = writeln!(
+                s,
+                "  drift {} ± {} per year",
+                exponent_signed(d, 4),
+                exponent(e, 2)
+            );
         }
     }
     let _ = writeln!(s, "\n{} flagged change(s)", h.flagged_changes);

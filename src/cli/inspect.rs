@@ -192,8 +192,8 @@ fn detection_lines(s: &mut String, ds: &Dataset) {
             match d.floor.init_rest_s {
                 Some(t) => format!("the initial rest ({t} s)"),
                 None => format!(
-                    "the {:.0} % quantile of the block noise",
-                    100.0 * d.params.floor_quantile
+                    "the {} % quantile of the block noise",
+                    fixed(100.0 * d.params.floor_quantile, 0)
                 ),
             }
         );
@@ -302,7 +302,7 @@ fn step_rows(s: &mut String, ds: &Dataset, units: strapcal::geo::units::DisplayU
                 c.windows,
                 c.window_len,
                 if worst.is_finite() {
-                    format!("{worst:.2}")
+                    fixed(worst, 2)
                 } else {
                     "unbounded".into()
                 }

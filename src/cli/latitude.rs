@@ -12,6 +12,7 @@ use strapcal::dataset::averages_csv::read_averages_path;
 use strapcal::error::{Error, Location, Result};
 use strapcal::geo::frames::Face;
 use strapcal::geo::units::{format_dms, parse_triple, AccelUnit, RateUnit};
+use strapcal::io::number_format::{fixed, fixed_signed};
 use strapcal::latitude::alignment::BodyFrame;
 use strapcal::latitude::assess::{assess_in, LatitudeReport, ARCSEC_PER_RAD};
 use strapcal::latitude::estimate::{
@@ -116,8 +117,11 @@ fn report_text(s: &mut String, r: &LatitudeReport) {
     let _ = writeln!(s, "{}", r.label);
     let _ = writeln!(
         s,
-        "  latitude      {:>12.6}°   {}   ({} estimator, g = {:.6} m/s2)",
-        r.latitude_deg, r.latitude_dms, r.estimator, r.gravity_m_s2
+        "  latitude      {:>12}°   {}   ({} estimator, g = {} m/s2)",
+        fixed(r.latitude_deg, 6),
+        r.latitude_dms,
+        r.estimator,
+        fixed(r.gravity_m_s2, 6)
     );
     if let (Some(ro), Some(pi), Some(he)) = (r.roll_deg, r.pitch_deg, r.heading_deg) {
         let frame = match (&r.up_axis, r.body_frame) {
@@ -132,20 +136,26 @@ fn report_text(s: &mut String, r: &LatitudeReport) {
         };
         let _ = writeln!(
             s,
-            "  roll          {ro:>12.4}°   pitch {pi:.4}°   heading {he:.4}°   ({frame})"
+            "  roll          {:>12}°   pitch {}°   heading {}°   ({frame})",
+            fixed(ro, 4),
+            fixed(pi, 4),
+            fixed(he, 4)
         );
     }
     let _ = writeln!(
         s,
-        "  |omega|       {:>12.4} deg/h   |f| {:.5} m/s2",
-        r.omega_norm_deg_h, r.f_norm_m_s2
+        "  |omega|       {:>12} deg/h   |f| {} m/s2",
+        fixed(r.omega_norm_deg_h, 4),
+        fixed(r.f_norm_m_s2, 5)
     );
     if let (Some(refd), Some(am), Some(as_)) = (r.reference_deg, r.error_arcmin, r.error_arcsec) {
         let _ = writeln!(
             s,
-            "  reference     {:>12.6}°   {}   error {am:+.3}' = {as_:+.1}\"",
-            refd,
-            format_dms(refd, 1)
+            "  reference     {:>12}°   {}   error {}' = {}\"",
+            fixed(refd, 6),
+            format_dms(refd, 1),
+            fixed_signed(am, 3),
+            fixed_signed(as_, 1)
         );
     }
     if let (Some(sw), Some(sf)) = (
@@ -154,23 +164,35 @@ fn report_text(s: &mut String, r: &LatitudeReport) {
     ) {
         let _ = writeln!(
             s,
-            "  dφ/dω         {:>+10.3} {:>+10.3} {:>+10.3} arcsec per deg/h (x, y, z)",
-            sw[0], sw[1], sw[2]
+            "  dφ/dω         {:>10} {:>10} {:>10} arcsec per deg/h (x, y, z)",
+            fixed_signed(sw[0], 3),
+            fixed_signed(sw[1], 3),
+            fixed_signed(sw[2], 3)
         );
         let _ = writeln!(
             s,
-            "  dφ/df         {:>+10.3} {:>+10.3} {:>+10.3} arcsec per m/s2 (x, y, z)",
-            sf[0], sf[1], sf[2]
+            "  dφ/df         {:>10} {:>10} {:>10} arcsec per m/s2 (x, y, z)",
+            fixed_signed(sf[0], 3),
+            fixed_signed(sf[1], 3),
+            fixed_signed(sf[2], 3)
         );
     }
     if let Some(e) = r.model_error_arcsec {
-        let _ = writeln!(s, "  model error   {:>+12.2}\"  (first order, eq. 4.3)", e);
+        let _ = writeln!(
+            s,
+            "  model error   {:>12}\"  (first order, eq. 4.3)",
+            fixed_signed(e, 2)
+        );
     }
     if let Some(e) = r.model_sigma_arcsec {
-        let _ = writeln!(s, "  model 1σ      {:>12.2}\"  (first order, eq. 4.3)", e);
+        let _ = writeln!(
+            s,
+            "  model 1σ      {:>12}\"  (first order, eq. 4.3)",
+            fixed(e, 2)
+        );
     }
     if let Some(h) = r.table_heading_deg {
-        let _ = writeln!(s, "  table heading {h:>12.3}°");
+        let _ = writeln!(s, "  table heading {:>12}°", fixed(h, 3));
     }
     for w in &r.warnings {
         let _ = writeln!(s, "  warning: {w}");
@@ -355,7 +377,7 @@ fn run_averages(
 fn row_text(s: &mut String, r: &LatitudeReport, sigma_arcsec: Option<f64>) {
     report_text(s, r);
     if let Some(v) = sigma_arcsec {
-        let _ = writeln!(s, "  1σ (noise)    {v:>12.2}\"");
+        let _ = writeln!(s, "  1σ (noise)    {:>12}\"", fixed(v, 2));
     }
     let _ = writeln!(s);
 }

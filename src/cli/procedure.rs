@@ -230,8 +230,9 @@ fn show_text(doc: &ShowDoc) -> String {
     let _ = writeln!(out, "{} — {}", doc.name, doc.description);
     let _ = writeln!(
         out,
-        "latitude {}°, γ = {:.6} m/s²; error-free IMU, level table; ω in deg/h, f in m/s² (means over the step)",
-        doc.latitude_deg, doc.gravity_m_s2
+        "latitude {}°, γ = {} m/s²; error-free IMU, level table; ω in deg/h, f in m/s² (means over the step)",
+        doc.latitude_deg,
+        strapcal::io::number_format::fixed(doc.gravity_m_s2, 6)
     );
     let _ = writeln!(
         out,

@@ -7,6 +7,7 @@ use strapcal::dataset::procedure::resolve;
 use strapcal::error::{Error, Location, Result};
 use strapcal::geo::units::{RAD_PER_ARCMIN, RAD_PER_DEG};
 use strapcal::io::json::to_json;
+use strapcal::io::number_format::fixed;
 use strapcal::qualify::{qualify, LINEAR_LIMIT_RAD};
 use strapcal::report::documents::QualifyDoc;
 use strapcal::report::qualification_table::{self, BeyondModel};
@@ -259,8 +260,8 @@ fn text(doc: &QualifyDoc) -> String {
     let cell = |v: f64| qualification_table::sigma_cell(v, BeyondModel::Bound);
     writeln!(
             out,
-        "Qualification of {imu} with {procedure} at φ = {:.4}°: target 1σ = {:.3}′, dwell {:.0} s per position (+{:.0} s between positions)",
-        q.latitude_deg, q.target_arcmin, q.dwell_s, q.transition_s
+        "Qualification of {imu} with {procedure} at φ = {}°: target 1σ = {}′, dwell {} s per position (+{} s between positions)",
+        fixed(q.latitude_deg, 4), fixed(q.target_arcmin, 3), fixed(q.dwell_s, 0), fixed(q.transition_s, 0)
     ).ok();
     writeln!(
             out,
@@ -298,9 +299,11 @@ fn text(doc: &QualifyDoc) -> String {
     if qualification_table::any_beyond_model(q) {
         writeln!(
             out,
-            "  >{limit:.0}: beyond the first-order model ({:.0}°), where the predicted σ has no meaning",
-            LINEAR_LIMIT_RAD.to_degrees()
-        ).ok();
+            "  >{}: beyond the first-order model ({}°), where the predicted σ has no meaning",
+            fixed(limit, 0),
+            fixed(LINEAR_LIMIT_RAD.to_degrees(), 0)
+        )
+        .ok();
     }
     for v in &q.variants {
         writeln!(

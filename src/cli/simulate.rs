@@ -16,6 +16,7 @@ use strapcal::error::{Error, Location, Result};
 use strapcal::geo::frames::Face;
 use strapcal::geo::units::{parse_triple, RAD_PER_ARCSEC};
 use strapcal::io::atomic::write_atomic;
+use strapcal::io::number_format::fixed;
 use strapcal::sensor::imu::{resolve_imu, ImuSource};
 use strapcal::simulate::handheld::{Handheld, DEFAULT_MOTION_S};
 use strapcal::simulate::{total_samples, write_dataset, SimConfig, TableErrors};
@@ -739,8 +740,15 @@ fn session_text(r: &Report, a: &Args) -> String {
         let f = st.f_mean_m_s2;
         let _ = writeln!(
             s,
-            "{:<10} {:>9} {:>12.4} {:>12.4} {:>12.4} {:>10.5} {:>10.5} {:>10.5}",
-            st.label, st.samples, w[0], w[1], w[2], f[0], f[1], f[2]
+            "{:<10} {:>9} {:>12} {:>12} {:>12} {:>10} {:>10} {:>10}",
+            st.label,
+            st.samples,
+            fixed(w[0], 4),
+            fixed(w[1], 4),
+            fixed(w[2], 4),
+            fixed(f[0], 5),
+            fixed(f[1], 5),
+            fixed(f[2], 5)
         );
     }
     s
@@ -757,9 +765,9 @@ fn check_size(rows: u64, gzip: bool, out: &Path, allow_large: bool) -> Result<()
         Some(SpaceProblem::AboveLimit { bytes }) => Err(Error::input(
             Location::argument("allow_large"),
             format!(
-                "the session has {rows} samples, about {:.1} GiB: above the {:.0} GiB limit; shorten --dwell-s or lower --rate-hz, or pass --allow-large",
-                gib(bytes),
-                gib(MAX_SESSION_BYTES)
+                "the session has {rows} samples, about {} GiB: above the {} GiB limit; shorten --dwell-s or lower --rate-hz, or pass --allow-large",
+                fixed(gib(bytes), 1),
+                fixed(gib(MAX_SESSION_BYTES), 0)
             ),
         )),
         Some(SpaceProblem::NotEnoughSpace { dir, bytes, free }) => Err(Error::io(

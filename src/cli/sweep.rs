@@ -164,7 +164,10 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
     .map_err(|e| e.in_file(&ds.manifest_path))?;
     if let Some(p) = &a.plot {
         let name = if ds.manifest.site.name.is_empty() {
-            format!("{:.4}°", site.latitude_rad.to_degrees())
+            format!(
+                "{}°",
+                strapcal::io::number_format::fixed(site.latitude_rad.to_degrees(), 4)
+            )
         } else {
             ds.manifest.site.name.clone()
         };

@@ -25,6 +25,8 @@
 //! | [`compact`] | 4 significant digits; `d.ddde±x` outside [1e-3, 1e5) | noise coefficients in messages and figure labels, whose magnitudes span many decades |
 //! | [`short`] | 4 decimals; `d.ddde±x` outside [1e-3, 1e4) | the misfit's noise floors in its messages (kept apart from [`compact`]: those messages are written into calibration files, and the shipped ones must stay byte-identical) |
 //! | [`scientific`] | always `d.ddde±x` | `plan`'s noise densities and expected σ, compared across parameters of different units |
+//! | [`fixed_signed`] | `N` decimals with a forced sign | signed quantities with a known resolution (a latitude error in ′, a sensitivity, a z score) |
+//! | [`exponent`], [`exponent_signed`] | always `d.{N}e±x` (signed: a forced sign) | a unit's history (values and changes of any magnitude), `budget`'s and `history`'s columns |
 
 /// What every formatter prints for an absent or non-finite number.
 pub const MISSING: &str = "—";
@@ -151,6 +153,54 @@ pub fn short(v: f64) -> String {
 pub fn scientific(v: f64) -> String {
     if v.is_finite() {
         format!("{v:.3e}")
+    } else {
+        MISSING.into()
+    }
+}
+
+/// `decimals` decimals with a forced sign (`{:+.N}`), [`MISSING`] when
+/// not finite.
+///
+/// # Examples
+/// ```
+/// use strapcal::io::number_format::fixed_signed;
+/// assert_eq!(fixed_signed(1.23456, 3), "+1.235");
+/// assert_eq!(fixed_signed(-0.5, 1), "-0.5");
+/// ```
+pub fn fixed_signed(v: f64, decimals: usize) -> String {
+    if v.is_finite() {
+        format!("{v:+.decimals$}")
+    } else {
+        MISSING.into()
+    }
+}
+
+/// Always scientific with `decimals` mantissa decimals (`{:.Ne}`),
+/// [`MISSING`] when not finite.
+///
+/// # Examples
+/// ```
+/// use strapcal::io::number_format::exponent;
+/// assert_eq!(exponent(0.00123, 1), "1.2e-3");
+/// ```
+pub fn exponent(v: f64, decimals: usize) -> String {
+    if v.is_finite() {
+        format!("{v:.decimals$e}")
+    } else {
+        MISSING.into()
+    }
+}
+
+/// [`exponent`] with a forced sign (`{:+.Ne}`).
+///
+/// # Examples
+/// ```
+/// use strapcal::io::number_format::exponent_signed;
+/// assert_eq!(exponent_signed(1234.0, 2), "+1.23e3");
+/// ```
+pub fn exponent_signed(v: f64, decimals: usize) -> String {
+    if v.is_finite() {
+        format!("{v:+.decimals$e}")
     } else {
         MISSING.into()
     }

@@ -232,3 +232,49 @@ fn a_failed_stdout_write_is_an_io_error_not_a_panic() {
     assert!(err.contains("<stdout>"), "names stdout: {err}");
     assert!(!err.contains("panicked"), "{err}");
 }
+
+/// Whether a `format!` placeholder's spec (after the `:`) asks for a
+/// precision (`.3`, `>12.6`, `+.4e`): numbers with decimals are printed
+/// through `io::number_format`, which never prints NaN or inf.
+fn is_precision_spec(spec: &str) -> bool {
+    let Some((head, digits)) = spec.rsplit_once('.') else {
+        return false;
+    };
+    let digits = digits.strip_suffix('e').unwrap_or(digits);
+    !digits.is_empty()
+        && digits.bytes().all(|b| b.is_ascii_digit())
+        && head
+            .bytes()
+            .all(|b| b.is_ascii_digit() || b"<>^+-#".contains(&b))
+}
+
+/// One number formatter (issue 24, item 4): no placeholder in the binary
+/// rounds a number itself.
+#[test]
+fn the_binary_rounds_numbers_only_through_number_format() {
+    assert!(is_precision_spec(".3") && is_precision_spec(">+10.3"));
+    assert!(is_precision_spec("+.4e") && !is_precision_spec(">12"));
+    let mut offending = Vec::new();
+    for (name, text) in binary_sources() {
+        for (i, line) in text.lines().enumerate() {
+            if line.trim_start().starts_with("//") {
+                continue;
+            }
+            for piece in line.split('{').skip(1) {
+                let Some(inner) = piece.split('}').next() else {
+                    continue;
+                };
+                if let Some((_, spec)) = inner.split_once(':') {
+                    if is_precision_spec(spec) {
+                        offending.push(format!("{name}:{}: {}", i + 1, line.trim()));
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        offending.is_empty(),
+        "numbers rounded by a format spec instead of io::number_format:\n{}",
+        offending.join("\n")
+    );
+}

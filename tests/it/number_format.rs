@@ -10,7 +10,8 @@
 
 use crate::support::root;
 use strapcal::io::number_format::{
-    compact, fixed, fixed_opt, scientific, short, sigma, signed, signed_opt, unsigned, unsigned_opt,
+    compact, exponent, exponent_signed, fixed, fixed_opt, fixed_signed, scientific, short, sigma,
+    signed, signed_opt, unsigned, unsigned_opt,
 };
 
 fn value(s: &str) -> Option<f64> {
@@ -40,6 +41,9 @@ fn every_style_prints_what_the_reference_script_prints() {
             ("compact", Some(x)) => compact(x),
             ("short", Some(x)) => short(x),
             ("scientific", Some(x)) => scientific(x),
+            ("fixed_signed", Some(x)) => fixed_signed(x, d),
+            ("exponent", Some(x)) => exponent(x, d),
+            ("exponent_signed", Some(x)) => exponent_signed(x, d),
             ("fixed_opt", x) => fixed_opt(x, d),
             ("signed_opt", x) => signed_opt(x),
             ("unsigned_opt", x) => unsigned_opt(x),
@@ -55,5 +59,5 @@ fn every_style_prints_what_the_reference_script_prints() {
         }
         checked += 1;
     }
-    assert!(checked > 400, "only {checked} reference lines");
+    assert!(checked > 1000, "only {checked} reference lines");
 }

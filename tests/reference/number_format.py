@@ -14,6 +14,9 @@ Rust's `{:.N}` and `{:.Ne}`), independently of the Rust code:
              (3 - floor(log10|v|)) decimals (at least 0; 0 for v = 0)
   short      '.3e' when v != 0 and |v| outside [1e-3, 1e4), else '.4f'
   scientific '.3e' always
+  fixed_signed    N decimals with a sign                  format(v, '+.Nf')
+  exponent        N mantissa decimals                     format(v, '.Ne')
+  exponent_signed N mantissa decimals with a sign         format(v, '+.Ne')
 
 Python writes exponents as e-05 / e+06, Rust as e-5 / e6: the exponent is
 rewritten to Rust's form. Non-finite and absent values give '—'. Values are
@@ -79,6 +82,18 @@ def scientific(v):
     return rust_exp(format(v, ".3e")) if math.isfinite(v) else MISSING
 
 
+def fixed_signed(v, d):
+    return format(v, f"+.{d}f") if math.isfinite(v) else MISSING
+
+
+def exponent(v, d):
+    return rust_exp(format(v, f".{d}e")) if math.isfinite(v) else MISSING
+
+
+def exponent_signed(v, d):
+    return rust_exp(format(v, f"+.{d}e")) if math.isfinite(v) else MISSING
+
+
 # At and around every threshold of the rules (1e-3, 1e4, 1e5, 1e6), both
 # signs, zero, and the non-finite ones; no exact decimal ties.
 BASE = [0.0, 1e-3, 9.999e-4, 0.1234567, 1.0, 12.3456789, 9999.4, 1e4,
@@ -102,6 +117,9 @@ rows = []
 for v in VALUES:
     for d in (0, 1, 2, 3, 6):
         rows.append(("fixed", d, text(v), fixed(v, d)))
+        rows.append(("fixed_signed", d, text(v), fixed_signed(v, d)))
+        rows.append(("exponent", d, text(v), exponent(v, d)))
+        rows.append(("exponent_signed", d, text(v), exponent_signed(v, d)))
     for name, f in (("signed", signed), ("unsigned", unsigned), ("sigma", sigma),
                     ("compact", compact), ("short", short), ("scientific", scientific)):
         rows.append((name, 0, text(v), f(v)))
