@@ -1531,9 +1531,9 @@ pub fn allan_log(data: &[u8]) {
     if let Err(e) = strapcal::allan::kalibr::imu_yaml(&a, "/imu0") {
         one_line("allan-error-newline", &e);
     }
-    let _ = strapcal::allan::render::analysis_text(&a);
+    let doc = strapcal::allan::report::AllanDoc::new(&a, opts.confidence);
+    let _ = strapcal::allan::render::analysis_text(&doc);
     let _ = strapcal::allan::render::analysis_csv(&a);
-    let _ = strapcal::allan::report::AllanDoc::new(&a, opts.confidence);
 }
 
 // ---------------------------------------------------------------------------

@@ -3,9 +3,9 @@
 //! accelerometer in µg for reading; the CSV carries SI (rad/s, m/s²) with
 //! its unit column. Field names: `docs/allan.md`.
 
-use super::analysis::{Analysis, AxisResult};
-use super::identify::{TermKind, TermResult};
-use super::report::dev_units;
+use super::analysis::Analysis;
+use super::identify::TermKind;
+use super::report::{dev_units, AllanDoc, AxisDoc};
 use super::InputKind;
 use crate::io::number_format::compact;
 
@@ -37,108 +37,119 @@ pub fn analysis_csv(a: &Analysis) -> String {
     s
 }
 
-/// The human-readable report.
-pub fn analysis_text(a: &Analysis) -> String {
+/// The human-readable report, rendered from the command's document (the
+/// same [`AllanDoc`] `--json` writes): the curves in display units, then
+/// each axis's noise terms with their intervals and τ ranges.
+pub fn analysis_text(d: &AllanDoc) -> String {
     let mut s = String::new();
     s.push_str(&format!(
         "{}: {} samples per channel, τ₀ = {} s ({} Hz), {} h of {}\n",
-        a.path.display(),
-        a.samples,
-        compact(a.tau0_s),
-        compact(1.0 / a.tau0_s),
-        compact(a.duration_s / 3600.0),
-        match a.input {
+        d.file,
+        d.samples,
+        compact(d.tau0_s),
+        compact(d.rate_hz),
+        compact(d.duration_s / 3600.0),
+        match d.input {
             InputKind::Rate => "rates",
             InputKind::Increment => "increments",
         }
     ));
-    for w in &a.warnings {
+    for w in &d.warnings {
         s.push_str(&format!("warning: {w}\n"));
     }
-    let live: Vec<&AxisResult> = a
-        .axes
-        .iter()
-        .filter(|x| !x.curve.points.is_empty())
-        .collect();
-    if let Some(first) = live.first() {
-        s.push_str("\nOverlapping Allan deviation (gyro deg/h, accelerometer µg):\n");
-        s.push_str(&format!("{:>12} {:>10}", "tau_s", "n_terms"));
-        for x in &live {
-            s.push_str(&format!(" {:>11}", x.axis.as_str()));
-        }
-        s.push('\n');
-        for (j, p) in first.curve.points.iter().enumerate() {
-            s.push_str(&format!("{:>12} {:>10}", compact(p.tau_s), p.n_terms));
-            for x in &live {
-                let (_, _, f) = dev_units(x.sensor);
-                match x.curve.points.get(j) {
-                    Some(q) => s.push_str(&format!(" {:>11}", compact(q.adev * f))),
-                    None => s.push_str(&format!(" {:>11}", "—")),
-                }
-            }
-            s.push('\n');
-        }
-    }
+    curves_text(&mut s, d);
     s.push_str("\nNoise terms (value [interval] over the supporting τ range):\n");
-    for x in &a.axes {
-        s.push_str(&format!(
-            "  {} ({}, {}):\n",
-            x.axis.as_str(),
-            x.column,
-            x.input_unit
-        ));
-        if x.constant {
-            s.push_str("    constant channel: nothing to identify\n");
-            continue;
-        }
-        for k in TermKind::ALL {
-            let label = k.name(x.sensor);
-            match x.terms.get(k) {
-                TermResult::Identified(i) => {
-                    let vals: Vec<String> = k
-                        .units(x.sensor)
-                        .iter()
-                        .map(|(u, f)| {
-                            format!(
-                                "{} [{} … {}] {u}",
-                                compact(i.value * f),
-                                compact(i.ci_low * f),
-                                compact(i.ci_high * f)
-                            )
-                        })
-                        .collect();
-                    let read = match k.read_at_tau_s() {
-                        Some(t) => format!(", read at τ = {} s", compact(t)),
-                        None => ", = Allan minimum / 0.664".into(),
-                    };
-                    s.push_str(&format!(
-                        "    {label}: {} (τ {} … {} s{read})\n",
-                        vals.join(" = "),
-                        compact(i.tau_min_s),
-                        compact(i.tau_max_s)
-                    ));
-                }
-                TermResult::NotIdentified(r) => {
-                    s.push_str(&format!("    {label}: not identified — {r}\n"));
-                }
-            }
-        }
-        if let Some(m) = x.terms.minimum {
-            let (si, disp, f) = dev_units(x.sensor);
-            s.push_str(&format!(
-                "    Allan minimum: {} [{} … {}] {disp} = {} {si} at τ = {} s{}\n",
-                compact(m.adev * f),
-                compact(m.ci_low * f),
-                compact(m.ci_high * f),
-                compact(m.adev),
-                compact(m.tau_s),
-                if m.at_longest_tau {
-                    " (last point: still falling)"
-                } else {
-                    ""
-                }
-            ));
-        }
+    for x in &d.axes {
+        terms_text(&mut s, x);
     }
     s
+}
+
+/// The table of the non-constant axes' curves (gyro deg/h, accelerometer
+/// µg), one row per τ of the first.
+fn curves_text(s: &mut String, d: &AllanDoc) {
+    let live: Vec<&AxisDoc> = d.axes.iter().filter(|x| !x.points.is_empty()).collect();
+    let Some(first) = live.first() else {
+        return;
+    };
+    s.push_str("\nOverlapping Allan deviation (gyro deg/h, accelerometer µg):\n");
+    s.push_str(&format!("{:>12} {:>10}", "tau_s", "n_terms"));
+    for x in &live {
+        s.push_str(&format!(" {:>11}", x.name));
+    }
+    s.push('\n');
+    for (j, p) in first.points.iter().enumerate() {
+        s.push_str(&format!("{:>12} {:>10}", compact(p.tau_s), p.n_terms));
+        for x in &live {
+            let (_, _, f) = dev_units(x.sensor);
+            match x.points.get(j) {
+                Some(q) => s.push_str(&format!(" {:>11}", compact(q.adev * f))),
+                None => s.push_str(&format!(" {:>11}", "—")),
+            }
+        }
+        s.push('\n');
+    }
+}
+
+/// One axis's noise terms (in [`TermKind::ALL`] order) and its Allan
+/// minimum.
+fn terms_text(s: &mut String, x: &AxisDoc) {
+    s.push_str(&format!("  {} ({}, {}):\n", x.name, x.column, x.input_unit));
+    if x.constant {
+        s.push_str("    constant channel: nothing to identify\n");
+        return;
+    }
+    for k in TermKind::ALL {
+        let Some(t) = x.terms.get(k.key()) else {
+            continue;
+        };
+        let label = &t.name;
+        match (&t.values, t.tau_min_s, t.tau_max_s) {
+            (Some(values), Some(lo), Some(hi)) if t.identified => {
+                let vals: Vec<String> = values
+                    .iter()
+                    .map(|v| {
+                        format!(
+                            "{} [{} … {}] {}",
+                            compact(v.value),
+                            compact(v.ci_low),
+                            compact(v.ci_high),
+                            v.unit
+                        )
+                    })
+                    .collect();
+                let read = match t.read_at_tau_s.flatten() {
+                    Some(tau) => format!(", read at τ = {} s", compact(tau)),
+                    None => ", = Allan minimum / 0.664".into(),
+                };
+                s.push_str(&format!(
+                    "    {label}: {} (τ {} … {} s{read})\n",
+                    vals.join(" = "),
+                    compact(lo),
+                    compact(hi)
+                ));
+            }
+            _ => {
+                let reason = t.reason.as_deref().unwrap_or("");
+                s.push_str(&format!("    {label}: not identified — {reason}\n"));
+            }
+        }
+    }
+    if let Some(m) = &x.allan_minimum {
+        s.push_str(&format!(
+            "    Allan minimum: {} [{} … {}] {} = {} {} at τ = {} s{}\n",
+            compact(m.adev_display),
+            compact(m.ci_low_display),
+            compact(m.ci_high_display),
+            m.display_unit,
+            compact(m.adev),
+            m.unit,
+            compact(m.tau_s),
+            if m.at_longest_tau {
+                " (last point: still falling)"
+            } else {
+                ""
+            }
+        ));
+    }
 }

@@ -163,11 +163,12 @@ pub fn run(a: &Args, quiet: bool) -> Result<()> {
         let r = strapcal::records::record(target, &rec)?;
         crate::cli::output::warn_line(&crate::cli::args::recorded_line(r));
     }
-    // The text is the analysis's own table (`allan::render`, shared with
-    // the report); the JSON its document.
-    crate::cli::output::emit(&doc, a.json, crate::cli::output::KeyOrder::Declared, |_| {
-        strapcal::allan::render::analysis_text(&analysis)
-    })?;
+    crate::cli::output::emit(
+        &doc,
+        a.json,
+        crate::cli::output::KeyOrder::Declared,
+        strapcal::allan::render::analysis_text,
+    )?;
     for w in &analysis.warnings {
         crate::cli::output::warn_line(&format!("strapcal: warning: {w}"));
     }
