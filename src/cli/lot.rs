@@ -45,14 +45,8 @@ pub struct Args {
 
 /// Run `strapcal lot`.
 pub fn run(a: &Args) -> Result<()> {
-    if a.pdf && strapcal::report::pdf::find_chromium().is_none() {
-        return Err(Error::io(
-            "chromium",
-            std::io::Error::new(
-                std::io::ErrorKind::Unsupported,
-                "not found: install chromium (apt-get install -y chromium) or omit --pdf",
-            ),
-        ));
+    if a.pdf {
+        strapcal::report::pdf::require_chromium()?;
     }
     let spec = a.spec.as_deref().map(Spec::from_path).transpose()?;
     let t = a.db.target()?;

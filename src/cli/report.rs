@@ -333,14 +333,8 @@ fn check_request(a: &Args) -> Result<()> {
             "nothing to report: give --sweep and/or --calibrate-on (or --calibration)",
         ));
     }
-    if a.pdf && strapcal::report::pdf::find_chromium().is_none() {
-        return Err(Error::io(
-            "chromium",
-            std::io::Error::new(
-                std::io::ErrorKind::Unsupported,
-                "not found: install chromium (apt-get install -y chromium) or omit --pdf",
-            ),
-        ));
+    if a.pdf {
+        strapcal::report::pdf::require_chromium()?;
     }
     Ok(())
 }

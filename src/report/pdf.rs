@@ -35,6 +35,24 @@ pub const DEFAULT_TIMEOUT_S: f64 = 120.0;
 /// namespaces, where the sandbox cannot start.
 pub const NO_SANDBOX_ENV: &str = "STRAPCAL_CHROMIUM_NO_SANDBOX";
 
+/// Refuse a `--pdf` run up front, before any work, when no Chromium is
+/// found ([`find_chromium`]): an I/O failure (exit 1) naming the fix.
+///
+/// # Errors
+/// No Chromium binary.
+pub fn require_chromium() -> crate::error::Result<()> {
+    match find_chromium() {
+        Some(_) => Ok(()),
+        None => Err(crate::error::Error::io(
+            "chromium",
+            std::io::Error::new(
+                std::io::ErrorKind::Unsupported,
+                "not found: install chromium (apt-get install -y chromium) or omit --pdf",
+            ),
+        )),
+    }
+}
+
 /// The Chromium binary: `$STRAPCAL_CHROMIUM` when set, else
 /// `/usr/bin/chromium`, else `chromium` (or `chromium-browser`) on `PATH`.
 pub fn find_chromium() -> Option<PathBuf> {
