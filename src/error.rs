@@ -5,6 +5,7 @@
 //! binary can print one line and exit with code 2. Errors never carry NaN
 //! values or partial results.
 
+use crate::io::number_format::exponent;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
@@ -159,7 +160,7 @@ pub fn short_number(v: f64) -> String {
     if v == 0.0 || (v.is_finite() && (1e-4..1e7).contains(&v.abs())) {
         format!("{v}")
     } else {
-        let s = format!("{v:.5e}");
+        let s = exponent(v, 5);
         // Trim the mantissa's trailing zeros: 1.00000e300 → 1e300.
         match s.split_once('e') {
             Some((m, e)) if m.contains('.') => {

@@ -35,6 +35,7 @@ use crate::dataset::procedure::{Procedure, Step};
 use crate::error::{Error, Result};
 use crate::geo::earth::{normal_gravity_m_s2, EARTH_RATE_RAD_S};
 use crate::geo::frames::Face;
+use crate::io::number_format::fixed;
 use crate::latitude::estimate::{sensitivity, Estimator, Gravity, LatitudeOptions};
 use crate::sensor::imu::{gm_sigma_for_flicker, NoiseModel, TriadNoise};
 use nalgebra::{Matrix3, Vector3};
@@ -472,22 +473,27 @@ pub fn qualify(
                 (
                     "cannot-meet",
                     format!(
-                        "the smallest predicted σ ({:.1}°) is beyond the range of the first-order model (≤ {:.0}°): this IMU's noise swamps the Earth rate, it cannot find latitude with this procedure",
-                        best.to_degrees(),
-                        LINEAR_LIMIT_RAD.to_degrees()
+                        "the smallest predicted σ ({}°) is beyond the range of the first-order model (≤ {}°): this IMU's noise swamps the Earth rate, it cannot find latitude with this procedure",
+                        fixed(best.to_degrees(), 1),
+                        fixed(LINEAR_LIMIT_RAD.to_degrees(), 0)
                     ),
                 )
             } else if at.total_rad <= target_rad {
                 (
                     "meets",
-                    format!("σ = {at_arcmin:.3}′ ≤ {t_arcmin:.3}′ at {dwell_s:.0} s per position"),
+                    format!(
+                        "σ = {at_arcmin}′ ≤ {t_arcmin}′ at {dwell_s} s per position",
+                        at_arcmin = fixed(at_arcmin, 3),
+                        t_arcmin = fixed(t_arcmin, 3),
+                        dwell_s = fixed(dwell_s, 0)
+                    ),
                 )
             } else if let Some(t) = needed {
                 (
                     "meets-with-longer-dwell",
                     format!(
-                        "σ = {at_arcmin:.3}′ at {dwell_s:.0} s; the target {t_arcmin:.3}′ needs ≥ {t:.0} s per position"
-                    ),
+                        "σ = {at_arcmin}′ at {dwell_s} s; the target {t_arcmin}′ needs ≥ {t} s per position"
+                    , at_arcmin = fixed(at_arcmin, 3), dwell_s = fixed(dwell_s, 0), t_arcmin = fixed(t_arcmin, 3), t = fixed(t, 0)),
                 )
             } else {
                 let (b, _) = sigma_at(grid[bi])?;
@@ -500,11 +506,11 @@ pub fn qualify(
                 (
                     "cannot-meet",
                     format!(
-                        "no dwell up to {limit:.0} s per position (where the bias-instability model holds) suffices: the best σ is {:.3}′ at {:.0} s, where bias instability and random walk alone give {floor:.3}′ — above the target {t_arcmin:.3}′{}",
-                        best * ARCMIN_PER_RAD,
-                        grid[bi],
+                        "no dwell up to {limit} s per position (where the bias-instability model holds) suffices: the best σ is {}′ at {} s, where bias instability and random walk alone give {floor}′ — above the target {t_arcmin}′{}",
+                        fixed(best * ARCMIN_PER_RAD, 3),
+                        fixed(grid[bi], 0),
                         if !flip && is_one_face(procedure) { "; turning the up axis over (flips) cancels the vertical bias" } else { "" }
-                    ),
+                    , limit = fixed(limit, 0), floor = fixed(floor, 3), t_arcmin = fixed(t_arcmin, 3)),
                 )
             };
             variants.push(Variant {

@@ -39,7 +39,7 @@
 //!    not reached its minimum).
 
 use super::{AllanCurve, AllanPoint, Sensor};
-use crate::io::number_format::compact;
+use crate::io::number_format::{compact, fixed, fixed_signed};
 use serde::Serialize;
 
 /// Tolerance on the local slope for a term to be supported.
@@ -414,10 +414,10 @@ fn identify_one(
     let s = kind.slope();
     let Some((a, b)) = best_run(pts, slopes, s) else {
         return TermResult::NotIdentified(format!(
-            "no point has a local slope within {} ± {SLOPE_TOLERANCE} (local slopes range {:+.2} … {:+.2} over τ {} … {} s)",
+            "no point has a local slope within {} ± {SLOPE_TOLERANCE} (local slopes range {} … {} over τ {} … {} s)",
             fmt_slope(s),
-            smin,
-            smax,
+            fixed_signed(smin, 2),
+            fixed_signed(smax, 2),
             compact(pts[0].tau_s),
             compact(pts[pts.len() - 1].tau_s)
         ));
@@ -425,11 +425,11 @@ fn identify_one(
     let span = pts[b].tau_s / pts[a].tau_s;
     if span < MIN_SPAN * (1.0 - 1e-9) {
         return TermResult::NotIdentified(format!(
-            "slope {} ± {SLOPE_TOLERANCE} holds only over τ {} … {} s (a factor {:.1}; needs {MIN_SPAN})",
+            "slope {} ± {SLOPE_TOLERANCE} holds only over τ {} … {} s (a factor {}; needs {MIN_SPAN})",
             fmt_slope(s),
             compact(pts[a].tau_s),
             compact(pts[b].tau_s),
-            span
+            fixed(span, 1)
         ));
     }
     if kind == TermKind::Quantization && a > 1 {

@@ -24,6 +24,7 @@ use super::analysis::Analysis;
 use super::identify::{upper_bound, TermKind};
 use super::Sensor;
 use crate::error::{Error, Location, Result};
+use crate::io::number_format::exponent;
 
 /// One Kalibr value: the number and how it was obtained.
 #[derive(Debug, Clone, PartialEq)]
@@ -119,7 +120,11 @@ pub fn imu_yaml(a: &Analysis, rostopic: &str) -> Result<String> {
         a.samples, a.tau0_s
     ));
     let line = |key: &str, v: &KalibrValue, unit: &str| {
-        format!("{key}: {:.6e}  # {unit}; {}\n", v.value, v.provenance)
+        format!(
+            "{key}: {}  # {unit}; {}\n",
+            exponent(v.value, 6),
+            v.provenance
+        )
     };
     s.push_str(&line("accelerometer_noise_density", &an, "m/s^2/sqrt(Hz)"));
     s.push_str(&line("accelerometer_random_walk", &ak, "m/s^3/sqrt(Hz)"));

@@ -7,7 +7,7 @@ use super::analysis::Analysis;
 use super::identify::TermKind;
 use super::report::{dev_units, AllanDoc, AxisDoc};
 use super::InputKind;
-use crate::io::number_format::compact;
+use crate::io::number_format::{compact, fixed};
 
 /// The curves as CSV: one row per (axis, τ).
 pub fn analysis_csv(a: &Analysis) -> String {
@@ -20,7 +20,7 @@ pub fn analysis_csv(a: &Analysis) -> String {
                 .and_then(|v| v.as_str().map(String::from))
                 .unwrap_or_default();
             s.push_str(&format!(
-                "{},{},{},{:e},{:e},{:e},{:e},{},{:.3},{}\n",
+                "{},{},{},{:e},{:e},{:e},{:e},{},{},{}\n",
                 x.axis.as_str(),
                 si,
                 p.m,
@@ -29,7 +29,7 @@ pub fn analysis_csv(a: &Analysis) -> String {
                 p.ci_low,
                 p.ci_high,
                 p.n_terms,
-                p.edf,
+                fixed(p.edf, 3),
                 nt
             ));
         }

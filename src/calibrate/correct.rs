@@ -13,6 +13,7 @@ use crate::dataset::procedure::{Procedure, Step};
 use crate::dataset::write::averages_csv;
 use crate::dataset::Dataset;
 use crate::error::{Error, Location, Result};
+use crate::io::number_format::fixed;
 use crate::sensor::average::StepAverage;
 use crate::sensor::errors::SensorErrors;
 use nalgebra::{Matrix3, Vector3};
@@ -121,9 +122,7 @@ pub fn corrected_dataset(
         conditions: m.conditions.clone(),
         site: SiteSpec {
             name: m.site.name.clone(),
-            latitude: ds
-                .reference_latitude_rad
-                .map(|l| format!("{:.12}", l.to_degrees())),
+            latitude: ds.reference_latitude_rad.map(|l| fixed(l.to_degrees(), 12)),
             height_m: m.site.height_m,
             gravity_m_s2: Some(ds.site.gravity_m_s2),
         },

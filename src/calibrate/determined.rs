@@ -25,6 +25,7 @@
 
 use super::model::ParamKind;
 use crate::geo::units::{RAD_PER_DEG, RAD_S_PER_DEG_H, STANDARD_GRAVITY_M_S2};
+use crate::io::number_format::exponent;
 use crate::latitude::estimate::Grade;
 use serde::{Deserialize, Serialize};
 
@@ -167,7 +168,7 @@ impl Tolerances {
         let (unit, k) = kind.display();
         let shown = |v: f64| {
             if v.is_finite() {
-                format!("{:.3e} {unit}", v * k)
+                format!("{} {unit}", exponent(v * k, 3))
             } else {
                 "unbounded".to_string()
             }

@@ -14,6 +14,7 @@
 use crate::dataset::procedure::{Procedure, Step};
 use crate::error::{Error, Location, Result};
 use crate::geo::frames::Face;
+use crate::io::number_format::fixed;
 use crate::sensor::average::StepAverage;
 use nalgebra::Vector3;
 
@@ -109,8 +110,8 @@ pub fn check(procedure: &Procedure, averages: &[StepAverage]) -> Result<()> {
             o.measured
         ),
         None => format!(
-            "step '{}' is declared {} up but the mean specific force points {:.1}° away from it ({} is up)",
-            first.label, first.declared, first.angle_deg, first.measured
+            "step '{}' is declared {} up but the mean specific force points {}° away from it ({} is up)",
+            first.label, first.declared, fixed(first.angle_deg, 1), first.measured
         ),
     };
     let count = if bad.len() > 1 {

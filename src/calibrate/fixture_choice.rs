@@ -11,6 +11,7 @@
 use super::misfit::Misfit;
 use super::model::ModelKind;
 use crate::dataset::procedure::Procedure;
+use crate::io::number_format::fixed;
 use serde::Serialize;
 
 /// The fixture model asked for.
@@ -79,14 +80,15 @@ pub fn choose_after_table_fit(misfit: &Misfit, model: ModelKind) -> FixtureChoic
         FixtureChoice {
             chosen: "free",
             reason: format!(
-                "the table fit's misfit check flagged it (largest ratio {largest:.1} > {}): \
+                "the table fit's misfit check flagged it (largest ratio {largest} > {}): \
                  the attitudes are not the declared ones, so the free fixture was fitted{}",
                 misfit.ratio_max,
                 if model == ModelKind::BiasScale {
                     " (with the bias-scale model the table misfit may instead be the cross-axis terms: try the table fixture with the full model)"
                 } else {
                     ""
-                }
+                },
+                largest = fixed(largest, 1)
             ),
             table_misfit_ratio: Some(largest),
         }
@@ -94,8 +96,9 @@ pub fn choose_after_table_fit(misfit: &Misfit, model: ModelKind) -> FixtureChoic
         FixtureChoice {
             chosen: "table",
             reason: format!(
-                "the table fit's misfit check passed (largest ratio {largest:.2} ≤ {})",
-                misfit.ratio_max
+                "the table fit's misfit check passed (largest ratio {largest} ≤ {})",
+                misfit.ratio_max,
+                largest = fixed(largest, 2)
             ),
             table_misfit_ratio: Some(largest),
         }

@@ -34,7 +34,7 @@
 use super::model::ObsKind;
 use super::CalibrationResult;
 use crate::dataset::Dataset;
-use crate::io::number_format::short;
+use crate::io::number_format::{fixed, short};
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -397,9 +397,9 @@ impl Misfit {
                 .filter(|g| g.ratio.is_some_and(|r| r > self.ratio_max))
                 .map(|g| {
                     format!(
-                        "{} residuals {:.1}× what the sensor's noise and drift explain ({} {} needed, {} {} supported by the {})",
+                        "{} residuals {}× what the sensor's noise and drift explain ({} {} needed, {} {} supported by the {})",
                         g.group,
-                        g.ratio.unwrap_or(0.0),
+                        fixed(g.ratio.unwrap_or(0.0), 1),
                         short(g.needed),
                         g.unit,
                         short(g.supported.unwrap_or(0.0)),
@@ -423,7 +423,7 @@ impl Misfit {
                 },
                 self.worst_steps
                     .iter()
-                    .map(|s| format!("'{}' ({:.1} σ)", s.step, s.standardized_residual))
+                    .map(|s| format!("'{}' ({} σ)", s.step, fixed(s.standardized_residual, 1)))
                     .collect::<Vec<_>>()
                     .join(", ")
             ));
@@ -433,7 +433,7 @@ impl Misfit {
                 "outlier step(s) out of line with the rest (over {OUTLIER_FACTOR}× the median |standardized residual|): {}",
                 self.outliers
                     .iter()
-                    .map(|s| format!("'{}' ({:.1} σ)", s.step, s.standardized_residual))
+                    .map(|s| format!("'{}' ({} σ)", s.step, fixed(s.standardized_residual, 1)))
                     .collect::<Vec<_>>()
                     .join(", ")
             ));

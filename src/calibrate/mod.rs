@@ -42,6 +42,7 @@ pub use fixture_choice::{
 use crate::dataset::procedure::{Procedure, Step};
 use crate::error::{Error, Result};
 use crate::geo::earth::Site;
+use crate::io::number_format::fixed;
 use crate::sensor::average::StepAverage;
 use crate::sensor::errors::SensorErrors;
 use crate::sensor::imu::NoiseModel;
@@ -314,9 +315,9 @@ fn hold_buried_angles(
             held: model.params[j].name(),
             partners: Vec::new(),
             description: format!(
-                "{}: observable in principle but buried in noise (σ would be {:.2}°) — held at its prior",
+                "{}: observable in principle but buried in noise (σ would be {}°) — held at its prior",
                 model.params[j].name(),
-                s.to_degrees()
+                fixed(s.to_degrees(), 2)
             ),
         });
     }

@@ -15,6 +15,7 @@
 //! column on the kept columns.
 
 use super::model::{Model, Observation};
+use crate::io::number_format::exponent;
 use nalgebra::{DMatrix, DVector, Dyn};
 use serde::Serialize;
 
@@ -116,7 +117,7 @@ fn describe(model: &Model, h: usize, partners: &[(usize, f64)]) -> String {
     }
     let list: Vec<String> = partners
         .iter()
-        .map(|(k, c)| format!("{} (×{:.4e})", model.params[*k].name(), c))
+        .map(|(k, c)| format!("{} (×{})", model.params[*k].name(), exponent(*c, 4)))
         .collect();
     format!(
         "{name}: indistinguishable from {} — only the combination is determined",

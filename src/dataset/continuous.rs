@@ -37,6 +37,7 @@ use super::{
 };
 use crate::error::{Error, Location, Result};
 use crate::io::fingerprint::Fingerprint;
+use crate::io::number_format::fixed;
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::mpsc::{sync_channel, Receiver};
@@ -493,7 +494,7 @@ fn check_join(ctx: &Context, info: &StreamInfo, plans: &Plans) -> Result<()> {
     Err(Error::input(
         manifest_loc(&ctx.mt, "gyro", "file"),
         format!(
-            "the triad files do not cover the same time: {} spans t = {} … {} and {} spans t = {} … {} (overlap {}); the join would use {:.1} % of the accelerometer's {} rows and {:.1} % of the gyro's {} rows (at least {:.0} % of each is required): likely {} — give both files' time stamps in seconds on one clock",
+            "the triad files do not cover the same time: {} spans t = {} … {} and {} spans t = {} … {} (overlap {}); the join would use {} % of the accelerometer's {} rows and {} % of the gyro's {} rows (at least {} % of each is required): likely {} — give both files' time stamps in seconds on one clock",
             accel.sel.path.display(),
             n(j.accel_span.0),
             n(j.accel_span.1),
@@ -501,11 +502,11 @@ fn check_join(ctx: &Context, info: &StreamInfo, plans: &Plans) -> Result<()> {
             n(j.gyro_span.0),
             n(j.gyro_span.1),
             n(overlap),
-            100.0 * a_share,
+            fixed(100.0 * a_share, 1),
             info.rows,
-            100.0 * g_share,
+            fixed(100.0 * g_share, 1),
             j.gyro_rows,
-            100.0 * MIN_JOIN_SHARE,
+            fixed(100.0 * MIN_JOIN_SHARE, 0),
             likely_unit(if a_len > 0.0 && g_len > 0.0 { g_len / a_len } else { 1.0 }),
         ),
     ))
@@ -523,16 +524,16 @@ fn dropped_warning(info: &StreamInfo, plans: &Plans) -> Option<String> {
     // One gyro sample on each side may bracket the span without lying in it.
     (info.dropped_before + info.dropped_after > 0 || unused_gyro > 2).then(|| {
         format!(
-            "the triad files were joined where their time spans overlap: {} accelerometer sample(s) before the first and {} after the last time stamp of {} were dropped (no gyro rate to join them with); {} of {} kept ({:.1} %), and {} of the gyro's {} rows lie in the accelerometer's span ({:.1} %)",
+            "the triad files were joined where their time spans overlap: {} accelerometer sample(s) before the first and {} after the last time stamp of {} were dropped (no gyro rate to join them with); {} of {} kept ({} %), and {} of the gyro's {} rows lie in the accelerometer's span ({} %)",
             info.dropped_before,
             info.dropped_after,
             gyro.sel.path.display(),
             info.delivered,
             accel.sel.path.display(),
-            100.0 * share(info.delivered, info.rows),
+            fixed(100.0 * share(info.delivered, info.rows), 1),
             j.gyro_used,
             j.gyro_rows,
-            100.0 * share(j.gyro_used, j.gyro_rows),
+            fixed(100.0 * share(j.gyro_used, j.gyro_rows), 1),
         )
     })
 }
@@ -1061,9 +1062,9 @@ fn collect_auto(
             return Err(Error::input(
                 manifest_loc(&ctx.mt, "detect", "init_rest_s"),
                 format!(
-                    "init_rest_s = {t} s but {} is {log_s:.2} s long: expected the initial rest inside the log",
+                    "init_rest_s = {t} s but {} is {log_s} s long: expected the initial rest inside the log",
                     path.display()
-                ),
+                , log_s = fixed(log_s, 2)),
             ));
         }
     }

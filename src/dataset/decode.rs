@@ -11,6 +11,7 @@ use super::manifest::{ChannelSpec, ColumnRef, Manifest, OutputKind, SampleFormat
 use super::{manifest_loc, ManifestText};
 use crate::error::{Error, Location, Result};
 use crate::geo::units::{angle_increment_to_rad, velocity_increment_to_m_s, AccelUnit, RateUnit};
+use crate::io::number_format::fixed;
 use crate::io::text::{self, Block, Delimiter, Selection};
 use crate::io::{binary, ros};
 use std::path::Path;
@@ -902,9 +903,9 @@ impl<'a> RowDecoder<'a> {
                         0,
                         name,
                         format!(
-                            "gap of {dt:.6} s after t = {p} s (about {:.0} missing samples): expected a sample every {nom} s",
-                            dt / nom - 1.0
-                        ),
+                            "gap of {dt} s after t = {p} s (about {} missing samples): expected a sample every {nom} s",
+                            fixed(dt / nom - 1.0, 0)
+                        , dt = fixed(dt, 6)),
                     ));
                 }
                 Err(self.cell_error(

@@ -68,6 +68,7 @@ use crate::dataset::accumulate::{Moments, RunningMoments, CHANNELS};
 use crate::dataset::procedure::{Procedure, Step};
 use crate::error::{Error, Location, Result};
 use crate::geo::frames::Face;
+use crate::io::number_format::fixed;
 use nalgebra::Vector3;
 use serde::Serialize;
 
@@ -309,20 +310,21 @@ impl RejectedHold {
         let why = match self.reason {
             RejectReason::TooShort => {
                 format!(
-                    "too short, {:.2} s < min_dwell_s {min_static_s} s",
-                    self.duration_s
+                    "too short, {} s < min_dwell_s {min_static_s} s",
+                    fixed(self.duration_s, 2)
                 )
             }
             RejectReason::Drifting => format!(
-                "mean drifting, the accelerometer moved {:.3} m/s² over {:.2} s",
-                self.accel_drift_m_s2, self.duration_s
+                "mean drifting, the accelerometer moved {} m/s² over {} s",
+                fixed(self.accel_drift_m_s2, 3),
+                fixed(self.duration_s, 2)
             ),
             RejectReason::GyroMoving => format!(
-                "gyro turning at {:.2} °/s while the accelerometer was still",
-                self.rate_norm_rad_s.unwrap_or(0.0).to_degrees()
+                "gyro turning at {} °/s while the accelerometer was still",
+                fixed(self.rate_norm_rad_s.unwrap_or(0.0).to_degrees(), 2)
             ),
         };
-        format!("{t0:.2}–{t1:.2} s ({why})")
+        format!("{t0}–{t1} s ({why})", t0 = fixed(t0, 2), t1 = fixed(t1, 2))
     }
 }
 
@@ -670,8 +672,8 @@ fn initial_rest_warning(
         .map_or(0, |s| s.block_range.1.min(n) - s.block_range.0);
     ((covered as f64) < 0.9 * n as f64).then(|| {
         format!(
-            "init_rest_s = {t} s: the first hold found covers {:.1} s of it (expected the whole initial rest at rest): the quiet threshold was taken from an interval with motion; shorten init_rest_s to the rest the recording starts with",
-            covered as f64 * block_s
+            "init_rest_s = {t} s: the first hold found covers {} s of it (expected the whole initial rest at rest): the quiet threshold was taken from an interval with motion; shorten init_rest_s to the rest the recording starts with",
+            fixed(covered as f64 * block_s, 1)
         )
     })
 }
@@ -997,10 +999,10 @@ fn unmatched(det: &Detection, steps: &[Step], dp: &[Vec<f64>], origin: &Location
         .iter()
         .map(|s| {
             format!(
-                "{} {:.1}-{:.1} s",
+                "{} {}-{} s",
                 s.face,
-                s.start as f64 * det.dt_s,
-                s.end as f64 * det.dt_s
+                fixed(s.start as f64 * det.dt_s, 1),
+                fixed(s.end as f64 * det.dt_s, 1)
             )
         })
         .collect();

@@ -36,6 +36,7 @@ use crate::geo::earth::{Site, EARTH_RATE_RAD_S};
 use crate::geo::frames::{Axis, Face};
 use crate::geo::units::{AccelUnit, RateUnit, RAD_PER_DEG};
 use crate::io::fingerprint::Fingerprint;
+use crate::io::number_format::{exponent, fixed};
 use crate::io::text::Block;
 use crate::latitude::estimate::{accel_magnitude_warning, gyro_magnitude_warning, Grade};
 use crate::sensor::average::StepAverage;
@@ -212,10 +213,10 @@ impl Dataset {
             && (1.0 / EARTH_RATE_SIGHT_FACTOR..=EARTH_RATE_SIGHT_FACTOR).contains(&ratio))
         {
             return Some(format!(
-                "the gyro does not see the Earth turn: median |omega| at rest = {:.4e} deg/h, {:.3e}x the Earth rate {:.4} deg/h{} — latitude computed from it is meaningless",
-                w / crate::geo::units::RAD_S_PER_DEG_H,
-                ratio,
-                EARTH_RATE_RAD_S / crate::geo::units::RAD_S_PER_DEG_H,
+                "the gyro does not see the Earth turn: median |omega| at rest = {} deg/h, {}x the Earth rate {} deg/h{} — latitude computed from it is meaningless",
+                exponent(w / crate::geo::units::RAD_S_PER_DEG_H, 4),
+                exponent(ratio, 3),
+                fixed(EARTH_RATE_RAD_S / crate::geo::units::RAD_S_PER_DEG_H, 4),
                 unit_slip(ratio).map_or(String::new(), |s| format!(" (looks like {s})"))
             ));
         }
@@ -237,11 +238,11 @@ impl Dataset {
         let mean = lats.iter().sum::<f64>() / lats.len() as f64;
         ((mean - reference).abs() > LATITUDE_SIGHT_DEG.to_radians()).then(|| {
             format!(
-                "the static steps give latitude {:.4}° (mean of {}), {:.2}° from the site's {:.4}°: check the gyro unit and sign, the site, or the IMU's grade",
-                mean.to_degrees(),
+                "the static steps give latitude {}° (mean of {}), {}° from the site's {}°: check the gyro unit and sign, the site, or the IMU's grade",
+                fixed(mean.to_degrees(), 4),
                 lats.len(),
-                (mean - reference).to_degrees(),
-                reference.to_degrees()
+                fixed((mean - reference).to_degrees(), 2),
+                fixed(reference.to_degrees(), 4)
             )
         })
     }
@@ -1188,9 +1189,9 @@ impl StepMeans {
             if w > rate_max {
                 magnitude.ok = false;
                 warnings.push(format!(
-                    "position '{label}': |ω| = {:.4} °/s at rest exceeds {:.0} °/s: check the gyro unit, output kind or counts_scale",
-                    w.to_degrees(),
-                    rate_max.to_degrees()
+                    "position '{label}': |ω| = {} °/s at rest exceeds {} °/s: check the gyro unit, output kind or counts_scale",
+                    fixed(w.to_degrees(), 4),
+                    fixed(rate_max.to_degrees(), 0)
                 ));
             } else {
                 // The Earth rate within the grade (consumer without one).
@@ -1239,11 +1240,11 @@ impl StepMeans {
             if (got - want).abs() > RATE_TOLERANCE * want.abs() + RAD_PER_DEG {
                 checks.magnitude.ok = false;
                 checks.warnings.push(format!(
-                    "rate segment '{}': ω{} = {:.4} °/s, expected {:.4} °/s: check the gyro unit or the procedure",
+                    "rate segment '{}': ω{} = {} °/s, expected {} °/s: check the gyro unit or the procedure",
                     self.label,
                     face.axis.name(),
-                    got.to_degrees(),
-                    want.to_degrees()
+                    fixed(got.to_degrees(), 4),
+                    fixed(want.to_degrees(), 4)
                 ));
             }
         }
@@ -1274,11 +1275,11 @@ impl StepMeans {
             if (got - want).abs() > TURN_TOLERANCE * want.abs() {
                 checks.magnitude.ok = false;
                 checks.warnings.push(format!(
-                    "turn '{}': integrated angle about {} is {:.2}°, expected {:.2}°: check the gyro unit or the segmentation",
+                    "turn '{}': integrated angle about {} is {}°, expected {}°: check the gyro unit or the segmentation",
                     self.label,
                     axis.name(),
-                    got.to_degrees(),
-                    angle_deg
+                    fixed(got.to_degrees(), 2),
+                    fixed(angle_deg, 2)
                 ));
             }
         }
@@ -1442,10 +1443,10 @@ fn moving_reason(ch: &StaticCheck) -> String {
         for a in 0..3 {
             if r[a].is_none_or(|v| v > DRIFT_RATIO_MAX) && p[a] > GYRO_DRIFT_FLOOR_RAD_S {
                 parts.push(format!(
-                    "ω{} sub-window means drift {} the white-noise expectation ({:.4} °/s peak to peak)",
+                    "ω{} sub-window means drift {} the white-noise expectation ({} °/s peak to peak)",
                     names[a],
-                    r[a].map_or("far beyond".to_string(), |v| format!("{v:.1} ×")),
-                    p[a].to_degrees()
+                    r[a].map_or("far beyond".to_string(), |v| format!("{v} ×", v = fixed(v, 1))),
+                    fixed(p[a].to_degrees(), 4)
                 ));
             }
         }
@@ -1455,10 +1456,13 @@ fn moving_reason(ch: &StaticCheck) -> String {
         let p = ch.peak_to_peak_f_m_s2[a];
         if r.is_none_or(|v| v > DRIFT_RATIO_MAX) && p > ACCEL_DRIFT_FLOOR_M_S2 {
             parts.push(format!(
-                "f{} sub-window means drift {} the white-noise expectation ({:.4} m/s² peak to peak)",
+                "f{} sub-window means drift {} the white-noise expectation ({} m/s² peak to peak)",
                 names[a],
-                r.map_or("far beyond".to_string(), |v| format!("{v:.1} ×")),
-                p
+                r.map_or("far beyond".to_string(), |v| format!(
+                    "{v} ×",
+                    v = fixed(v, 1)
+                )),
+                fixed(p, 4)
             ));
         }
     }
@@ -1530,9 +1534,10 @@ fn load_averages(r: Resolved, opts: &LoadOptions<'_>) -> Result<Dataset> {
         if step.is_static() && ((norm_f / site.gravity_m_s2) - 1.0).abs() > GRAVITY_TOLERANCE {
             ok = false;
             warnings.push(format!(
-                "position '{}': |f| = {norm_f:.4} m/s² is far from gravity {:.4} m/s²: check the units",
+                "position '{}': |f| = {norm_f} m/s² is far from gravity {} m/s²: check the units",
                 step.label(),
-                site.gravity_m_s2
+                fixed(site.gravity_m_s2, 4),
+                norm_f = fixed(norm_f, 4)
             ));
         }
         if step.is_static() && avg.omega_rad_s.norm() > STATIC_RATE_MAX_RAD_S {

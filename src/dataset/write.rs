@@ -4,6 +4,7 @@
 //! ([`crate::simulate`]). SI columns with unit-suffixed names, `{:.12e}`.
 
 use crate::error::{Error, Location, Result};
+use crate::io::number_format::exponent;
 use crate::sensor::average::StepAverage;
 use std::fmt::Write;
 
@@ -43,7 +44,7 @@ pub fn check_label(label: &str) -> Result<()> {
 /// # Errors
 /// A label [`check_label`] refuses.
 pub fn averages_csv(rows: &[&StepAverage]) -> Result<String> {
-    let cell = |v: f64| format!("{v:.12e}");
+    let cell = |v: f64| exponent(v, 12);
     let mut csv = String::from(AVERAGES_HEADER);
     csv.push('\n');
     for a in rows {

@@ -10,6 +10,7 @@
 use crate::error::Result;
 use crate::geo::frames::Face;
 use crate::geo::units::{format_dms, RAD_S_PER_DEG_H};
+use crate::io::number_format::fixed;
 use crate::latitude::alignment::{align, body_attitude, BodyFrame};
 use crate::latitude::estimate::{
     estimate, magnitude_warnings, sensitivity, Estimator, Grade, Gravity, LatitudeOptions,
@@ -121,8 +122,8 @@ pub fn assess_in(
     let mut warnings = Vec::new();
     if est.clamped {
         warnings.push(format!(
-            "asin argument {:.6} is outside [-1, 1] and was clamped: the inputs are inconsistent (a unit mistake, motion, or wrong gravity)",
-            est.sin_argument
+            "asin argument {} is outside [-1, 1] and was clamped: the inputs are inconsistent (a unit mistake, motion, or wrong gravity)",
+            fixed(est.sin_argument, 6)
         ));
     }
     let g_check = match opts.gravity {

@@ -17,6 +17,7 @@
 use crate::error::{Error, Location, Result};
 use crate::geo::earth::{normal_gravity_m_s2, EARTH_RATE_RAD_S, PAPER_GRAVITY_M_S2};
 use crate::geo::units::RAD_S_PER_DEG_H;
+use crate::io::number_format::{fixed, fixed_signed};
 pub use crate::sensor::grade::Grade;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -349,12 +350,12 @@ pub fn gyro_magnitude_warning(
             " — motion during the dwell, or a gyro error beyond the declared grade".into()
         });
     Some(format!(
-        "|omega| = {:.4} deg/h but the Earth rate is {:.4} deg/h (difference {:+.4} deg/h, {:.3}x; tolerance {:.3} deg/h for grade {}){}",
-        wn / RAD_S_PER_DEG_H,
-        EARTH_RATE_RAD_S / RAD_S_PER_DEG_H,
-        dw / RAD_S_PER_DEG_H,
-        ratio,
-        tolerance_rad_s / RAD_S_PER_DEG_H,
+        "|omega| = {} deg/h but the Earth rate is {} deg/h (difference {} deg/h, {}x; tolerance {} deg/h for grade {}){}",
+        fixed(wn / RAD_S_PER_DEG_H, 4),
+        fixed(EARTH_RATE_RAD_S / RAD_S_PER_DEG_H, 4),
+        fixed_signed(dw / RAD_S_PER_DEG_H, 4),
+        fixed(ratio, 3),
+        fixed(tolerance_rad_s / RAD_S_PER_DEG_H, 3),
         grade.map_or("undeclared (consumer)".to_string(), |g| g.to_string()),
         slip
     ))
@@ -392,10 +393,10 @@ pub fn accel_magnitude_warning(
         .map(|(_, s)| format!(" — looks like {s}"))
         .unwrap_or_else(|| " — motion or vibration during the dwell, or an accelerometer error beyond the declared grade".into());
     Some(format!(
-        "|f| = {:.5} m/s2 but gravity is {:.5} m/s2 (difference {:+.5} m/s2; tolerance {} m/s2 for grade {}){}",
-        fnorm,
-        gravity_m_s2,
-        df,
+        "|f| = {} m/s2 but gravity is {} m/s2 (difference {} m/s2; tolerance {} m/s2 for grade {}){}",
+        fixed(fnorm, 5),
+        fixed(gravity_m_s2, 5),
+        fixed_signed(df, 5),
         (tolerance_m_s2 * 1e4).round() / 1e4,
         grade.map_or("any (10 % of gravity)".to_string(), |g| g.to_string()),
         slip
@@ -504,8 +505,8 @@ pub fn published_warnings(row: &crate::sensor::average::AveragesRow) -> Vec<Stri
         let tol = w.abs().dot(&hw) / n + ph;
         if (n - pn).abs() > tol {
             out.push(format!(
-                "published |omega| = {:.4} deg/h disagrees with the norm of the published components, {:.4} deg/h (difference {:+.4} deg/h, rounding allows {:.4}): at least one published gyro value is inconsistent",
-                pn / RAD_S_PER_DEG_H, n / RAD_S_PER_DEG_H, (pn - n) / RAD_S_PER_DEG_H, tol / RAD_S_PER_DEG_H
+                "published |omega| = {} deg/h disagrees with the norm of the published components, {} deg/h (difference {} deg/h, rounding allows {}): at least one published gyro value is inconsistent",
+                fixed(pn / RAD_S_PER_DEG_H, 4), fixed(n / RAD_S_PER_DEG_H, 4), fixed_signed((pn - n) / RAD_S_PER_DEG_H, 4), fixed(tol / RAD_S_PER_DEG_H, 4)
             ));
         }
     }
@@ -514,9 +515,9 @@ pub fn published_warnings(row: &crate::sensor::average::AveragesRow) -> Vec<Stri
         let tol = f.abs().dot(&hf) / n + ph;
         if (n - pn).abs() > tol {
             out.push(format!(
-                "published |f| = {pn:.5} m/s2 disagrees with the norm of the published components, {n:.5} m/s2 (difference {:+.5}, rounding allows {tol:.5}): at least one published accelerometer value is inconsistent",
-                pn - n
-            ));
+                "published |f| = {pn} m/s2 disagrees with the norm of the published components, {n} m/s2 (difference {}, rounding allows {tol}): at least one published accelerometer value is inconsistent",
+                fixed_signed(pn - n, 5)
+            , pn = fixed(pn, 5), n = fixed(n, 5), tol = fixed(tol, 5)));
         }
     }
     if let Some((plat, ph)) = row.published.latitude_rad {
@@ -526,11 +527,11 @@ pub fn published_warnings(row: &crate::sensor::average::AveragesRow) -> Vec<Stri
             let d = e.latitude_rad - plat;
             if d.abs() > tol {
                 out.push(format!(
-                    "published latitude {} does not follow from the published inputs: eq. (1.4) with g = 9.81 gives {} ({:+.1}\" from the published value; input rounding allows {:.1}\"): the published inputs are inconsistent with the published result",
+                    "published latitude {} does not follow from the published inputs: eq. (1.4) with g = 9.81 gives {} ({}\" from the published value; input rounding allows {}\"): the published inputs are inconsistent with the published result",
                     crate::geo::units::format_dms(plat.to_degrees(), 0),
                     crate::geo::units::format_dms(e.latitude_rad.to_degrees(), 1),
-                    d.to_degrees() * 3600.0,
-                    tol.to_degrees() * 3600.0
+                    fixed_signed(d.to_degrees() * 3600.0, 1),
+                    fixed(tol.to_degrees() * 3600.0, 1)
                 ));
             }
         }

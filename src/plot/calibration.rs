@@ -5,7 +5,7 @@
 //! and the standardized residuals per step as a horizontal bar chart with
 //! reference lines at 1 and 3.
 
-use crate::io::number_format::fixed;
+use crate::io::number_format::{fixed, fixed_signed};
 use std::fmt::Write;
 
 /// Escape text for SVG/XML content and attributes.
@@ -56,46 +56,55 @@ pub fn correlation_svg(names: &[String], corr: &[Vec<f64>]) -> String {
     let mut s = String::new();
     let _ = write!(
         s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h:.0}" viewBox="0 0 {w:.0} {h:.0}" font-family="sans-serif" font-size="11" role="img" aria-label="correlation matrix of the fitted parameters">"#
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="11" role="img" aria-label="correlation matrix of the fitted parameters">"#,
+        w = fixed(w, 0),
+        h = fixed(h, 0)
     );
-    let _ = write!(s, r#"<rect width="{w:.0}" height="{h:.0}" fill="white"/>"#);
+    let _ = write!(
+        s,
+        r#"<rect width="{w}" height="{h}" fill="white"/>"#,
+        w = fixed(w, 0),
+        h = fixed(h, 0)
+    );
     for (i, name) in names.iter().enumerate() {
         let y = top + cell * (i as f64 + 0.5);
         let _ = write!(
             s,
-            r#"<text x="{:.1}" y="{y:.1}" text-anchor="end" dominant-baseline="middle">{}</text>"#,
-            left - 4.0,
-            xml_escape(name)
+            r#"<text x="{}" y="{y}" text-anchor="end" dominant-baseline="middle">{}</text>"#,
+            fixed(left - 4.0, 1),
+            xml_escape(name),
+            y = fixed(y, 1)
         );
         let x = left + cell * (i as f64 + 0.5);
         let _ = write!(
             s,
-            r#"<text transform="translate({x:.1},{:.1}) rotate(-90)" text-anchor="start" dominant-baseline="middle">{}</text>"#,
-            top - 4.0,
-            xml_escape(name)
+            r#"<text transform="translate({x},{}) rotate(-90)" text-anchor="start" dominant-baseline="middle">{}</text>"#,
+            fixed(top - 4.0, 1),
+            xml_escape(name),
+            x = fixed(x, 1)
         );
     }
     for (i, row) in corr.iter().enumerate() {
         for (j, &v) in row.iter().enumerate() {
             let _ = write!(
                 s,
-                r##"<rect x="{:.1}" y="{:.1}" width="{cell:.1}" height="{cell:.1}" fill="{}" stroke="#ffffff" stroke-width="0.5"><title>{} / {}: {}</title></rect>"##,
-                left + cell * j as f64,
-                top + cell * i as f64,
+                r##"<rect x="{}" y="{}" width="{cell}" height="{cell}" fill="{}" stroke="#ffffff" stroke-width="0.5"><title>{} / {}: {}</title></rect>"##,
+                fixed(left + cell * j as f64, 1),
+                fixed(top + cell * i as f64, 1),
                 colour(v),
                 xml_escape(&names[i]),
                 xml_escape(names.get(j).map_or("", |s| s.as_str())),
-                if v.is_finite() {
-                    format!("{v:+.3}")
-                } else {
-                    "—".into()
-                }
+                fixed_signed(v, 3),
+                cell = fixed(cell, 1)
             );
         }
     }
     let _ = write!(
         s,
-        r##"<rect x="{left:.1}" y="{top:.1}" width="{grid:.1}" height="{grid:.1}" fill="none" stroke="#555555"/>"##
+        r##"<rect x="{left}" y="{top}" width="{grid}" height="{grid}" fill="none" stroke="#555555"/>"##,
+        left = fixed(left, 1),
+        top = fixed(top, 1),
+        grid = fixed(grid, 1)
     );
     // Colour scale.
     let lx = left + grid + 20.0;
@@ -105,18 +114,19 @@ pub fn correlation_svg(names: &[String], corr: &[Vec<f64>]) -> String {
         let v = 1.0 - 2.0 * (k as f64 + 0.5) / steps as f64;
         let _ = write!(
             s,
-            r#"<rect x="{lx:.1}" y="{:.1}" width="16" height="{:.2}" fill="{}"/>"#,
-            top + sh * k as f64,
-            sh + 0.3,
-            colour(v)
+            r#"<rect x="{lx}" y="{}" width="16" height="{}" fill="{}"/>"#,
+            fixed(top + sh * k as f64, 1),
+            fixed(sh + 0.3, 2),
+            colour(v),
+            lx = fixed(lx, 1)
         );
     }
     for (v, frac) in [("+1", 0.0), ("0", 0.5), ("−1", 1.0)] {
         let _ = write!(
             s,
-            r#"<text x="{:.1}" y="{:.1}" dominant-baseline="middle">{v}</text>"#,
-            lx + 20.0,
-            top + sh * steps as f64 * frac
+            r#"<text x="{}" y="{}" dominant-baseline="middle">{v}</text>"#,
+            fixed(lx + 20.0, 1),
+            fixed(top + sh * steps as f64 * frac, 1)
         );
     }
     s.push_str("</svg>\n");
@@ -143,42 +153,54 @@ pub fn residuals_svg(rows: &[(String, f64, f64)]) -> String {
     let mut s = String::new();
     let _ = write!(
         s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h:.0}" viewBox="0 0 {w:.0} {h:.0}" font-family="sans-serif" font-size="11" role="img" aria-label="standardized residuals per step">"#
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="11" role="img" aria-label="standardized residuals per step">"#,
+        w = fixed(w, 0),
+        h = fixed(h, 0)
     );
-    let _ = write!(s, r#"<rect width="{w:.0}" height="{h:.0}" fill="white"/>"#);
     let _ = write!(
         s,
-        r##"<rect x="{label_w:.1}" y="8" width="14" height="10" fill="#4a7ab5"/><text x="{:.1}" y="17">RMS of the step's standardized residuals</text><line x1="{:.1}" y1="13" x2="{:.1}" y2="13" stroke="#b22222" stroke-width="2"/><text x="{:.1}" y="17">largest |residual|</text>"##,
-        label_w + 18.0,
-        label_w + 280.0,
-        label_w + 292.0,
-        label_w + 296.0
+        r#"<rect width="{w}" height="{h}" fill="white"/>"#,
+        w = fixed(w, 0),
+        h = fixed(h, 0)
+    );
+    let _ = write!(
+        s,
+        r##"<rect x="{label_w}" y="8" width="14" height="10" fill="#4a7ab5"/><text x="{}" y="17">RMS of the step's standardized residuals</text><line x1="{}" y1="13" x2="{}" y2="13" stroke="#b22222" stroke-width="2"/><text x="{}" y="17">largest |residual|</text>"##,
+        fixed(label_w + 18.0, 1),
+        fixed(label_w + 280.0, 1),
+        fixed(label_w + 292.0, 1),
+        fixed(label_w + 296.0, 1),
+        label_w = fixed(label_w, 1)
     );
     for (i, (label, rms, max)) in rows.iter().enumerate() {
         let y = top + row_h * i as f64;
         let _ = write!(
             s,
-            r##"<text x="{:.1}" y="{:.1}" text-anchor="end" dominant-baseline="middle">{}</text><rect x="{label_w:.1}" y="{:.1}" width="{:.1}" height="{:.1}" fill="#4a7ab5"><title>{}: RMS {}, max {}</title></rect><line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="#b22222" stroke-width="2"/>"##,
-            label_w - 4.0,
-            y + row_h / 2.0,
+            r##"<text x="{}" y="{}" text-anchor="end" dominant-baseline="middle">{}</text><rect x="{label_w}" y="{}" width="{}" height="{}" fill="#4a7ab5"><title>{}: RMS {}, max {}</title></rect><line x1="{}" y1="{}" x2="{}" y2="{}" stroke="#b22222" stroke-width="2"/>"##,
+            fixed(label_w - 4.0, 1),
+            fixed(y + row_h / 2.0, 1),
             xml_escape(label),
-            y + 2.0,
-            sx(*rms) - label_w,
-            row_h - 4.0,
+            fixed(y + 2.0, 1),
+            fixed(sx(*rms) - label_w, 1),
+            fixed(row_h - 4.0, 1),
             xml_escape(label),
             fixed(*rms, 2),
             fixed(*max, 2),
-            sx(*max),
-            y + 1.0,
-            sx(*max),
-            y + row_h - 1.0
+            fixed(sx(*max), 1),
+            fixed(y + 1.0, 1),
+            fixed(sx(*max), 1),
+            fixed(y + row_h - 1.0, 1),
+            label_w = fixed(label_w, 1)
         );
     }
     let bottom = top + row_h * rows.len() as f64;
     let _ = write!(
         s,
-        r##"<line x1="{label_w:.1}" y1="{top:.1}" x2="{label_w:.1}" y2="{bottom:.1}" stroke="#555555"/><line x1="{label_w:.1}" y1="{bottom:.1}" x2="{:.1}" y2="{bottom:.1}" stroke="#555555"/>"##,
-        label_w + plot_w
+        r##"<line x1="{label_w}" y1="{top}" x2="{label_w}" y2="{bottom}" stroke="#555555"/><line x1="{label_w}" y1="{bottom}" x2="{}" y2="{bottom}" stroke="#555555"/>"##,
+        fixed(label_w + plot_w, 1),
+        label_w = fixed(label_w, 1),
+        top = fixed(top, 1),
+        bottom = fixed(bottom, 1)
     );
     let mut k = 0.0;
     while k <= vmax + 1e-9 {
@@ -190,17 +212,20 @@ pub fn residuals_svg(rows: &[(String, f64, f64)]) -> String {
         };
         let _ = write!(
             s,
-            r#"<line x1="{x:.1}" y1="{top:.1}" x2="{x:.1}" y2="{bottom:.1}"{dash}/><text x="{x:.1}" y="{:.1}" text-anchor="middle">{}</text>"#,
-            bottom + 14.0,
-            k as i64
+            r#"<line x1="{x}" y1="{top}" x2="{x}" y2="{bottom}"{dash}/><text x="{x}" y="{}" text-anchor="middle">{}</text>"#,
+            fixed(bottom + 14.0, 1),
+            k as i64,
+            x = fixed(x, 1),
+            top = fixed(top, 1),
+            bottom = fixed(bottom, 1)
         );
         k += 1.0;
     }
     let _ = write!(
         s,
-        r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">standardized residual (predicted − measured)/σ</text>"#,
-        label_w + plot_w / 2.0,
-        bottom + 32.0
+        r#"<text x="{}" y="{}" text-anchor="middle">standardized residual (predicted − measured)/σ</text>"#,
+        fixed(label_w + plot_w / 2.0, 1),
+        fixed(bottom + 32.0, 1)
     );
     s.push_str("</svg>\n");
     s

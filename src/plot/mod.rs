@@ -14,6 +14,7 @@ pub mod qualify;
 pub mod sweep;
 
 use crate::error::{Error, Location, Result};
+use crate::io::number_format::exponent;
 use plotters::coord::Shift;
 use plotters::prelude::{BitMapBackend, DrawingArea, DrawingBackend, IntoDrawingArea, SVGBackend};
 use std::path::Path;
@@ -191,7 +192,7 @@ pub fn tick_label(v: f64) -> String {
     }
     let a = v.abs();
     if a != 0.0 && !(1e-4..1e6).contains(&a) {
-        return format!("{v:.3e}")
+        return exponent(v, 3)
             .replace(".000e", "e")
             .replace("00e", "e")
             .replace("0e", "e");

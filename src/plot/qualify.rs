@@ -6,6 +6,7 @@
 //! it: σ above it are not drawn, they mean nothing.
 
 use crate::error::Result;
+use crate::io::number_format::fixed;
 use crate::plot::{log_ticks, tick_label, Figure, FONT};
 use crate::qualify::{Qualification, LINEAR_LIMIT_RAD};
 use plotters::coord::combinators::BindKeyPoints;
@@ -28,8 +29,8 @@ impl<'a> QualifyFigure<'a> {
         QualifyFigure {
             q,
             title: format!(
-                "Latitude 1σ vs dwell — {imu}, {procedure}, φ = {:.2}°",
-                q.latitude_deg
+                "Latitude 1σ vs dwell — {imu}, {procedure}, φ = {}°",
+                fixed(q.latitude_deg, 2)
             ),
         }
     }

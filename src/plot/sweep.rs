@@ -37,7 +37,7 @@ fn heading_label(x: f64) -> String {
     if (x - x.round()).abs() < 1e-6 {
         format!("{}", x.round() as i64)
     } else {
-        format!("{x:.1}")
+        fixed(x, 1)
     }
 }
 

@@ -27,6 +27,7 @@
 use super::history::{history, COVERAGE_K, FLAG_Z};
 use super::Record;
 use crate::geo::units::{RAD_PER_ARCSEC, RAD_S_PER_DEG_H, STANDARD_GRAVITY_M_S2};
+use crate::io::number_format::{exponent, fixed};
 use crate::report::spec::Spec;
 use serde::Serialize;
 
@@ -389,10 +390,10 @@ pub fn markdown(r: &LotReport) -> String {
     let _ = writeln!(s, "# Lot {}\n", r.lot);
     let _ = writeln!(
         s,
-        "Yield **{} of {}** ({:.1} %). Decision rule: {}.\n",
+        "Yield **{} of {}** ({} %). Decision rule: {}.\n",
         r.passed,
         r.units.len(),
-        100.0 * r.yield_fraction,
+        fixed(100.0 * r.yield_fraction, 1),
         r.decision_rule
     );
     let _ = writeln!(s, "## Units\n\n| serial | record | calibrations | verdict | failed | moved (z beyond ±{FLAG_Z}) |\n|---|---|---|---|---|---|");
@@ -409,23 +410,23 @@ pub fn markdown(r: &LotReport) -> String {
         );
     }
     let _ = writeln!(s, "\n## Parameters (SI)\n\n| parameter | unit | n | mean | SD | limit | Cp | Cpk | outliers (robust z > {ROBUST_Z_MAX}) |\n|---|---|---|---|---|---|---|---|---|");
-    let f = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{x:.6e}"));
-    let g = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{x:.3}"));
+    let f = |v: Option<f64>| v.map_or("—".to_string(), |x| exponent(x, 6));
+    let g = |v: Option<f64>| v.map_or("—".to_string(), |x| fixed(x, 3));
     for p in &r.parameters {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {:.6e} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             p.name,
             p.unit,
             p.n,
-            p.mean,
+            exponent(p.mean, 6),
             f(p.sd),
             f(p.limit),
             g(p.cp),
             g(p.cpk),
             p.outliers
                 .iter()
-                .map(|(s, z)| format!("{s} ({z:.1})"))
+                .map(|(s, z)| format!("{s} ({z})", z = fixed(*z, 1)))
                 .collect::<Vec<_>>()
                 .join(", ")
         );

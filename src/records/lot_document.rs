@@ -15,7 +15,7 @@ use super::history::{display_unit, FLAG_Z};
 use super::lot::{LotParameter, LotReport, ROBUST_Z_MAX};
 use crate::error::Result;
 use crate::io::atomic::StagedDir;
-use crate::io::number_format::{fixed_opt, signed, signed_opt};
+use crate::io::number_format::{fixed, fixed_opt, fixed_signed, signed, signed_opt};
 use crate::plot::histogram::Histogram;
 use crate::report::layout::{Block, Section, Table};
 use crate::report::Paper;
@@ -104,10 +104,10 @@ fn summary_blocks(r: &LotReport) -> Vec<Block> {
             (
                 "Yield".into(),
                 format!(
-                    "{} of {} ({:.1} %)",
+                    "{} of {} ({} %)",
                     r.passed,
                     r.units.len(),
-                    100.0 * r.yield_fraction
+                    fixed(100.0 * r.yield_fraction, 1)
                 ),
             ),
             ("Decision rule".into(), r.decision_rule.clone()),
@@ -219,8 +219,9 @@ fn outlier_blocks(r: &LotReport) -> Vec<Block> {
     for p in &r.parameters {
         for (serial, z) in &p.outliers {
             notes.push(format!(
-                "{}: {serial} is an outlier (robust z {z:+.2})",
-                p.name
+                "{}: {serial} is an outlier (robust z {z})",
+                p.name,
+                z = fixed_signed(*z, 2)
             ));
         }
     }

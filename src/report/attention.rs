@@ -15,6 +15,7 @@
 
 use crate::calibrate::estimate::Estimate;
 use crate::calibrate::file::CalibrationFile;
+use crate::io::number_format::fixed;
 use serde::Serialize;
 
 /// The first-page block.
@@ -160,9 +161,9 @@ pub fn misfit_summary(m: &crate::calibrate::misfit::Misfit) -> String {
                 .fold(None, |a: Option<f64>, r| Some(a.map_or(r, |a| a.max(r))));
             match largest {
                 Some(r) => format!(
-                    "passed: the largest ratio of the σ the fit needed to the scatter the data support ({}) is {r:.2} ≤ {}",
+                    "passed: the largest ratio of the σ the fit needed to the scatter the data support ({}) is {r} ≤ {}",
                     m.source, m.ratio_max
-                ),
+                , r = fixed(r, 2)),
                 None => format!(
                     "passed: no residual group has a supported scatter to compare with ({})",
                     m.source

@@ -43,7 +43,7 @@ use crate::dataset::conditions::{Timestamp, UnitIdentity};
 use crate::error::{Error, Location, Result};
 use crate::geo::units::{RAD_PER_ARCSEC, RAD_S_PER_DEG_H, STANDARD_GRAVITY_M_S2};
 use crate::io::fingerprint::Fingerprint;
-use crate::io::number_format::{signed, unsigned, unsigned_opt};
+use crate::io::number_format::{fixed, signed, unsigned, unsigned_opt};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write;
 use std::path::Path;
@@ -1175,7 +1175,7 @@ fn dates_section(c: &Certificate) -> Sect {
         dates.push(kv(
             &format!("Temperature ({which})"),
             match m.temperature_c {
-                Some(t) if t.is_finite() => format!("{t:.1} °C"),
+                Some(t) if t.is_finite() => format!("{t} °C", t = fixed(t, 1)),
                 _ => "MISSING".into(),
             },
         ));

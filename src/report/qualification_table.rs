@@ -41,8 +41,11 @@ pub fn sigma_cell(v_arcmin: f64, beyond: BeyondModel) -> String {
         fixed(v_arcmin, 3)
     } else {
         match beyond {
-            BeyondModel::Bound => format!(">{limit:.0}"),
-            BeyondModel::Explained => format!("> {limit:.0} (beyond the first-order model)"),
+            BeyondModel::Bound => format!(">{limit}", limit = fixed(limit, 0)),
+            BeyondModel::Explained => format!(
+                "> {limit} (beyond the first-order model)",
+                limit = fixed(limit, 0)
+            ),
         }
     }
 }
@@ -61,7 +64,7 @@ pub fn variant_cells(v: &Variant, beyond: BeyondModel) -> [String; COLUMNS] {
         sigma_cell(p.accel(), beyond),
         sigma_cell(v.best_sigma_arcmin, beyond),
         v.dwell_needed_s
-            .map_or("none".into(), |t| format!("{t:.0} s")),
+            .map_or("none".into(), |t| format!("{t} s", t = fixed(t, 0))),
         v.verdict.clone(),
     ]
 }

@@ -43,6 +43,7 @@
 
 use crate::error::{Error, Location, Result};
 use crate::geo::units::{RAD_PER_ARCSEC, RAD_PER_DEG, RAD_S_PER_DEG_H, STANDARD_GRAVITY_M_S2};
+use crate::io::number_format::exponent;
 use crate::sensor::errors::{SensorErrors, TriadErrors};
 use crate::sensor::grade::Grade;
 use nalgebra::{Matrix3, Vector3};
@@ -521,7 +522,7 @@ pub struct InstanceFile {
 /// Round to 12 significant digits (and turn −0 into 0), so that unit
 /// conversions do not leave `0.05000000000000001` in files.
 fn tidy(x: f64) -> f64 {
-    let v: f64 = format!("{x:.11e}").parse().unwrap_or(x);
+    let v: f64 = exponent(x, 11).parse().unwrap_or(x);
     if v == 0.0 {
         0.0
     } else {

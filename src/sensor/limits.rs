@@ -44,7 +44,7 @@ pub fn check(gyro: bool, value_si: f64) -> Result<(), String> {
     Err(format!(
         "{} {unit} is not a physical {what} (bound ±{b:e} {unit}): a corrupt value, a wrong unit, or raw counts without their scale",
         if value_si.is_finite() {
-            format!("{value_si:.4e}")
+            crate::io::number_format::exponent(value_si, 4)
         } else {
             "a non-finite value".to_string()
         }

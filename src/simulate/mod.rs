@@ -63,6 +63,7 @@ use crate::dataset::procedure::{Procedure, Step};
 use crate::error::{Error, Location, Result};
 use crate::geo::earth::{earth_rate_enu, normal_gravity_m_s2};
 use crate::geo::frames::{rotation_about, rotation_from_vector};
+use crate::io::number_format::{exponent, fixed};
 use crate::sensor::average::StepAverage;
 use crate::sensor::errors::SensorErrors;
 use crate::sensor::imu::{gm_sigma_for_flicker, ImuInstance, InstanceFile};
@@ -307,9 +308,9 @@ impl SimConfig {
         ] {
             if v > MAX_TABLE_ERROR_RAD {
                 let given = if option == "placement_error_deg" {
-                    format!("{:.4e}°", v.to_degrees())
+                    format!("{}°", exponent(v.to_degrees(), 4))
                 } else {
-                    format!("{:.4e}″", v.to_degrees() * 3600.0)
+                    format!("{}″", exponent(v.to_degrees() * 3600.0, 4))
                 };
                 return bad(
                     option,
@@ -1194,10 +1195,10 @@ impl SampleSink for CsvSink {
         use std::fmt::Write as _;
         self.line.clear();
         let k = if self.increment { self.dt } else { 1.0 };
-        let _ = write!(self.line, "{t_s:.6}");
+        let _ = write!(self.line, "{t_s}", t_s = fixed(t_s, 6));
         for x in v {
             // `+ 0.0` turns −0 into 0.
-            let _ = write!(self.line, ",{:.9e}", x * k + 0.0);
+            let _ = write!(self.line, ",{}", exponent(x * k + 0.0, 9));
         }
         self.line.push('\n');
         self.bytes += self.line.len() as u64;

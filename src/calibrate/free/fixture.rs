@@ -37,6 +37,7 @@ use crate::dataset::procedure::Step;
 use crate::dataset::Dataset;
 use crate::error::{Error, Location, Result};
 use crate::geo::earth::EARTH_RATE_RAD_S;
+use crate::io::number_format::fixed;
 use crate::sensor::errors::{SensorErrors, TriadErrors};
 use nalgebra::{DMatrix, Matrix3, Vector3};
 
@@ -67,10 +68,11 @@ fn gate_error(e: Error, skipped: &[(usize, f64)], candidates: usize) -> Error {
         Location::field("motions"),
         format!(
             "{e}; {} of {candidates} motions were rejected by the {MOTION_GATE_DEG}° gate (median \
-             miss {median:.1}°, largest {:.1}°): when most motions miss, the gyro's declared scale \
+             miss {median}°, largest {}°): when most motions miss, the gyro's declared scale \
              or unit is likely far off (check `[gyro] unit` and the counts scale)",
             skipped.len(),
-            misses[misses.len() - 1]
+            fixed(misses[misses.len() - 1], 1),
+            median = fixed(median, 1)
         ),
     )
 }
@@ -623,12 +625,12 @@ fn undetermined_design_error(
         Location::field("positions"),
         format!(
             "the static holds do not determine {}: {}; gravity came no closer to the {} axis \
-             than {:.1}° ({} holds) — add holds with {} up and {} down, or spread the attitudes \
+             than {}° ({} holds) — add holds with {} up and {} down, or spread the attitudes \
              over the sphere",
             kind.name(),
             u.reason,
             ax[worst],
-            w.clamp(-1.0, 1.0).acos().to_degrees(),
+            fixed(w.clamp(-1.0, 1.0).acos().to_degrees(), 1),
             input.positions.len(),
             ax[worst],
             ax[worst]
@@ -1029,10 +1031,10 @@ fn skipped_motions_warning(
         .map(|(mi, miss)| {
             let m = &input.motions[*mi];
             format!(
-                "'{}' → '{}' ({:.1}°)",
+                "'{}' → '{}' ({}°)",
                 input.positions[m.from].label,
                 input.positions[m.from + 1].label,
-                miss.to_degrees()
+                fixed(miss.to_degrees(), 1)
             )
         })
         .collect();

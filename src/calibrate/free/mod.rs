@@ -73,6 +73,7 @@
 use crate::calibrate::observability::{bounded_svd, RANK_TOL};
 use crate::dataset::Dataset;
 use crate::error::{Error, Location, Result};
+use crate::io::number_format::fixed;
 use crate::solver::lm::{minimize, LmError, LmOptions, Termination};
 use argmin::core::{Error as ArgminError, Jacobian, Operator};
 use nalgebra::{DMatrix, DVector, Matrix3, SymmetricEigen, Vector3};
@@ -491,13 +492,13 @@ pub fn design_check(positions: &[FreePosition]) -> Option<DesignCheck> {
     let warning = (eigenvalues[0] < DESIGN_MIN_EIGENVALUE).then(|| {
         format!(
             "the {} positions do not span the sphere: gravity was hardly seen along \
-             ({:.3}, {:.3}, {:.3}) (near ±{axis} of the sensor; smallest eigenvalue of the \
-             direction dyad {:.4} < {DESIGN_MIN_EIGENVALUE}); add attitudes with ±{axis} up",
+             ({}, {}, {}) (near ±{axis} of the sensor; smallest eigenvalue of the \
+             direction dyad {} < {DESIGN_MIN_EIGENVALUE}); add attitudes with ±{axis} up",
             positions.len(),
-            d.x,
-            d.y,
-            d.z,
-            eigenvalues[0]
+            fixed(d.x, 3),
+            fixed(d.y, 3),
+            fixed(d.z, 3),
+            fixed(eigenvalues[0], 4)
         )
     });
     Some(DesignCheck {
