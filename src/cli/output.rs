@@ -14,6 +14,7 @@
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
+use strapcal::io::number_format::fixed;
 
 /// The key order of a command's JSON document.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -277,7 +278,7 @@ pub fn bytes_text(n: u64) -> String {
     } else {
         2
     };
-    format!("{v:.digits$} {}", UNITS[u])
+    format!("{} {}", fixed(v, digits), UNITS[u])
 }
 
 /// The creation time: `SOURCE_DATE_EPOCH` when set (reproducible builds'

@@ -14,7 +14,7 @@ pub mod qualify;
 pub mod sweep;
 
 use crate::error::{Error, Location, Result};
-use crate::io::number_format::exponent;
+use crate::io::number_format::{exponent, fixed};
 use plotters::coord::Shift;
 use plotters::prelude::{BitMapBackend, DrawingArea, DrawingBackend, IntoDrawingArea, SVGBackend};
 use std::path::Path;
@@ -202,7 +202,7 @@ pub fn tick_label(v: f64) -> String {
     } else {
         (3 - a.log10().floor() as i32).max(0) as usize
     };
-    let s = format!("{v:.decimals$}");
+    let s = fixed(v, decimals);
     if s.contains('.') {
         s.trim_end_matches('0').trim_end_matches('.').to_string()
     } else {

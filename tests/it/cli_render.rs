@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 /// from the `fn` line to its closing brace (issue 24, item 6: "~150").
 const MAX_FN_LINES: usize = 150;
 
-fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
+pub(crate) fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
     let mut entries: Vec<_> = std::fs::read_dir(dir)
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -236,7 +236,7 @@ fn a_failed_stdout_write_is_an_io_error_not_a_panic() {
 /// Whether a `format!` placeholder's spec (after the `:`) asks for a
 /// precision (`.3`, `>12.6`, `+.4e`): numbers with decimals are printed
 /// through `io::number_format`, which never prints NaN or inf.
-fn is_precision_spec(spec: &str) -> bool {
+pub(crate) fn is_precision_spec(spec: &str) -> bool {
     let Some((head, digits)) = spec.rsplit_once('.') else {
         return false;
     };

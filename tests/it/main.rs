@@ -67,6 +67,7 @@ mod layers;
 mod misfit;
 mod nist_strd;
 mod number_format;
+mod number_format_library;
 mod perf3;
 mod perf_allan_bounded;
 mod perf_ingest_parallel;
