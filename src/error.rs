@@ -157,7 +157,9 @@ pub fn echo(text: &str) -> String {
 /// for ordinary magnitudes, `{:e}` with 6 significant digits beyond
 /// (1e300 is `1e300`, not 301 digits).
 pub fn short_number(v: f64) -> String {
-    if v == 0.0 || (v.is_finite() && (1e-4..1e7).contains(&v.abs())) {
+    if v == 0.0 || !v.is_finite() || (1e-4..1e7).contains(&v.abs()) {
+        // A non-finite value is echoed as the user wrote it (`inf`, `NaN`):
+        // these messages quote a rejected input, where `—` would hide it.
         format!("{v}")
     } else {
         let s = exponent(v, 5);

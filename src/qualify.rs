@@ -492,8 +492,12 @@ pub fn qualify(
                 (
                     "meets-with-longer-dwell",
                     format!(
-                        "σ = {at_arcmin}′ at {dwell_s} s; the target {t_arcmin}′ needs ≥ {t} s per position"
-                    , at_arcmin = fixed(at_arcmin, 3), dwell_s = fixed(dwell_s, 0), t_arcmin = fixed(t_arcmin, 3), t = fixed(t, 0)),
+                        "σ = {at_arcmin}′ at {dwell_s} s; the target {t_arcmin}′ needs ≥ {t} s per position",
+                        at_arcmin = fixed(at_arcmin, 3),
+                        dwell_s = fixed(dwell_s, 0),
+                        t_arcmin = fixed(t_arcmin, 3),
+                        t = fixed(t, 0)
+                    ),
                 )
             } else {
                 let (b, _) = sigma_at(grid[bi])?;
@@ -509,8 +513,11 @@ pub fn qualify(
                         "no dwell up to {limit} s per position (where the bias-instability model holds) suffices: the best σ is {}′ at {} s, where bias instability and random walk alone give {floor}′ — above the target {t_arcmin}′{}",
                         fixed(best * ARCMIN_PER_RAD, 3),
                         fixed(grid[bi], 0),
-                        if !flip && is_one_face(procedure) { "; turning the up axis over (flips) cancels the vertical bias" } else { "" }
-                    , limit = fixed(limit, 0), floor = fixed(floor, 3), t_arcmin = fixed(t_arcmin, 3)),
+                        if !flip && is_one_face(procedure) { "; turning the up axis over (flips) cancels the vertical bias" } else { "" },
+                        limit = fixed(limit, 0),
+                        floor = fixed(floor, 3),
+                        t_arcmin = fixed(t_arcmin, 3)
+                    ),
                 )
             };
             variants.push(Variant {

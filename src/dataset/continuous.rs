@@ -1063,8 +1063,9 @@ fn collect_auto(
                 manifest_loc(&ctx.mt, "detect", "init_rest_s"),
                 format!(
                     "init_rest_s = {t} s but {} is {log_s} s long: expected the initial rest inside the log",
-                    path.display()
-                , log_s = fixed(log_s, 2)),
+                    path.display(),
+                    log_s = fixed(log_s, 2)
+                ),
             ));
         }
     }

@@ -904,8 +904,9 @@ impl<'a> RowDecoder<'a> {
                         name,
                         format!(
                             "gap of {dt} s after t = {p} s (about {} missing samples): expected a sample every {nom} s",
-                            fixed(dt / nom - 1.0, 0)
-                        , dt = fixed(dt, 6)),
+                            fixed(dt / nom - 1.0, 0),
+                            dt = fixed(dt, 6)
+                        ),
                     ));
                 }
                 Err(self.cell_error(

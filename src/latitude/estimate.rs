@@ -516,8 +516,11 @@ pub fn published_warnings(row: &crate::sensor::average::AveragesRow) -> Vec<Stri
         if (n - pn).abs() > tol {
             out.push(format!(
                 "published |f| = {pn} m/s2 disagrees with the norm of the published components, {n} m/s2 (difference {}, rounding allows {tol}): at least one published accelerometer value is inconsistent",
-                fixed_signed(pn - n, 5)
-            , pn = fixed(pn, 5), n = fixed(n, 5), tol = fixed(tol, 5)));
+                fixed_signed(pn - n, 5),
+                pn = fixed(pn, 5),
+                n = fixed(n, 5),
+                tol = fixed(tol, 5)
+            ));
         }
     }
     if let Some((plat, ph)) = row.published.latitude_rad {

@@ -162,8 +162,9 @@ pub fn misfit_summary(m: &crate::calibrate::misfit::Misfit) -> String {
             match largest {
                 Some(r) => format!(
                     "passed: the largest ratio of the σ the fit needed to the scatter the data support ({}) is {r} ≤ {}",
-                    m.source, m.ratio_max
-                , r = fixed(r, 2)),
+                    m.source, m.ratio_max,
+                    r = fixed(r, 2)
+                ),
                 None => format!(
                     "passed: no residual group has a supported scatter to compare with ({})",
                     m.source
