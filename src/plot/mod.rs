@@ -14,6 +14,7 @@ pub mod qualify;
 pub mod sweep;
 
 use crate::error::{Error, Location, Result};
+use crate::io::number_format::{exponent, fixed};
 use plotters::coord::Shift;
 use plotters::prelude::{BitMapBackend, DrawingArea, DrawingBackend, IntoDrawingArea, SVGBackend};
 use std::path::Path;
@@ -191,7 +192,7 @@ pub fn tick_label(v: f64) -> String {
     }
     let a = v.abs();
     if a != 0.0 && !(1e-4..1e6).contains(&a) {
-        return format!("{v:.3e}")
+        return exponent(v, 3)
             .replace(".000e", "e")
             .replace("00e", "e")
             .replace("0e", "e");
@@ -201,7 +202,7 @@ pub fn tick_label(v: f64) -> String {
     } else {
         (3 - a.log10().floor() as i32).max(0) as usize
     };
-    let s = format!("{v:.decimals$}");
+    let s = fixed(v, decimals);
     if s.contains('.') {
         s.trim_end_matches('0').trim_end_matches('.').to_string()
     } else {
