@@ -206,6 +206,28 @@ pub fn exponent_signed(v: f64, decimals: usize) -> String {
     }
 }
 
+/// [`fixed`] appended to `out` without a new `String` (the simulator's
+/// sample lines, millions of cells: the same bytes as `fixed`).
+pub fn push_fixed(out: &mut String, v: f64, decimals: usize) {
+    use std::fmt::Write as _;
+    if v.is_finite() {
+        let _ = write!(out, "{v:.decimals$}");
+    } else {
+        out.push_str(MISSING);
+    }
+}
+
+/// [`exponent`] appended to `out` without a new `String` (as
+/// [`push_fixed`]).
+pub fn push_exponent(out: &mut String, v: f64, decimals: usize) {
+    use std::fmt::Write as _;
+    if v.is_finite() {
+        let _ = write!(out, "{v:.decimals$e}");
+    } else {
+        out.push_str(MISSING);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -213,6 +235,27 @@ mod tests {
     /// Expected strings written by hand from the rules in the module docs
     /// and checked against Python's `format(v, '+.4f')`, `'.3e'`, … (the
     /// same digits; Python writes the exponent as `e-04`, Rust as `e-4`).
+    /// The appending forms print what the returning ones print.
+    #[test]
+    fn appending_forms_equal_the_returning_ones() {
+        for v in [
+            0.0,
+            -0.0,
+            1.5e-9,
+            -123.456789,
+            9.99e7,
+            f64::NAN,
+            f64::NEG_INFINITY,
+        ] {
+            for d in [0, 3, 9] {
+                let mut s = String::from("x");
+                push_fixed(&mut s, v, d);
+                push_exponent(&mut s, v, d);
+                assert_eq!(s, format!("x{}{}", fixed(v, d), exponent(v, d)));
+            }
+        }
+    }
+
     #[test]
     fn styles_at_their_edges() {
         assert_eq!(fixed(-0.0004, 3), "-0.000");

@@ -63,7 +63,7 @@ use crate::dataset::procedure::{Procedure, Step};
 use crate::error::{Error, Location, Result};
 use crate::geo::earth::{earth_rate_enu, normal_gravity_m_s2};
 use crate::geo::frames::{rotation_about, rotation_from_vector};
-use crate::io::number_format::{exponent, fixed};
+use crate::io::number_format::{exponent, push_exponent, push_fixed};
 use crate::sensor::average::StepAverage;
 use crate::sensor::errors::SensorErrors;
 use crate::sensor::imu::{gm_sigma_for_flicker, ImuInstance, InstanceFile};
@@ -1192,13 +1192,13 @@ impl SampleSink for CsvSink {
     }
 
     fn sample(&mut self, t_s: f64, v: &[f64; 6]) -> Result<()> {
-        use std::fmt::Write as _;
         self.line.clear();
         let k = if self.increment { self.dt } else { 1.0 };
-        let _ = write!(self.line, "{t_s}", t_s = fixed(t_s, 6));
+        push_fixed(&mut self.line, t_s, 6);
         for x in v {
             // `+ 0.0` turns −0 into 0.
-            let _ = write!(self.line, ",{}", exponent(x * k + 0.0, 9));
+            self.line.push(',');
+            push_exponent(&mut self.line, x * k + 0.0, 9);
         }
         self.line.push('\n');
         self.bytes += self.line.len() as u64;
