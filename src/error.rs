@@ -5,7 +5,6 @@
 //! binary can print one line and exit with code 2. Errors never carry NaN
 //! values or partial results.
 
-use crate::io::number_format::exponent;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
@@ -157,12 +156,10 @@ pub fn echo(text: &str) -> String {
 /// for ordinary magnitudes, `{:e}` with 6 significant digits beyond
 /// (1e300 is `1e300`, not 301 digits).
 pub fn short_number(v: f64) -> String {
-    if v == 0.0 || !v.is_finite() || (1e-4..1e7).contains(&v.abs()) {
-        // A non-finite value is echoed as the user wrote it (`inf`, `NaN`):
-        // these messages quote a rejected input, where `—` would hide it.
+    if v == 0.0 || (v.is_finite() && (1e-4..1e7).contains(&v.abs())) {
         format!("{v}")
     } else {
-        let s = exponent(v, 5);
+        let s = format!("{v:.5e}");
         // Trim the mantissa's trailing zeros: 1.00000e300 → 1e300.
         match s.split_once('e') {
             Some((m, e)) if m.contains('.') => {

@@ -9,7 +9,6 @@
 //! a unit, not the local gravity used by the latitude formula.
 
 use crate::error::{Error, Location, Result};
-use crate::io::number_format::fixed;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use std::fmt;
@@ -298,11 +297,9 @@ pub fn format_dms(deg: f64, decimals: usize) -> String {
     let s = (rem - m * per_min) / scale;
     let width = if decimals > 0 { decimals + 3 } else { 2 };
     format!(
-        "{sign}{d}°{m:0>2}'{s:0>width$}\"",
+        "{sign}{d:.0}°{m:02.0}'{s:0width$.decimals$}\"",
         width = width,
-        s = fixed(s, decimals),
-        d = fixed(d, 0),
-        m = fixed(m, 0)
+        decimals = decimals
     )
 }
 

@@ -2,8 +2,12 @@
 //! placeholder anywhere under `src/` rounds a number itself (`{:.3}`,
 //! `{:>12.4}`, `{:+.2e}`, `{:.digits$}`); every rounded number goes through
 //! `io::number_format` (`fixed`, `fixed_signed`, `exponent`, …), which
-//! prints `—` for a non-finite value instead of `NaN`/`inf`. The one
-//! exception is `src/io/number_format.rs`, where the rounding lives.
+//! prints `—` for a non-finite value instead of `NaN`/`inf`. The
+//! exceptions are `src/io/number_format.rs`, where the rounding lives, and
+//! the two layers below `io` (docs/architecture.md's table: `error.rs`
+//! and `geo/`), which may not use it: `error::short_number` echoes a
+//! rejected input (`inf` as typed) and `geo::units::format_dms` writes
+//! D:M:S of a latitude already checked finite.
 //! Comment lines and everything from a file's `#[cfg(test)]` `mod` on (its
 //! unit tests) are not scanned. No units here.
 
@@ -99,7 +103,12 @@ fn the_library_rounds_numbers_only_through_number_format() {
             .unwrap()
             .to_string_lossy()
             .replace('\\', "/");
-        if name == "src/io/number_format.rs" {
+        // The formatter itself, and the layers below `io` that cannot
+        // use it without an upward edge (tests/it/layers.rs).
+        if name == "src/io/number_format.rs"
+            || name == "src/error.rs"
+            || name.starts_with("src/geo/")
+        {
             continue;
         }
         let text = std::fs::read_to_string(&p).unwrap();
