@@ -247,34 +247,3 @@ pub(crate) fn is_precision_spec(spec: &str) -> bool {
             .bytes()
             .all(|b| b.is_ascii_digit() || b"<>^+-#".contains(&b))
 }
-
-/// One number formatter (issue 24, item 4): no placeholder in the binary
-/// rounds a number itself.
-#[test]
-fn the_binary_rounds_numbers_only_through_number_format() {
-    assert!(is_precision_spec(".3") && is_precision_spec(">+10.3"));
-    assert!(is_precision_spec("+.4e") && !is_precision_spec(">12"));
-    let mut offending = Vec::new();
-    for (name, text) in binary_sources() {
-        for (i, line) in text.lines().enumerate() {
-            if line.trim_start().starts_with("//") {
-                continue;
-            }
-            for piece in line.split('{').skip(1) {
-                let Some(inner) = piece.split('}').next() else {
-                    continue;
-                };
-                if let Some((_, spec)) = inner.split_once(':') {
-                    if is_precision_spec(spec) {
-                        offending.push(format!("{name}:{}: {}", i + 1, line.trim()));
-                    }
-                }
-            }
-        }
-    }
-    assert!(
-        offending.is_empty(),
-        "numbers rounded by a format spec instead of io::number_format:\n{}",
-        offending.join("\n")
-    );
-}

@@ -1,5 +1,6 @@
-//! One number formatter in the library too (issue 24, item 4): no
-//! placeholder anywhere under `src/` rounds a number itself (`{:.3}`,
+//! One number formatter (issue 24, item 4), in the library and the binary:
+//! no placeholder anywhere under `src/` (`src/cli` and `main.rs` included)
+//! rounds a number itself (`{:.3}`,
 //! `{:>12.4}`, `{:+.2e}`, `{:.digits$}`); every rounded number goes through
 //! `io::number_format` (`fixed`, `fixed_signed`, `exponent`, …), which
 //! prints `—` for a non-finite value instead of `NaN`/`inf`. The
