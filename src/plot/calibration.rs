@@ -54,18 +54,7 @@ pub fn correlation_svg(names: &[String], corr: &[Vec<f64>]) -> String {
     let w = left + grid + legend_w;
     let h = top + grid + 20.0;
     let mut s = String::new();
-    let _ = write!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="11" role="img" aria-label="correlation matrix of the fitted parameters">"#,
-        w = fixed(w, 0),
-        h = fixed(h, 0)
-    );
-    let _ = write!(
-        s,
-        r#"<rect width="{w}" height="{h}" fill="white"/>"#,
-        w = fixed(w, 0),
-        h = fixed(h, 0)
-    );
+    svg_open(&mut s, w, h, "correlation matrix of the fitted parameters");
     for (i, name) in names.iter().enumerate() {
         let y = top + cell * (i as f64 + 0.5);
         let _ = write!(
@@ -151,18 +140,7 @@ pub fn residuals_svg(rows: &[(String, f64, f64)]) -> String {
     let h = top + row_h * rows.len() as f64 + 40.0;
     let sx = |v: f64| label_w + plot_w * (v.clamp(0.0, vmax) / vmax);
     let mut s = String::new();
-    let _ = write!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="11" role="img" aria-label="standardized residuals per step">"#,
-        w = fixed(w, 0),
-        h = fixed(h, 0)
-    );
-    let _ = write!(
-        s,
-        r#"<rect width="{w}" height="{h}" fill="white"/>"#,
-        w = fixed(w, 0),
-        h = fixed(h, 0)
-    );
+    svg_open(&mut s, w, h, "standardized residuals per step");
     let _ = write!(
         s,
         r##"<rect x="{label_w}" y="8" width="14" height="10" fill="#4a7ab5"/><text x="{}" y="17">RMS of the step's standardized residuals</text><line x1="{}" y1="13" x2="{}" y2="13" stroke="#b22222" stroke-width="2"/><text x="{}" y="17">largest |residual|</text>"##,
@@ -229,6 +207,23 @@ pub fn residuals_svg(rows: &[(String, f64, f64)]) -> String {
     );
     s.push_str("</svg>\n");
     s
+}
+
+/// The opening `<svg>` element of a `w` × `h` px figure (the embedded
+/// font family, 11 px, `role="img"` with `label`) and its white background.
+fn svg_open(s: &mut String, w: f64, h: f64, label: &str) {
+    let _ = write!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="11" role="img" aria-label="{label}">"#,
+        w = fixed(w, 0),
+        h = fixed(h, 0)
+    );
+    let _ = write!(
+        s,
+        r#"<rect width="{w}" height="{h}" fill="white"/>"#,
+        w = fixed(w, 0),
+        h = fixed(h, 0)
+    );
 }
 
 #[cfg(test)]
